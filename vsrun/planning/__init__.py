@@ -1,0 +1,1 @@
+"""vsrun.planning"""
