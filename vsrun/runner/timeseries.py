@@ -1,0 +1,74 @@
+"""Preallocated per-step buffers of one episode, filled by the episode loop, read by every writer.
+
+The loop writes row ``k`` in place (no per-step allocation); writers (Parquet, Rerun, figures) take the
+filled prefix with :meth:`Timeseries.trimmed`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+__all__ = ["SceneInfo", "Timeseries"]
+
+
+@dataclass(slots=True)
+class SceneInfo:
+    """Static facts about an episode's scene, for drawing."""
+
+    target_corners_world: np.ndarray  # (N, 3)
+    obstacle_radii: np.ndarray  # (M,)
+    capsule_radii: np.ndarray  # (K,) robot link capsules
+    capsule_names: list[str]
+    image_width: int
+    image_height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    feature_names: list[str]
+    kept_names: list[str]
+    rho1: float
+    rho2: float
+
+
+@dataclass(slots=True)
+class Timeseries:
+    """Everything logged per control step (T rows)."""
+
+    t: np.ndarray  # (T,) s
+    q: np.ndarray  # (T, nq)
+    qd: np.ndarray  # (T, nq) commanded joint velocity
+    s: np.ndarray  # (T, n) features
+    s_des: np.ndarray  # (T, n) desired features (kept part may come from the planner)
+    feature_error: np.ndarray  # (T,) ||s - s_des|| of the full task
+    nu1: np.ndarray  # (T,) repulsion activation, eq. (20)
+    nu2: np.ndarray  # (T,) task relaxation, eq. (20)
+    distance: np.ndarray  # (T,) m, min surface distance robot-obstacles (inf when none)
+    control_link: np.ndarray  # (T,) int, link carrying the closest point (-1 when none)
+    control_point: np.ndarray  # (T, 3) closest point P
+    image_points: np.ndarray  # (T, N, 2) normalised image coordinates of the target corners
+    fov_margin_px: np.ndarray  # (T,)
+    camera_pose: np.ndarray  # (T, 4, 4) world pose of the camera (x right, y down, z optical axis)
+    obstacle_pos: np.ndarray  # (T, M, 3)
+    capsules: np.ndarray  # (T, K, 2, 3) world end points of the robot's link capsules
+    n: int = field(default=0)  # rows filled
+
+    @classmethod
+    def allocate(cls, steps: int, nq: int, n_features: int, n_points: int, n_obstacles: int,
+                 n_capsules: int) -> Timeseries:
+        z = np.zeros
+        return cls(
+            t=z(steps), q=z((steps, nq)), qd=z((steps, nq)), s=z((steps, n_features)),
+            s_des=z((steps, n_features)), feature_error=z(steps), nu1=z(steps), nu2=z(steps),
+            distance=np.full(steps, np.inf), control_link=np.full(steps, -1, dtype=np.int64),
+            control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
+            camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
+            capsules=z((steps, n_capsules, 2, 3)),
+        )
+
+    def trimmed(self) -> Timeseries:
+        """A view of the filled rows only."""
+        arrays = {f.name: getattr(self, f.name)[: self.n] for f in fields(self) if f.name != "n"}
+        return Timeseries(**arrays, n=self.n)
