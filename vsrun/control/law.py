@@ -1,0 +1,192 @@
+"""The safe-interaction control law (eqs. 24–28) and the baselines it is compared with.
+
+All controllers map the same inputs (features, their estimated interaction matrices, the camera Jacobian,
+the robot–obstacle proximities) to a joint-velocity command; speed and position limits are applied
+afterwards by the robot's velocity interface (:mod:`vsrun.robot.limits`).
+
+Eq. (24) is computed in the equivalent blended form
+
+    q̇ = (1 − ν2) (L̂J)⁺ ṡ_com + ν2 [(L̂1J)⁺ ṡ_com-1 + N q̇_rep],
+
+which equals the printed expression whenever L̂1J has full row rank: (L̂J)⁺ [ṡ_com-1; (L̂2J)(L̂1J)⁺ ṡ_com-1]
+= (L̂1J)⁺ ṡ_com-1, because that vector lies in the row space of L̂J and reproduces both partitions
+(tests/test_law.py checks it against the literal eq. 24). The blend also applies to sets whose kept task
+is not a row subset of the full one (``points``: the centroid/variance of eqs. 12–17), as section III.D
+suggests for other feature vectors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from vsrun.control.pinv import DampedPinv
+from vsrun.errors import ConfigError
+from vsrun.safety.proximity import ProximityParams, nu
+from vsrun.safety.repulsion import RepulsionParams, joint_repulsion, repulsive_velocity
+
+__all__ = ["CONTROLLER_KINDS", "Gains", "ControllerParams", "TaskInput", "ControlOutput", "SafeServoController",
+           "null_space_projector"]
+
+CONTROLLER_KINDS = ("paper", "ibvs", "abandon", "additive")
+
+
+@dataclass(frozen=True, slots=True)
+class Gains:
+    """γ1 (kept partition s1) and γ2 (released partition s2) of eq. (25); case studies: 3."""
+
+    gamma1: float = 3.0
+    gamma2: float = 3.0
+
+    def __post_init__(self) -> None:
+        for key in ("gamma1", "gamma2"):
+            if not getattr(self, key) > 0.0:
+                raise ConfigError(f"gains.{key} must be positive, got {getattr(self, key)}")
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    """Everything that selects and tunes a controller.
+
+    ``nu2`` (task relaxation) is not given in the paper. Its default starts relaxing a little earlier
+    than the repulsion (ρ1 = 0.35 m, ρ2 = 0.10 m, vs 0.30/0.05 for ν1), so the kept task has already
+    freed the redundancy when the repulsion becomes strong, and ν2 ≈ 1 before the safety distance
+    ρ2 of ν1 can be reached.
+    """
+
+    kind: Literal["paper", "ibvs", "abandon", "additive"] = "paper"
+    gains: Gains = field(default_factory=Gains)
+    nu1: ProximityParams = field(default_factory=ProximityParams)
+    nu2: ProximityParams = field(default_factory=lambda: ProximityParams(rho1=0.35, rho2=0.10, alpha=7.0))
+    repulsion: RepulsionParams = field(default_factory=RepulsionParams)
+    abandon_threshold: float = 0.5  # `abandon`: visual task dropped while ν2 exceeds this
+    posture_gain: float = 0.0  # 1/s; 0 = off (the paper's law). Lowest-priority posture term.
+    pinv: DampedPinv = field(default_factory=DampedPinv)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CONTROLLER_KINDS:
+            raise ConfigError(f"controller.kind: unknown controller {self.kind!r} "
+                              f"(valid: {', '.join(CONTROLLER_KINDS)})")
+        if not 0.0 < self.abandon_threshold < 1.0:
+            raise ConfigError(f"controller.abandon_threshold must be in (0, 1), got {self.abandon_threshold}")
+        if self.posture_gain < 0.0:
+            raise ConfigError(f"controller.posture_gain must be >= 0, got {self.posture_gain}")
+        if self.repulsion.v_max < 0.0:
+            raise ConfigError(f"controller.v_max must be >= 0, got {self.repulsion.v_max}")
+
+
+@dataclass(slots=True)
+class TaskInput:
+    """One control step's inputs (arrays are not modified)."""
+
+    s: np.ndarray  # (n,) current features
+    s_des: np.ndarray  # (n,)
+    s_des_dot: np.ndarray  # (n,) feed-forward of eq. (25)
+    s1: np.ndarray  # (k,) kept features
+    s1_des: np.ndarray  # (k,)
+    s1_des_dot: np.ndarray  # (k,)
+    L_hat: np.ndarray  # (n, 6) eq. (29)
+    L1_hat: np.ndarray  # (k, 6)
+    J: np.ndarray  # (6, nq) camera twist Jacobian in the camera frame
+    q: np.ndarray  # (nq,)
+    distances: np.ndarray  # (M,) surface distances to the obstacles (m)
+    D: np.ndarray  # (M, 3) unit vectors obstacle → closest robot point
+    J_P: np.ndarray  # (M, 3, nq) Jacobians of the closest points (eq. 22)
+    obstacle_velocity: np.ndarray  # (M, 3)
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    qd: np.ndarray  # (nq,) command before the robot's limits
+    nu1: float  # largest repulsion activation over the obstacles
+    nu2: float  # task relaxation (governed by the closest obstacle)
+    visual_task_active: bool  # False while `abandon` has dropped the task
+
+
+def null_space_projector(A: np.ndarray, pinv: DampedPinv) -> np.ndarray:
+    """N = I − A⁺A (eq. 26). Only for tests and analysis: the law applies it without forming N."""
+    return np.eye(A.shape[1]) - pinv.solve(A, A)
+
+
+class SafeServoController:
+    """Eq. (24) (``paper``) and the baselines ``ibvs`` (eq. 27), ``abandon`` and ``additive``.
+
+    ``partitioned``: the kept features are the first rows of the full vector (sets ``s``, ``s_prime``),
+    so the full-task command uses γ1 on them and γ2 on the released rows, as eq. (25); otherwise
+    (``points``) the full task uses γ2 and the kept centroid/variance task γ1.
+    """
+
+    def __init__(self, params: ControllerParams, n_features: int, n_kept: int, partitioned: bool,
+                 q_posture: np.ndarray | None = None) -> None:
+        self.params = params
+        g = params.gains
+        self._gamma_full = np.full(n_features, g.gamma2)
+        if partitioned:
+            self._gamma_full[:n_kept] = g.gamma1
+        self._gamma1 = g.gamma1
+        self._q_posture = None if q_posture is None else np.asarray(q_posture, dtype=float).copy()
+        self._abandoned = False
+
+    def reset(self) -> None:
+        self._abandoned = False
+
+    def _proximity(self, x: TaskInput) -> tuple[float, float, np.ndarray]:
+        """ν1 (max), ν2 (closest obstacle) and Σ_i J_Pᵢᵀ V_rep,i (eqs. 20–22)."""
+        p = self.params
+        nq = x.q.shape[0]
+        q_rep = np.zeros(nq)
+        if x.distances.size == 0:
+            return 0.0, 0.0, q_rep
+        nu1_max = 0.0
+        for i in range(x.distances.shape[0]):
+            n1 = nu(float(x.distances[i]), p.nu1)
+            nu1_max = max(nu1_max, n1)
+            q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion, x.obstacle_velocity[i]))
+        nu2 = nu(float(np.min(x.distances)), p.nu2)
+        return nu1_max, nu2, q_rep
+
+    def compute(self, x: TaskInput) -> ControlOutput:
+        p = self.params
+        pinv = p.pinv
+        nu1, nu2, q_rep = self._proximity(x)
+        A = x.L_hat @ x.J
+        s_com = x.s_des_dot + self._gamma_full * (x.s_des - x.s)  # eq. (25), both partitions
+        kind = p.kind
+
+        if kind == "ibvs":
+            qd = pinv.solve(A, s_com)  # eq. (27)
+            active = True
+        elif kind == "additive":
+            qd = pinv.solve(A, s_com) + q_rep
+            active = True
+        elif kind == "abandon":
+            # Hysteresis (drop above the threshold, re-acquire below half of it) avoids chattering.
+            if self._abandoned:
+                self._abandoned = nu2 > 0.5 * p.abandon_threshold
+            else:
+                self._abandoned = nu2 > p.abandon_threshold
+            qd = q_rep.copy() if self._abandoned else pinv.solve(A, s_com)
+            active = not self._abandoned
+        else:  # paper, eq. (24) in blended form
+            A1 = x.L1_hat @ x.J
+            s1_com = x.s1_des_dot + self._gamma1 * (x.s1_des - x.s1)  # eq. (25), kept partition
+            q_full = pinv.solve(A, s_com)
+            # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q̇_rep, i.e. N q̇_rep of eq. (26).
+            rhs = np.empty((A1.shape[0], 2))
+            rhs[:, 0] = s1_com
+            rhs[:, 1] = A1 @ q_rep
+            sol = pinv.solve(A1, rhs)
+            q_kept = sol[:, 0]
+            q_null_rep = q_rep - sol[:, 1]
+            qd = (1.0 - nu2) * q_full + nu2 * (q_kept + q_null_rep)
+            active = True
+
+        if p.posture_gain > 0.0 and self._q_posture is not None and active:
+            # Lowest priority: pull towards the posture inside the null space of the full visual task,
+            # faded out with ν2 so it never competes with the repulsion.
+            q_post = p.posture_gain * (self._q_posture - x.q)
+            q_post -= pinv.solve(A, A @ q_post)
+            qd = qd + (1.0 - nu2) * q_post
+        return ControlOutput(qd=qd, nu1=nu1, nu2=nu2, visual_task_active=active)

@@ -1,0 +1,40 @@
+"""Damped pseudo-inverses by small solves (no SVD, no general ``pinv`` in the control loop).
+
+For a wide task Jacobian A (m × n, m ≤ n) the right pseudo-inverse applied to b is
+A⁺b = Aᵀ (A Aᵀ + λ² I)⁻¹ b, one m × m solve. The damping follows the usual singularity-robust rule
+(Nakamura; Chiaverini 1997): λ = 0 while the smallest singular value σ_min of A is above ``eps``, and
+λ² = λ_max² (1 − (σ_min/eps)²) below it, so the inverse stays exact away from singularities and
+bounded near them. σ_min comes from the eigenvalues of the m × m Gram matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["DampedPinv"]
+
+
+@dataclass(frozen=True, slots=True)
+class DampedPinv:
+    """Singularity-robust right pseudo-inverse; ``eps`` and ``lambda_max`` in units of A's singular values."""
+
+    eps: float = 0.02
+    lambda_max: float = 0.05
+
+    def damping(self, gram: np.ndarray) -> float:
+        """λ² for the Gram matrix A Aᵀ (eigenvalues σ²)."""
+        sigma_min_sq = max(float(np.linalg.eigvalsh(gram)[0]), 0.0)
+        eps_sq = self.eps * self.eps
+        if sigma_min_sq >= eps_sq:
+            return 0.0
+        return self.lambda_max * self.lambda_max * (1.0 - sigma_min_sq / eps_sq)
+
+    def solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A⁺ b for b of shape (m,) or (m, r)."""
+        gram = A @ A.T
+        lam_sq = self.damping(gram)
+        if lam_sq > 0.0:
+            gram.flat[:: gram.shape[0] + 1] += lam_sq
+        return A.T @ np.linalg.solve(gram, b)
