@@ -1,0 +1,205 @@
+"""An episode as a Rerun recording: the 3-D scene, the camera image plane and the paper's plots.
+
+Everything is sent column-wise (``send_columns``: one call per entity over all steps), which is what
+makes a 15 000-step episode cheap to record; a per-step ``log`` loop would dominate the run time.
+Scalars keep the full control rate. 3-D and image entities are decimated (``decimate``, default
+:data:`DEFAULT_DECIMATE`: every 10th control step, 100 Hz at 1 kHz control), which the viewer plays back
+smoothly and which keeps the file several times smaller; the last step is always included, so the final
+configuration is shown exactly.
+
+Entity tree (world frame z up, metres; timeline ``time`` in seconds):
+``world/robot`` link capsules, ``world/target`` target outline, ``world/obstacles`` spheres,
+``world/control_point`` closest point P, ``world/camera_path`` camera trajectory,
+``world/camera`` camera pose with ``world/camera/image`` pinhole (Rerun's default RDF convention:
+x right, y down, z forward, the same as vsrun's camera frame) holding the corner points, their
+image-plane trajectories and the image border in pixels; ``plots/*`` time series.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from vsrun.errors import ConfigError
+from vsrun.runner.io import atomic_path
+from vsrun.runner.tables import feature_groups, image_points_px, rotation_to_quaternion_wxyz
+from vsrun.runner.timeseries import SceneInfo, Timeseries
+
+__all__ = ["DEFAULT_DECIMATE", "RecordMode", "blueprint", "write_recording"]
+
+RecordMode = Literal["off", "save", "spawn", "connect"]
+DEFAULT_DECIMATE = 10
+_TIMELINE = "time"
+_ROBOT_COLOR = (255, 140, 0)
+_OBSTACLE_COLOR = (220, 40, 40)
+_TARGET_COLOR = (40, 160, 40)
+
+
+def blueprint() -> rrb.Blueprint:
+    """Layout after section IV.B: 3-D scene and image plane (Figs. 12/16) beside the plots of
+    Figs. 10/14 (distance, ν) and 11/15 (centroid, variance), then feature error and joint speeds."""
+    plots = [
+        rrb.TimeSeriesView(name="Distance to obstacle [m]", origin="/plots/distance"),
+        rrb.TimeSeriesView(name="ν1, ν2", origin="/plots/nu"),
+        rrb.TimeSeriesView(name="Centroid", origin="/plots/centroid"),
+        rrb.TimeSeriesView(name="Variance", origin="/plots/variance"),
+        rrb.TimeSeriesView(name="Feature error", origin="/plots/feature_error"),
+        rrb.TimeSeriesView(name="Joint speeds [rad/s]", origin="/plots/joint_speeds"),
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(name="Scene", origin="/world"),
+                rrb.Spatial2DView(name="Image plane", origin="/world/camera/image"),
+            ),
+            rrb.Vertical(*plots),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(expanded=True),
+        collapse_panels=False,
+    )
+
+
+def _frames(n: int, decimate: int) -> np.ndarray:
+    rows = np.arange(0, n, decimate)
+    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
+
+
+def _z_to(direction: np.ndarray) -> np.ndarray:
+    """Quaternions (x, y, z, w) of the shortest rotations taking +z to unit ``direction`` (..., 3)."""
+    q = np.concatenate([np.stack([-direction[..., 1], direction[..., 0], np.zeros(direction.shape[:-1])],
+                                 -1), 1.0 + direction[..., 2:3]], -1)
+    # Opposite to +z the shortest rotation is not unique: any half turn about a horizontal axis does.
+    q[q[..., 3] < 1e-9] = (1.0, 0.0, 0.0, 0.0)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _send_scene(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, rows: np.ndarray) -> None:
+    times = [rr.TimeColumn(_TIMELINE, duration=ts.t[rows])]
+    k = ts.capsules.shape[1]
+    a, b = ts.capsules[rows, :, 0], ts.capsules[rows, :, 1]
+    length = np.linalg.norm(b - a, axis=-1)
+    # Zero-length capsules (spheres) have no direction; +z is as good as any.
+    axis = np.where(length[..., None] > 0.0, (b - a) / np.maximum(length, 1e-12)[..., None], [0.0, 0.0, 1.0])
+    rec.log("world/robot", rr.Capsules3D.from_fields(radii=scene.capsule_radii, colors=_ROBOT_COLOR,
+                                                     labels=scene.capsule_names, show_labels=False),
+            static=True)
+    rec.send_columns("world/robot", times, rr.Capsules3D.columns(
+        lengths=length.ravel(), translations=a.reshape(-1, 3), quaternions=_z_to(axis).reshape(-1, 4),
+    ).partition(np.full(len(rows), k)))
+
+    m = ts.obstacle_pos.shape[1]
+    if m:
+        radii = np.asarray(scene.obstacle_radii, dtype=float)
+        rec.log("world/obstacles", rr.Ellipsoids3D.from_fields(
+            half_sizes=np.repeat(radii[:, None], 3, axis=1), colors=_OBSTACLE_COLOR), static=True)
+        rec.send_columns("world/obstacles", times, rr.Ellipsoids3D.columns(
+            centers=ts.obstacle_pos[rows].reshape(-1, 3)).partition(np.full(len(rows), m)))
+
+    # No control point when no obstacle is tracked: an empty batch clears the previous one.
+    has_point = ts.control_link[rows] >= 0
+    rec.send_columns("world/control_point", times, rr.Points3D.columns(
+        positions=ts.control_point[rows][has_point]).partition(has_point.astype(int)))
+    rec.log("world/control_point", rr.Points3D.from_fields(radii=0.015, colors=(255, 255, 0)), static=True)
+
+    corners = np.asarray(scene.target_corners_world, dtype=float)
+    rec.log("world/target", rr.LineStrips3D([np.vstack([corners, corners[:1]])], colors=_TARGET_COLOR),
+            static=True)
+    rec.log("world/camera_path", rr.LineStrips3D([ts.camera_pose[rows, :3, 3]], colors=(80, 80, 255)),
+            static=True)
+    # Quaternions, not mat3x3: Rerun converts a batch of matrices one by one in Python.
+    wxyz = rotation_to_quaternion_wxyz(ts.camera_pose[rows, :3, :3])
+    rec.send_columns("world/camera", times, rr.Transform3D.columns(
+        translation=ts.camera_pose[rows, :3, 3], quaternion=np.roll(wxyz, -1, axis=1)))
+    rec.log("world/camera/image", rr.Pinhole(
+        focal_length=[scene.fx, scene.fy], principal_point=[scene.cx, scene.cy],
+        width=scene.image_width, height=scene.image_height, image_plane_distance=0.1), static=True)
+
+    px = image_points_px(ts.image_points[rows], scene)
+    n = px.shape[1]
+    rec.send_columns("world/camera/image/corners", times, rr.Points2D.columns(
+        positions=px.reshape(-1, 2)).partition(np.full(len(rows), n)))
+    rec.log("world/camera/image/corners", rr.Points2D.from_fields(
+        radii=4.0, labels=[str(i + 1) for i in range(n)]), static=True)
+    rec.log("world/camera/image/trajectories", rr.LineStrips2D(list(px.transpose(1, 0, 2)), radii=1.0),
+            static=True)
+    w, h = scene.image_width, scene.image_height
+    rec.log("world/camera/image/border", rr.LineStrips2D(
+        [[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]], colors=(128, 128, 128)), static=True)
+
+
+def _send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray,
+                 names: list[str]) -> None:
+    """One plot entity holding ``len(names)`` series over ``t`` (values (T, len(names)))."""
+    rec.log(path, rr.SeriesLines(names=names), static=True)
+    rec.send_columns(path, [rr.TimeColumn(_TIMELINE, duration=t)],
+                     rr.Scalars.columns(scalars=values.ravel()).partition(np.full(len(t), len(names))))
+
+
+def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> None:
+    finite = np.isfinite(ts.distance)  # inf means no obstacle: nothing to plot
+    _send_series(rec, "plots/distance/distance", ts.t[finite], ts.distance[finite, None], ["‖D‖ min"])
+    # Constant thresholds need two points only.
+    ends = ts.t[[0, -1]]
+    _send_series(rec, "plots/distance/rho", ends, np.tile([scene.rho1, scene.rho2], (2, 1)), ["ρ1", "ρ2"])
+    _send_series(rec, "plots/nu", ts.t, np.stack([ts.nu1, ts.nu2], 1), ["ν1", "ν2"])
+    for group, idx in zip(("centroid", "variance"), feature_groups(scene), strict=True):
+        if idx:
+            names = [scene.feature_names[i] for i in idx]
+            _send_series(rec, f"plots/{group}", ts.t, np.hstack([ts.s[:, idx], ts.s_des[:, idx]]),
+                         names + [f"{name} desired" for name in names])
+    _send_series(rec, "plots/feature_error", ts.t, ts.feature_error[:, None], ["‖s − s*‖"])
+    _send_series(rec, "plots/joint_speeds", ts.t, ts.qd, [f"q̇_{j + 1}" for j in range(ts.qd.shape[1])])
+
+
+def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int) -> None:
+    _send_scene(rec, ts, scene, _frames(ts.n, decimate))
+    _send_plots(rec, ts, scene)
+
+
+def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str] | None = None, *,
+                    application_id: str = "vsrun", decimate: int = DEFAULT_DECIMATE,
+                    mode: RecordMode = "save", url: str | None = None,
+                    overwrite: bool = False) -> Path | None:
+    """Record an episode with Rerun; returns the written .rrd path in ``save`` mode, else None.
+
+    Modes: ``off`` does nothing; ``save`` writes ``path`` atomically (with the blueprint as default);
+    ``spawn`` starts a Rerun viewer and streams to it; ``connect`` streams to a running viewer or server
+    at ``url`` (``rerun+http://host:port/proxy``; None means Rerun's default local address).
+    A dedicated RecordingStream is used, so recordings made in one process do not mix.
+
+    Raises:
+        ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, or an empty episode.
+        EpisodeError: ``path`` exists and ``overwrite`` is False.
+    """
+    if mode not in ("off", "save", "spawn", "connect"):
+        raise ConfigError(f"record mode must be off, save, spawn or connect, not {mode!r}")
+    if decimate < 1:
+        raise ConfigError(f"decimate must be a positive integer, not {decimate}")
+    if mode == "off":
+        return None
+    ts = ts.trimmed()
+    if ts.n == 0:
+        raise ConfigError("cannot record an episode with no steps")
+    rec = rr.RecordingStream(application_id)
+    if mode == "save":
+        if path is None:
+            raise ConfigError("record=save needs a path for the .rrd file")
+        with atomic_path(path, overwrite=overwrite) as tmp:
+            rec.save(tmp, default_blueprint=blueprint())
+            _send_episode(rec, ts, scene, decimate)
+            # disconnect() closes the file sink and writes the RRD footer; flush() alone does not.
+            rec.disconnect()
+        return Path(path)
+    if mode == "spawn":
+        rec.spawn(default_blueprint=blueprint())
+    else:
+        rec.connect_grpc(url, default_blueprint=blueprint())
+    _send_episode(rec, ts, scene, decimate)
+    rec.flush()
+    return None

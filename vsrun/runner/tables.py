@@ -1,0 +1,138 @@
+"""An episode's Timeseries as one flat table (one row per control step) and its Parquet file.
+
+Column names are plain identifiers with units in the name where they are not obvious, so the file can be
+read by pandas, polars or DuckDB without knowing vsrun. Joint, corner and obstacle indices are 1-based,
+as in the paper (joint_1..joint_7).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from vsrun.runner.io import atomic_path
+from vsrun.runner.timeseries import SceneInfo, Timeseries
+
+__all__ = [
+    "feature_groups",
+    "image_points_px",
+    "rotation_to_quaternion_wxyz",
+    "timeseries_to_frame",
+    "write_timeseries",
+]
+
+_SCENE_METADATA_KEY = b"vsrun.scene"
+
+
+def feature_groups(scene: SceneInfo) -> tuple[list[int], list[int]]:
+    """Indices into ``s`` of the centroid and of the variance features of the kept task.
+
+    The kept task is ordered as in section III.A: centroid (x_m, y_m, eq. 11) first, then the variance
+    feature(s) (eq. 14). Kept names missing from ``scene.feature_names`` are skipped, since they cannot
+    be plotted from ``s``.
+    """
+    kept = [scene.feature_names.index(name) for name in scene.kept_names if name in scene.feature_names]
+    return kept[:2], kept[2:]
+
+
+def image_points_px(image_points: np.ndarray, scene: SceneInfo) -> np.ndarray:
+    """Normalised image coordinates (..., 2) → pixel coordinates (u right, v down) by the intrinsics."""
+    return image_points * np.array([scene.fx, scene.fy]) + np.array([scene.cx, scene.cy])
+
+
+def rotation_to_quaternion_wxyz(R: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) → unit quaternions (..., 4) as (w, x, y, z) with w ≥ 0.
+
+    Shepperd's method, vectorised: each row uses the largest of the four squared components as the
+    pivot, so no division by a small number happens for any rotation.
+    """
+    m = R.reshape(-1, 3, 3)
+    tr = np.trace(m, axis1=1, axis2=2)
+    d = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    pivot = np.argmax(d, axis=1)
+    q = np.empty((m.shape[0], 4))
+    # 4*q_i*q_j products available from the matrix, per pivot.
+    sym = {
+        (0, 1): m[:, 2, 1] - m[:, 1, 2], (0, 2): m[:, 0, 2] - m[:, 2, 0], (0, 3): m[:, 1, 0] - m[:, 0, 1],
+        (1, 2): m[:, 0, 1] + m[:, 1, 0], (1, 3): m[:, 0, 2] + m[:, 2, 0], (2, 3): m[:, 1, 2] + m[:, 2, 1],
+    }
+    for p in range(4):
+        rows = pivot == p
+        if not rows.any():
+            continue
+        diag = 1.0 + (2.0 * d[rows, p] - tr[rows] if p else tr[rows])
+        qp = 0.5 * np.sqrt(diag)
+        q[rows, p] = qp
+        for o in range(4):
+            if o != p:
+                q[rows, o] = sym[min(p, o), max(p, o)][rows] / (4.0 * qp)
+    q *= np.where(q[:, :1] < 0.0, -1.0, 1.0)
+    return q.reshape(*R.shape[:-2], 4)
+
+
+def timeseries_to_frame(ts: Timeseries, scene: SceneInfo) -> pd.DataFrame:
+    """The filled rows of ``ts`` as a DataFrame of flat, named float/int columns."""
+    ts = ts.trimmed()
+    cols: dict[str, np.ndarray] = {"time_s": ts.t}
+    for j in range(ts.q.shape[1]):
+        cols[f"q_{j + 1}"] = ts.q[:, j]
+    for j in range(ts.qd.shape[1]):
+        cols[f"qd_{j + 1}"] = ts.qd[:, j]
+    for i, name in enumerate(scene.feature_names):
+        cols[f"s_{name}"] = ts.s[:, i]
+    for i, name in enumerate(scene.feature_names):
+        cols[f"s_des_{name}"] = ts.s_des[:, i]
+    cols |= {"feature_error": ts.feature_error, "nu1": ts.nu1, "nu2": ts.nu2, "distance_m": ts.distance,
+             "control_link": ts.control_link}
+    for a, axis in enumerate("xyz"):
+        cols[f"control_point_{axis}_m"] = ts.control_point[:, a]
+    px = image_points_px(ts.image_points, scene)
+    for c in range(ts.image_points.shape[1]):
+        cols[f"corner_{c + 1}_x"] = ts.image_points[:, c, 0]
+        cols[f"corner_{c + 1}_y"] = ts.image_points[:, c, 1]
+        cols[f"corner_{c + 1}_u_px"] = px[:, c, 0]
+        cols[f"corner_{c + 1}_v_px"] = px[:, c, 1]
+    cols["fov_margin_px"] = ts.fov_margin_px
+    for a, axis in enumerate("xyz"):
+        cols[f"camera_{axis}_m"] = ts.camera_pose[:, a, 3]
+    quat = rotation_to_quaternion_wxyz(ts.camera_pose[:, :3, :3])
+    for a, axis in enumerate("wxyz"):
+        cols[f"camera_q{axis}"] = quat[:, a]
+    for o in range(ts.obstacle_pos.shape[1]):
+        for a, axis in enumerate("xyz"):
+            cols[f"obstacle_{o + 1}_{axis}_m"] = ts.obstacle_pos[:, o, a]
+    return pd.DataFrame(cols)
+
+
+def _scene_metadata(scene: SceneInfo) -> bytes:
+    facts = {
+        "feature_names": scene.feature_names, "kept_names": scene.kept_names,
+        "rho1": scene.rho1, "rho2": scene.rho2,
+        "intrinsics": {"fx": scene.fx, "fy": scene.fy, "cx": scene.cx, "cy": scene.cy,
+                       "width": scene.image_width, "height": scene.image_height},
+        "target_corners_world": np.asarray(scene.target_corners_world).tolist(),
+        "obstacle_radii": np.asarray(scene.obstacle_radii).tolist(),
+        "capsule_names": scene.capsule_names, "capsule_radii": np.asarray(scene.capsule_radii).tolist(),
+    }
+    return json.dumps(facts, sort_keys=True).encode()
+
+
+def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str], *,
+                     overwrite: bool = False) -> Path:
+    """Write the episode table to Parquet atomically, with the scene facts in the schema metadata.
+
+    Same input gives a bit-identical file: the writer options are fixed and neither pandas nor Arrow
+    puts a timestamp in the metadata (only library versions, which are fixed in one environment).
+    """
+    table = pa.Table.from_pandas(timeseries_to_frame(ts, scene), preserve_index=False)
+    table = table.replace_schema_metadata({**table.schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)})
+    with atomic_path(path, overwrite=overwrite) as tmp:
+        pq.write_table(table, tmp, compression="zstd", compression_level=3, use_dictionary=False,
+                       write_statistics=True)
+    return Path(path)

@@ -1,0 +1,74 @@
+"""Checking and opening a saved Rerun recording (``vsrun view``).
+
+Both use the ``rerun`` executable that ships inside the rerun-sdk wheel (package ``rerun_cli``), so the
+viewer and the verifier are always the version that wrote the file. The ``python -m rerun_cli`` wrapper
+is not used: it drops the executable's exit code.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import rerun_cli
+
+from vsrun.errors import EpisodeError
+
+__all__ = ["open_viewer", "verify_recording"]
+
+_VERIFIED = re.compile(r"(\d+) files? verified without error")
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _rerun_executable() -> Path:
+    exe = Path(rerun_cli.__file__).with_name("rerun.exe" if sys.platform == "win32" else "rerun")
+    if not exe.is_file():
+        raise EpisodeError(f"the Rerun executable is missing from the rerun-sdk install ({exe})")
+    return exe
+
+
+def verify_recording(path: str | os.PathLike[str]) -> None:
+    """Check that ``path`` is a complete .rrd file this Rerun version can load (``rerun rrd verify``).
+
+    Raises:
+        EpisodeError: the file is missing, empty, not an RRD file, truncated (no footer) or corrupt.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise EpisodeError(f"recording {path} does not exist")
+    if path.stat().st_size == 0:
+        raise EpisodeError(f"recording {path} is empty")
+    proc = subprocess.run([_rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True,
+                          check=False)
+    lines = [_ANSI.sub("", line).strip() for line in proc.stderr.splitlines() if line.strip()]
+    counts = [int(m.group(1)) for line in lines if (m := _VERIFIED.search(line))]
+    # A file that is not RRD at all is skipped with exit code 0 and "0 files verified", so the count
+    # is what tells success, not the exit code alone.
+    if proc.returncode == 0 and counts == [1]:
+        return
+    reason = next((line for line in lines if str(path) in line), lines[-1] if lines else "no output")
+    reason = reason.replace(f'"{path}"', "").strip(" :") or "unreadable"
+    raise EpisodeError(f"recording {path} is corrupt or incomplete: {reason}")
+
+
+def open_viewer(path: str | os.PathLike[str]) -> None:
+    """Verify ``path`` and open it in a detached native Rerun viewer.
+
+    Raises:
+        EpisodeError: the recording is invalid (see :func:`verify_recording`), or there is no display
+            (Linux without DISPLAY or WAYLAND_DISPLAY); the message says how to view it elsewhere.
+    """
+    path = Path(path)
+    verify_recording(path)
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise EpisodeError(
+            f"no display here (DISPLAY and WAYLAND_DISPLAY unset): run `rerun {path}` on a machine with a "
+            f"display, or `rerun --web-viewer {path}` here and open the URL it prints in a browser "
+            "(web viewer on port 9090, data on gRPC port 9876: forward both if remote)"
+        )
+    # Detached: the viewer outlives this command, like `rerun file.rrd` from a shell.
+    subprocess.Popen([_rerun_executable(), str(path)], start_new_session=True, stdin=subprocess.DEVNULL,
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
