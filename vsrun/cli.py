@@ -1,10 +1,21 @@
-"""The ``vsrun`` command line (Typer)."""
+"""The ``vsrun`` command line (Typer in front, Hydra behind).
+
+Episode commands rebuild ``sys.argv`` as ``[prog, <hydra flags>, experiment=<preset>, <overrides>]`` and call
+an ordinary ``@hydra.main`` function, so Hydra owns launchers, run/sweep directories, callbacks and
+``--cfg``. Every failure a user can cause ends in one line on stderr and a non-zero exit (``--debug``
+shows the traceback).
+"""
 
 from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
 
 import typer
 
 from vsrun import __version__
+from vsrun.errors import VsrunError
 
 app = typer.Typer(
     name="vsrun",
@@ -13,6 +24,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+
+EPISODE_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
+PRESETS = ("case1", "case2")
 
 
 def _version(value: bool) -> None:
@@ -26,6 +40,141 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
     """vsrun: experiment runner for IBVS with safe interaction."""
+
+
+def _fail(message: str, debug: bool, code: int = 2) -> None:
+    if debug:
+        raise
+    typer.echo(f"vsrun: error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text or type(e).__name__
+
+
+def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str | None, debug: bool) -> None:
+    """Run a Hydra job (or sweep) in this process; exit non-zero on bad input or a failed episode."""
+    import hydra
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from vsrun.runner import job
+    from vsrun.runner.config import register_configs
+
+    for o in overrides:
+        if o.startswith("-") and o not in ("--info", "--help", "-h"):
+            _fail(f"unknown option {o!r} (Hydra overrides look like key=value)", False)
+    register_configs()
+
+    @hydra.main(version_base="1.3", config_path="pkg://vsrun.conf", config_name="config")
+    def entry(c):  # an ordinary Hydra app: launchers, output dirs and callbacks come with it
+        return job.run_job(c)
+
+    argv = [sys.argv[0]]
+    if multirun:
+        argv.append("--multirun")
+    if cfg:
+        argv += ["--cfg", cfg]
+    if preset:
+        argv.append(f"experiment={preset}")
+    argv += overrides
+    saved_argv, saved_env = sys.argv, os.environ.get("HYDRA_FULL_ERROR")
+    sys.argv = argv
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises instead of printing its own traceback
+    job.LAST_RESULT.clear()
+    try:
+        entry()
+    except (HydraException, OmegaConfBaseException, VsrunError, ValueError) as e:
+        _fail(_one_line(e), debug)
+    finally:
+        sys.argv = saved_argv
+        if saved_env is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = saved_env
+    status = job.LAST_RESULT.get("status")
+    if not multirun and status not in (None, "converged"):
+        typer.echo(f"vsrun: episode ended with status {status}: {job.LAST_RESULT.get('reason', '')}", err=True)
+        raise typer.Exit(1)
+
+
+_MULTIRUN = typer.Option(False, "-m", "--multirun", help="Sweep: comma lists in overrides form a grid.")
+_CFG = typer.Option(None, "--cfg", help="Print the config instead of running: job | hydra | all.")
+_DEBUG = typer.Option(False, "--debug", help="Show tracebacks.")
+
+
+def _preset_command(preset: str):
+    def command(ctx: typer.Context, multirun: bool = _MULTIRUN, cfg: str | None = _CFG,
+                debug: bool = _DEBUG) -> None:
+        _launch(preset, list(ctx.args), multirun, cfg, debug)
+
+    command.__doc__ = (
+        f"Run the paper's {preset} (section IV.B). Extra arguments are Hydra overrides.\n\n"
+        f"Examples:\n\n  vsrun {preset}\n\n  vsrun {preset} gains.gamma1=5 fuzzy=off\n\n"
+        f"  vsrun {preset} -m gains.gamma1=1,3,5 fuzzy=on,off hydra/launcher=joblib"
+    )
+    return command
+
+
+for _preset in PRESETS:
+    app.command(_preset, context_settings=EPISODE_CONTEXT)(_preset_command(_preset))
+
+
+@app.command("run", context_settings=EPISODE_CONTEXT)
+def run_cmd(ctx: typer.Context, multirun: bool = _MULTIRUN, cfg: str | None = _CFG, debug: bool = _DEBUG) -> None:
+    """Run any episode composed from the config groups (features, scenario, controller, gains, fuzzy,
+    estimator, robot, camera, target, record, sim).
+
+    Examples:
+
+      vsrun run scenario=free features=s
+
+      vsrun run 'scenario.obstacles=[{radius:0.06,waypoints:[[0,0.6,-0.5,0.9],[6,0.6,0.5,0.9]]}]'
+    """
+    _launch(None, list(ctx.args), multirun, cfg, debug)
+
+
+@app.command("summarize")
+def summarize_cmd(
+    directory: Path = typer.Argument(..., help="A run directory or a sweep directory."),
+    debug: bool = _DEBUG,
+) -> None:
+    """Write summary.csv and summary.parquet (one row per episode, overrides as columns) and print it.
+
+    Example:
+
+      vsrun summarize outputs/multirun/2026-12-13/10-00-00-000000-case1
+    """
+    from vsrun.runner.summarize import format_table, summarize
+
+    try:
+        table, csv, parquet = summarize(directory)
+    except VsrunError as e:
+        _fail(_one_line(e), debug)
+    typer.echo(format_table(table))
+    typer.echo(f"summary: {csv} {parquet}")
+
+
+@app.command("view")
+def view_cmd(
+    recording: Path = typer.Argument(..., help="A .rrd file written by an episode."),
+    debug: bool = _DEBUG,
+) -> None:
+    """Open the Rerun viewer on a recording (or say how, when this machine has no display).
+
+    Example:
+
+      vsrun view outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
+    """
+    from vsrun.runner.view import open_viewer, verify_recording
+
+    try:
+        verify_recording(recording)
+        open_viewer(recording)
+    except VsrunError as e:
+        _fail(_one_line(e), debug)
 
 
 def main() -> None:

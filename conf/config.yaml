@@ -1,0 +1,38 @@
+# vsrun's primary config. Groups mirror the code's seams; `experiment=case1` presets only override.
+# Every key is typed by vsrun/runner/config.py (schema `vsrun_schema`): unknown keys and wrong types fail.
+defaults:
+  - vsrun_schema
+  - features: s_prime
+  - scenario: free
+  - controller: paper
+  - gains: paper
+  - fuzzy: "off"
+  - estimator: mean
+  - robot: lwr4
+  - camera: default
+  - target: rectangle
+  - record: save
+  - sim: default
+  - _self_
+  - optional experiment: null
+
+experiment_name: run
+seed: 0
+planner: auto   # auto | hold | fuzzy | gradient (auto: fuzzy when fuzzy.enabled, else hold)
+
+metrics:
+  convergence_tol: 1.0e-3
+  relaxed_nu2: 0.5
+
+hydra:
+  run:
+    # Microseconds in the name: two runs never share (and overwrite) a directory.
+    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}-${experiment_name}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}-${experiment_name}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false
+  callbacks:
+    summary:
+      _target_: vsrun.runner.callbacks.SummaryCallback

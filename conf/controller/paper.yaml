@@ -1,0 +1,11 @@
+# Eq. (24) as published. nu1 from the case studies (rho1 = 0.3, rho2 = 0.05, alpha = 7);
+# nu2 is not given in the paper: relax slightly earlier than the repulsion acts (see ControllerParams).
+kind: paper
+nu1: {rho1: 0.3, rho2: 0.05, alpha: 7.0, form: notes}
+nu2: {rho1: 0.35, rho2: 0.10, alpha: 7.0, form: notes}
+v_max: 5.0
+pivot: false
+abandon_threshold: 0.5
+posture_gain: 0.0
+pinv_eps: 0.02
+pinv_lambda_max: 0.05

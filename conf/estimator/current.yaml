@@ -1,0 +1,2 @@
+mode: current
+depth: true

@@ -1,0 +1,2 @@
+mode: desired
+depth: true

@@ -1,0 +1,2 @@
+mode: mean
+depth: true

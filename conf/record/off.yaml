@@ -1,0 +1,2 @@
+mode: "off"
+figures: true

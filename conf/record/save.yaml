@@ -1,0 +1,3 @@
+mode: save
+decimate: 10
+figures: true

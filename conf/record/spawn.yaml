@@ -1,0 +1,3 @@
+mode: spawn
+decimate: 10
+figures: true

@@ -1,0 +1,207 @@
+"""Typed structured configs (registered in Hydra's ConfigStore) and their conversion to run parameters.
+
+Hydra checks types and unknown keys against these dataclasses when composing; :func:`validate`
+adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) and raises
+:class:`vsrun.errors.ConfigError` naming the key, before an episode starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+
+from vsrun.control.law import CONTROLLER_KINDS, ControllerParams, Gains
+from vsrun.control.pinv import DampedPinv
+from vsrun.errors import ConfigError
+from vsrun.safety.proximity import ProximityParams
+from vsrun.safety.repulsion import RepulsionParams
+
+__all__ = [
+    "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
+    "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "RecordConfig",
+    "SimConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
+    "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
+]
+
+PLANNERS = ("auto", "hold", "fuzzy", "gradient")
+RECORD_MODES = ("off", "save", "spawn", "connect")
+CAMERA_SOURCES = ("model", "image")
+
+
+@dataclass
+class ProximityConfig:
+    rho1: float = 0.3
+    rho2: float = 0.05
+    alpha: float = 7.0
+    form: str = "notes"
+
+
+@dataclass
+class ControllerConfig:
+    kind: str = "paper"
+    nu1: ProximityConfig = field(default_factory=ProximityConfig)
+    nu2: ProximityConfig = field(default_factory=lambda: ProximityConfig(rho1=0.35, rho2=0.10))
+    v_max: float = 5.0
+    pivot: bool = False
+    abandon_threshold: float = 0.5
+    posture_gain: float = 0.0
+    pinv_eps: float = 0.02
+    pinv_lambda_max: float = 0.05
+
+
+@dataclass
+class GainsConfig:
+    gamma1: float = 3.0
+    gamma2: float = 3.0
+
+
+@dataclass
+class FeaturesConfig:
+    name: str = "s_prime"
+
+
+@dataclass
+class EstimatorConfig:
+    mode: str = "mean"
+    depth: str = "true"
+
+
+@dataclass
+class ObstacleConfig:
+    radius: float = 0.06
+    waypoints: list[list[float]] = field(default_factory=list)
+
+
+@dataclass
+class ScenarioConfig:
+    name: str = "free"
+    duration_s: float = 10.0
+    obstacles: list[ObstacleConfig] = field(default_factory=list)
+
+
+@dataclass
+class RobotConfig:
+    name: str = "lwr4"
+    model: str = "lwr4.xml"
+    q_des: list[float] = field(default_factory=list)
+    q_init: list[float] = field(default_factory=list)
+
+
+@dataclass
+class CameraConfig:
+    fovy_deg: float = 60.0
+    width: int = 640
+    height: int = 480
+    offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    source: str = "model"  # "model": analytic projection of the corners; "image": rendered frames
+    pixel_noise_std: float = 0.0  # px, Gaussian noise on the measured corners (seeded)
+
+
+@dataclass
+class TargetConfig:
+    width: float = 0.16
+    height: float = 0.10
+    center: list[float] = field(default_factory=lambda: [0.6, 0.0, 0.3])
+    yaw_deg: float = 0.0
+    depth_des: float = 0.2422
+
+
+@dataclass
+class RecordConfig:
+    mode: str = "save"
+    decimate: int = 10  # 3-D entities every `decimate` control steps; scalars at full rate
+    url: str = "rerun+http://127.0.0.1:9876/proxy"
+    figures: bool = True
+
+
+@dataclass
+class SimConfig:
+    physics_dt: float = 0.001
+    control_rate_hz: float = 100.0
+
+
+@dataclass
+class MetricsConfig:
+    convergence_tol: float = 1e-3
+    relaxed_nu2: float = 0.5
+
+
+@dataclass
+class VsrunConfig:
+    experiment_name: str = "run"
+    seed: int = 0
+    planner: str = "auto"  # auto: the fuzzy planner when fuzzy.enabled, else hold
+    features: FeaturesConfig = field(default_factory=FeaturesConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
+
+
+def register_configs() -> None:
+    ConfigStore.instance().store(name="vsrun_schema", node=VsrunConfig)
+
+
+def _proximity(cfg: Any, key: str) -> ProximityParams:
+    try:
+        return ProximityParams(rho1=float(cfg.rho1), rho2=float(cfg.rho2), alpha=float(cfg.alpha), form=cfg.form)
+    except ConfigError as e:
+        raise ConfigError(f"{key}: {str(e).removeprefix('proximity: ').removeprefix('proximity.')}") from None
+
+
+def controller_params(cfg: Any) -> ControllerParams:
+    """ControllerParams from the composed config (``controller`` and ``gains`` nodes)."""
+    c = cfg.controller
+    if c.kind not in CONTROLLER_KINDS:
+        raise ConfigError(f"controller.kind: unknown controller {c.kind!r} (valid: {', '.join(CONTROLLER_KINDS)})")
+    gains = Gains(gamma1=float(cfg.gains.gamma1), gamma2=float(cfg.gains.gamma2))
+    return ControllerParams(
+        kind=c.kind, gains=gains, nu1=_proximity(c.nu1, "controller.nu1"), nu2=_proximity(c.nu2, "controller.nu2"),
+        repulsion=RepulsionParams(v_max=float(c.v_max), pivot=bool(c.pivot)),
+        abandon_threshold=float(c.abandon_threshold), posture_gain=float(c.posture_gain),
+        pinv=DampedPinv(eps=float(c.pinv_eps), lambda_max=float(c.pinv_lambda_max)),
+    )
+
+
+def _check(cond: bool, key: str, msg: str) -> None:
+    if not cond:
+        raise ConfigError(f"{key}: {msg}")
+
+
+def validate(cfg: Any) -> None:
+    """Every check that the schema's types cannot express; raises ConfigError naming the key."""
+    from vsrun.vision.features import FEATURE_SET_NAMES
+
+    _check(cfg.features.name in FEATURE_SET_NAMES, "features.name",
+           f"unknown feature set {cfg.features.name!r} (valid: {', '.join(FEATURE_SET_NAMES)})")
+    _check(cfg.planner in PLANNERS, "planner", f"unknown planner {cfg.planner!r} (valid: {', '.join(PLANNERS)})")
+    _check(cfg.record.mode in RECORD_MODES, "record.mode",
+           f"unknown mode {cfg.record.mode!r} (valid: {', '.join(RECORD_MODES)})")
+    _check(cfg.record.decimate >= 1, "record.decimate", f"must be >= 1, got {cfg.record.decimate}")
+    _check(cfg.camera.source in CAMERA_SOURCES, "camera.source",
+           f"unknown source {cfg.camera.source!r} (valid: {', '.join(CAMERA_SOURCES)})")
+    _check(0.0 < cfg.camera.fovy_deg < 170.0, "camera.fovy_deg", f"must be in (0, 170), got {cfg.camera.fovy_deg}")
+    _check(cfg.camera.width > 0 and cfg.camera.height > 0, "camera.width/height", "must be positive")
+    _check(cfg.camera.pixel_noise_std >= 0.0, "camera.pixel_noise_std", "must be >= 0")
+    _check(len(cfg.camera.offset) == 3, "camera.offset", "needs 3 numbers (m, flange frame)")
+    _check(cfg.scenario.duration_s > 0.0, "scenario.duration_s", f"must be positive, got {cfg.scenario.duration_s}")
+    _check(cfg.sim.physics_dt > 0.0, "sim.physics_dt", f"must be positive, got {cfg.sim.physics_dt}")
+    _check(cfg.sim.control_rate_hz > 0.0, "sim.control_rate_hz", "must be positive")
+    ratio = 1.0 / (cfg.sim.control_rate_hz * cfg.sim.physics_dt)
+    _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz",
+           f"the control period must be a whole number of physics steps (got {ratio:g})")
+    _check(cfg.target.depth_des > 0.0, "target.depth_des", "must be positive")
+    _check(cfg.target.width > 0.0 and cfg.target.height > 0.0, "target.width/height", "must be positive")
+    _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
+    for key in ("q_des", "q_init"):
+        _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")
+    controller_params(cfg)

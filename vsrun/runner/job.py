@@ -1,0 +1,85 @@
+"""One Hydra job: validate the composed config, run the episode, write its outputs atomically.
+
+Inside a sweep a failing job never raises (Hydra would stop the basic launcher and skip the summary):
+its ``metrics.json`` records status ``error`` with the reason and the other jobs go on. A single run
+re-raises, so the CLI prints one line and exits non-zero.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from omegaconf import OmegaConf
+
+from vsrun.runner.io import atomic_write_json, atomic_write_text
+
+__all__ = ["run_job", "write_outputs", "LAST_RESULT"]
+
+# The last job's metrics in this process, read by the CLI to set its exit code (single runs).
+LAST_RESULT: dict[str, Any] = {}
+
+
+def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
+    """config.yaml, metrics.json, timeseries.parquet, recording.rrd, figures/*.png; returns timings (s)."""
+    from vsrun.runner.figures import write_figures
+    from vsrun.runner.record import write_recording
+    from vsrun.runner.tables import write_timeseries
+
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    atomic_write_json(out / "metrics.json", result.metrics)
+    t0 = time.perf_counter()
+    write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet")
+    timings["parquet_s"] = time.perf_counter() - t0
+    if cfg.record.mode != "off":
+        t0 = time.perf_counter()
+        write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=cfg.record.decimate,
+                        mode=cfg.record.mode, url=cfg.record.url)
+        timings["recording_s"] = time.perf_counter() - t0
+    if cfg.record.figures:
+        t0 = time.perf_counter()
+        write_figures(result.timeseries, result.scene, out / "figures")
+        timings["figures_s"] = time.perf_counter() - t0
+    return timings
+
+
+def run_job(cfg: Any) -> dict[str, Any]:
+    from vsrun.runner.config import validate
+    from vsrun.runner.episode import run_episode
+
+    hc = HydraConfig.get()
+    out = Path(hc.runtime.output_dir)
+    sweeping = hc.mode == RunMode.MULTIRUN
+    LAST_RESULT.clear()
+    try:
+        validate(cfg)
+        t0 = time.perf_counter()
+        result = run_episode(cfg)
+        wall = time.perf_counter() - t0
+        timings = write_outputs(result, cfg, out)
+        timings["episode_s"] = wall
+        # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
+        atomic_write_json(out / "timing.json", timings)
+        metrics = result.metrics
+    except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; single runs see it
+        if not sweeping:
+            raise
+        metrics = {"status": "error", "reason": f"{type(e).__name__}: {e}"}
+        atomic_write_json(out / "metrics.json", metrics)
+    LAST_RESULT.update(metrics)
+    LAST_RESULT["output_dir"] = str(out)
+    if not sweeping:
+        _print_headline(out, metrics)
+    return metrics
+
+
+def _print_headline(out: Path, m: dict[str, Any]) -> None:
+    keys = ("status", "final_error", "convergence_time_s", "min_distance_m", "relaxed_time_s", "resume_time_s")
+    print(json.dumps({k: m.get(k) for k in keys}))
+    print(f"outputs: {out}")

@@ -1,0 +1,98 @@
+"""Episode metrics: one flat, JSON-ready dict per episode, computed from the logged timeseries.
+
+Key names are part of the public interface (metrics tables, sweeps): see ``METRIC_KEYS``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vsrun.runner.timeseries import Timeseries
+
+__all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
+
+STATUSES = ("converged", "timeout", "lost_features", "collision", "diverged")
+
+METRIC_KEYS = (
+    "status", "reason", "final_error", "converged", "convergence_time_s", "min_distance_m",
+    "safety_violated", "features_left_fov", "min_fov_margin_px", "relaxed_time_s", "resume_time_s",
+    "peak_speed_ratio", "min_joint_limit_margin_rad", "duration_s", "steps", "interaction_start_s",
+    "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "final_posture_error_rad",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class MetricSettings:
+    convergence_tol: float = 1e-3  # on ||s - s_des||
+    relaxed_nu2: float = 0.5  # "relaxed" means nu2 above this
+    safety_distance_m: float = 0.05  # rho2 of nu1: the distance that must never be crossed
+
+
+def convergence_time(t: np.ndarray, error: np.ndarray, tol: float) -> float | None:
+    """First time after which the error stays within ``tol`` to the end, or None."""
+    if error.size == 0 or error[-1] > tol:
+        return None
+    outside = np.flatnonzero(error > tol)
+    return float(t[0]) if outside.size == 0 else float(t[outside[-1] + 1])
+
+
+def _none_if_nan(x: float) -> float | None:
+    return None if not np.isfinite(x) else float(x)
+
+
+def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
+                    q_posture: np.ndarray, camera_depth: np.ndarray, settings: MetricSettings,
+                    early_status: str | None = None, early_reason: str = "") -> dict:
+    """Metrics of a finished (or stopped) episode; ``camera_depth`` (T,) is the target depth per step."""
+    ts = ts.trimmed()
+    t = ts.t
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    err = ts.feature_error
+    tol = settings.convergence_tol
+    t_conv = convergence_time(t, err, tol)
+    relaxed = ts.nu2 > settings.relaxed_nu2
+    idx = np.flatnonzero(relaxed)
+    t_start = float(t[idx[0]]) if idx.size else None
+    t_end = float(t[idx[-1]]) if idx.size else None
+    resume = None
+    if t_end is not None and t_conv is not None:
+        resume = max(0.0, t_conv - t_end)
+    finite = np.isfinite(ts.distance)
+    min_dist = float(np.min(ts.distance[finite])) if finite.any() else None
+    min_link = int(ts.control_link[finite][np.argmin(ts.distance[finite])]) if finite.any() else None
+    margin_q = np.minimum(ts.q - q_min, q_max - ts.q)
+    retraction = None
+    if idx.size:
+        retraction = float(np.max(camera_depth[idx[0]: idx[-1] + 1]) - camera_depth[idx[0]])
+
+    if early_status is not None:
+        status, reason = early_status, early_reason
+    elif t_conv is not None:
+        status, reason = "converged", f"||s - s_des|| <= {tol:g} from t = {t_conv:.3f} s"
+    else:
+        status = "timeout"
+        reason = f"||s - s_des|| = {err[-1]:.3g} > {tol:g} at the end" if err.size else "no step ran"
+    return {
+        "status": status,
+        "reason": reason,
+        "final_error": _none_if_nan(float(err[-1])) if err.size else None,
+        "converged": status == "converged",
+        "convergence_time_s": t_conv,
+        "min_distance_m": min_dist,
+        "safety_violated": bool(min_dist is not None and min_dist < settings.safety_distance_m),
+        "features_left_fov": bool(np.any(ts.fov_margin_px < 0.0)),
+        "min_fov_margin_px": float(np.min(ts.fov_margin_px)) if ts.n else None,
+        "relaxed_time_s": float(np.count_nonzero(relaxed) * dt),
+        "resume_time_s": resume,
+        "peak_speed_ratio": float(np.max(np.abs(ts.qd) / qd_max)) if ts.n else 0.0,
+        "min_joint_limit_margin_rad": float(np.min(margin_q)) if ts.n else None,
+        "duration_s": float(t[-1] + dt) if t.size else 0.0,
+        "steps": int(ts.n),
+        "interaction_start_s": t_start,
+        "interaction_end_s": t_end,
+        "min_distance_link": min_link,
+        "max_camera_retraction_m": retraction,
+        "final_posture_error_rad": float(np.linalg.norm(ts.q[-1] - q_posture)) if ts.n else None,
+    }
