@@ -1,0 +1,110 @@
+"""Pinhole camera: projection to normalised image coordinates, pixels, field of view, eq. (3).
+
+Conventions (ARCHITECTURE.md): camera frame x right, y down, z along the optical axis; normalised
+coordinates x = X/Z, y = Y/Z; pixel coordinates are continuous, pixel ``i`` spans ``[i, i + 1)`` so its
+centre is at ``i + 0.5``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vsrun.errors import FeatureError
+
+__all__ = ["PinholeCamera", "point_interaction_matrix"]
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    """Intrinsics of an ideal pinhole camera (focal lengths and principal point in pixels)."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    @classmethod
+    def from_fovy(cls, fovy_deg: float, width: int, height: int) -> PinholeCamera:
+        """MuJoCo's convention: ``fovy`` is the vertical field of view, pixels are square and the
+        principal point is the image centre, so f = (height/2) / tan(fovy/2)."""
+        if not (0.0 < fovy_deg < 180.0) or width <= 0 or height <= 0:
+            raise FeatureError(f"invalid camera: fovy={fovy_deg} deg, size={width}x{height}")
+        f = 0.5 * height / math.tan(math.radians(fovy_deg) / 2.0)
+        return cls(fx=f, fy=f, cx=width / 2.0, cy=height / 2.0, width=int(width), height=int(height))
+
+    def project(self, points_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Camera-frame points (N, 3) → normalised coordinates (N, 2) and depths Z (N,)."""
+        p = np.asarray(points_cam, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise FeatureError(f"points_cam must have shape (N, 3), got {p.shape}")
+        Z = p[:, 2]
+        if not np.all(Z > 0.0):
+            raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
+        return p[:, :2] / Z[:, None], Z.copy()
+
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        """Normalised coordinates (N, 2) → continuous pixel coordinates (u, v) (N, 2)."""
+        xy = np.asarray(xy, dtype=float)
+        return np.column_stack((self.fx * xy[:, 0] + self.cx, self.fy * xy[:, 1] + self.cy))
+
+    def to_normalized(self, uv: np.ndarray) -> np.ndarray:
+        """Continuous pixel coordinates (N, 2) → normalised coordinates (N, 2)."""
+        uv = np.asarray(uv, dtype=float)
+        return np.column_stack(((uv[:, 0] - self.cx) / self.fx, (uv[:, 1] - self.cy) / self.fy))
+
+    def fov_margin_px(self, xy: np.ndarray) -> float:
+        """Smallest signed distance (pixels) of any point to the image border; negative when a point
+        is outside the image."""
+        uv = self.to_pixels(xy)
+        return float(
+            min(
+                uv[:, 0].min(),
+                self.width - uv[:, 0].max(),
+                uv[:, 1].min(),
+                self.height - uv[:, 1].max(),
+            )
+        )
+
+    def in_view(self, xy: np.ndarray, margin_px: float = 0.0) -> bool:
+        """True when every point is inside the image with at least ``margin_px`` pixels to spare."""
+        return self.fov_margin_px(xy) >= margin_px
+
+
+def point_interaction_matrix(xy: np.ndarray, Z: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Interaction matrix of N image points, eq. (3), stacked per point (rows 2k, 2k+1 = x_k, y_k):
+
+        L_x = [−1/Z, 0, x/Z, x y, −(1 + x²), y],  L_y = [0, −1/Z, y/Z, 1 + y², −x y, −x].
+
+    Deviation: the paper prints −x y as the ω_x entry of L_x; a moving pinhole camera gives +x y (as in
+    Chaumette 2004), which the finite-difference tests confirm and eq. (30)'s s_x row needs.
+
+    ``out`` (2N, 6), when given, is filled in place and returned (the control loop's hot path).
+    Inputs are not validated here: callers (``moments``, ``features``) have already done it.
+    """
+    x = xy[:, 0]
+    y = xy[:, 1]
+    if out is None:
+        out = np.empty((2 * x.shape[0], 6))
+    rx = out[0::2]
+    ry = out[1::2]
+    # Strided column views and ufunc ``out=`` keep this free of temporaries.
+    np.divide(-1.0, Z, out=rx[:, 0])
+    rx[:, 1] = 0.0
+    np.divide(x, Z, out=rx[:, 2])
+    np.multiply(x, y, out=rx[:, 3])
+    np.multiply(x, x, out=rx[:, 4])
+    np.subtract(-1.0, rx[:, 4], out=rx[:, 4])
+    rx[:, 5] = y
+    ry[:, 0] = 0.0
+    ry[:, 1] = rx[:, 0]
+    np.divide(y, Z, out=ry[:, 2])
+    np.multiply(y, y, out=ry[:, 3])
+    ry[:, 3] += 1.0
+    np.negative(rx[:, 3], out=ry[:, 4])
+    np.negative(x, out=ry[:, 5])
+    return out

@@ -1,0 +1,69 @@
+"""Estimated interaction matrix L̂ of eq. (29) (and its kept partition L̂1, eq. 23).
+
+``mode``: "desired" L̂ = L|s=s_des (constant), "current" L̂ = L(t), "mean" L̂ = ½ (L|s=s_des + L(t))
+(eq. 29). ``depth`` says which depths enter L(t): "true" (the measured ones), "desired" (every point at
+the desired depth z_des, the usual IBVS approximation of section II.A), "plane" (a plane estimate
+1/Z = A x + B y + C given by the caller, e.g. from an observer).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vsrun.errors import ConfigError
+from vsrun.vision.features import FeatureSet, FeatureValue
+
+__all__ = ["InteractionEstimator", "ESTIMATOR_MODES", "DEPTH_SOURCES"]
+
+ESTIMATOR_MODES: tuple[str, ...] = ("desired", "current", "mean")
+DEPTH_SOURCES: tuple[str, ...] = ("true", "desired", "plane")
+
+
+def _choice(kind: str, value: object, valid: tuple[str, ...]) -> str:
+    if value not in valid:
+        raise ConfigError(f"unknown {kind} {value!r}; valid: {', '.join(valid)}")
+    return str(value)
+
+
+class InteractionEstimator:
+    """L̂ of eq. (29) for one feature set, desired value and depth source."""
+
+    def __init__(
+        self, feature_set: FeatureSet, mode: str, depth: str, desired: FeatureValue, z_des: float
+    ) -> None:
+        self.feature_set = feature_set
+        self.mode = _choice("interaction estimator mode", mode, ESTIMATOR_MODES)
+        self.depth = _choice("interaction depth source", depth, DEPTH_SOURCES)
+        if not (isinstance(z_des, int | float) and math.isfinite(z_des) and z_des > 0.0):
+            raise ConfigError(f"z_des must be a positive finite depth, got {z_des!r}")
+        self.desired = desired
+        self.z_des = float(z_des)
+
+    def _current(
+        self, current: FeatureValue, points: np.ndarray, depths: np.ndarray, plane: np.ndarray | None
+    ) -> FeatureValue:
+        """L(t) with the configured depths; ``current`` is assumed computed with the true depths."""
+        if self.depth == "true":
+            return current
+        if self.depth == "desired":
+            return self.feature_set.evaluate(points=points, depths=np.full(len(points), self.z_des))
+        if plane is None:
+            raise ConfigError("depth source 'plane' needs a plane estimate (A, B, C)")
+        return self.feature_set.evaluate(points=points, plane=plane)
+
+    def estimate(
+        self,
+        current: FeatureValue,
+        points: np.ndarray,
+        depths: np.ndarray,
+        plane: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(L̂ (n, 6), L̂1 (k, 6)) at the current image ``points`` (N, 2) with true ``depths`` (N,)."""
+        if self.mode == "desired":
+            return self.desired.L, self.desired.L1
+        now = self._current(current, points, depths, plane)
+        if self.mode == "current":
+            return now.L, now.L1
+        return 0.5 * (self.desired.L + now.L), 0.5 * (self.desired.L1 + now.L1)

@@ -1,0 +1,379 @@
+"""Moment-based visual features, their 1×6 interaction rows, and the paper's feature sets.
+
+Every row is analytic: ∂feature/∂μ · L_μ (chain rule through :mod:`vsrun.vision.moments`), never a
+finite difference. Feature sets (section III.D, eq. 23):
+
+- ``s``       = (x_m, y_m, μ02, μ20, p_x, p_y), kept s1 = first 4, variance at (2, 3) of s1;
+- ``s_prime`` = (x_m, y_m, μ20 + μ02, s_x, s_y, α), kept s1 = first 3, variance at (2,);
+- ``points``  = the stacked (x_k, y_k) of eq. (3); kept task (x_m, y_m, σ²_x, σ²_y) of eqs. (12)–(17),
+  L1 = J_mv L_points, variance at (2, 3).
+
+Deviations from the printed paper (see /work/shared/paper/NOTES.md, checked against eq. 30):
+
+- I3 = μ20 + μ02 (Tahri & Chaumette 2005, ViSP) instead of the printed μ20 − μ02 of eq. (18); with the
+  printed sign p_x = 1 at the goal of eq. (30) instead of 0.
+- Eq. (19) p_y = a I2 / I3³ with a = μ20 + μ02 for discrete points (ViSP) where the paper writes m00;
+  a = m00 for dense regions. The same ``a`` normalises K in s_x, s_y.
+- Rows 4–5 of ``s_prime`` are the symmetric-object features s_x, s_y of Chaumette 2004 / Tahri &
+  Chaumette 2005 (what eq. 30 shows), not the p_x, p_y printed in the definition of s'.
+- The moments of ``s`` and ``s_prime`` are the unnormalised sums of eqs. (7)–(8) (eq. 30's 0.607 is
+  μ20 + μ02 over 4 corners); only the ``points`` kept task uses the 1/N variance of eq. (14).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from vsrun.errors import FeatureError
+from vsrun.vision.camera import point_interaction_matrix
+from vsrun.vision.moments import (
+    Moments,
+    check_depths,
+    check_plane,
+    check_points,
+    plane_depths,
+    point_moments,
+    polygon_moments,
+)
+
+__all__ = [
+    "FeatureValue",
+    "FeatureSet",
+    "FEATURE_SET_NAMES",
+    "get_feature_set",
+    "evaluate",
+    "object_moments",
+    "centroid",
+    "second_moments",
+    "area",
+    "orientation",
+    "invariants",
+    "px_py",
+    "sx_sy",
+    "normaliser",
+    "centroid_jacobian",
+    "variance_jacobian",
+    "variance_task",
+]
+
+# A feature block maps moments to (values (k,), rows (k, 6)).
+Block = Callable[[Moments], tuple[np.ndarray, np.ndarray]]
+
+_ORDER = 3  # features use moments of order ≤ 3 (dense rows internally need order 4)
+_COLLINEAR_TOL = 1e-10  # det(μ2) / (μ20 + μ02)² below this: points on a line
+_AREA_TOL = 1e-12  # m00 / extent² below this: zero-area polygon
+_I1_TOL = 1e-8  # I1 / I3² below this: s_x, s_y undefined (square-like object)
+
+
+@dataclass(frozen=True)
+class FeatureValue:
+    """Features s (n,) with interaction matrix L (n, 6) (eq. 2) and the kept partition s1, L1 (eq. 23)."""
+
+    s: np.ndarray
+    L: np.ndarray
+    names: tuple[str, ...]
+    s1: np.ndarray
+    L1: np.ndarray
+    names1: tuple[str, ...]
+
+
+# ---------------------------------------------------------------------------------------------------
+# feature blocks (values and analytic rows)
+
+
+def centroid(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """(x_m, y_m) = (m10, m01)/m00, eq. (11); rows (L_m10 − x_m L_m00)/m00."""
+    m00 = mom.m[0, 0]
+    xm, ym = mom.m[1, 0] / m00, mom.m[0, 1] / m00
+    L = mom.L_m
+    rows = np.stack(((L[1, 0] - xm * L[0, 0]) / m00, (L[0, 1] - ym * L[0, 0]) / m00))
+    return np.array([xm, ym]), rows
+
+
+def second_moments(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """(μ02, μ20), eqs. (6), (8) — the order of ``s``."""
+    return np.array([mom.mu[0, 2], mom.mu[2, 0]]), np.stack((mom.L_mu[0, 2], mom.L_mu[2, 0]))
+
+
+def area(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """a = μ20 + μ02, the third feature of ``s_prime`` (0.607 in eq. 30)."""
+    return np.array([mom.mu[2, 0] + mom.mu[0, 2]]), (mom.L_mu[2, 0] + mom.L_mu[0, 2])[None, :]
+
+
+def normaliser(mom: Moments) -> tuple[float, np.ndarray]:
+    """``a`` of eq. (19) and of K in s_x, s_y: μ20 + μ02 for discrete points (ViSP), m00 for dense."""
+    if mom.discrete:
+        return float(mom.mu[2, 0] + mom.mu[0, 2]), mom.L_mu[2, 0] + mom.L_mu[0, 2]
+    return float(mom.m[0, 0]), mom.L_m[0, 0]
+
+
+def _cs(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """(c1, s1, c2, s2) = (μ20 − μ02, 2μ11, μ03 − 3μ21, μ30 − 3μ12) and their rows (linear in μ)."""
+    mu, L = mom.mu, mom.L_mu
+    vals = np.array(
+        [mu[2, 0] - mu[0, 2], 2.0 * mu[1, 1], mu[0, 3] - 3.0 * mu[2, 1], mu[3, 0] - 3.0 * mu[1, 2]]
+    )
+    rows = np.stack((L[2, 0] - L[0, 2], 2.0 * L[1, 1], L[0, 3] - 3.0 * L[2, 1], L[3, 0] - 3.0 * L[1, 2]))
+    return vals, rows
+
+
+def orientation(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """α = ½ atan2(2μ11, μ20 − μ02) (section II.B); dα = ½ (c1 ds1 − s1 dc1)/(c1² + s1²)."""
+    (c1, s1, _, _), R = _cs(mom)
+    row = 0.5 * (c1 * R[1] - s1 * R[0]) / (c1 * c1 + s1 * s1)
+    return np.array([0.5 * np.arctan2(s1, c1)]), row[None, :]
+
+
+def invariants(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """(I1, I2, I3) of eq. (18) with I3 = μ20 + μ02 (Tahri & Chaumette 2005; the paper prints μ20 − μ02)."""
+    (c1, s1, c2, s2), R = _cs(mom)
+    (I3,), (R3,) = area(mom)
+    vals = np.array([c1 * c1 + s1 * s1, c2 * c2 + s2 * s2, I3])
+    rows = np.stack((2.0 * (c1 * R[0] + s1 * R[1]), 2.0 * (c2 * R[2] + s2 * R[3]), R3))
+    return vals, rows
+
+
+def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """p_x = I1/I3², p_y = a I2/I3³, eq. (19) (a: see :func:`normaliser`)."""
+    (I1, I2, I3), (R1, R2, R3) = invariants(mom)
+    a, Ra = normaliser(mom)
+    px = I1 / I3**2
+    py = a * I2 / I3**3
+    rows = np.stack((R1 / I3**2 - 2.0 * px * R3 / I3, (I2 * Ra + a * R2) / I3**3 - 3.0 * py * R3 / I3))
+    return np.array([px, py]), rows
+
+
+def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetric-object features of Chaumette 2004 / Tahri & Chaumette 2005 (rows 4–5 of eq. 30):
+    c3 = c1² − s1², s3 = 2 s1 c1, K = I1 I3^(3/2) / sqrt(a),
+    s_x = (c2 c3 + s2 s3)/K, s_y = (s2 c3 − c2 s3)/K.  Undefined when I1 ≈ 0 (e.g. a square)."""
+    (c1, s1, c2, s2), (Rc1, Rs1, Rc2, Rs2) = _cs(mom)
+    (I3,), (R3,) = area(mom)
+    a, Ra = normaliser(mom)
+    I1 = c1 * c1 + s1 * s1
+    if I1 <= _I1_TOL * I3 * I3:
+        raise FeatureError(
+            "s_x, s_y undefined: I1 = (mu20 - mu02)^2 + 4 mu11^2 ~ 0 (square-like object); use set 's'"
+        )
+    c3, s3 = c1 * c1 - s1 * s1, 2.0 * s1 * c1
+    Rc3 = 2.0 * (c1 * Rc1 - s1 * Rs1)
+    Rs3 = 2.0 * (s1 * Rc1 + c1 * Rs1)
+    RI1 = 2.0 * (c1 * Rc1 + s1 * Rs1)
+    K = I1 * I3**1.5 / np.sqrt(a)
+    RK_over_K = RI1 / I1 + 1.5 * R3 / I3 - 0.5 * Ra / a
+    sx = (c2 * c3 + s2 * s3) / K
+    sy = (s2 * c3 - c2 * s3) / K
+    Rsx = (c3 * Rc2 + c2 * Rc3 + s3 * Rs2 + s2 * Rs3) / K - sx * RK_over_K
+    Rsy = (c3 * Rs2 + s2 * Rc3 - s3 * Rc2 - c2 * Rs3) / K - sy * RK_over_K
+    return np.array([sx, sy]), np.stack((Rsx, Rsy))
+
+
+# ---------------------------------------------------------------------------------------------------
+# eqs. (12)–(17): centroid and variance of N points as functions of the stacked coordinates
+
+
+def centroid_jacobian(n: int) -> np.ndarray:
+    """J_m = (1/N) [I2, …, I2] (2 × 2N), eq. (13)."""
+    return np.tile(np.eye(2), (1, n)) / n
+
+
+def variance_jacobian(xy: np.ndarray) -> np.ndarray:
+    """J_v (2 × 2N) of eq. (15): (2/N) diag blocks (x_k − x_m, y_k − y_m)."""
+    n = xy.shape[0]
+    d = xy - xy.mean(axis=0)
+    J = np.zeros((2, 2 * n))
+    J[0, 0::2] = d[:, 0]
+    J[1, 1::2] = d[:, 1]
+    return J * (2.0 / n)
+
+
+def variance_task(xy: np.ndarray) -> np.ndarray:
+    """s_v = (1/N) Σ ((x_k − x_m)², (y_k − y_m)²) = (μ20, μ02)/m00, eq. (14)."""
+    d = xy - xy.mean(axis=0)
+    return (d * d).mean(axis=0)
+
+
+# ---------------------------------------------------------------------------------------------------
+# input handling
+
+
+def _check_depth_source(depths: object, plane: object) -> None:
+    if (depths is None) == (plane is None):
+        raise FeatureError("discrete points need exactly one of depths (N,) or plane (A, B, C)")
+
+
+def object_moments(
+    points: np.ndarray | None = None,
+    depths: np.ndarray | None = None,
+    polygon: np.ndarray | None = None,
+    plane: np.ndarray | None = None,
+    order: int = _ORDER,
+) -> Moments:
+    """Moments with rows of the object described by the :func:`evaluate` arguments, after rejecting
+    degenerate input (too few points, zero area, collinear points)."""
+    if (points is None) == (polygon is None):
+        raise FeatureError("give exactly one of points (discrete object) or polygon (dense object)")
+    if points is not None:
+        _check_depth_source(depths, plane)
+        xy = check_points(points)
+        mom = point_moments(xy, depths, plane, order)
+    else:
+        if depths is not None:
+            raise FeatureError("a dense polygon takes a plane (A, B, C), not per-point depths")
+        if plane is None:
+            raise FeatureError("a dense polygon needs its plane (A, B, C) for the interaction matrix")
+        v = check_points(polygon, "polygon vertices")
+        mom = polygon_moments(v, plane, order)
+        extent = float(np.ptp(v, axis=0).max()) ** 2
+        if mom.m[0, 0] <= _AREA_TOL * extent:
+            raise FeatureError("polygon has zero area")
+    mu = mom.mu
+    spread = mu[2, 0] + mu[0, 2]
+    if mu[2, 0] * mu[0, 2] - mu[1, 1] ** 2 <= _COLLINEAR_TOL * spread * spread:
+        raise FeatureError("points are collinear or coincident (second-order moments singular)")
+    return mom
+
+
+# ---------------------------------------------------------------------------------------------------
+# feature sets
+
+
+class FeatureSet:
+    """A named feature vector with its kept partition (eq. 23); see :func:`get_feature_set`."""
+
+    name: str
+    kept_names: tuple[str, ...]
+    variance_index: tuple[int, ...]
+
+    def names(self, n_points: int = 4) -> tuple[str, ...]:
+        """Feature names (``n_points`` matters only for ``points``)."""
+        raise NotImplementedError
+
+    def evaluate(
+        self,
+        points: np.ndarray | None = None,
+        depths: np.ndarray | None = None,
+        polygon: np.ndarray | None = None,
+        plane: np.ndarray | None = None,
+    ) -> FeatureValue:
+        """Features and interaction matrices; arguments as for :func:`evaluate`."""
+        raise NotImplementedError
+
+
+class _MomentSet(FeatureSet):
+    """Six moment features built from blocks; the first ``n_kept`` are s1 (eq. 23)."""
+
+    def __init__(
+        self,
+        name: str,
+        blocks: tuple[tuple[Block, tuple[str, ...]], ...],
+        n_kept: int,
+        variance_index: tuple[int, ...],
+    ) -> None:
+        self.name = name
+        self._blocks = tuple(b for b, _ in blocks)
+        self._names = tuple(n for _, ns in blocks for n in ns)
+        self._n_kept = n_kept
+        self.kept_names = self._names[:n_kept]
+        self.variance_index = variance_index
+
+    def names(self, n_points: int = 4) -> tuple[str, ...]:
+        return self._names
+
+    def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        mom = object_moments(points, depths, polygon, plane)
+        parts = [block(mom) for block in self._blocks]
+        s = np.concatenate([v for v, _ in parts])
+        L = np.concatenate([r for _, r in parts])
+        k = self._n_kept
+        return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)
+
+
+@lru_cache(maxsize=64)
+def _point_names(n: int) -> tuple[str, ...]:
+    return tuple(f"{c}_{k}" for k in range(1, n + 1) for c in ("x", "y"))
+
+
+class _PointSet(FeatureSet):
+    """Stacked image points, eq. (3); kept task centroid + variance, eqs. (12)–(17)."""
+
+    def __init__(self) -> None:
+        self.name = "points"
+        self.kept_names = ("x_m", "y_m", "var_x", "var_y")
+        self.variance_index = (2, 3)
+
+    def names(self, n_points: int = 4) -> tuple[str, ...]:
+        return _point_names(n_points)
+
+    def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        if polygon is not None or points is None:
+            raise FeatureError("feature set 'points' needs discrete points, not a polygon")
+        _check_depth_source(depths, plane)
+        xy = check_points(points)
+        n = xy.shape[0]
+        Z = check_depths(depths, n) if plane is None else plane_depths(xy, check_plane(plane))
+        d = xy - xy.mean(axis=0)
+        if np.linalg.det(d.T @ d) <= _COLLINEAR_TOL * float((d * d).sum()) ** 2:
+            raise FeatureError("points are collinear or coincident (J_v of eq. 15 singular)")
+        L = point_interaction_matrix(xy, Z)
+        J_mv = np.vstack((centroid_jacobian(n), variance_jacobian(xy)))  # eq. (17)
+        s1 = np.concatenate((xy.mean(axis=0), variance_task(xy)))
+        return FeatureValue(xy.ravel(), L, _point_names(n), s1, J_mv @ L, self.kept_names)
+
+
+_SETS: dict[str, FeatureSet] = {
+    fs.name: fs
+    for fs in (
+        _MomentSet(
+            "s",
+            ((centroid, ("x_m", "y_m")), (second_moments, ("mu02", "mu20")), (px_py, ("p_x", "p_y"))),
+            n_kept=4,
+            variance_index=(2, 3),
+        ),
+        _MomentSet(
+            "s_prime",
+            (
+                (centroid, ("x_m", "y_m")),
+                (area, ("a",)),
+                (sx_sy, ("s_x", "s_y")),
+                (orientation, ("alpha",)),
+            ),
+            n_kept=3,
+            variance_index=(2,),
+        ),
+        _PointSet(),
+    )
+}
+
+FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)
+
+
+def get_feature_set(name: str) -> FeatureSet:
+    """The feature set called ``name`` (one of :data:`FEATURE_SET_NAMES`)."""
+    try:
+        return _SETS[name]
+    except (KeyError, TypeError):
+        raise FeatureError(
+            f"unknown feature set {name!r}; valid: {', '.join(FEATURE_SET_NAMES)}"
+        ) from None
+
+
+def evaluate(
+    name: str,
+    *,
+    points: np.ndarray | None = None,
+    depths: np.ndarray | None = None,
+    polygon: np.ndarray | None = None,
+    plane: np.ndarray | None = None,
+) -> FeatureValue:
+    """Evaluate feature set ``name``.
+
+    ``points`` (N, 2) normalised + ``depths`` (N,): discrete object; ``points`` + ``plane`` (A, B, C):
+    discrete points on the plane 1/Z = A x + B y + C; ``polygon`` (N, 2) vertices + ``plane``: dense
+    object. Degenerate input raises :class:`vsrun.errors.FeatureError`.
+    """
+    return get_feature_set(name).evaluate(points=points, depths=depths, polygon=polygon, plane=plane)
