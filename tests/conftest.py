@@ -7,8 +7,8 @@ import pytest
 
 from vsrun.runner.timeseries import SceneInfo, Timeseries
 
-FEATURES = ["x_m", "y_m", "a_n", "r1", "r2", "alpha"]
-KEPT = ["x_m", "y_m", "a_n"]
+FEATURES = ["x_m", "y_m", "mu02", "mu20", "p_x", "p_y"]  # vsrun.vision feature set "s"
+KEPT = ["x_m", "y_m", "mu02", "mu20"]
 
 
 def make_episode(steps: int, dt: float = 1e-3, nq: int = 7, n_obstacles: int = 1,

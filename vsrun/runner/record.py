@@ -27,7 +27,7 @@ import rerun.blueprint as rrb
 
 from vsrun.errors import ConfigError
 from vsrun.runner.io import atomic_path
-from vsrun.runner.tables import feature_groups, image_points_px, rotation_to_quaternion_wxyz
+from vsrun.runner.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 from vsrun.runner.timeseries import SceneInfo, Timeseries
 
 __all__ = ["DEFAULT_DECIMATE", "RecordMode", "blueprint", "write_recording"]
@@ -63,11 +63,6 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimePanel(expanded=True),
         collapse_panels=False,
     )
-
-
-def _frames(n: int, decimate: int) -> np.ndarray:
-    rows = np.arange(0, n, decimate)
-    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
 
 
 def _z_to(direction: np.ndarray) -> np.ndarray:
@@ -148,17 +143,16 @@ def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> No
     ends = ts.t[[0, -1]]
     _send_series(rec, "plots/distance/rho", ends, np.tile([scene.rho1, scene.rho2], (2, 1)), ["ρ1", "ρ2"])
     _send_series(rec, "plots/nu", ts.t, np.stack([ts.nu1, ts.nu2], 1), ["ν1", "ν2"])
-    for group, idx in zip(("centroid", "variance"), feature_groups(scene), strict=True):
-        if idx:
-            names = [scene.feature_names[i] for i in idx]
-            _send_series(rec, f"plots/{group}", ts.t, np.hstack([ts.s[:, idx], ts.s_des[:, idx]]),
-                         names + [f"{name} desired" for name in names])
+    names, s1, s1_des = kept_features(ts, scene)
+    for group, cols in (("centroid", slice(0, 2)), ("variance", slice(2, None))):
+        _send_series(rec, f"plots/{group}", ts.t, np.hstack([s1[:, cols], s1_des[:, cols]]),
+                     names[cols] + [f"{name} desired" for name in names[cols]])
     _send_series(rec, "plots/feature_error", ts.t, ts.feature_error[:, None], ["‖s − s*‖"])
     _send_series(rec, "plots/joint_speeds", ts.t, ts.qd, [f"q̇_{j + 1}" for j in range(ts.qd.shape[1])])
 
 
 def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int) -> None:
-    _send_scene(rec, ts, scene, _frames(ts.n, decimate))
+    _send_scene(rec, ts, scene, step_rows(ts.n, decimate))
     _send_plots(rec, ts, scene)
 
 

@@ -16,13 +16,15 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from vsrun.errors import EpisodeError
 from vsrun.runner.io import atomic_path
 from vsrun.runner.timeseries import SceneInfo, Timeseries
 
 __all__ = [
-    "feature_groups",
     "image_points_px",
+    "kept_features",
     "rotation_to_quaternion_wxyz",
+    "step_rows",
     "timeseries_to_frame",
     "write_timeseries",
 ]
@@ -30,15 +32,35 @@ __all__ = [
 _SCENE_METADATA_KEY = b"vsrun.scene"
 
 
-def feature_groups(scene: SceneInfo) -> tuple[list[int], list[int]]:
-    """Indices into ``s`` of the centroid and of the variance features of the kept task.
+def kept_features(ts: Timeseries, scene: SceneInfo) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The kept task s1 (names, values (T, k), desired values (T, k)), centroid first then variance.
 
-    The kept task is ordered as in section III.A: centroid (x_m, y_m, eq. 11) first, then the variance
-    feature(s) (eq. 14). Kept names missing from ``scene.feature_names`` are skipped, since they cannot
-    be plotted from ``s``.
+    Moment feature sets contain their kept features, so they are columns of ``s``. The point feature
+    set (x_1, y_1, ..., eq. 3) does not: there s1 is the centroid and variance of the points, eqs. (11)
+    and (14), computed here from ``s`` and ``s_des``.
+
+    Raises:
+        EpisodeError: the kept features are neither in ``s`` nor derivable from image points.
     """
-    kept = [scene.feature_names.index(name) for name in scene.kept_names if name in scene.feature_names]
-    return kept[:2], kept[2:]
+    names = list(scene.kept_names)
+    if all(name in scene.feature_names for name in names):
+        idx = [scene.feature_names.index(name) for name in names]
+        return names, ts.s[:, idx], ts.s_des[:, idx]
+    if len(names) != 4 or len(scene.feature_names) % 2:
+        raise EpisodeError(f"kept features {names} are not among the features {scene.feature_names}")
+
+    def centroid_variance(flat: np.ndarray) -> np.ndarray:
+        p = flat.reshape(len(flat), -1, 2)
+        m = p.mean(axis=1)
+        return np.hstack([m, ((p - m[:, None]) ** 2).mean(axis=1)])
+
+    return names, centroid_variance(ts.s), centroid_variance(ts.s_des)
+
+
+def step_rows(n: int, stride: int) -> np.ndarray:
+    """Every ``stride``-th row of ``n`` (n ≥ 1), always ending with the last one: final values matter."""
+    rows = np.arange(0, n, stride)
+    return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
 
 
 def image_points_px(image_points: np.ndarray, scene: SceneInfo) -> np.ndarray:
@@ -131,7 +153,8 @@ def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[s
     puts a timestamp in the metadata (only library versions, which are fixed in one environment).
     """
     table = pa.Table.from_pandas(timeseries_to_frame(ts, scene), preserve_index=False)
-    table = table.replace_schema_metadata({**table.schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)})
+    metadata = {**table.schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)}
+    table = table.replace_schema_metadata(metadata)
     with atomic_path(path, overwrite=overwrite) as tmp:
         pq.write_table(table, tmp, compression="zstd", compression_level=3, use_dictionary=False,
                        write_statistics=True)

@@ -63,7 +63,8 @@ def open_viewer(path: str | os.PathLike[str]) -> None:
     """
     path = Path(path)
     verify_recording(path)
-    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+    has_display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if sys.platform.startswith("linux") and not has_display:
         raise EpisodeError(
             f"no display here (DISPLAY and WAYLAND_DISPLAY unset): run `rerun {path}` on a machine with a "
             f"display, or `rerun --web-viewer {path}` here and open the URL it prints in a browser "

@@ -1,0 +1,57 @@
+import pytest
+import rerun as rr
+
+from vsrun.errors import ConfigError, EpisodeError
+from vsrun.runner.record import write_recording
+from vsrun.runner.view import verify_recording
+
+
+@pytest.fixture(autouse=True)
+def strict_rerun():
+    # Data Rerun cannot log raises instead of being dropped with a warning.
+    rr.set_strict_mode(True)
+    yield
+    rr.set_strict_mode(False)
+
+
+def test_saved_recording_verifies(synthetic_episode, tmp_path):
+    ts, scene = synthetic_episode
+    path = write_recording(ts, scene, tmp_path / "episode.rrd", decimate=7)
+    assert path == tmp_path / "episode.rrd"
+    verify_recording(path)
+    assert [p.name for p in tmp_path.iterdir()] == ["episode.rrd"]
+
+
+def test_recordings_in_one_process_are_separate(synthetic_episode, tmp_path):
+    ts, scene = synthetic_episode
+    small = write_recording(ts, scene, tmp_path / "a.rrd", application_id="a", decimate=1)
+    ts.n = 100
+    smaller = write_recording(ts, scene, tmp_path / "b.rrd", application_id="b", decimate=1)
+    verify_recording(small)
+    verify_recording(smaller)
+    assert smaller.stat().st_size < small.stat().st_size
+
+
+def test_no_obstacle_and_no_control_point(synthetic_episode, tmp_path):
+    ts, scene = synthetic_episode
+    ts.distance[:] = float("inf")
+    ts.control_link[:] = -1
+    ts.obstacle_pos = ts.obstacle_pos[:, :0]
+    scene.obstacle_radii = scene.obstacle_radii[:0]
+    verify_recording(write_recording(ts, scene, tmp_path / "free.rrd"))
+
+
+def test_refusals(synthetic_episode, tmp_path):
+    ts, scene = synthetic_episode
+    assert write_recording(ts, scene, tmp_path / "x.rrd", mode="off") is None
+    assert not (tmp_path / "x.rrd").exists()
+    with pytest.raises(ConfigError, match="record mode"):
+        write_recording(ts, scene, tmp_path / "x.rrd", mode="stream")
+    with pytest.raises(ConfigError, match="decimate"):
+        write_recording(ts, scene, tmp_path / "x.rrd", decimate=0)
+    with pytest.raises(ConfigError, match="needs a path"):
+        write_recording(ts, scene, None)
+    (tmp_path / "x.rrd").write_bytes(b"keep")
+    with pytest.raises(EpisodeError, match="already exists"):
+        write_recording(ts, scene, tmp_path / "x.rrd")
+    assert (tmp_path / "x.rrd").read_bytes() == b"keep"
