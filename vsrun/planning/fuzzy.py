@@ -1,0 +1,246 @@
+"""Mamdani fuzzy planner of the desired variance during interaction (paper section IV.A, Figs. 2-8).
+
+Four crisp inputs are computed from the vector joining the control point P to the obstacle O:
+
+1. ``distance`` (m, Fig. 5): ctx.distance, the surface distance robot-obstacle.
+2. ``side`` (deg, Figs. 3, 4, 6): angle between the link overhead direction h and P→O = O − P.
+   h = link_direction × joint_axis (Fig. 3), the normal of the plane spanned by the link and its joint
+   axis, with its sign chosen so that h points to the world's upper half space (h_z ≥ 0): 0° means the
+   obstacle is above the link as drawn in Figs. 2 and 4, 180° below. When the link is parallel to its
+   joint axis (LWR joints 1, 3, 5, 7 turn about their own link) the cross product vanishes and h is the
+   world vertical made perpendicular to the link; if that vanishes too, side = 90° (neither).
+3. ``link`` (index, as ctx.link: 0 base, 1..7 arm links, 8 camera body): which link is exposed.
+4. ``config`` (normalised, Fig. 7): how retracting the camera moves the exposed link in the current
+   posture, c = clip(h · J_P (L̂1J)⁺ (−e_var) / lever_scale, −1, 1), where −e_var is a unit relative
+   *decrease* of the desired variance (camera retraction, eq. 28). c > 0: retraction lifts the link (moves
+   P along h), c < 0: it lowers it, c ≈ 0: the variance has no lever on the link.
+
+Because side and config are both measured along the same h, flipping the sign convention of h flips
+both, and a rule base symmetric under (above ↔ below, lifts ↔ lowers) gives the same decision: the
+convention names terms, it does not change what the planner does.
+
+Output: the relative rate of the desired variance, d ln(var_des)/dt = ν2 · gain · y, y the Mamdani output
+(terms VN ... VP, Fig. 8): min implication, max aggregation, centroid defuzzification, evaluated exactly
+(vectorised over rules and output samples, no decision-surface interpolation), so it matches
+``skfuzzy.control`` with the same membership functions and rules (tests/test_fuzzy.py).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from omegaconf import DictConfig, OmegaConf
+
+from vsrun.errors import PlannerError
+from vsrun.planning.base import PlanningContext, PlanResult
+from vsrun.planning.rules import RuleBase, check_keys, number, parse_rule_base, positive
+from vsrun.planning.variance import VarianceBounds, integrate_variance, kept_task_motion, variance_direction
+
+__all__ = [
+    "MamdaniEvaluator",
+    "FuzzyParams",
+    "FuzzyPlanner",
+    "overhead_direction",
+    "fuzzy_planner_from_config",
+]
+
+_SHOULDER_SLOPE = 1e12  # slope standing for a vertical side of a trapezoid (a == b or c == d)
+_CHUNK = 2048  # rows per batch in evaluate: bounds the (n, terms, samples) aggregation array
+
+
+class MamdaniEvaluator:
+    """Exact, vectorised Mamdani inference of a :class:`RuleBase`.
+
+    Inputs are clamped to their universes (scikit-fuzzy does the same through ``np.interp``). The output
+    membership is sampled on ``resolution`` points and defuzzified with the exact centroid of its
+    piecewise-linear interpolant (the formula of ``skfuzzy.defuzz(..., 'centroid')``). Points where no
+    rule fires give 0 (no change), where scikit-fuzzy raises.
+    """
+
+    def __init__(self, rule_base: RuleBase, resolution: int = 401) -> None:
+        self.rule_base = rule_base
+        terms = [(i, var.name, name, mf) for i, var in enumerate(rule_base.inputs) for name, mf in var.terms.items()]
+        column = {(var, name): j for j, (_, var, name, _) in enumerate(terms)}
+        n_terms = len(terms)
+        self._input_of_term = np.array([i for i, *_ in terms])
+        self._lo = np.array([var.universe[0] for var in rule_base.inputs])
+        self._hi = np.array([var.universe[1] for var in rule_base.inputs])
+
+        # Every trimf/trapmf as min(left ramp, right ramp) clipped to [0, 1], broadcast over terms.
+        trap = np.array([mf.trapezoid if mf.kind != "gaussmf" else (0.0, 0.0, 0.0, 0.0) for *_, mf in terms])
+        a, b, c, d = trap.T
+        self._a, self._d = a, d
+        self._left_slope = np.where(b > a, 1.0 / np.where(b > a, b - a, 1.0), _SHOULDER_SLOPE)
+        self._right_slope = np.where(d > c, 1.0 / np.where(d > c, d - c, 1.0), _SHOULDER_SLOPE)
+        self._left_offset = np.where(b > a, 0.0, 1.0)
+        self._right_offset = np.where(d > c, 0.0, 1.0)
+        self._gauss = np.array([mf.kind == "gaussmf" for *_, mf in terms])
+        self._mean = np.array([mf.params[0] if mf.kind == "gaussmf" else 0.0 for *_, mf in terms])
+        self._inv_sigma = np.array([1.0 / mf.params[1] if mf.kind == "gaussmf" else 1.0 for *_, mf in terms])
+        self._any_gauss = bool(self._gauss.any())
+
+        # Rule antecedents as column indices; shorter rules are padded with a column of ones (AND = min).
+        width = max(len(rule.antecedents) for rule in rule_base.rules)
+        self._antecedents = np.full((len(rule_base.rules), width), n_terms)
+        for r, rule in enumerate(rule_base.rules):
+            self._antecedents[r, : len(rule.antecedents)] = [column[a] for a in rule.antecedents]
+        out_terms = list(rule_base.output.terms)
+        self._consequent = np.zeros((len(rule_base.rules), len(out_terms)))
+        for r, rule in enumerate(rule_base.rules):
+            self._consequent[r, out_terms.index(rule.consequent)] = 1.0
+
+        lo, hi = rule_base.output.universe
+        self.y = np.linspace(lo, hi, resolution)
+        self._out_mf = np.array([mf(self.y) for mf in rule_base.output.terms.values()])
+        # Centroid of the piecewise-linear aggregate: per segment ∫μ = Δ(μ0+μ1)/2 and
+        # ∫yμ = Δ/6 (μ0 (2y0 + y1) + μ1 (y0 + 2y1)), folded into per-sample weights.
+        y0, y1, step = self.y[:-1], self.y[1:], np.diff(self.y)
+        self._area_w = np.zeros(resolution)
+        self._moment_w = np.zeros(resolution)
+        self._area_w[:-1] += step / 2
+        self._area_w[1:] += step / 2
+        self._moment_w[:-1] += step / 6 * (2 * y0 + y1)
+        self._moment_w[1:] += step / 6 * (y0 + 2 * y1)
+        self._n_terms = n_terms
+
+    def memberships(self, x: np.ndarray) -> np.ndarray:
+        """(n, terms + 1) memberships of clamped inputs x (n, 4); the last column is 1 (padding)."""
+        xt = np.clip(x, self._lo, self._hi)[:, self._input_of_term]
+        left = (xt - self._a) * self._left_slope + self._left_offset
+        right = (self._d - xt) * self._right_slope + self._right_offset
+        mu = np.clip(np.minimum(left, right), 0.0, 1.0)
+        if self._any_gauss:
+            mu = np.where(self._gauss, np.exp(-0.5 * ((xt - self._mean) * self._inv_sigma) ** 2), mu)
+        return np.concatenate([mu, np.ones((len(x), 1))], axis=1)
+
+    def _evaluate(self, x: np.ndarray) -> np.ndarray:
+        strength = self.memberships(x)[:, self._antecedents].min(axis=2)  # (n, rules)
+        cut = (strength[:, :, None] * self._consequent).max(axis=1)  # (n, output terms), max aggregation
+        aggregate = np.minimum(cut[:, :, None], self._out_mf).max(axis=1)  # min implication, max aggregation
+        area = aggregate @ self._area_w
+        return np.divide(aggregate @ self._moment_w, area, out=np.zeros_like(area), where=area > 0.0)
+
+    def __call__(self, x: ArrayLike) -> np.ndarray:
+        """Crisp output for inputs ``x`` of shape (..., 4) (order: distance, side, link, config)."""
+        x = np.asarray(x, dtype=float)
+        flat = x.reshape(-1, x.shape[-1])
+        if len(flat) <= _CHUNK:
+            out = self._evaluate(flat)
+        else:
+            out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])
+        return out.reshape(x.shape[:-1])
+
+
+@dataclass(frozen=True, slots=True)
+class FuzzyParams:
+    """Integration of the planner output (config keys of the same names).
+
+    gain: 1/s, relative rate of the desired variance for output 1.
+    nu2_min: below this ν2 the planner changes nothing (no interaction).
+    lever_scale: m of P motion per unit relative variance decrease that maps to config = ±1.
+    damping: λ of the damped (L̂1J)⁺ used for the config input.
+    output_resolution: samples of the output universe for defuzzification.
+    """
+
+    gain: float = 0.3
+    nu2_min: float = 1e-3
+    lever_scale: float = 0.04
+    damping: float = 1e-3
+    output_resolution: int = 401
+    bounds: VarianceBounds = VarianceBounds()
+
+
+def overhead_direction(link_direction: np.ndarray, joint_axis: np.ndarray) -> tuple[float, float, float] | None:
+    """Unit link overhead direction h (Fig. 3) with h_z ≥ 0, or None if undefined (see module docstring)."""
+    lx, ly, lz = (float(v) for v in link_direction)
+    ax, ay, az = (float(v) for v in joint_axis)
+    # Plain float arithmetic: np.cross on 3-vectors costs more than the whole fuzzy evaluation.
+    hx, hy, hz = ly * az - lz * ay, lz * ax - lx * az, lx * ay - ly * ax
+    norm = math.sqrt(hx * hx + hy * hy + hz * hz)
+    if norm < 1e-3:  # link (nearly) along its joint axis: use the vertical made perpendicular to the link
+        hx, hy, hz = -lz * lx, -lz * ly, 1.0 - lz * lz
+        norm = math.sqrt(hx * hx + hy * hy + hz * hz)
+        if norm < 1e-3:
+            return None
+    sign = -1.0 if hz < 0.0 else 1.0
+    return (sign * hx / norm, sign * hy / norm, sign * hz / norm)
+
+
+class FuzzyPlanner:
+    """The planner of section IV.A (implements :class:`vsrun.planning.base.Planner`).
+
+    Stateless: the controller's desired value (ctx.s1_des) is the integrator state, so ``reset`` has
+    nothing to clear.
+    """
+
+    name = "fuzzy"
+
+    def __init__(self, rule_base: RuleBase, params: FuzzyParams = FuzzyParams()) -> None:
+        self.rule_base = rule_base
+        self.params = params
+        self.evaluator = MamdaniEvaluator(rule_base, params.output_resolution)
+
+    def reset(self, s1_des: np.ndarray) -> None:
+        del s1_des  # stateless, see the class docstring
+
+    def inputs(self, ctx: PlanningContext) -> np.ndarray:
+        """The four crisp inputs (distance, side in degrees, link, config) of the module docstring."""
+        h = overhead_direction(ctx.link_direction, ctx.joint_axis)
+        side, config = 90.0, 0.0
+        if h is not None:
+            hx, hy, hz = h
+            rx, ry, rz = (float(o) - float(p) for o, p in zip(ctx.O, ctx.P, strict=True))
+            along = hx * rx + hy * ry + hz * rz
+            across = math.sqrt(max(rx * rx + ry * ry + rz * rz - along * along, 0.0))
+            if along != 0.0 or across != 0.0:
+                side = math.degrees(math.atan2(across, along))
+            v = kept_task_motion(ctx, -variance_direction(ctx), self.params.damping)
+            lever = (hx * v[0] + hy * v[1] + hz * v[2]) / self.params.lever_scale
+            config = min(max(lever, -1.0), 1.0)
+        return np.array([ctx.distance, side, float(ctx.link), config])
+
+    def update(self, ctx: PlanningContext) -> PlanResult:
+        if ctx.nu2 < self.params.nu2_min:
+            return integrate_variance(ctx, 0.0, self.params.bounds)
+        rate = ctx.nu2 * self.params.gain * float(self.evaluator(self.inputs(ctx)))
+        return integrate_variance(ctx, rate, self.params.bounds)
+
+
+_KEYS = ("enabled", "gain", "nu2_min", "lever_scale", "damping", "output_resolution", "bounds", "inputs",
+         "output", "rules")
+
+
+def fuzzy_planner_from_config(cfg: Mapping, key: str = "fuzzy") -> FuzzyPlanner:
+    """Build the planner from a ``conf/fuzzy/*.yaml`` node (a dict or an OmegaConf DictConfig).
+
+    Raises :class:`PlannerError` with one line naming the offending key; ``enabled: false`` (``off.yaml``)
+    is an error here because a disabled fuzzy planner is the hold planner's job.
+    """
+    if isinstance(cfg, DictConfig):
+        cfg = OmegaConf.to_container(cfg, resolve=True)
+    if not isinstance(cfg, Mapping):
+        raise PlannerError(f"{key}: expected a mapping, got {type(cfg).__name__}")
+    if cfg.get("enabled") is False:
+        raise PlannerError(f"{key}.enabled: false, the fuzzy planner is disabled by this config (use hold)")
+    check_keys(cfg, key, _KEYS)
+    if cfg["enabled"] is not True:
+        raise PlannerError(f"{key}.enabled: expected true or false, got {cfg['enabled']!r}")
+    resolution = cfg["output_resolution"]
+    if isinstance(resolution, bool) or not isinstance(resolution, int) or resolution < 11:
+        raise PlannerError(f"{key}.output_resolution: expected an integer >= 11, got {resolution!r}")
+    nu2_min = number(cfg["nu2_min"], f"{key}.nu2_min")
+    if not 0.0 <= nu2_min < 1.0:
+        raise PlannerError(f"{key}.nu2_min: must be in [0, 1), got {nu2_min:g}")
+    params = FuzzyParams(
+        gain=positive(cfg["gain"], f"{key}.gain"),
+        nu2_min=nu2_min,
+        lever_scale=positive(cfg["lever_scale"], f"{key}.lever_scale"),
+        damping=positive(cfg["damping"], f"{key}.damping"),
+        output_resolution=resolution,
+        bounds=VarianceBounds.from_config(cfg["bounds"], f"{key}.bounds"),
+    )
+    return FuzzyPlanner(parse_rule_base(cfg, key), params)
