@@ -89,7 +89,10 @@ def test_rectangle_moments_closed_form_and_orientation_independence():
     rect = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
     exact = np.array(
         [
-            [(x1 ** (i + 1) - x0 ** (i + 1)) / (i + 1) * (y1 ** (j + 1) - y0 ** (j + 1)) / (j + 1) for j in range(5)]
+            [
+                (x1 ** (i + 1) - x0 ** (i + 1)) / (i + 1) * (y1 ** (j + 1) - y0 ** (j + 1)) / (j + 1)
+                for j in range(5)
+            ]
             for i in range(5)
         ]
     )

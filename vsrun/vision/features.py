@@ -22,6 +22,7 @@ Deviations from the printed paper (see /work/shared/paper/NOTES.md, checked agai
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -65,7 +66,6 @@ Block = Callable[[Moments], tuple[np.ndarray, np.ndarray]]
 
 _ORDER = 3  # features use moments of order ≤ 3 (dense rows internally need order 4)
 _COLLINEAR_TOL = 1e-10  # det(μ2) / (μ20 + μ02)² below this: points on a line
-_AREA_TOL = 1e-12  # m00 / extent² below this: zero-area polygon
 _I1_TOL = 1e-8  # I1 / I3² below this: s_x, s_y undefined (square-like object)
 
 
@@ -226,11 +226,7 @@ def object_moments(
             raise FeatureError("a dense polygon takes a plane (A, B, C), not per-point depths")
         if plane is None:
             raise FeatureError("a dense polygon needs its plane (A, B, C) for the interaction matrix")
-        v = check_points(polygon, "polygon vertices")
-        mom = polygon_moments(v, plane, order)
-        extent = float(np.ptp(v, axis=0).max()) ** 2
-        if mom.m[0, 0] <= _AREA_TOL * extent:
-            raise FeatureError("polygon has zero area")
+        mom = polygon_moments(polygon, plane, order)
     mu = mom.mu
     spread = mu[2, 0] + mu[0, 2]
     if mu[2, 0] * mu[0, 2] - mu[1, 1] ** 2 <= _COLLINEAR_TOL * spread * spread:
@@ -242,17 +238,18 @@ def object_moments(
 # feature sets
 
 
-class FeatureSet:
+class FeatureSet(ABC):
     """A named feature vector with its kept partition (eq. 23); see :func:`get_feature_set`."""
 
     name: str
     kept_names: tuple[str, ...]
     variance_index: tuple[int, ...]
 
+    @abstractmethod
     def names(self, n_points: int = 4) -> tuple[str, ...]:
         """Feature names (``n_points`` matters only for ``points``)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def evaluate(
         self,
         points: np.ndarray | None = None,
@@ -261,7 +258,6 @@ class FeatureSet:
         plane: np.ndarray | None = None,
     ) -> FeatureValue:
         """Features and interaction matrices; arguments as for :func:`evaluate`."""
-        raise NotImplementedError
 
 
 class _MomentSet(FeatureSet):
@@ -357,9 +353,7 @@ def get_feature_set(name: str) -> FeatureSet:
     try:
         return _SETS[name]
     except (KeyError, TypeError):
-        raise FeatureError(
-            f"unknown feature set {name!r}; valid: {', '.join(FEATURE_SET_NAMES)}"
-        ) from None
+        raise FeatureError(f"unknown feature set {name!r}; valid: {', '.join(FEATURE_SET_NAMES)}") from None
 
 
 def evaluate(

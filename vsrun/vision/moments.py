@@ -48,6 +48,7 @@ __all__ = [
 ]
 
 DEFAULT_ORDER = 4
+_AREA_TOL = 1e-12  # m00 below this fraction of the region's extent²: zero area
 
 
 @dataclass(frozen=True)
@@ -209,7 +210,9 @@ def raw_moments_image(image: np.ndarray, camera: PinholeCamera, order: int = DEF
     """
     img = np.asarray(image, dtype=float)
     if img.shape != (camera.height, camera.width):
-        raise FeatureError(f"image shape {img.shape} != camera (height, width) {(camera.height, camera.width)}")
+        raise FeatureError(
+            f"image shape {img.shape} != camera (height, width) {(camera.height, camera.width)}"
+        )
     _finite(img, "image")
     x = (np.arange(camera.width) + 0.5 - camera.cx) / camera.fx
     y = (np.arange(camera.height) + 0.5 - camera.cy) / camera.fy
@@ -347,20 +350,26 @@ def point_moments(
     return Moments(order, True, m, mu, L_m, L_mu)
 
 
-def _dense(m_ext: np.ndarray, plane: np.ndarray | None, order: int) -> Moments:
+def _dense(m_ext: np.ndarray, plane: np.ndarray | None, order: int, scale: float) -> Moments:
+    """Dense moments from raw moments of order P+1; ``scale`` (an area) sets the zero-area threshold."""
+    if not m_ext[0, 0] > _AREA_TOL * scale:
+        raise FeatureError("dense region has zero area (m00 ~ 0): centroid undefined")
     m = m_ext[: order + 1, : order + 1] * _tables(order).tri
     L_m = None if plane is None else dense_interaction(m_ext, plane)
     mu, L_mu = centred_moments(m, L_m)
     return Moments(order, False, m, mu, L_m, L_mu)
 
 
-def polygon_moments(vertices: np.ndarray, plane: np.ndarray | None = None, order: int = DEFAULT_ORDER) -> Moments:
+def polygon_moments(
+    vertices: np.ndarray, plane: np.ndarray | None = None, order: int = DEFAULT_ORDER
+) -> Moments:
     """Exact moments of a dense polygonal region; rows when the object ``plane`` (A, B, C) is known."""
     v = check_points(vertices, "polygon vertices")
     if plane is not None:
         plane = check_plane(plane)
         plane_depths(v, plane)  # 1/Z is affine: positive at the vertices ⇒ positive inside
-    return _dense(raw_moments_polygon(v, order + 1), plane, order)
+    extent = float(np.ptp(v, axis=0).max()) ** 2
+    return _dense(raw_moments_polygon(v, order + 1), plane, order, extent)
 
 
 def image_moments(
@@ -370,4 +379,5 @@ def image_moments(
     is known (the closed form assumes constant intensity along the motion, as eq. 5 usually does)."""
     if plane is not None:
         plane = check_plane(plane)
-    return _dense(raw_moments_image(image, camera, order + 1), plane, order)
+    pixel_area = 1.0 / (camera.fx * camera.fy)
+    return _dense(raw_moments_image(image, camera, order + 1), plane, order, pixel_area)
