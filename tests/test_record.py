@@ -1,9 +1,13 @@
+import socket
+import subprocess
+import time
+
 import pytest
 import rerun as rr
 
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.runner.record import write_recording
-from vsrun.runner.view import verify_recording
+from vsrun.runner.view import rerun_executable, verify_recording
 
 
 @pytest.fixture(autouse=True)
@@ -55,3 +59,19 @@ def test_refusals(synthetic_episode, tmp_path):
     with pytest.raises(EpisodeError, match="already exists"):
         write_recording(ts, scene, tmp_path / "x.rrd")
     assert (tmp_path / "x.rrd").read_bytes() == b"keep"
+
+
+def test_connect_streams_to_a_server(synthetic_episode):
+    ts, scene = synthetic_episode
+    with socket.socket() as s:  # a free port for a private server
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen([rerun_executable(), "--serve-grpc", "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)  # let it bind
+        assert write_recording(ts, scene, mode="connect", url=f"rerun+http://127.0.0.1:{port}/proxy") is None
+        assert server.poll() is None
+    finally:
+        server.terminate()
+        server.wait(timeout=10)

@@ -195,5 +195,6 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
     else:
         rec.connect_grpc(url, default_blueprint=blueprint())
     _send_episode(rec, ts, scene, decimate)
-    rec.flush()
+    rec.flush()  # block until the viewer has the data; then release the connection
+    rec.disconnect()
     return None

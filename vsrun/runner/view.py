@@ -17,13 +17,14 @@ import rerun_cli
 
 from vsrun.errors import EpisodeError
 
-__all__ = ["open_viewer", "verify_recording"]
+__all__ = ["open_viewer", "rerun_executable", "verify_recording"]
 
 _VERIFIED = re.compile(r"(\d+) files? verified without error")
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
-def _rerun_executable() -> Path:
+def rerun_executable() -> Path:
+    """The `rerun` CLI of the installed rerun-sdk."""
     exe = Path(rerun_cli.__file__).with_name("rerun.exe" if sys.platform == "win32" else "rerun")
     if not exe.is_file():
         raise EpisodeError(f"the Rerun executable is missing from the rerun-sdk install ({exe})")
@@ -41,7 +42,7 @@ def verify_recording(path: str | os.PathLike[str]) -> None:
         raise EpisodeError(f"recording {path} does not exist")
     if path.stat().st_size == 0:
         raise EpisodeError(f"recording {path} is empty")
-    proc = subprocess.run([_rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True,
+    proc = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True,
                           check=False)
     lines = [_ANSI.sub("", line).strip() for line in proc.stderr.splitlines() if line.strip()]
     counts = [int(m.group(1)) for line in lines if (m := _VERIFIED.search(line))]
@@ -71,5 +72,5 @@ def open_viewer(path: str | os.PathLike[str]) -> None:
             "(web viewer on port 9090, data on gRPC port 9876: forward both if remote)"
         )
     # Detached: the viewer outlives this command, like `rerun file.rrd` from a shell.
-    subprocess.Popen([_rerun_executable(), str(path)], start_new_session=True, stdin=subprocess.DEVNULL,
+    subprocess.Popen([rerun_executable(), str(path)], start_new_session=True, stdin=subprocess.DEVNULL,
                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
