@@ -14,6 +14,7 @@ The camera mount offset (position of the camera in the flange frame) is applied 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
@@ -23,7 +24,10 @@ import pinocchio as pin
 
 from vsrun.errors import ModelError
 
-__all__ = ["DEFAULT_MJCF", "CAMERA_SITE", "CAMERA_MOUNT", "robot_spec", "load_robot", "RobotModel"]
+__all__ = [
+    "DEFAULT_MJCF", "CAMERA_SITE", "CAMERA_MOUNT", "Capsule", "capsule_table", "robot_spec", "load_robot",
+    "skew", "RobotModel",
+]
 
 DEFAULT_MJCF = Path(str(files("vsrun.robot") / "assets" / "lwr4.xml"))
 CAMERA_SITE = "camera"  # vision frame: x right, y down, z optical axis
@@ -82,7 +86,39 @@ def _move_camera_mount(model: pin.Model, delta: np.ndarray) -> None:
             model.frames[fid].placement = shift * model.frames[fid].placement
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True, slots=True)
+class Capsule:
+    """A capsule geom of the compiled MuJoCo model, in its body's frame."""
+
+    name: str
+    body: str
+    radius: float
+    ends: np.ndarray  # (2, 3), ordered along the chain (body z): end 1 is nearer the flange / lens
+
+
+def capsule_table(mj_model: mujoco.MjModel) -> list[Capsule]:
+    """Every capsule geom of ``mj_model``, in geom order."""
+    table = []
+    for g in range(mj_model.ngeom):
+        if mj_model.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
+            continue
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, mj_model.geom_quat[g])
+        half = rot.reshape(3, 3)[:, 2] * mj_model.geom_size[g, 1]
+        ends = np.stack([mj_model.geom_pos[g] - half, mj_model.geom_pos[g] + half])
+        if ends[0, 2] > ends[1, 2]:  # order along the chain, not along MuJoCo's fromto
+            ends = ends[::-1]
+        table.append(Capsule(
+            name=mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, g),
+            body=mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_BODY, mj_model.geom_bodyid[g]),
+            radius=float(mj_model.geom_size[g, 0]),
+            ends=ends,
+        ))
+    return table
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, the matrix of the cross product v × ·."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
@@ -123,24 +159,15 @@ class RobotModel:
 
     def _read_capsules(self, mj_model: mujoco.MjModel) -> None:
         names, radii, links, frames, local = [], [], [], [], []
-        for g in range(mj_model.ngeom):
-            if mj_model.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
-                continue
-            body = mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_BODY, mj_model.geom_bodyid[g])
-            fid = self.model.getFrameId(body, pin.BODY)
+        for capsule in capsule_table(mj_model):
+            fid = self.model.getFrameId(capsule.body, pin.BODY)
             if fid >= self.model.nframes:
-                raise ModelError(f"capsule {g} sits on body {body!r}, unknown to Pinocchio")
-            rot = np.zeros(9)
-            mujoco.mju_quat2Mat(rot, mj_model.geom_quat[g])
-            half = rot.reshape(3, 3)[:, 2] * mj_model.geom_size[g, 1]
-            ends = np.stack([mj_model.geom_pos[g] - half, mj_model.geom_pos[g] + half])
-            if ends[0, 2] > ends[1, 2]:  # order along the chain (body z), not along MuJoCo's fromto
-                ends = ends[::-1]
-            names.append(mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, g))
-            radii.append(mj_model.geom_size[g, 0])
-            links.append(self.nq + 1 if body == CAMERA_MOUNT else self.model.frames[fid].parentJoint)
+                raise ModelError(f"capsule {capsule.name!r} sits on body {capsule.body!r}, unknown to Pinocchio")
+            names.append(capsule.name)
+            radii.append(capsule.radius)
+            links.append(self.nq + 1 if capsule.body == CAMERA_MOUNT else self.model.frames[fid].parentJoint)
             frames.append(fid)
-            local.append(ends)
+            local.append(capsule.ends)
         self.capsule_names: list[str] = names
         self.capsule_radii = np.array(radii)
         self.capsule_link = np.array(links, dtype=np.int64)
@@ -194,7 +221,7 @@ class RobotModel:
         r = np.asarray(p_world) - self.data.oMi[jid].translation
         if out is None:
             out = np.empty((3, self.nq))
-        np.subtract(J[:3], _skew(r) @ J[3:], out=out)
+        np.subtract(J[:3], skew(r) @ J[3:], out=out)
         return out
 
     def link_direction(self, capsule_index: int) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""A free-flying, velocity-controlled 6-DOF camera (``robot=camera``, as ViSP's vpSimulatorCamera).
+
+Same public interface as :class:`vsrun.robot.model.RobotModel`, with nq = 6 and
+``q = (position, rotation vector)`` of the vision frame in the world.
+
+What q̇ means here: the command ``qd`` is NOT dq/dt. It is the camera twist v_c = (v, ω) expressed in the
+camera frame (eq. 2), so the "Jacobian" is the identity in that LOCAL sense, and the pose moves by the
+SE(3) exponential, T(t + dt) = T(t) · exp(v_c dt), which is exact for a constant twist over the step.
+The rotation vector stored in ``q`` is re-extracted with log3 after every step (angle in [0, π]).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from vsrun.robot.model import CAMERA_MOUNT, capsule_table, robot_spec, skew
+
+__all__ = ["SPEED_LIMITS", "CameraRobot", "pose_to_q", "q_to_pose"]
+
+# Speed limits of the free camera: linear (m/s) then angular (rad/s), the one table for robot=camera.
+SPEED_LIMITS = (1.0, 1.0, 1.0, np.pi, np.pi, np.pi)
+
+
+def q_to_pose(q: np.ndarray) -> np.ndarray:
+    """(4, 4) world pose from ``q = (position, rotation vector)``."""
+    T = np.eye(4)
+    T[:3, :3] = pin.exp3(np.asarray(q[3:], dtype=float))
+    T[:3, 3] = q[:3]
+    return T
+
+
+def pose_to_q(T: np.ndarray) -> np.ndarray:
+    """``(position, rotation vector)`` of a (4, 4) pose."""
+    return np.concatenate([T[:3, 3], pin.log3(T[:3, :3])])
+
+
+class CameraRobot:
+    """Kinematics of the free camera; its only collision capsule is the camera body of the MJCF."""
+
+    nq = 6
+    joint_names = ["vx", "vy", "vz", "wx", "wy", "wz"]
+
+    def __init__(self) -> None:
+        self.q_min = np.full(6, -np.inf)
+        self.q_max = np.full(6, np.inf)
+        self.qd_max = np.array(SPEED_LIMITS)
+        # The housing is the arm MJCF's camera body (zero offset): one geometry source.
+        (housing,) = [c for c in capsule_table(robot_spec().compile()) if c.body == CAMERA_MOUNT]
+        self._capsule_local = housing.ends  # end 1 nearer the lens
+        self.capsule_names = [housing.name]
+        self.capsule_radii = np.array([housing.radius])
+        self.capsule_link = np.array([1], dtype=np.int64)
+        self.q = np.zeros(6)
+        self._pose = np.eye(4)
+        self._ends = np.zeros((1, 2, 3))
+        self.update(self.q)
+
+    @staticmethod
+    def integrate(q: np.ndarray, twist: np.ndarray, dt: float) -> np.ndarray:
+        """Exact pose after applying the camera-frame twist ``(v, ω)`` for ``dt``: T · exp(twist dt)."""
+        T = pin.SE3(q_to_pose(q)) * pin.exp6(pin.Motion(np.asarray(twist, dtype=float) * dt))
+        return pose_to_q(T.homogeneous)
+
+    def update(self, q: np.ndarray) -> None:
+        self.q[:] = q
+        self._pose[:] = q_to_pose(self.q)
+        R, p = self._pose[:3, :3], self._pose[:3, 3]
+        self._ends[0] = self._capsule_local @ R.T + p
+
+    def camera_pose(self) -> np.ndarray:
+        return self._pose.copy()
+
+    def camera_jacobian(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Identity: q̇ is the camera twist itself (see the module docstring)."""
+        if out is None:
+            return np.eye(6)
+        out[:] = np.eye(6)
+        return out
+
+    def capsules(self, out: np.ndarray | None = None) -> np.ndarray:
+        if out is None:
+            return self._ends.copy()
+        out[:] = self._ends
+        return out
+
+    def point_jacobian(self, capsule_index: int, p_world: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(3, 6) J_P of eq. (22): ṗ = R v + (R ω) × (p − c) for a point fixed to the camera."""
+        R, c = self._pose[:3, :3], self._pose[:3, 3]
+        if out is None:
+            out = np.empty((3, 6))
+        out[:, :3] = R
+        out[:, 3:] = -skew(np.asarray(p_world) - c) @ R
+        return out
+
+    def link_direction(self, capsule_index: int) -> np.ndarray:
+        """The housing's axis towards the lens: the optical axis."""
+        return self._pose[:3, 2].copy()
+
+    def joint_axis(self, capsule_index: int) -> np.ndarray:
+        """There is no joint; by convention the camera x axis (the axis that tilts the optical axis)."""
+        return self._pose[:3, 0].copy()

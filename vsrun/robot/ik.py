@@ -1,0 +1,133 @@
+"""Damped-least-squares inverse kinematics on the camera frame pose (Pinocchio), within joint limits.
+
+Used offline to find the case-study configurations: ``python -m vsrun.robot.ik`` reads the target and
+camera YAML, solves the desired and initial camera poses from an elbow-up seed and rewrites
+conf/robot/lwr4.yaml and conf/robot/camera.yaml.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import yaml
+
+from vsrun.errors import ModelError
+from vsrun.robot.camera_robot import pose_to_q
+from vsrun.robot.model import RobotModel, load_robot
+
+__all__ = ["IKResult", "solve_camera_pose", "InitialDisplacement", "case_study_poses", "main"]
+
+
+@dataclass(slots=True)
+class IKResult:
+    q: np.ndarray
+    error: float  # ‖log6(T⁻¹ T_des)‖ at q
+    iterations: int
+    converged: bool
+
+
+def solve_camera_pose(robot: RobotModel, T_des: np.ndarray, q_seed: np.ndarray, *, damping: float = 1e-10,
+                      posture_gain: float = 0.1, limit_margin: float = 0.05, tol: float = 1e-9,
+                      max_iter: int = 2000) -> IKResult:
+    """Joint configuration whose camera pose is ``T_des``, staying near ``q_seed`` and inside the limits.
+
+    Newton steps on the LOCAL pose error e = log6(T(q)⁻¹ T_des) with J_e = Jlog6 · J_local (damped least
+    squares), plus a null-space pull towards the seed posture; q is kept ``limit_margin`` rad inside the
+    joint limits after every step.
+    """
+    target = pin.SE3(T_des[:3, :3], T_des[:3, 3])
+    lo, hi = robot.q_min + limit_margin, robot.q_max - limit_margin
+    q = np.clip(np.asarray(q_seed, dtype=float), lo, hi)
+    err = np.inf
+    for it in range(1, max_iter + 1):
+        robot.update(q)
+        current = pin.SE3(robot.camera_pose())
+        delta = current.actInv(target)
+        e = pin.log6(delta).vector
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            return IKResult(q, err, it, True)
+        J = pin.Jlog6(delta) @ robot.camera_jacobian()
+        JJt = J @ J.T + damping * np.eye(6)
+        step = J.T @ np.linalg.solve(JJt, e)
+        null = np.eye(robot.nq) - J.T @ np.linalg.solve(JJt, J)
+        q = np.clip(q + step + null @ (posture_gain * (q_seed - q)), lo, hi)
+    return IKResult(q, err, max_iter, False)
+
+
+@dataclass(frozen=True, slots=True)
+class InitialDisplacement:
+    """The initial camera pose relative to the desired one, in the desired camera frame."""
+
+    translation: tuple[float, float, float] = (0.05, 0.03, -0.08)  # m (z < 0: farther from the target)
+    rot_z_deg: float = 25.0  # about the optical axis
+    tilt_x_deg: float = 8.0
+    tilt_y_deg: float = -6.0
+
+    def matrix(self) -> np.ndarray:
+        R = (pin.exp3(np.radians(self.rot_z_deg) * np.array([0.0, 0.0, 1.0]))
+             @ pin.exp3(np.radians(self.tilt_x_deg) * np.array([1.0, 0.0, 0.0]))
+             @ pin.exp3(np.radians(self.tilt_y_deg) * np.array([0.0, 1.0, 0.0])))
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, self.translation
+        return T
+
+
+# Elbow-up posture, reaching forward and down (q2 < 0, q4 > 0, q6 < 0; NOTES.md), joints well inside limits.
+ELBOW_UP_SEED = np.array([0.0, -0.5, 0.0, 1.5, 0.0, -1.1, 0.0])
+
+
+def case_study_poses(target, depth: float, displacement: InitialDisplacement = InitialDisplacement()):
+    """(T_des, T_init) world poses of the vision frame for the case studies."""
+    from vsrun.sim.scene import camera_pose_over_target  # sim depends on robot, not the reverse
+
+    T_des = camera_pose_over_target(target, depth)
+    return T_des, T_des @ displacement.matrix()
+
+
+def _fmt(q: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.9f}" for v in q) + "]"
+
+
+def main(argv: list[str] | None = None) -> None:
+    from vsrun.sim.scene import TargetSpec
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--conf", type=Path, default=Path(__file__).resolve().parents[2] / "conf")
+    args = parser.parse_args(argv)
+    t_cfg = yaml.safe_load((args.conf / "target" / "rectangle.yaml").read_text())
+    c_cfg = yaml.safe_load((args.conf / "camera" / "default.yaml").read_text())
+    target = TargetSpec(width=t_cfg["width"], height=t_cfg["height"], center=t_cfg["center"],
+                        yaw_deg=t_cfg["yaw_deg"])
+    T_des, T_init = case_study_poses(target, t_cfg["depth_des"])
+    robot = load_robot(c_cfg["offset"])
+    des = solve_camera_pose(robot, T_des, ELBOW_UP_SEED)
+    init = solve_camera_pose(robot, T_init, des.q)
+    for name, res in (("q_des", des), ("q_init", init)):
+        if not res.converged:
+            raise ModelError(f"IK for {name} did not converge (error {res.error:.2e})")
+    command = "python -m vsrun.robot.ik"
+    (args.conf / "robot" / "lwr4.yaml").write_text(
+        f"# KUKA LWR 4 with the eye-in-hand camera. q_des / q_init: generated by `{command}` (IK on the\n"
+        "# camera pose from conf/target/rectangle.yaml and conf/camera/default.yaml); do not edit by hand.\n"
+        "name: lwr4\n"
+        "model: vsrun/robot/assets/lwr4.xml\n"
+        f"q_des: {_fmt(des.q)}  # rad\n"
+        f"q_init: {_fmt(init.q)}  # rad\n")
+    (args.conf / "robot" / "camera.yaml").write_text(
+        f"# Free-flying camera: q = (position m, rotation vector rad) of the vision frame in the world.\n"
+        f"# Generated by `{command}` from the same desired / initial camera poses as lwr4.yaml.\n"
+        "name: camera\n"
+        "model: free_camera\n"
+        f"q_des: {_fmt(pose_to_q(T_des))}\n"
+        f"q_init: {_fmt(pose_to_q(T_init))}\n")
+    print(f"q_des  = {_fmt(np.degrees(des.q))} deg  (IK error {des.error:.1e})")
+    print(f"q_init = {_fmt(np.degrees(init.q))} deg  (IK error {init.error:.1e})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,193 @@
+"""The MuJoCo scene of an episode, built with MjSpec: robot (arm or free camera), floor, table, the planar
+rectangle target and one kinematic (mocap) sphere per obstacle.
+
+Obstacle spheres and the target have contype = conaffinity = 0: they are seen, never felt, so an obstacle
+can pass through the arm without pushing it (the proximity code measures the distance, eqs. 20–22).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from vsrun.errors import ConfigError
+from vsrun.robot.model import CAMERA_MOUNT, robot_spec
+from vsrun.sim.obstacles import ObstacleSpec
+
+__all__ = [
+    "ROBOTS",
+    "TargetSpec",
+    "CameraMount",
+    "SceneSpec",
+    "name_prefix",
+    "build_scene",
+    "target_corners",
+    "target_pose",
+    "camera_pose_over_target",
+    "CORNER_RGBA",
+    "TARGET_RGBA",
+]
+
+ROBOTS = ("lwr4", "camera")
+# The free camera's body is attached from the arm's MJCF under this prefix (MjSpec attach needs one).
+_FREE_CAMERA_PREFIX = "free_"
+TARGET_RGBA = (0.1, 0.1, 0.6, 1.0)  # uniform face
+CORNER_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (1.0, 1.0, 0.0, 1.0), (1.0, 0.0, 1.0, 1.0))
+_CORNER_MARKER_RADIUS = 0.008  # m, discs centred on the corners, for rendered-image features
+_TARGET_THICKNESS = 0.004  # m
+_TABLE_HALF_SIZE = (0.2, 0.3)  # m, table top around the target
+
+
+def _vector3(value: Sequence[float], key: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key}: must be 3 numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ConfigError(f"{key}: must be 3 finite numbers, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    """A planar rectangle lying face-up (normal +z), long side ``width`` along its x axis, yawed by ``yaw_deg``.
+
+    ``center`` is the centre of the visible face in the world (m).
+    """
+
+    width: float = 0.16
+    height: float = 0.10
+    center: np.ndarray = field(default_factory=lambda: np.array([0.55, 0.0, 0.30]))
+    yaw_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            if not float(getattr(self, name)) > 0.0:
+                raise ConfigError(f"target.{name}: must be positive, got {getattr(self, name)!r}")
+        if float(self.width) == float(self.height):
+            # s_x, s_y of eq. (30) are undefined for a square (I1 = 0, NOTES.md)
+            raise ConfigError("target: width == height gives a square, whose features s_x, s_y are undefined")
+        object.__setattr__(self, "center", _vector3(self.center, "target.center"))
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    """The eye-in-hand camera: ``offset`` = its position in the flange frame (m); pinhole intrinsics."""
+
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    fovy_deg: float = 60.0
+    width: int = 640
+    height: int = 480
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "offset", _vector3(self.offset, "camera.offset"))
+        if not 0.0 < float(self.fovy_deg) < 180.0:
+            raise ConfigError(f"camera.fovy_deg: must be in (0, 180), got {self.fovy_deg!r}")
+        for name in ("width", "height"):
+            if int(getattr(self, name)) <= 0:
+                raise ConfigError(f"camera.{name}: must be a positive integer, got {getattr(self, name)!r}")
+
+    @property
+    def focal_px(self) -> float:
+        """f = (H/2) / tan(fovy/2): MuJoCo's fovy is vertical, pixels are square."""
+        return 0.5 * self.height / np.tan(np.radians(self.fovy_deg) / 2.0)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    target: TargetSpec = field(default_factory=TargetSpec)
+    camera: CameraMount = field(default_factory=CameraMount)
+    obstacles: list[ObstacleSpec] = field(default_factory=list)
+    physics_dt: float = 0.001
+    robot: str = "lwr4"
+
+    def __post_init__(self) -> None:
+        if self.robot not in ROBOTS:
+            raise ConfigError(f"scene.robot: must be one of {ROBOTS}, got {self.robot!r}")
+        if not float(self.physics_dt) > 0.0:
+            raise ConfigError(f"scene.physics_dt: must be positive, got {self.physics_dt!r}")
+
+
+def name_prefix(robot: str) -> str:
+    """Prefix of the camera's site/camera/geom names in the compiled scene of ``robot``."""
+    return _FREE_CAMERA_PREFIX if robot == "camera" else ""
+
+
+def target_pose(target: TargetSpec) -> np.ndarray:
+    """(4, 4) world pose of the target frame (x along the long side, z the face normal, origin the centre)."""
+    yaw = np.radians(target.yaw_deg)
+    T = np.eye(4)
+    T[:2, :2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
+    T[:3, 3] = target.center
+    return T
+
+
+def target_corners(spec: SceneSpec | TargetSpec) -> np.ndarray:
+    """(4, 3) world corners of the target face, counter-clockwise about its normal from (−w/2, −h/2)."""
+    target = spec.target if isinstance(spec, SceneSpec) else spec
+    w, h = target.width / 2.0, target.height / 2.0
+    local = np.array([[-w, -h, 0.0], [w, -h, 0.0], [w, h, 0.0], [-w, h, 0.0]])
+    T = target_pose(target)
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
+def camera_pose_over_target(target: TargetSpec, depth: float) -> np.ndarray:
+    """(4, 4) vision-frame pose parallel to the target at ``depth``, optical axis through its centre, the
+    long side along the camera x axis (the desired pose that reproduces eq. (30) at depth 0.2422 m)."""
+    T_t = target_pose(target)
+    x, z = T_t[:3, 0], -T_t[:3, 2]
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, np.cross(z, x), z
+    T[:3, 3] = target.center - depth * z
+    return T
+
+
+def _add_target(world: mujoco.MjsBody, target: TargetSpec) -> None:
+    T = target_pose(target)
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, T[:3, :3].ravel())
+    body = world.add_body(name="target", pos=target.center, quat=quat)
+    body.add_geom(name="target_face", type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=0,
+                  size=[target.width / 2, target.height / 2, _TARGET_THICKNESS / 2],
+                  pos=[0, 0, -_TARGET_THICKNESS / 2], rgba=TARGET_RGBA)
+    w, h = target.width / 2.0, target.height / 2.0
+    for i, (cx, cy) in enumerate([(-w, -h), (w, -h), (w, h), (-w, h)]):
+        # thin discs just above the face so they win the depth test
+        body.add_geom(name=f"target_corner{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, contype=0, conaffinity=0,
+                      size=[_CORNER_MARKER_RADIUS, 0.0002, 0], pos=[cx, cy, 0.0003], rgba=CORNER_RGBA[i])
+    if target.center[2] > 0.0:
+        hx, hy = _TABLE_HALF_SIZE
+        hz = target.center[2] / 2.0
+        world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=1,
+                       size=[hx, hy, hz], pos=[target.center[0], target.center[1], hz - _TARGET_THICKNESS],
+                       rgba=[0.8, 0.8, 0.75, 1])
+
+
+def build_scene(spec: SceneSpec) -> mujoco.MjModel:
+    """Compile the scene of ``spec`` (robot joints first, so qpos[:nq] is the robot's q)."""
+    if spec.robot == "lwr4":
+        s = robot_spec(spec.camera.offset)
+    else:
+        s = mujoco.MjSpec()
+        arm = robot_spec()
+        s.option.timestep, s.option.integrator = arm.option.timestep, arm.option.integrator
+        free = s.worldbody.add_body(name="camera_free", mocap=True)
+        free.add_frame().attach_body(arm.body(CAMERA_MOUNT), _FREE_CAMERA_PREFIX, "")
+    s.option.timestep = spec.physics_dt
+    s.camera(name_prefix(spec.robot) + "eye").fovy = spec.camera.fovy_deg
+    s.visual.global_.offwidth = max(int(spec.camera.width), s.visual.global_.offwidth)
+    s.visual.global_.offheight = max(int(spec.camera.height), s.visual.global_.offheight)
+    world = s.worldbody
+    world.add_light(name="sun", pos=[0.5, 0.0, 2.5], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                    castshadow=False)
+    world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], contype=0, conaffinity=1,
+                   rgba=[0.5, 0.55, 0.6, 1])
+    _add_target(world, spec.target)
+    for i, obstacle in enumerate(spec.obstacles):
+        body = world.add_body(name=f"obstacle{i}", mocap=True, pos=obstacle.position(0.0))
+        body.add_geom(name=f"obstacle{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0],
+                      contype=0, conaffinity=0, rgba=[0.9, 0.2, 0.2, 0.6])
+    return s.compile()

@@ -1,0 +1,174 @@
+"""The simulated world: MuJoCo stepping at the physics rate under a joint-velocity interface.
+
+``World.step(qd_cmd, n_substeps)`` is one control period: the command goes through the velocity
+interface (:mod:`vsrun.robot.limits`: speed scaling, then position limits), then ``mj_step`` runs
+``n_substeps`` times while the obstacles are moved kinematically along their waypoints.
+
+Velocity tracking (arm): the MJCF velocity actuators (τ = kv (u − q̇), gravity compensated bodies,
+implicitfast integration) are driven by the command plus a proportional correction on the integrated
+reference, u = q̇_cmd + k_p (q_ref − q) with q_ref += q̇_cmd dt. That is how a real joint-velocity
+interface (e.g. the LWR's FRI, which integrates to joint position commands) behaves: the joints follow
+the integral of the command without drift. The free camera (robot=camera) is a mocap body whose pose is
+integrated exactly with the SE(3) exponential.
+"""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+from vsrun.errors import EpisodeError
+from vsrun.robot.camera_robot import SPEED_LIMITS, CameraRobot, q_to_pose
+from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
+from vsrun.sim.scene import SceneSpec, build_scene, name_prefix, target_corners
+
+__all__ = ["POSITION_GAIN", "World", "time_bare_step"]
+
+POSITION_GAIN = 50.0  # 1/s, k_p of the reference correction: well below the velocity loop's bandwidth
+
+
+class World:
+    """One episode's MuJoCo world. ``q``, ``qd`` are the robot's (``nq`` = 7 arm joints or 6 camera DOF)."""
+
+    def __init__(self, spec: SceneSpec) -> None:
+        self.spec = spec
+        self.model = build_scene(spec)
+        self.data = mujoco.MjData(self.model)
+        self.dt = self.model.opt.timestep
+        prefix = name_prefix(spec.robot)
+        self._camera_site = self.model.site(prefix + "camera").id
+        self._camera_id = self.model.camera(prefix + "eye").id
+        self._obstacle_mocap = np.array(
+            [self.model.body_mocapid[self.model.body(f"obstacle{i}").id] for i in range(len(spec.obstacles))],
+            dtype=np.int64)
+        if spec.robot == "lwr4":
+            self.nq = self.model.nu
+            self.q_min = self.model.jnt_range[: self.nq, 0].copy()
+            self.q_max = self.model.jnt_range[: self.nq, 1].copy()
+            # speed limits: the actuators' ctrlrange, the one table (MJCF)
+            self.qd_max = self.model.actuator_ctrlrange[:, 1].copy()
+            self._camera_mocap = -1
+        else:
+            self.nq = 6
+            self.q_min, self.q_max = np.full(6, -np.inf), np.full(6, np.inf)
+            self.qd_max = np.array(SPEED_LIMITS)
+            self._camera_mocap = int(self.model.body_mocapid[self.model.body("camera_free").id])
+        self.target_corners_world = target_corners(spec)
+        self._q_ref = np.zeros(self.nq)
+        self._qd = np.zeros(self.nq)
+        self._renderer: mujoco.Renderer | None = None
+
+    # ------------------------------------------------------------------ state
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[: self.nq].copy() if self._camera_mocap < 0 else self._q_ref.copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Measured joint velocity (arm), or the applied camera twist (free camera)."""
+        return self.data.qvel[: self.nq].copy() if self._camera_mocap < 0 else self._qd.copy()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q_reference(self) -> np.ndarray:
+        """Integral of the applied (limited) commands: what the joints track."""
+        return self._q_ref.copy()
+
+    def obstacle_centers(self) -> np.ndarray:
+        """(M, 3) obstacle centres now (world)."""
+        return self.data.mocap_pos[self._obstacle_mocap].copy()
+
+    def obstacle_velocities(self) -> np.ndarray:
+        """(M, 3) obstacle centre velocities now (world), from the waypoint trajectories."""
+        return np.array([o.velocity(self.time) for o in self.spec.obstacles]).reshape(-1, 3)
+
+    def camera_pose(self) -> np.ndarray:
+        """(4, 4) world pose of the vision frame as MuJoCo simulates it (for cross-checks)."""
+        T = np.eye(4)
+        T[:3, :3] = self.data.site_xmat[self._camera_site].reshape(3, 3)
+        T[:3, 3] = self.data.site_xpos[self._camera_site]
+        return T
+
+    # ------------------------------------------------------------------ stepping
+    def reset(self, q0: np.ndarray) -> None:
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (self.nq,):
+            raise EpisodeError(f"reset: q0 must have {self.nq} values, got shape {q0.shape}")
+        if np.any(q0 < self.q_min) or np.any(q0 > self.q_max):
+            raise EpisodeError(f"reset: q0 {np.round(q0, 4).tolist()} is outside the joint limits")
+        mujoco.mj_resetData(self.model, self.data)
+        self._q_ref[:] = q0
+        self._qd[:] = 0.0
+        if self._camera_mocap < 0:
+            self.data.qpos[: self.nq] = q0
+        else:
+            self._place_camera()
+        self._place_obstacles(0.0)
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
+        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
+        qd_cmd = np.asarray(qd_cmd, dtype=float)
+        if qd_cmd.shape != (self.nq,) or not np.all(np.isfinite(qd_cmd)):
+            raise EpisodeError(f"step: the command must be {self.nq} finite values, got {qd_cmd!r}")
+        qd = scale_to_speed_limits(qd_cmd, self.qd_max)
+        qd = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, n_substeps * self.dt)
+        self._qd[:] = qd
+        for _ in range(n_substeps):
+            self._place_obstacles(self.data.time + self.dt)
+            if self._camera_mocap < 0:
+                self._q_ref += qd * self.dt
+                self.data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - self.data.qpos[: self.nq])
+            else:
+                self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, self.dt)
+                self._place_camera()
+            mujoco.mj_step(self.model, self.data)
+        # mj_step leaves the kinematics at the start of the last step: refresh for readers of data
+        mujoco.mj_forward(self.model, self.data)
+        return qd
+
+    def _place_obstacles(self, t: float) -> None:
+        for mocap, obstacle in zip(self._obstacle_mocap, self.spec.obstacles, strict=True):
+            self.data.mocap_pos[mocap] = obstacle.position(t)
+
+    def _place_camera(self) -> None:
+        T = q_to_pose(self._q_ref)
+        self.data.mocap_pos[self._camera_mocap] = T[:3, 3]
+        mujoco.mju_mat2Quat(self.data.mocap_quat[self._camera_mocap], T[:3, :3].ravel())
+
+    # ------------------------------------------------------------------ rendering
+    def render(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 eye-in-hand image (set MUJOCO_GL=egl when headless)."""
+        width = int(width or self.spec.camera.width)
+        height = int(height or self.spec.camera.height)
+        r = self._renderer
+        if r is None or (r.width, r.height) != (width, height):
+            if r is not None:
+                r.close()
+            self._renderer = r = mujoco.Renderer(self.model, height=height, width=width)
+        r.update_scene(self.data, camera=self._camera_id)
+        return r.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def time_bare_step(spec: SceneSpec, steps: int = 2000) -> float:
+    """Median wall time (µs) of one bare ``mj_step`` of the scene of ``spec`` at rest (for benchmarks)."""
+    model = build_scene(spec)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    samples = np.empty(steps)
+    for i in range(steps):
+        t0 = time.perf_counter()
+        mujoco.mj_step(model, data)
+        samples[i] = time.perf_counter() - t0
+    return float(np.median(samples) * 1e6)
+
