@@ -1,0 +1,66 @@
+"""L̂ of eq. (29): modes desired / current / mean and the depth used in L(t)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vsrun.errors import ConfigError
+from vsrun.vision.estimator import DEPTH_SOURCES, ESTIMATOR_MODES, InteractionEstimator
+from vsrun.vision.features import FEATURE_SET_NAMES, get_feature_set
+
+Z_DES = 0.2422
+CORNERS = np.array([[0.08, 0.05], [-0.08, 0.05], [-0.08, -0.05], [0.08, -0.05]])
+POINTS = CORNERS / 0.4 @ np.array([[0.95, 0.3], [-0.3, 0.95]]) + [0.05, -0.03]  # tilted, off-centre
+DEPTHS = np.array([0.38, 0.41, 0.43, 0.40])
+PLANE = np.array([0.1, -0.2, 2.5])
+
+
+def _setup(name: str, mode: str, depth: str):
+    fs = get_feature_set(name)
+    desired = fs.evaluate(points=CORNERS / Z_DES, depths=np.full(4, Z_DES))
+    current = fs.evaluate(points=POINTS, depths=DEPTHS)
+    return fs, desired, current, InteractionEstimator(fs, mode, depth, desired, Z_DES)
+
+
+@pytest.mark.parametrize("name", FEATURE_SET_NAMES)
+def test_modes(name):
+    fs, desired, current, est = _setup(name, "desired", "true")
+    L, L1 = est.estimate(current, POINTS, DEPTHS)
+    assert np.array_equal(L, desired.L) and np.array_equal(L1, desired.L1)
+
+    _, _, _, est = _setup(name, "current", "true")
+    L, L1 = est.estimate(current, POINTS, DEPTHS)
+    assert np.array_equal(L, current.L) and np.array_equal(L1, current.L1)
+
+    _, _, _, est = _setup(name, "mean", "true")
+    L, L1 = est.estimate(current, POINTS, DEPTHS)
+    assert np.allclose(L, 0.5 * (desired.L + current.L)) and np.allclose(L1, 0.5 * (desired.L1 + current.L1))
+
+
+@pytest.mark.parametrize("name", FEATURE_SET_NAMES)
+def test_depth_sources(name):
+    fs, _, current, est = _setup(name, "current", "desired")
+    at_z_des = fs.evaluate(points=POINTS, depths=np.full(4, Z_DES))
+    L, L1 = est.estimate(current, POINTS, DEPTHS)
+    assert np.allclose(L, at_z_des.L) and np.allclose(L1, at_z_des.L1)
+    assert not np.allclose(L, current.L)  # the true depths differ from z_des
+
+    fs, _, current, est = _setup(name, "current", "plane")
+    on_plane = fs.evaluate(points=POINTS, plane=PLANE)
+    L, L1 = est.estimate(current, POINTS, DEPTHS, plane=PLANE)
+    assert np.allclose(L, on_plane.L) and np.allclose(L1, on_plane.L1)
+    with pytest.raises(ConfigError, match="plane"):
+        est.estimate(current, POINTS, DEPTHS)
+
+
+def test_bad_configuration_names_the_value_and_the_choices():
+    fs = get_feature_set("s_prime")
+    desired = fs.evaluate(points=CORNERS / Z_DES, depths=np.full(4, Z_DES))
+    with pytest.raises(ConfigError, match=r"'average'.*desired, current, mean"):
+        InteractionEstimator(fs, "average", "true", desired, Z_DES)
+    with pytest.raises(ConfigError, match=r"'guess'.*true, desired, plane"):
+        InteractionEstimator(fs, "mean", "guess", desired, Z_DES)
+    with pytest.raises(ConfigError, match="z_des"):
+        InteractionEstimator(fs, "mean", "true", desired, -1.0)
+    assert ESTIMATOR_MODES == ("desired", "current", "mean") and DEPTH_SOURCES == ("true", "desired", "plane")
