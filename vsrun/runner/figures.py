@@ -118,8 +118,10 @@ def _features(ts: Timeseries, scene: SceneInfo) -> Figure:
     flat[n].plot(ts.t, ts.feature_error, color="k")
     flat[n].set_title("‖s − s*‖")
     flat[n].grid(True, alpha=0.3)
-    for ax in flat[n + 1:]:
-        ax.set_visible(False)
+    for i in range(n + 1, flat.size):
+        flat[i].set_visible(False)
+        flat[i - cols].tick_params(labelbottom=True)  # shared x hides labels above the last row
+        flat[i - cols].set_xlabel("time [s]")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     return fig
