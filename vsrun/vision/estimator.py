@@ -60,7 +60,11 @@ class InteractionEstimator:
         depths: np.ndarray,
         plane: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(L̂ (n, 6), L̂1 (k, 6)) at the current image ``points`` (N, 2) with true ``depths`` (N,)."""
+        """(L̂ (n, 6), L̂1 (k, 6)) at the current image ``points`` (N, 2).
+
+        ``current`` must have been evaluated at ``points`` with the true ``depths`` (N,) — the control
+        loop's own evaluation — so depth source "true" reuses it instead of evaluating twice.
+        """
         if self.mode == "desired":
             return self.desired.L, self.desired.L1
         now = self._current(current, points, depths, plane)

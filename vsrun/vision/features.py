@@ -22,6 +22,7 @@ Deviations from the printed paper (see /work/shared/paper/NOTES.md, checked agai
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -88,15 +89,47 @@ class FeatureValue:
 def centroid(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """(x_m, y_m) = (m10, m01)/m00, eq. (11); rows (L_m10 − x_m L_m00)/m00."""
     m00 = mom.m[0, 0]
-    xm, ym = mom.m[1, 0] / m00, mom.m[0, 1] / m00
-    L = mom.L_m
-    rows = np.stack(((L[1, 0] - xm * L[0, 0]) / m00, (L[0, 1] - ym * L[0, 0]) / m00))
-    return np.array([xm, ym]), rows
+    xy_m = mom.m[[1, 0], [0, 1]] / m00
+    rows = (mom.L_m[[1, 0], [0, 1]] - xy_m[:, None] * mom.L_m[0, 0]) / m00
+    return xy_m, rows
 
 
 def second_moments(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """(μ02, μ20), eqs. (6), (8) — the order of ``s``."""
-    return np.array([mom.mu[0, 2], mom.mu[2, 0]]), np.stack((mom.L_mu[0, 2], mom.L_mu[2, 0]))
+    return mom.mu[[0, 2], [2, 0]], mom.L_mu[[0, 2], [2, 0]]
+
+
+@lru_cache(maxsize=8)
+def _basis_map(order: int) -> np.ndarray:
+    """Constant linear map from the flattened μ to (c1, s1, c2, s2, I3) =
+    (μ20 − μ02, 2μ11, μ03 − 3μ21, μ30 − 3μ12, μ20 + μ02) (Tahri & Chaumette 2005)."""
+    n = order + 1
+    W = np.zeros((5, n, n))
+    W[0, 2, 0], W[0, 0, 2] = 1.0, -1.0
+    W[1, 1, 1] = 2.0
+    W[2, 0, 3], W[2, 2, 1] = 1.0, -3.0
+    W[3, 3, 0], W[3, 1, 2] = 1.0, -3.0
+    W[4, 2, 0], W[4, 0, 2] = 1.0, 1.0
+    return W.reshape(5, n * n)
+
+
+def _basis(mom: Moments) -> tuple[list[float], np.ndarray]:
+    """Values (c1, s1, c2, s2, I3, a) as floats and their rows (6, 6), by one matrix product.
+
+    Every invariant-based feature is a scalar function of these six, so its row is (∂f/∂q) · R: the
+    chain rule of eq. (10) at the cost of one 1×6 by 6×6 product. ``a`` is :func:`normaliser`'s."""
+    n = mom.order + 1
+    W = _basis_map(mom.order)
+    R = np.empty((6, 6))
+    np.matmul(W, mom.L_mu.reshape(n * n, 6), out=R[:5])
+    q = (W @ mom.mu.reshape(n * n)).tolist()
+    if mom.discrete:
+        R[5] = R[4]
+        q.append(q[4])
+    else:
+        R[5] = mom.L_m[0, 0]
+        q.append(float(mom.m[0, 0]))
+    return q, R
 
 
 def area(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -106,70 +139,73 @@ def area(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
 
 def normaliser(mom: Moments) -> tuple[float, np.ndarray]:
     """``a`` of eq. (19) and of K in s_x, s_y: μ20 + μ02 for discrete points (ViSP), m00 for dense."""
-    if mom.discrete:
-        return float(mom.mu[2, 0] + mom.mu[0, 2]), mom.L_mu[2, 0] + mom.L_mu[0, 2]
-    return float(mom.m[0, 0]), mom.L_m[0, 0]
-
-
-def _cs(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
-    """(c1, s1, c2, s2) = (μ20 − μ02, 2μ11, μ03 − 3μ21, μ30 − 3μ12) and their rows (linear in μ)."""
-    mu, L = mom.mu, mom.L_mu
-    vals = np.array(
-        [mu[2, 0] - mu[0, 2], 2.0 * mu[1, 1], mu[0, 3] - 3.0 * mu[2, 1], mu[3, 0] - 3.0 * mu[1, 2]]
-    )
-    rows = np.stack((L[2, 0] - L[0, 2], 2.0 * L[1, 1], L[0, 3] - 3.0 * L[2, 1], L[3, 0] - 3.0 * L[1, 2]))
-    return vals, rows
+    q, R = _basis(mom)
+    return q[5], R[5]
 
 
 def orientation(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """α = ½ atan2(2μ11, μ20 − μ02) (section II.B); dα = ½ (c1 ds1 − s1 dc1)/(c1² + s1²)."""
-    (c1, s1, _, _), R = _cs(mom)
-    row = 0.5 * (c1 * R[1] - s1 * R[0]) / (c1 * c1 + s1 * s1)
-    return np.array([0.5 * np.arctan2(s1, c1)]), row[None, :]
+    (c1, s1, *_), R = _basis(mom)
+    k = 0.5 / (c1 * c1 + s1 * s1)
+    G = np.array([[-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0]])
+    return np.array([0.5 * math.atan2(s1, c1)]), G @ R
 
 
 def invariants(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """(I1, I2, I3) of eq. (18) with I3 = μ20 + μ02 (Tahri & Chaumette 2005; the paper prints μ20 − μ02)."""
-    (c1, s1, c2, s2), R = _cs(mom)
-    (I3,), (R3,) = area(mom)
-    vals = np.array([c1 * c1 + s1 * s1, c2 * c2 + s2 * s2, I3])
-    rows = np.stack((2.0 * (c1 * R[0] + s1 * R[1]), 2.0 * (c2 * R[2] + s2 * R[3]), R3))
-    return vals, rows
+    (c1, s1, c2, s2, I3, _), R = _basis(mom)
+    G = np.array(
+        [
+            [2 * c1, 2 * s1, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 2 * c2, 2 * s2, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ]
+    )
+    return np.array([c1 * c1 + s1 * s1, c2 * c2 + s2 * s2, I3]), G @ R
 
 
 def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """p_x = I1/I3², p_y = a I2/I3³, eq. (19) (a: see :func:`normaliser`)."""
-    (I1, I2, I3), (R1, R2, R3) = invariants(mom)
-    a, Ra = normaliser(mom)
-    px = I1 / I3**2
-    py = a * I2 / I3**3
-    rows = np.stack((R1 / I3**2 - 2.0 * px * R3 / I3, (I2 * Ra + a * R2) / I3**3 - 3.0 * py * R3 / I3))
-    return np.array([px, py]), rows
+    (c1, s1, c2, s2, I3, a), R = _basis(mom)
+    I1, I2 = c1 * c1 + s1 * s1, c2 * c2 + s2 * s2
+    i2, i3 = 1.0 / I3**2, 1.0 / I3**3
+    px, py = I1 * i2, a * I2 * i3
+    G = np.array(
+        [
+            [2 * c1 * i2, 2 * s1 * i2, 0.0, 0.0, -2.0 * px / I3, 0.0],
+            [0.0, 0.0, 2 * a * c2 * i3, 2 * a * s2 * i3, -3.0 * py / I3, I2 * i3],
+        ]
+    )
+    return np.array([px, py]), G @ R
 
 
 def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """Symmetric-object features of Chaumette 2004 / Tahri & Chaumette 2005 (rows 4–5 of eq. 30):
     c3 = c1² − s1², s3 = 2 s1 c1, K = I1 I3^(3/2) / sqrt(a),
     s_x = (c2 c3 + s2 s3)/K, s_y = (s2 c3 − c2 s3)/K.  Undefined when I1 ≈ 0 (e.g. a square)."""
-    (c1, s1, c2, s2), (Rc1, Rs1, Rc2, Rs2) = _cs(mom)
-    (I3,), (R3,) = area(mom)
-    a, Ra = normaliser(mom)
+    (c1, s1, c2, s2, I3, a), R = _basis(mom)
     I1 = c1 * c1 + s1 * s1
     if I1 <= _I1_TOL * I3 * I3:
         raise FeatureError(
             "s_x, s_y undefined: I1 = (mu20 - mu02)^2 + 4 mu11^2 ~ 0 (square-like object); use set 's'"
         )
     c3, s3 = c1 * c1 - s1 * s1, 2.0 * s1 * c1
-    Rc3 = 2.0 * (c1 * Rc1 - s1 * Rs1)
-    Rs3 = 2.0 * (s1 * Rc1 + c1 * Rs1)
-    RI1 = 2.0 * (c1 * Rc1 + s1 * Rs1)
-    K = I1 * I3**1.5 / np.sqrt(a)
-    RK_over_K = RI1 / I1 + 1.5 * R3 / I3 - 0.5 * Ra / a
+    K = I1 * I3**1.5 / math.sqrt(a)
     sx = (c2 * c3 + s2 * s3) / K
     sy = (s2 * c3 - c2 * s3) / K
-    Rsx = (c3 * Rc2 + c2 * Rc3 + s3 * Rs2 + s2 * Rs3) / K - sx * RK_over_K
-    Rsy = (c3 * Rs2 + s2 * Rc3 - s3 * Rc2 - c2 * Rs3) / K - sy * RK_over_K
-    return np.array([sx, sy]), np.stack((Rsx, Rsy))
+    # d ln K = dI1/I1 + 1.5 dI3/I3 − 0.5 da/a, with dI1 = 2 c1 dc1 + 2 s1 ds1.
+    dlnK = (2 * c1 / I1, 2 * s1 / I1, 0.0, 0.0, 1.5 / I3, -0.5 / a)
+    # ∂N/∂(c1, s1, c2, s2) of N_x = c2 c3 + s2 s3 and N_y = s2 c3 − c2 s3 (dc3 = 2c1 dc1 − 2s1 ds1,
+    # ds3 = 2s1 dc1 + 2c1 ds1).
+    dNx = (2 * (c2 * c1 + s2 * s1), 2 * (s2 * c1 - c2 * s1), c3, s3, 0.0, 0.0)
+    dNy = (2 * (s2 * c1 - c2 * s1), -2 * (s2 * s1 + c2 * c1), -s3, c3, 0.0, 0.0)
+    G = np.array(
+        [
+            [nx / K - sx * dk for nx, dk in zip(dNx, dlnK, strict=True)],
+            [ny / K - sy * dk for ny, dk in zip(dNy, dlnK, strict=True)],
+        ]
+    )
+    return np.array([sx, sy]), G @ R
 
 
 # ---------------------------------------------------------------------------------------------------

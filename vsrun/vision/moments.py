@@ -119,7 +119,7 @@ def _tables(order: int) -> _Tables:
 
 
 def _finite(a: np.ndarray, what: str) -> None:
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise FeatureError(f"{what} contains NaN or inf")
 
 
@@ -315,7 +315,8 @@ def centred_moments(m: np.ndarray, L_m: np.ndarray | None = None) -> tuple[np.nd
         return mu, None
     L_xm = (L_m[1, 0] - xm * L_m[0, 0]) / m00
     L_ym = (L_m[0, 1] - ym * L_m[0, 0]) / m00
-    L_mu = np.einsum("pk,klc,ql->pqc", Bx, L_m, By)
+    # Bx L_m[..., c] Byᵀ for the six columns at once (matmul broadcasts over the leading axis).
+    L_mu = (Bx @ L_m.transpose(2, 0, 1) @ By.T).transpose(1, 2, 0)
     p = t.ar[:, None]
     q = t.ar[None, :]
     mu_pm1 = np.zeros_like(mu)
