@@ -42,13 +42,14 @@ inputs:
       wrist: {trapmf: [5.0, 5.5, 8.0, 8.0]}
   # Fig. 7. Normalised lever: how a camera retraction moves the exposed point along the overhead
   # direction in the current posture (+1: lifts it, -1: lowers it, 0: no lever). The 1st and 4th
-  # situations of Fig. 7 are "lowers" and "lifts" (Fig. 2 top and bottom).
+  # situations of Fig. 7 are "lowers" and "lifts" (Fig. 2 top and bottom). The plateau of "none"
+  # (|config| <= 0.05) is a dead band: a negligible lever gives exactly no change.
   config:
     universe: [-1.0, 1.0]
     terms:
-      lowers: {trapmf: [-1.0, -1.0, -0.4, 0.0]}
-      none: {trimf: [-0.2, 0.0, 0.2]}
-      lifts: {trapmf: [0.0, 0.4, 1.0, 1.0]}
+      lowers: {trapmf: [-1.0, -1.0, -0.4, -0.05]}
+      none: {trapmf: [-0.2, -0.05, 0.05, 0.2]}
+      lifts: {trapmf: [0.05, 0.4, 1.0, 1.0]}
 
 # Fig. 8. Normalised rate of the desired variance: VN = retract fast ... VP = approach fast.
 output:

@@ -49,6 +49,7 @@ __all__ = [
 ]
 
 _SHOULDER_SLOPE = 1e12  # slope standing for a vertical side of a trapezoid (a == b or c == d)
+_TINY = np.finfo(float).tiny
 _CHUNK = 128  # rows per batch in evaluate: keeps the (rows, terms, samples) aggregation in cache (4x faster)
 
 
@@ -65,29 +66,28 @@ class MamdaniEvaluator:
         self.rule_base = rule_base
         terms = [(i, var.name, name, mf) for i, var in enumerate(rule_base.inputs) for name, mf in var.terms.items()]
         column = {(var, name): j for j, (_, var, name, _) in enumerate(terms)}
-        n_terms = len(terms)
         self._input_of_term = np.array([i for i, *_ in terms])
         self._lo = np.array([var.universe[0] for var in rule_base.inputs])
         self._hi = np.array([var.universe[1] for var in rule_base.inputs])
 
-        # Every trimf/trapmf as min(left ramp, right ramp) clipped to [0, 1], broadcast over terms.
-        trap = np.array([mf.trapezoid if mf.kind != "gaussmf" else (0.0, 0.0, 0.0, 0.0) for *_, mf in terms])
+        # Every trimf/trapmf as min(left ramp, right ramp) clipped to [0, 1], broadcast over (ramp, term):
+        # ramp = (x - knot) * slope + offset; a vertical side (shoulder) is a huge slope with offset 1, so
+        # that its membership is exactly 1 at the knot, as in skfuzzy.
+        trap = np.array([mf.trapezoid if mf.kind != "gaussmf" else (0.0, 1.0, 1.0, 2.0) for *_, mf in terms])
         a, b, c, d = trap.T
-        self._a, self._d = a, d
-        self._left_slope = np.where(b > a, 1.0 / np.where(b > a, b - a, 1.0), _SHOULDER_SLOPE)
-        self._right_slope = np.where(d > c, 1.0 / np.where(d > c, d - c, 1.0), _SHOULDER_SLOPE)
-        self._left_offset = np.where(b > a, 0.0, 1.0)
-        self._right_offset = np.where(d > c, 0.0, 1.0)
+        self._knots = np.stack([a, d])
+        self._slopes = np.stack([np.where(b > a, 1.0 / np.maximum(b - a, 1e-300), _SHOULDER_SLOPE),
+                                 -np.where(d > c, 1.0 / np.maximum(d - c, 1e-300), _SHOULDER_SLOPE)])
+        self._offsets = np.stack([np.where(b > a, 0.0, 1.0), np.where(d > c, 0.0, 1.0)])
         self._gauss = np.array([mf.kind == "gaussmf" for *_, mf in terms])
         self._mean = np.array([mf.params[0] if mf.kind == "gaussmf" else 0.0 for *_, mf in terms])
         self._inv_sigma = np.array([1.0 / mf.params[1] if mf.kind == "gaussmf" else 1.0 for *_, mf in terms])
         self._any_gauss = bool(self._gauss.any())
 
-        # Rule antecedents as column indices; shorter rules are padded with a column of ones (AND = min).
+        # Rule antecedents as column indices; shorter rules repeat their first antecedent (AND = min).
         width = max(len(rule.antecedents) for rule in rule_base.rules)
-        self._antecedents = np.full((len(rule_base.rules), width), n_terms)
-        for r, rule in enumerate(rule_base.rules):
-            self._antecedents[r, : len(rule.antecedents)] = [column[a] for a in rule.antecedents]
+        padded = [rule.antecedents + rule.antecedents[:1] * (width - len(rule.antecedents)) for rule in rule_base.rules]
+        self._antecedents = np.array([[column[a] for a in antecedents] for antecedents in padded])
         out_terms = list(rule_base.output.terms)
         self._consequent = np.zeros((len(rule_base.rules), len(out_terms)))
         for r, rule in enumerate(rule_base.rules):
@@ -97,41 +97,36 @@ class MamdaniEvaluator:
         self.y = np.linspace(lo, hi, resolution)
         self._out_mf = np.array([mf(self.y) for mf in rule_base.output.terms.values()])
         # Centroid of the piecewise-linear aggregate: per segment ∫μ = Δ(μ0+μ1)/2 and
-        # ∫yμ = Δ/6 (μ0 (2y0 + y1) + μ1 (y0 + 2y1)), folded into per-sample weights.
+        # ∫yμ = Δ/6 (μ0 (2y0 + y1) + μ1 (y0 + 2y1)), folded into per-sample weights (columns: area, moment).
         y0, y1, step = self.y[:-1], self.y[1:], np.diff(self.y)
-        self._area_w = np.zeros(resolution)
-        self._moment_w = np.zeros(resolution)
-        self._area_w[:-1] += step / 2
-        self._area_w[1:] += step / 2
-        self._moment_w[:-1] += step / 6 * (2 * y0 + y1)
-        self._moment_w[1:] += step / 6 * (y0 + 2 * y1)
-        self._n_terms = n_terms
+        self._weights = np.zeros((resolution, 2))
+        self._weights[:-1] += np.stack([step / 2, step / 6 * (2 * y0 + y1)], axis=1)
+        self._weights[1:] += np.stack([step / 2, step / 6 * (y0 + 2 * y1)], axis=1)
 
     def memberships(self, x: np.ndarray) -> np.ndarray:
-        """(n, terms + 1) memberships of clamped inputs x (n, 4); the last column is 1 (padding)."""
-        xt = np.clip(x, self._lo, self._hi)[:, self._input_of_term]
-        left = (xt - self._a) * self._left_slope + self._left_offset
-        right = (self._d - xt) * self._right_slope + self._right_offset
-        mu = np.clip(np.minimum(left, right), 0.0, 1.0)
+        """(n, terms) memberships of the inputs x (n, 4), clamped to their universes."""
+        # np.minimum/np.maximum rather than np.clip: a third of the cost on one input row.
+        xt = np.minimum(np.maximum(x, self._lo), self._hi)[:, self._input_of_term]
+        ramps = (xt[:, None, :] - self._knots) * self._slopes + self._offsets
+        mu = np.minimum(np.maximum(ramps.min(axis=1), 0.0), 1.0)
         if self._any_gauss:
             mu = np.where(self._gauss, np.exp(-0.5 * ((xt - self._mean) * self._inv_sigma) ** 2), mu)
-        return np.concatenate([mu, np.ones((len(x), 1))], axis=1)
+        return mu
 
     def _evaluate(self, x: np.ndarray) -> np.ndarray:
-        strength = self.memberships(x)[:, self._antecedents].min(axis=2)  # (n, rules)
-        cut = (strength[:, :, None] * self._consequent).max(axis=1)  # (n, output terms), max aggregation
+        strength = self.memberships(x)[:, self._antecedents].min(axis=2)  # (n, rules), AND = min
+        cut = (strength[:, :, None] * self._consequent).max(axis=1)  # (n, output terms), OR = max
         aggregate = np.minimum(cut[:, :, None], self._out_mf).max(axis=1)  # min implication, max aggregation
-        area = aggregate @ self._area_w
-        return np.divide(aggregate @ self._moment_w, area, out=np.zeros_like(area), where=area > 0.0)
+        area, moment = (aggregate @ self._weights).T
+        return moment / np.maximum(area, _TINY)  # no rule fired: moment = area = 0 -> 0
 
-    def __call__(self, x: ArrayLike) -> np.ndarray:
-        """Crisp output for inputs ``x`` of shape (..., 4) (order: distance, side, link, config)."""
+    def __call__(self, x: ArrayLike) -> np.ndarray | float:
+        """Crisp output for inputs ``x`` of shape (..., 4) (order: distance, side, link, config); a float for (4,)."""
         x = np.asarray(x, dtype=float)
+        if x.ndim == 1:  # the control loop's case, kept free of reshaping
+            return self._evaluate(x[None])[0]
         flat = x.reshape(-1, x.shape[-1])
-        if len(flat) <= _CHUNK:
-            out = self._evaluate(flat)
-        else:
-            out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])
+        out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])
         return out.reshape(x.shape[:-1])
 
 
@@ -156,8 +151,8 @@ class FuzzyParams:
 
 def overhead_direction(link_direction: np.ndarray, joint_axis: np.ndarray) -> tuple[float, float, float] | None:
     """Unit link overhead direction h (Fig. 3) with h_z ≥ 0, or None if undefined (see module docstring)."""
-    lx, ly, lz = (float(v) for v in link_direction)
-    ax, ay, az = (float(v) for v in joint_axis)
+    lx, ly, lz = np.asarray(link_direction, dtype=float).tolist()
+    ax, ay, az = np.asarray(joint_axis, dtype=float).tolist()
     # Plain float arithmetic: np.cross on 3-vectors costs more than the whole fuzzy evaluation.
     hx, hy, hz = ly * az - lz * ay, lz * ax - lx * az, lx * ay - ly * ax
     norm = math.sqrt(hx * hx + hy * hy + hz * hz)
@@ -193,13 +188,14 @@ class FuzzyPlanner:
         side, config = 90.0, 0.0
         if h is not None:
             hx, hy, hz = h
-            rx, ry, rz = (float(o) - float(p) for o, p in zip(ctx.O, ctx.P, strict=True))
+            rx, ry, rz = (ctx.O - ctx.P).tolist()
             along = hx * rx + hy * ry + hz * rz
             across = math.sqrt(max(rx * rx + ry * ry + rz * rz - along * along, 0.0))
             if along != 0.0 or across != 0.0:
                 side = math.degrees(math.atan2(across, along))
             v = kept_task_motion(ctx, -variance_direction(ctx), self.params.damping)
-            lever = (hx * v[0] + hy * v[1] + hz * v[2]) / self.params.lever_scale
+            vx, vy, vz = v.tolist()
+            lever = (hx * vx + hy * vy + hz * vz) / self.params.lever_scale
             config = min(max(lever, -1.0), 1.0)
         return np.array([ctx.distance, side, float(ctx.link), config])
 

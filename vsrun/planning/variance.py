@@ -75,7 +75,7 @@ def kept_task_motion(ctx: PlanningContext, ds1: np.ndarray, damping: float) -> n
     """
     A = ctx.L1J
     G = A @ A.T
-    G[np.diag_indices_from(G)] += damping * damping
+    G.flat[:: len(G) + 1] += damping * damping  # the diagonal (np.diag_indices_from costs ~10 µs)
     return ctx.J_P @ (A.T @ np.linalg.solve(G, ds1))
 
 
@@ -91,7 +91,7 @@ def integrate_variance(ctx: PlanningContext, rate: float, bounds: VarianceBounds
         raise PlannerError(f"planning context: dt must be > 0, got {ctx.dt:g}")
     idx = list(ctx.variance_index)
     s1_des = np.array(ctx.s1_des, dtype=float)
-    var, var_des = float(np.sum(ctx.s1[idx])), float(np.sum(s1_des[idx]))
+    var, var_des = float(ctx.s1[idx].sum()), float(s1_des[idx].sum())
     z = ctx.camera_depth
     z_des = z * math.sqrt(var / var_des) if var > 0.0 and var_des > 0.0 else z
     # A step r·dt of ln(var_des) moves ln(Z_des) by -r·dt/2.
