@@ -84,7 +84,8 @@ class CameraRobot:
         out[:] = self._ends
         return out
 
-    def point_jacobian(self, capsule_index: int, p_world: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    def point_jacobian(self, capsule_index: int, p_world: np.ndarray,
+                       out: np.ndarray | None = None) -> np.ndarray:
         """(3, 6) J_P of eq. (22): ṗ = R v + (R ω) × (p − c) for a point fixed to the camera."""
         R, c = self._pose[:3, :3], self._pose[:3, 3]
         if out is None:

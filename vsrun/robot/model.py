@@ -41,7 +41,8 @@ def _offset(camera_offset: Sequence[float]) -> np.ndarray:
     return offset
 
 
-def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0), path: str | Path | None = None) -> mujoco.MjSpec:
+def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
+               path: str | Path | None = None) -> mujoco.MjSpec:
     """The robot's MjSpec with the camera mount placed at ``camera_offset`` in the flange frame."""
     path = Path(path) if path is not None else DEFAULT_MJCF
     if not path.is_file():
@@ -54,7 +55,8 @@ def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0), path: str | Pat
     return spec
 
 
-def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0), path: str | Path | None = None) -> RobotModel:
+def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
+               path: str | Path | None = None) -> RobotModel:
     """Load the arm for Pinocchio (kinematics) and MuJoCo (limits, capsules) from the same MJCF."""
     path = Path(path) if path is not None else DEFAULT_MJCF
     spec = robot_spec(camera_offset, path)
@@ -162,7 +164,7 @@ class RobotModel:
         for capsule in capsule_table(mj_model):
             fid = self.model.getFrameId(capsule.body, pin.BODY)
             if fid >= self.model.nframes:
-                raise ModelError(f"capsule {capsule.name!r} sits on body {capsule.body!r}, unknown to Pinocchio")
+                raise ModelError(f"capsule {capsule.name!r}: body {capsule.body!r} unknown to Pinocchio")
             names.append(capsule.name)
             radii.append(capsule.radius)
             links.append(self.nq + 1 if capsule.body == CAMERA_MOUNT else self.model.frames[fid].parentJoint)
@@ -211,7 +213,8 @@ class RobotModel:
         out[:] = self._ends
         return out
 
-    def point_jacobian(self, capsule_index: int, p_world: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    def point_jacobian(self, capsule_index: int, p_world: np.ndarray,
+                       out: np.ndarray | None = None) -> np.ndarray:
         """(3, nq) J_P of eq. (22): ṗ = J_P q̇ for the point ``p_world`` fixed to that capsule's body.
 
         From the body's joint Jacobian in world axes: ṗ = v_o + ω × (p − o).

@@ -63,7 +63,8 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
         if norm > 1e-12:
             D = delta[m, k] / norm
         else:  # centre on the capsule axis: any normal of the segment is a valid direction
-            D = np.cross(ab[k], [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0])
+            helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
+            D = np.cross(ab[k], helper)
             D /= np.linalg.norm(D)
         P = on_axis[m, k] - robot.capsule_radii[k] * D
         result.append(Proximity(

@@ -33,7 +33,7 @@ class ObstacleSpec:
         try:
             rows = list(self.waypoints)
         except TypeError:
-            raise ConfigError(f"{self.key}.waypoints: must be a list of [t, x, y, z], got {self.waypoints!r}") from None
+            raise ConfigError(f"{self.key}.waypoints: must be a list of [t, x, y, z] rows") from None
         if not rows:
             raise ConfigError(f"{self.key}.waypoints: at least one waypoint [t, x, y, z] is needed")
         table = np.empty((len(rows), 4))
@@ -44,7 +44,7 @@ class ObstacleSpec:
             except (TypeError, ValueError):
                 raise ConfigError(f"{where}: must be 4 numbers [t, x, y, z], got {row!r}") from None
             if values.shape != (4,):
-                raise ConfigError(f"{where}: must be 4 numbers [t, x, y, z], got {len(np.atleast_1d(values))}")
+                raise ConfigError(f"{where}: must be 4 numbers [t, x, y, z], got {values.size}")
             if not np.all(np.isfinite(values)):
                 raise ConfigError(f"{where}: values must be finite, got {row!r}")
             if i > 0 and values[0] <= table[i - 1, 0]:

@@ -53,7 +53,7 @@ def _vector3(value: Sequence[float], key: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TargetSpec:
-    """A planar rectangle lying face-up (normal +z), long side ``width`` along its x axis, yawed by ``yaw_deg``.
+    """A planar rectangle lying face-up (normal +z), long side ``width`` along its x axis, yawed ``yaw_deg``.
 
     ``center`` is the centre of the visible face in the world (m).
     """
@@ -181,8 +181,8 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     s.visual.global_.offwidth = max(int(spec.camera.width), s.visual.global_.offwidth)
     s.visual.global_.offheight = max(int(spec.camera.height), s.visual.global_.offheight)
     world = s.worldbody
-    world.add_light(name="sun", pos=[0.5, 0.0, 2.5], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                    castshadow=False)
+    world.add_light(name="sun", pos=[0.5, 0.0, 2.5], dir=[0, 0, -1],
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False)
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], contype=0, conaffinity=1,
                    rgba=[0.5, 0.55, 0.6, 1])
     _add_target(world, spec.target)

@@ -1,0 +1,80 @@
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vsrun.robot.camera_robot import CameraRobot
+from vsrun.robot.model import capsule_table, load_robot, robot_spec
+from vsrun.safety.distance import closest_points
+from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.scene import CameraMount, SceneSpec, build_scene
+
+OFFSET = (0.0, 0.0, 0.06)
+ROBOT = load_robot(OFFSET)
+SCENE = build_scene(SceneSpec(camera=CameraMount(offset=OFFSET),
+                              obstacles=[ObstacleSpec(0.06, [[0, 0, 0, 1]])]))
+DATA = mujoco.MjData(SCENE)
+SPHERE = SCENE.geom("obstacle0").id
+BODIES = [c.body for c in capsule_table(robot_spec(OFFSET).compile())]
+MOCAP = SCENE.body_mocapid[SCENE.body("obstacle0").id]
+
+unit = st.lists(st.floats(0.0, 1.0), min_size=7, max_size=7)
+point = st.tuples(st.floats(-0.8, 0.8), st.floats(-0.8, 0.8), st.floats(0.0, 1.3))
+
+
+@settings(max_examples=60, deadline=None)
+@given(unit, point)
+def test_distances_match_mujoco_geom_distance(u, center):
+    q = (ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)) * 0.9
+    ROBOT.update(q)
+    DATA.qpos[:7] = q
+    DATA.mocap_pos[MOCAP] = center
+    mujoco.mj_forward(SCENE, DATA)
+    (prox,) = closest_points(ROBOT, np.array([center]), np.array([0.06]))
+    fromto = np.zeros(6)
+    mj = [mujoco.mj_geomDistance(SCENE, DATA, SCENE.geom(n).id, SPHERE, 10.0, fromto)
+          for n in ROBOT.capsule_names]
+    assert np.isclose(prox.distance, min(mj), atol=1e-9)
+    assert ROBOT.capsule_names[prox.capsule] in {n for n, v in zip(ROBOT.capsule_names, mj, strict=True)
+                                                   if np.isclose(v, min(mj), atol=1e-9)}
+    if prox.distance > 1e-6:
+        # P is MuJoCo's nearest point on the capsule; D points from O to P; |P - O| = distance + radius
+        k = SCENE.geom(ROBOT.capsule_names[prox.capsule]).id
+        mujoco.mj_geomDistance(SCENE, DATA, k, SPHERE, 10.0, fromto)
+        np.testing.assert_allclose(prox.P, fromto[:3], atol=1e-7)
+        np.testing.assert_allclose(prox.D, (prox.P - prox.O) / np.linalg.norm(prox.P - prox.O), atol=1e-9)
+        assert np.isclose(np.linalg.norm(prox.P - prox.O), prox.distance + 0.06)
+    assert prox.link == ROBOT.capsule_link[prox.capsule]
+    assert prox.J_P.shape == (3, 7)
+
+
+@settings(max_examples=20, deadline=None)
+@given(unit, point)
+def test_J_P_moves_the_control_point(u, center):
+    """J_P q̇ is the velocity of P as a point of the robot body (finite differences of its motion)."""
+    q = (ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)) * 0.9
+    ROBOT.update(q)
+    (prox,) = closest_points(ROBOT, np.array([center]), np.array([0.06]))
+    body = ROBOT.model.getFrameId(BODIES[prox.capsule], pin.BODY)
+    p_local = ROBOT.data.oMf[body].actInv(prox.P)
+    qd = np.random.default_rng(0).normal(size=7)
+    h = 1e-6
+    ROBOT.update(q + h * qd)
+    p1 = ROBOT.data.oMf[body].act(p_local)
+    ROBOT.update(q - h * qd)
+    p2 = ROBOT.data.oMf[body].act(p_local)
+    np.testing.assert_allclose(prox.J_P @ qd, (p1 - p2) / (2 * h), atol=1e-7)
+
+
+def test_several_obstacles_and_free_camera():
+    cam = CameraRobot()
+    cam.update(np.zeros(6))
+    centers = np.array([[0.0, 0.0, 0.5], [0.3, 0.0, -0.03]])
+    proxs = closest_points(cam, centers, np.array([0.05, 0.05]))
+    assert len(proxs) == 2 and all(p.link == 1 for p in proxs)
+    assert np.isclose(proxs[0].distance, 0.5 + 0.02 - 0.025 - 0.05)  # above the housing's front end
+    assert proxs[1].J_P.shape == (3, 6)
+    assert closest_points(cam, np.zeros((0, 3)), np.zeros(0)) == []

@@ -1,0 +1,135 @@
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from vsrun.errors import EpisodeError
+from vsrun.robot.camera_robot import CameraRobot, q_to_pose
+from vsrun.robot.model import load_robot
+from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
+from vsrun.sim.world import World, time_bare_step
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+ARM = yaml.safe_load((CONF / "robot" / "lwr4.yaml").read_text())
+FREE = yaml.safe_load((CONF / "robot" / "camera.yaml").read_text())
+TARGET = yaml.safe_load((CONF / "target" / "rectangle.yaml").read_text())
+CAM = yaml.safe_load((CONF / "camera" / "default.yaml").read_text())
+MOUNT = CameraMount(offset=CAM["offset"], fovy_deg=CAM["fovy_deg"], width=CAM["width"], height=CAM["height"])
+TARGET_SPEC = TargetSpec(width=TARGET["width"], height=TARGET["height"], center=TARGET["center"],
+                         yaw_deg=TARGET["yaw_deg"])
+Q_INIT = np.array(ARM["q_init"])
+SUBSTEPS = 10  # 100 Hz control over a 1 kHz physics step
+HEADLESS_GL = os.environ.get("MUJOCO_GL", "").lower() in ("egl", "osmesa")
+
+
+def _world(obstacles=(), robot="lwr4") -> World:
+    return World(SceneSpec(target=TARGET_SPEC, camera=MOUNT, obstacles=list(obstacles), robot=robot))
+
+
+def test_scripted_joint_velocity_profile_is_tracked():
+    world = _world()
+    world.reset(Q_INIT)
+    amplitude = 0.4 * world.qd_max  # rad/s
+    errors, q_exact = [], Q_INIT.copy()
+    for k in range(300):  # 3 s
+        t = k * SUBSTEPS * world.dt
+        qd = amplitude * np.sin(2 * np.pi * 0.5 * t) * np.cos(np.arange(7))
+        applied = world.step(qd, SUBSTEPS)
+        np.testing.assert_allclose(applied, qd)  # inside every limit: untouched
+        q_exact += qd * SUBSTEPS * world.dt
+        errors.append(np.abs(world.q - q_exact).max())
+    assert max(errors) < 2e-3  # rad
+    assert np.median(errors) < 1e-3
+    assert np.isclose(world.time, 3.0)
+
+
+def test_obstacles_follow_waypoints_and_never_move_the_robot():
+    # a sphere sweeping straight through the arm's links
+    world = _world([ObstacleSpec(0.06, [[0.0, 0.16, -0.5, 0.68], [1.0, 0.16, 0.5, 0.68]])])
+    world.reset(np.array(ARM["q_des"]))
+    q0 = world.q
+    for _ in range(120):
+        world.step(np.zeros(7), SUBSTEPS)
+        o = world.spec.obstacles[0]
+        np.testing.assert_allclose(world.obstacle_centers()[0], o.position(world.time), atol=1e-12)
+        np.testing.assert_allclose(world.obstacle_velocities()[0], o.velocity(world.time))
+    np.testing.assert_allclose(world.q, q0, atol=1e-6)
+    assert world.data.ncon == 0
+
+
+def test_velocity_interface_is_applied():
+    world = _world()
+    world.reset(Q_INIT)
+    applied = world.step(10 * world.qd_max * np.linspace(-1, 1, 7), SUBSTEPS)
+    assert np.isclose(np.max(np.abs(applied) / world.qd_max), 1.0)
+    # drive joint 2 into its limit for a long time: it stops there
+    for _ in range(200):
+        world.step(np.array([0, 2.0, 0, 0, 0, 0, 0]), SUBSTEPS)
+    assert world.q[1] <= world.q_max[1] + 1e-3
+    assert world.q_reference[1] <= world.q_max[1] + 1e-12
+    with pytest.raises(EpisodeError, match="finite"):
+        world.step(np.full(7, np.nan), SUBSTEPS)
+    with pytest.raises(EpisodeError, match="outside the joint limits"):
+        world.reset(world.q_max + 0.1)
+
+
+def test_free_camera_world_integrates_the_twist():
+    world = _world(robot="camera")
+    q0 = np.array(FREE["q_init"])
+    world.reset(q0)
+    twist = np.array([0.02, -0.01, 0.03, 0.1, -0.05, 0.2])
+    for _ in range(100):
+        world.step(twist, SUBSTEPS)
+    exact = CameraRobot.integrate(q0, twist, 1.0)
+    np.testing.assert_allclose(q_to_pose(world.q), q_to_pose(exact), atol=1e-9)
+    np.testing.assert_allclose(world.camera_pose(), q_to_pose(world.q), atol=1e-9)
+
+
+def _projection(T_cam: np.ndarray, points: np.ndarray, mount: CameraMount) -> np.ndarray:
+    X = (points - T_cam[:3, 3]) @ T_cam[:3, :3]
+    f = mount.focal_px
+    return np.column_stack([mount.width / 2 + f * X[:, 0] / X[:, 2],
+                            mount.height / 2 + f * X[:, 1] / X[:, 2]])
+
+
+_MARKERS = (  # rendered colour classes of the corner markers (red, green, yellow, magenta)
+    lambda r, g, b: r - np.maximum(g, b) > 100,
+    lambda r, g, b: g - np.maximum(r, b) > 100,
+    lambda r, g, b: np.minimum(r, g) - b > 100,
+    lambda r, g, b: np.minimum(r, b) - g > 100,
+)
+
+
+@pytest.mark.skipif(not HEADLESS_GL, reason="rendering needs MUJOCO_GL=egl (or osmesa) at mujoco import")
+@pytest.mark.parametrize("robot", ["lwr4", "camera"])
+def test_render_matches_pinhole_projection(robot):
+    world = _world(robot=robot)
+    q = Q_INIT if robot == "lwr4" else np.array(FREE["q_init"])
+    world.reset(q)
+    if robot == "lwr4":
+        kin = load_robot(MOUNT.offset)
+        kin.update(world.q)
+        T = kin.camera_pose()
+    else:
+        T = q_to_pose(world.q)
+    image = world.render()
+    assert image.shape == (MOUNT.height, MOUNT.width, 3) and image.dtype == np.uint8
+    expected = _projection(T, world.target_corners_world, MOUNT)
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    for i, marker in enumerate(_MARKERS):
+        rows, cols = np.nonzero(marker(r, g, b))
+        assert len(rows) > 100, f"marker {i} not visible"
+        centroid = np.array([cols.mean() + 0.5, rows.mean() + 0.5])  # pixel centres
+        np.testing.assert_allclose(centroid, expected[i], atol=1.5)
+    small = world.render(width=320, height=240)
+    assert small.shape == (240, 320, 3)
+    world.close()
+
+
+def test_bare_step_timer():
+    assert 0.0 < time_bare_step(SceneSpec(), steps=200) < 1e4
