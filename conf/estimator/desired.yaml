@@ -1,2 +1,2 @@
 mode: desired
-depth: true
+depth: "true"   # true | desired | plane (eq. 29 depth source)

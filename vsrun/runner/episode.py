@@ -1,0 +1,333 @@
+"""One episode: the control loop of ARCHITECTURE.md, from a composed config to logged arrays and metrics.
+
+:class:`Episode` builds everything once (robot, world, camera, feature set, estimator, controller,
+planner); :meth:`Episode.run` is the loop. Per step: kinematics → camera view → features and L̂
+(eq. 29) → proximity (eqs. 20–22) → planner → controller (eq. 24 or a baseline) → world. Nothing in
+the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vsrun.control.law import ControlOutput, SafeServoController, TaskInput
+from vsrun.errors import ConfigError, FeatureError, VsrunError
+from vsrun.planning.base import Planner, PlanningContext
+from vsrun.planning.hold import HoldPlanner
+from vsrun.robot.model import DEFAULT_MJCF, load_robot
+from vsrun.runner.config import controller_params
+from vsrun.runner.metrics import MetricSettings, episode_metrics
+from vsrun.runner.timeseries import SceneInfo, Timeseries
+from vsrun.safety.distance import closest_points
+from vsrun.safety.proximity import nu
+from vsrun.sim.obstacles import obstacles_from_config
+from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
+from vsrun.sim.world import World
+from vsrun.vision.camera import PinholeCamera
+from vsrun.vision.estimator import InteractionEstimator
+from vsrun.vision.features import FeatureValue, get_feature_set
+
+__all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "scene_spec", "resolve_model_path", "build_robot",
+           "camera_view", "target_plane"]
+
+PHASES = ("kinematics", "features", "distance", "planner", "controller", "physics", "logging")
+PLANNER_NU2_MIN = 1e-3  # below this ν2 there is no interaction: the planner is idle
+
+
+@dataclass(slots=True)
+class EpisodeResult:
+    metrics: dict[str, Any]
+    timeseries: Timeseries
+    scene: SceneInfo
+    phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
+
+
+def resolve_model_path(model: str) -> Path:
+    """A robot model given in config: a path, or a file name among the shipped assets."""
+    p = Path(model)
+    if p.is_file():
+        return p
+    shipped = DEFAULT_MJCF.parent / p.name
+    if shipped.is_file():
+        return shipped
+    raise ConfigError(f"robot.model: no such model file {model!r}")
+
+
+def build_robot(cfg: Any):
+    if cfg.robot.name == "camera":
+        from vsrun.robot.camera_robot import CameraRobot
+
+        return CameraRobot()
+    if cfg.robot.name != "lwr4":
+        raise ConfigError(f"robot.name: unknown robot {cfg.robot.name!r} (valid: lwr4, camera)")
+    return load_robot(camera_offset=list(cfg.camera.offset), path=resolve_model_path(cfg.robot.model))
+
+
+def scene_spec(cfg: Any) -> SceneSpec:
+    t, c = cfg.target, cfg.camera
+    return SceneSpec(
+        target=TargetSpec(width=float(t.width), height=float(t.height), center=np.array(t.center, dtype=float),
+                          yaw_deg=float(t.yaw_deg)),
+        camera=CameraMount(offset=np.array(c.offset, dtype=float), fovy_deg=float(c.fovy_deg),
+                           width=int(c.width), height=int(c.height)),
+        obstacles=obstacles_from_config(list(cfg.scenario.obstacles)),
+        physics_dt=float(cfg.sim.physics_dt),
+        robot=cfg.robot.name,
+    )
+
+
+def camera_view(T_wc: np.ndarray, corners_world: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised image points and depths of world points seen from the camera pose ``T_wc``."""
+    # camera-frame points: R_wcᵀ (X − p), written as a row-vector product
+    points_cam = (corners_world - T_wc[:3, 3]) @ T_wc[:3, :3]
+    return camera.project(points_cam)
+
+
+def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
+    """(A, B, C) with 1/Z = A x + B y + C of the target plane in the camera frame (for ``depth=plane``)."""
+    n_w = np.cross(corners_world[1] - corners_world[0], corners_world[2] - corners_world[0])
+    n_c = T_wc[:3, :3].T @ (n_w / np.linalg.norm(n_w))
+    d = float(n_c @ (T_wc[:3, :3].T @ (corners_world[0] - T_wc[:3, 3])))
+    return n_c / d
+
+
+class Episode:
+    """Everything one episode needs, built once from the composed config."""
+
+    def __init__(self, cfg: Any) -> None:
+        self.cfg = cfg
+        self.spec = scene_spec(cfg)
+        self.robot = build_robot(cfg)
+        self.world = World(self.spec)
+        self.camera = PinholeCamera.from_fovy(float(cfg.camera.fovy_deg), int(cfg.camera.width),
+                                              int(cfg.camera.height))
+        self.corners = self.world.target_corners_world
+        self.radii = np.array([o.radius for o in self.spec.obstacles], dtype=float)
+        self.q_des = self._joint_vector(cfg.robot.q_des, "robot.q_des")
+        self.q_init = self._joint_vector(cfg.robot.q_init, "robot.q_init")
+        self.feature_set = get_feature_set(cfg.features.name)
+        self.desired = self.features_at(self.q_des)
+        self.params = controller_params(cfg)
+        self.estimator = InteractionEstimator(self.feature_set, cfg.estimator.mode, cfg.estimator.depth,
+                                              desired=self.desired, z_des=float(cfg.target.depth_des))
+        n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
+        self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
+        self.controller = SafeServoController(self.params, n, k, self.partitioned, q_posture=self.q_des)
+        self.planner = self._planner()
+        self.control_dt = 1.0 / float(cfg.sim.control_rate_hz)
+        self.substeps = round(self.control_dt / float(cfg.sim.physics_dt))
+        self.steps = math.ceil(float(cfg.scenario.duration_s) * float(cfg.sim.control_rate_hz) - 1e-9)
+        self.rng = np.random.default_rng(int(cfg.seed))
+        self.pixel_noise = float(cfg.camera.pixel_noise_std)
+
+    def _joint_vector(self, values: Any, key: str) -> np.ndarray:
+        q = np.array(list(values), dtype=float)
+        if q.shape != (self.robot.nq,):
+            raise ConfigError(f"{key}: needs {self.robot.nq} values for robot {self.cfg.robot.name}, got {q.size}")
+        if np.any(q < self.robot.q_min) or np.any(q > self.robot.q_max):
+            raise ConfigError(f"{key}: outside the joint limits")
+        return q
+
+    def _planner(self) -> Planner:
+        cfg = self.cfg
+        choice = cfg.planner
+        fuzzy_on = bool(cfg.fuzzy.get("enabled", False))
+        if choice == "auto":
+            choice = "fuzzy" if fuzzy_on else "hold"
+        if choice == "hold":
+            return HoldPlanner()
+        if choice == "gradient":
+            from vsrun.planning.gradient import GradientPlanner
+
+            return GradientPlanner(gamma=self.params.gains.gamma1)
+        if not fuzzy_on:
+            raise ConfigError("planner=fuzzy needs a fuzzy rule set: add fuzzy=on (or another rule set)")
+        from vsrun.planning.fuzzy import fuzzy_planner_from_config
+
+        return fuzzy_planner_from_config(cfg.fuzzy)
+
+    def features_at(self, q: np.ndarray) -> FeatureValue:
+        """Features of the target seen from configuration ``q`` (true depths)."""
+        self.robot.update(q)
+        xy, Z = camera_view(self.robot.camera_pose(), self.corners, self.camera)
+        return self.feature_set.evaluate(points=xy, depths=Z)
+
+    def scene_info(self) -> SceneInfo:
+        c = self.camera
+        return SceneInfo(
+            target_corners_world=self.corners.copy(), obstacle_radii=self.radii.copy(),
+            capsule_radii=np.asarray(self.robot.capsule_radii, dtype=float).copy(),
+            capsule_names=list(self.robot.capsule_names), image_width=c.width, image_height=c.height,
+            fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, feature_names=list(self.desired.names),
+            kept_names=list(self.desired.names1), rho1=self.params.nu1.rho1, rho2=self.params.nu1.rho2,
+        )
+
+    def run(self, profile: bool = False) -> EpisodeResult:
+        robot, world, camera, ctl = self.robot, self.world, self.camera, self.controller
+        steps, nq, M = self.steps, robot.nq, self.radii.shape[0]
+        s_des_nominal = self.desired.s
+        s1_des_nominal = self.desired.s1
+        n, k = s_des_nominal.shape[0], s1_des_nominal.shape[0]
+        ts = Timeseries.allocate(steps, nq, n, self.corners.shape[0], M, len(robot.capsule_radii))
+        depth = np.zeros(steps)
+        phases = np.zeros((steps, len(PHASES))) if profile else None
+        clock = time.perf_counter
+
+        world.reset(self.q_init)
+        ctl.reset()
+        s1_des = s1_des_nominal.copy()
+        s1_des_dot = np.zeros(k)
+        s_des = s_des_nominal.copy()
+        s_des_dot = np.zeros(n)
+        zeros_n = np.zeros(n)
+        J = np.zeros((6, nq))
+        distances, D = np.full(M, np.inf), np.zeros((M, 3))
+        J_P, v_obs = np.zeros((M, 3, nq)), np.zeros((M, 3))
+        prev_O: np.ndarray | None = None
+        planning = False
+        gamma1 = self.params.gains.gamma1
+        use_planner = self.params.kind == "paper"
+        early_status, early_reason = None, ""
+
+        for step in range(steps):
+            t0 = clock()
+            q = world.q
+            robot.update(q)
+            T_wc = robot.camera_pose()
+            robot.camera_jacobian(out=J)
+            t1 = clock()
+
+            xy, Z = camera_view(T_wc, self.corners, camera)
+            if self.pixel_noise > 0.0:
+                xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
+            margin = camera.fov_margin_px(xy)
+            if np.any(Z <= 0.0) or margin < 0.0:
+                early_status = "lost_features"
+                early_reason = f"a target corner left the field of view at t = {world.time:.3f} s"
+            try:
+                fv = self.feature_set.evaluate(points=xy, depths=Z)
+                plane = target_plane(T_wc, self.corners) if self.cfg.estimator.depth == "plane" else None
+                L_hat, L1_hat = self.estimator.estimate(fv, xy, Z, plane)
+            except FeatureError as e:
+                early_status, early_reason = "lost_features", f"features undefined at t = {world.time:.3f} s: {e}"
+                fv = None
+            t2 = clock()
+
+            O = world.obstacle_centers()
+            prox = closest_points(robot, O, self.radii)
+            for i, p in enumerate(prox):
+                distances[i], D[i], J_P[i] = p.distance, p.D, p.J_P
+            if prev_O is not None:  # obstacle motion from the time variation of its position (V̇_rep)
+                np.subtract(O, prev_O, out=v_obs)
+                v_obs /= self.control_dt
+            prev_O = O
+            closest = int(np.argmin(distances)) if M else -1
+            nu2 = nu(float(distances[closest]), self.params.nu2) if M else 0.0
+            t3 = clock()
+
+            if fv is not None and use_planner:
+                if nu2 > PLANNER_NU2_MIN:
+                    if not planning:
+                        self.planner.reset(s1_des)
+                        planning = True
+                    p = prox[closest]
+                    ctx = PlanningContext(
+                        t=world.time, dt=self.control_dt, nu2=nu2, s1=fv.s1, s1_des=s1_des,
+                        variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
+                        O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
+                        link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
+                        q=q, camera_depth=float(np.mean(Z)), fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
+                    )
+                    plan = self.planner.update(ctx)
+                    s1_des_dot = plan.s1_des_dot
+                    s1_des = plan.s1_des
+                else:
+                    # No interaction: the kept desired values return to the nominal ones smoothly.
+                    planning = False
+                    s1_des_dot = -gamma1 * (s1_des - s1_des_nominal)
+                    s1_des = s1_des + s1_des_dot * self.control_dt
+                if self.partitioned:
+                    s_des[:k] = s1_des
+                    s_des_dot[:k] = s1_des_dot
+            t4 = clock()
+
+            if fv is not None:
+                x = TaskInput(s=fv.s, s_des=s_des, s_des_dot=s_des_dot if self.partitioned else zeros_n,
+                              s1=fv.s1, s1_des=s1_des, s1_des_dot=s1_des_dot, L_hat=L_hat, L1_hat=L1_hat, J=J,
+                              q=q, distances=distances, D=D, J_P=J_P, obstacle_velocity=v_obs)
+                out = ctl.compute(x)
+            else:
+                out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=nu2, visual_task_active=False)
+            t5 = clock()
+
+            # log the state this command was computed from
+            ts.t[step] = world.time
+            ts.q[step] = q
+            ts.qd[step] = out.qd
+            if fv is not None:
+                ts.s[step] = fv.s
+                ts.feature_error[step] = float(np.linalg.norm(fv.s - s_des_nominal))
+            else:
+                ts.s[step] = np.nan
+                ts.feature_error[step] = np.nan
+            ts.s_des[step] = s_des
+            ts.nu1[step] = out.nu1
+            ts.nu2[step] = out.nu2
+            if M:
+                ts.distance[step] = distances[closest]
+                ts.control_link[step] = prox[closest].link
+                ts.control_point[step] = prox[closest].P
+                ts.obstacle_pos[step] = O
+            ts.image_points[step] = xy
+            ts.fov_margin_px[step] = margin
+            ts.camera_pose[step] = T_wc
+            robot.capsules(out=ts.capsules[step])
+            depth[step] = float(np.mean(Z))
+            ts.n = step + 1
+            t6 = clock()
+
+            if early_status is None:
+                if M and distances[closest] < 0.0:
+                    early_status = "collision"
+                    early_reason = f"robot link {prox[closest].link} touched obstacle {closest} at t = {world.time:.3f} s"
+                elif not np.all(np.isfinite(out.qd)) or (fv is not None and ts.feature_error[step] > 1e3):
+                    early_status, early_reason = "diverged", f"command or feature error diverged at t = {world.time:.3f} s"
+            if early_status is not None:
+                break
+            try:
+                world.step(out.qd, self.substeps)
+            except VsrunError as e:
+                early_status, early_reason = "diverged", str(e)
+                break
+            t7 = clock()
+            if phases is not None:
+                phases[step] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t7 - t6, t6 - t5)
+
+        metrics = episode_metrics(
+            ts, q_min=robot.q_min, q_max=robot.q_max, qd_max=robot.qd_max, q_posture=self.q_des,
+            camera_depth=depth[: ts.n],
+            settings=MetricSettings(convergence_tol=float(self.cfg.metrics.convergence_tol),
+                                    relaxed_nu2=float(self.cfg.metrics.relaxed_nu2),
+                                    safety_distance_m=self.params.nu1.rho2),
+            early_status=early_status, early_reason=early_reason,
+        )
+        if phases is not None:
+            phases = phases[: max(ts.n - 1, 0)]
+        return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases)
+
+    def close(self) -> None:
+        self.world.close()
+
+
+def run_episode(cfg: Any, profile: bool = False) -> EpisodeResult:
+    episode = Episode(cfg)
+    try:
+        return episode.run(profile=profile)
+    finally:
+        episode.close()
