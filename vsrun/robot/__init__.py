@@ -1,8 +1,7 @@
-"""vsrun.robot: the arm's kinematics (Pinocchio, from the MJCF MuJoCo simulates), its velocity interface,
-IK for the case-study configurations, and a free-flying camera with the same interface."""
+"""vsrun.robot: the arm's kinematics (Pinocchio, from the MJCF MuJoCo simulates), its velocity interface
+and a free-flying camera with the same interface. Case-study IK: ``python -m vsrun.robot.ik``."""
 
 from vsrun.robot.camera_robot import CameraRobot
-from vsrun.robot.ik import IKResult, solve_camera_pose
 from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
 from vsrun.robot.model import RobotModel, load_robot, robot_spec
 
@@ -13,6 +12,4 @@ __all__ = [
     "CameraRobot",
     "scale_to_speed_limits",
     "enforce_position_limits",
-    "IKResult",
-    "solve_camera_pose",
 ]
