@@ -59,10 +59,25 @@ def make_context(
     P = np.array([0.4, 0.0, 0.5])
     O = P + np.asarray(to_obstacle, dtype=float)
     return PlanningContext(
-        t=0.0, dt=0.01, nu2=nu2, s1=s1_des.copy(), s1_des=s1_des, variance_index=variance_index,
-        distance=distance, P=P, O=O, D=(P - O) / np.linalg.norm(P - O), obstacle_velocity=np.zeros(3),
-        link=link, link_direction=np.asarray(link_direction, float), joint_axis=np.asarray(joint_axis, float),
-        q=np.zeros(7), camera_depth=camera_depth, fov_margin_px=fov_margin_px, L1J=L1J, J_P=J_P,
+        t=0.0,
+        dt=0.01,
+        nu2=nu2,
+        s1=s1_des.copy(),
+        s1_des=s1_des,
+        variance_index=variance_index,
+        distance=distance,
+        P=P,
+        O=O,
+        D=(P - O) / np.linalg.norm(P - O),
+        obstacle_velocity=np.zeros(3),
+        link=link,
+        link_direction=np.asarray(link_direction, float),
+        joint_axis=np.asarray(joint_axis, float),
+        q=np.zeros(7),
+        camera_depth=camera_depth,
+        fov_margin_px=fov_margin_px,
+        L1J=L1J,
+        J_P=J_P,
     )
 
 
@@ -125,7 +140,9 @@ def test_no_change_when_variance_cannot_help(planner, situation):
 
 
 def test_scaled_by_nu2(planner):
-    assert rate(planner, make_context(nu2=0.5)) == pytest.approx(0.5 * rate(planner, make_context()), rel=1e-9)
+    assert rate(planner, make_context(nu2=0.5)) == pytest.approx(
+        0.5 * rate(planner, make_context()), rel=1e-9
+    )
 
 
 def test_wrist_is_milder_than_arm(planner):
@@ -135,8 +152,10 @@ def test_wrist_is_milder_than_arm(planner):
 def test_sign_convention_of_overhead_direction_does_not_matter(planner):
     # Vertical link: h = z × (±y) is horizontal, so the up-convention cannot fix its sign.
     kw = dict(link_direction=(0.0, 0.0, 1.0), lever=(0.03, 0.0, 0.0), to_obstacle=(-0.09, 0.0, 0.0))
-    h_plus, h_minus = overhead_direction(np.array([0, 0, 1.0]), np.array([0, 1.0, 0])), overhead_direction(
-        np.array([0, 0, 1.0]), np.array([0, -1.0, 0]))
+    h_plus, h_minus = (
+        overhead_direction(np.array([0, 0, 1.0]), np.array([0, 1.0, 0])),
+        overhead_direction(np.array([0, 0, 1.0]), np.array([0, -1.0, 0])),
+    )
     assert np.allclose(h_plus, -np.array(h_minus))
     r_plus = rate(planner, make_context(joint_axis=(0.0, 1.0, 0.0), **kw))
     r_minus = rate(planner, make_context(joint_axis=(0.0, -1.0, 0.0), **kw))
@@ -147,7 +166,7 @@ def test_overhead_direction_points_up_and_falls_back():
     assert overhead_direction(np.array([1.0, 0, 0]), np.array([0, -1.0, 0])) == pytest.approx((0, 0, 1))
     # Link along its own joint axis (LWR joints 1, 3, 5, 7): vertical made perpendicular to the link.
     l = np.array([1.0, 0.0, 1.0]) / np.sqrt(2)
-    assert overhead_direction(l, l) == pytest.approx((-0.5**0.5, 0, 0.5**0.5))
+    assert overhead_direction(l, l) == pytest.approx((-(0.5**0.5), 0, 0.5**0.5))
     assert overhead_direction(np.array([0, 0, 1.0]), np.array([0, 0, 1.0])) is None
 
 
@@ -187,7 +206,7 @@ def test_bad_dt_rejected(planner):
 
 # --- reference: scikit-fuzzy ------------------------------------------------------------------------------
 
-TOLERANCE = 2e-3  # |ours - skfuzzy| on the output universe [-1, 1] (see test_matches_scikit_fuzzy)
+TOLERANCE = 2e-4  # |ours - skfuzzy| on the output universe [-1, 1]; measured max 4e-5 over 400 inputs
 
 
 def skfuzzy_reference(rule_base: RuleBase, y: np.ndarray):
@@ -203,7 +222,9 @@ def skfuzzy_reference(rule_base: RuleBase, y: np.ndarray):
     def add_terms(node, var):
         for name, mf in var.terms.items():
             f = getattr(fuzz, mf.kind)
-            node[name] = f(node.universe, *mf.params) if mf.kind == "gaussmf" else f(node.universe, list(mf.params))
+            node[name] = (
+                f(node.universe, *mf.params) if mf.kind == "gaussmf" else f(node.universe, list(mf.params))
+            )
 
     inputs = {}
     for var in rule_base.inputs:
@@ -237,12 +258,14 @@ def with_gaussians() -> dict:
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # inside skfuzzy (np.maximum with out as 3rd arg)
-@pytest.mark.parametrize("cfg", [load("on"), load("aggressive"), with_gaussians()], ids=["on", "aggressive", "gauss"])
+@pytest.mark.parametrize(
+    "cfg", [load("on"), load("aggressive"), with_gaussians()], ids=["on", "aggressive", "gauss"]
+)
 def test_matches_scikit_fuzzy(cfg):
     """The exact vectorised evaluation vs skfuzzy.control on random inputs.
 
     The only modelled difference: skfuzzy inserts the cut points of every clipped output term into the
-    output universe, we sample it on 401 fixed points; the centroid then differs by O(step²) ≈ 1e-4.
+    output universe, we sample it on 401 fixed points; the centroids then differ by O(step²) (≤ 4e-5).
     """
     planner = fuzzy_planner_from_config(cfg)
     sim = skfuzzy_reference(planner.rule_base, planner.evaluator.y)
@@ -290,20 +313,54 @@ INVALID = [
     ("rules.1", {"if": {"distance": "far"}, "then": "VN"}, "fuzzy.rules[1]: same conditions as rules[0]"),
     ("rules", [], "fuzzy.rules: expected a non-empty list"),
     ("inputs.distance.terms.Near", {"trimf": [0.0, 0.1, 0.2]}, "fuzzy.inputs.distance.terms.Near: duplicate"),
-    ("inputs.distance.terms.close", {"trapmf": [0.0, 0.0, 0.05, 0.12]},
-     "fuzzy.inputs.distance.terms.close: same membership function as 'near'"),
+    (
+        "inputs.distance.terms.close",
+        {"trapmf": [0.0, 0.0, 0.05, 0.12]},
+        "fuzzy.inputs.distance.terms.close: same membership function as 'near'",
+    ),
     ("inputs.distance.universe", [0.5, 0.0], "fuzzy.inputs.distance.universe: empty or inverted universe"),
     ("inputs.side.universe", [90.0, 90.0], "fuzzy.inputs.side.universe: empty or inverted universe"),
-    ("inputs.distance.terms.medium", {"trimf": [0.3, 0.1, 0.5]},
-     "fuzzy.inputs.distance.terms.medium.trimf: parameters must be non-decreasing"),
-    ("inputs.distance.terms.medium", {"trimf": [0.1, 0.2]}, "fuzzy.inputs.distance.terms.medium.trimf: expected a list of 3"),
-    ("inputs.distance.terms.medium", {"trimf": [0.1, "x", 0.3]}, "fuzzy.inputs.distance.terms.medium.trimf[1]: expected a finite"),
-    ("inputs.distance.terms.medium", {"gaussmf": [0.1, 0.0]}, "fuzzy.inputs.distance.terms.medium.gaussmf: sigma must be > 0"),
-    ("inputs.distance.terms.medium", {"sigmf": [0.1, 2.0]}, "fuzzy.inputs.distance.terms.medium: unknown membership kind 'sigmf'"),
-    ("inputs.distance.terms.medium", {"trimf": [0.6, 0.7, 0.8]}, "fuzzy.inputs.distance.terms.medium.trimf: peak [0.7, 0.7] outside"),
-    ("inputs.config.terms", {True: {"trimf": [-1, 0, 1]}}, "fuzzy.inputs.config.terms: names must be non-empty strings, got True"),
+    (
+        "inputs.distance.terms.medium",
+        {"trimf": [0.3, 0.1, 0.5]},
+        "fuzzy.inputs.distance.terms.medium.trimf: parameters must be non-decreasing",
+    ),
+    (
+        "inputs.distance.terms.medium",
+        {"trimf": [0.1, 0.2]},
+        "fuzzy.inputs.distance.terms.medium.trimf: expected a list of 3",
+    ),
+    (
+        "inputs.distance.terms.medium",
+        {"trimf": [0.1, "x", 0.3]},
+        "fuzzy.inputs.distance.terms.medium.trimf[1]: expected a finite",
+    ),
+    (
+        "inputs.distance.terms.medium",
+        {"gaussmf": [0.1, 0.0]},
+        "fuzzy.inputs.distance.terms.medium.gaussmf: sigma must be > 0",
+    ),
+    (
+        "inputs.distance.terms.medium",
+        {"sigmf": [0.1, 2.0]},
+        "fuzzy.inputs.distance.terms.medium: unknown membership kind 'sigmf'",
+    ),
+    (
+        "inputs.distance.terms.medium",
+        {"trimf": [0.6, 0.7, 0.8]},
+        "fuzzy.inputs.distance.terms.medium.trimf: peak [0.7, 0.7] outside",
+    ),
+    (
+        "inputs.config.terms",
+        {True: {"trimf": [-1, 0, 1]}},
+        "fuzzy.inputs.config.terms: names must be non-empty strings, got True",
+    ),
     ("inputs.link", _DELETE, "fuzzy.inputs.link: missing"),
-    ("inputs.speed", {"universe": [0, 1], "terms": {}}, "fuzzy.inputs.speed: unknown key (keys: distance, side, link, config)"),
+    (
+        "inputs.speed",
+        {"universe": [0, 1], "terms": {}},
+        "fuzzy.inputs.speed: unknown key (keys: distance, side, link, config)",
+    ),
     ("gian", 0.3, "fuzzy.gian: unknown key"),
     ("gain", -1.0, "fuzzy.gain: must be > 0, got -1"),
     ("output_resolution", 5, "fuzzy.output_resolution: expected an integer >= 11"),

@@ -64,7 +64,11 @@ class MamdaniEvaluator:
 
     def __init__(self, rule_base: RuleBase, resolution: int = 401) -> None:
         self.rule_base = rule_base
-        terms = [(i, var.name, name, mf) for i, var in enumerate(rule_base.inputs) for name, mf in var.terms.items()]
+        terms = [
+            (i, var.name, name, mf)
+            for i, var in enumerate(rule_base.inputs)
+            for name, mf in var.terms.items()
+        ]
         column = {(var, name): j for j, (_, var, name, _) in enumerate(terms)}
         self._input_of_term = np.array([i for i, *_ in terms])
         self._lo = np.array([var.universe[0] for var in rule_base.inputs])
@@ -76,8 +80,12 @@ class MamdaniEvaluator:
         trap = np.array([mf.trapezoid if mf.kind != "gaussmf" else (0.0, 1.0, 1.0, 2.0) for *_, mf in terms])
         a, b, c, d = trap.T
         self._knots = np.stack([a, d])
-        self._slopes = np.stack([np.where(b > a, 1.0 / np.maximum(b - a, 1e-300), _SHOULDER_SLOPE),
-                                 -np.where(d > c, 1.0 / np.maximum(d - c, 1e-300), _SHOULDER_SLOPE)])
+        self._slopes = np.stack(
+            [
+                np.where(b > a, 1.0 / np.maximum(b - a, 1e-300), _SHOULDER_SLOPE),
+                -np.where(d > c, 1.0 / np.maximum(d - c, 1e-300), _SHOULDER_SLOPE),
+            ]
+        )
         self._offsets = np.stack([np.where(b > a, 0.0, 1.0), np.where(d > c, 0.0, 1.0)])
         self._gauss = np.array([mf.kind == "gaussmf" for *_, mf in terms])
         self._mean = np.array([mf.params[0] if mf.kind == "gaussmf" else 0.0 for *_, mf in terms])
@@ -86,7 +94,10 @@ class MamdaniEvaluator:
 
         # Rule antecedents as column indices; shorter rules repeat their first antecedent (AND = min).
         width = max(len(rule.antecedents) for rule in rule_base.rules)
-        padded = [rule.antecedents + rule.antecedents[:1] * (width - len(rule.antecedents)) for rule in rule_base.rules]
+        padded = [
+            rule.antecedents + rule.antecedents[:1] * (width - len(rule.antecedents))
+            for rule in rule_base.rules
+        ]
         self._antecedents = np.array([[column[a] for a in antecedents] for antecedents in padded])
         out_terms = list(rule_base.output.terms)
         self._consequent = np.zeros((len(rule_base.rules), len(out_terms)))
@@ -121,7 +132,7 @@ class MamdaniEvaluator:
         return moment / np.maximum(area, _TINY)  # no rule fired: moment = area = 0 -> 0
 
     def __call__(self, x: ArrayLike) -> np.ndarray | float:
-        """Crisp output for inputs ``x`` of shape (..., 4) (order: distance, side, link, config); a float for (4,)."""
+        """Crisp output for inputs ``x`` (..., 4) (order: distance, side, link, config); a float for (4,)."""
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:  # the control loop's case, kept free of reshaping
             return self._evaluate(x[None])[0]
@@ -149,7 +160,9 @@ class FuzzyParams:
     bounds: VarianceBounds = VarianceBounds()
 
 
-def overhead_direction(link_direction: np.ndarray, joint_axis: np.ndarray) -> tuple[float, float, float] | None:
+def overhead_direction(
+    link_direction: np.ndarray, joint_axis: np.ndarray
+) -> tuple[float, float, float] | None:
     """Unit link overhead direction h (Fig. 3) with h_z ≥ 0, or None if undefined (see module docstring)."""
     lx, ly, lz = np.asarray(link_direction, dtype=float).tolist()
     ax, ay, az = np.asarray(joint_axis, dtype=float).tolist()
@@ -206,8 +219,18 @@ class FuzzyPlanner:
         return integrate_variance(ctx, rate, self.params.bounds)
 
 
-_KEYS = ("enabled", "gain", "nu2_min", "lever_scale", "damping", "output_resolution", "bounds", "inputs",
-         "output", "rules")
+_KEYS = (
+    "enabled",
+    "gain",
+    "nu2_min",
+    "lever_scale",
+    "damping",
+    "output_resolution",
+    "bounds",
+    "inputs",
+    "output",
+    "rules",
+)
 
 
 def fuzzy_planner_from_config(cfg: Mapping, key: str = "fuzzy") -> FuzzyPlanner:

@@ -58,12 +58,23 @@ def _plot_surface(evaluator: MamdaniEvaluator, x_name: str, fixed: str, path: Pa
     xs, cs = np.linspace(*x_var.universe, _GRID), np.linspace(*config.universe, _GRID)
     X, C = np.meshgrid(xs, cs)
     lo, hi = rb.output.universe
-    fig, axes = plt.subplots(len(link.terms), len(fixed_var.terms), squeeze=False, sharex=True, sharey=True,
-                             figsize=(3.2 * len(fixed_var.terms) + 1, 2.6 * len(link.terms)), constrained_layout=True)
+    fig, axes = plt.subplots(
+        len(link.terms),
+        len(fixed_var.terms),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+        figsize=(3.2 * len(fixed_var.terms) + 1, 2.6 * len(link.terms)),
+        constrained_layout=True,
+    )
     for row, link_term in enumerate(link.terms):
         for col, fixed_term in enumerate(fixed_var.terms):
-            point = {"link": _representative(link, link_term), fixed: _representative(fixed_var, fixed_term),
-                     x_name: X, "config": C}
+            point = {
+                "link": _representative(link, link_term),
+                fixed: _representative(fixed_var, fixed_term),
+                x_name: X,
+                "config": C,
+            }
             grid = np.stack(np.broadcast_arrays(*(point[name] for name in INPUT_NAMES)), axis=-1)
             ax = axes[row, col]
             image = ax.pcolormesh(X, C, evaluator(grid), cmap="RdBu", vmin=lo, vmax=hi, shading="auto")
@@ -83,7 +94,11 @@ def plot_fuzzy(planner_or_cfg: FuzzyPlanner | Mapping, outdir: str | Path) -> li
     ``surface_side_config.png``: output over (side angle, config) per link class and distance term.
     Returns the written paths.
     """
-    planner = planner_or_cfg if isinstance(planner_or_cfg, FuzzyPlanner) else fuzzy_planner_from_config(planner_or_cfg)
+    planner = (
+        planner_or_cfg
+        if isinstance(planner_or_cfg, FuzzyPlanner)
+        else fuzzy_planner_from_config(planner_or_cfg)
+    )
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     rb = planner.rule_base

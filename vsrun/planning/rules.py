@@ -155,7 +155,7 @@ def _name(value: Any, key: str) -> str:
 def _membership(spec: Any, key: str, universe: tuple[float, float]) -> MembershipFunction:
     if not isinstance(spec, Mapping) or len(spec) != 1:
         raise _fail(key, f"expected one of {{trimf|trapmf|gaussmf: [params]}}, got {spec!r}")
-    (kind, raw), = spec.items()
+    ((kind, raw),) = spec.items()
     if kind not in _ARITY:
         raise _fail(key, f"unknown membership kind {kind!r} (kinds: {', '.join(_ARITY)})")
     params = _numbers(raw, f"{key}.{kind}", _ARITY[kind])
@@ -164,7 +164,9 @@ def _membership(spec: Any, key: str, universe: tuple[float, float]) -> Membershi
             raise _fail(f"{key}.{kind}", f"sigma must be > 0, got {params[1]:g}")
     else:
         if any(p > q for p, q in zip(params, params[1:], strict=False)) or params[0] == params[-1]:
-            raise _fail(f"{key}.{kind}", f"parameters must be non-decreasing with a < last, got {list(params)}")
+            raise _fail(
+                f"{key}.{kind}", f"parameters must be non-decreasing with a < last, got {list(params)}"
+            )
     mf = MembershipFunction(kind, params)
     lo, hi = mf.core
     if hi < universe[0] or lo > universe[1]:
@@ -197,7 +199,9 @@ def _variable(node: Any, key: str, name: str) -> FuzzyVariable:
     return FuzzyVariable(name, universe, terms)
 
 
-def _rules(node: Any, key: str, inputs: Mapping[str, FuzzyVariable], output: FuzzyVariable) -> tuple[Rule, ...]:
+def _rules(
+    node: Any, key: str, inputs: Mapping[str, FuzzyVariable], output: FuzzyVariable
+) -> tuple[Rule, ...]:
     if isinstance(node, str | bytes) or not isinstance(node, Sequence) or not node:
         raise _fail(key, "expected a non-empty list of {if: {variable: term, ...}, then: term}")
     rules: list[Rule] = []
