@@ -162,6 +162,15 @@ def test_sign_convention_of_overhead_direction_does_not_matter(planner):
     assert r_plus < 0.0 and r_plus == pytest.approx(r_minus, rel=1e-9)
 
 
+@pytest.mark.parametrize("name", ["on", "aggressive"])
+def test_rule_sets_are_symmetric_under_flipped_overhead(name):
+    # Flipping h maps side -> 180° - side and config -> -config; the decision must not change.
+    evaluator = fuzzy_planner_from_config(load(name)).evaluator
+    x = random_inputs(evaluator.rule_base, 2000, seed=3)
+    flipped = x * [1, -1, 1, -1] + [0, 180, 0, 0]
+    np.testing.assert_allclose(evaluator(flipped), evaluator(x), atol=1e-9)
+
+
 def test_overhead_direction_points_up_and_falls_back():
     assert overhead_direction(np.array([1.0, 0, 0]), np.array([0, -1.0, 0])) == pytest.approx((0, 0, 1))
     # Link along its own joint axis (LWR joints 1, 3, 5, 7): vertical made perpendicular to the link.
