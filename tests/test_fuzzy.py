@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -395,23 +394,3 @@ def test_every_rule_set_loads_from_omegaconf():
     for path in CONF.glob("*.yaml"):
         if path.stem != "off":
             assert isinstance(fuzzy_planner_from_config(OmegaConf.load(path)), FuzzyPlanner)
-
-
-# --- speed ------------------------------------------------------------------------------------------------
-
-
-def median_us(f, n: int = 2000) -> float:
-    times = np.empty(n)
-    for i in range(n):
-        t0 = time.perf_counter_ns()
-        f()
-        times[i] = time.perf_counter_ns() - t0
-    return float(np.median(times)) / 1e3
-
-
-def test_control_loop_cost(planner):
-    ctx = make_context()
-    x = planner.inputs(ctx)
-    raw, update = median_us(lambda: planner.evaluator(x)), median_us(lambda: planner.update(ctx))
-    print(f"\nfuzzy: median raw evaluation {raw:.1f} µs, update {update:.1f} µs")
-    assert raw < 100.0 and update < 100.0

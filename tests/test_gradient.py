@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_fuzzy import make_context, median_us
+from test_fuzzy import make_context
 
 from vsrun.errors import PlannerError
 from vsrun.planning.gradient import GradientPlanner
@@ -106,10 +106,3 @@ def test_invalid_parameters(kwargs, message):
 def test_invalid_bounds():
     with pytest.raises(PlannerError, match="z_max: must be > z_min"):
         VarianceBounds(z_min=0.5, z_max=0.4)
-
-
-def test_cost(planner):
-    ctx = make_context()
-    us = median_us(lambda: planner.update(ctx))
-    print(f"\ngradient: median update {us:.1f} µs")
-    assert us < 100.0

@@ -28,3 +28,12 @@ def test_multiple_right_hand_sides():
     A = rng.normal(size=(3, 7))
     B = rng.normal(size=(3, 2))
     np.testing.assert_allclose(DampedPinv().solve(A, B), np.linalg.pinv(A) @ B, atol=1e-10)
+
+
+def test_tall_task_matches_pinv_of_product():
+    # Stacked point features: L (8 x 6) full column rank, J (6 x 7) full row rank, L J rank 6.
+    rng = np.random.default_rng(4)
+    L, J, b = rng.normal(size=(8, 6)), rng.normal(size=(6, 7)), rng.normal(size=8)
+    np.testing.assert_allclose(DampedPinv().solve_task(L, J, b), np.linalg.pinv(L @ J) @ b, atol=1e-9)
+    L6 = rng.normal(size=(6, 6))
+    np.testing.assert_allclose(DampedPinv().solve_task(L6, J, b[:6]), np.linalg.pinv(L6 @ J) @ b[:6], atol=1e-9)

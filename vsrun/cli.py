@@ -50,8 +50,15 @@ def _fail(message: str, debug: bool, code: int = 2) -> None:
 
 
 def _one_line(e: BaseException) -> str:
-    text = " ".join(str(e).split())
-    return text or type(e).__name__
+    """The message of ``e`` (and the first line of its cause, where Hydra hides the detail) on one line."""
+    text = " ".join(str(e).split()) or type(e).__name__
+    text = text.split(" Config search path")[0]  # Hydra appends its whole search path
+    cause = e.__cause__ or (None if e.__suppress_context__ else e.__context__)
+    if cause is not None:
+        detail = str(cause).strip().splitlines()[0] if str(cause).strip() else ""
+        if detail and detail not in text:
+            text = f"{text} -- {detail}"
+    return text
 
 
 def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str | None, debug: bool) -> None:
@@ -175,6 +182,37 @@ def view_cmd(
         open_viewer(recording)
     except VsrunError as e:
         _fail(_one_line(e), debug)
+
+
+@app.command("inspect", context_settings=EPISODE_CONTEXT)
+def inspect_cmd(
+    ctx: typer.Context,
+    preset: str = typer.Argument("case1", help="case1, case2, or none (the plain config)."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    debug: bool = _DEBUG,
+) -> None:
+    """The desired feature vector, the interaction matrix at the desired pose (eq. 30) and the poses.
+
+    Examples:
+
+      vsrun inspect case1
+
+      vsrun inspect case1 --json features=s
+    """
+    import json
+
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from vsrun.runner.inspect import compose_config, format_inspection, inspect_preset
+
+    if preset not in PRESETS + ("none",):
+        _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)", False)
+    try:
+        info = inspect_preset(compose_config(None if preset == "none" else preset, list(ctx.args)))
+    except (HydraException, OmegaConfBaseException, VsrunError) as e:
+        _fail(_one_line(e), debug)
+    typer.echo(json.dumps(info, indent=2) if json_out else format_inspection(info))
 
 
 def main() -> None:

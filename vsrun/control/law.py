@@ -151,15 +151,17 @@ class SafeServoController:
         p = self.params
         pinv = p.pinv
         nu1, nu2, q_rep = self._proximity(x)
-        A = x.L_hat @ x.J
         s_com = x.s_des_dot + self._gamma_full * (x.s_des - x.s)  # eq. (25), both partitions
         kind = p.kind
 
+        def full_task(b: np.ndarray) -> np.ndarray:
+            return pinv.solve_task(x.L_hat, x.J, b)
+
         if kind == "ibvs":
-            qd = pinv.solve(A, s_com)  # eq. (27)
+            qd = full_task(s_com)  # eq. (27)
             active = True
         elif kind == "additive":
-            qd = pinv.solve(A, s_com) + q_rep
+            qd = full_task(s_com) + q_rep
             active = True
         elif kind == "abandon":
             # Hysteresis (drop above the threshold, re-acquire below half of it) avoids chattering.
@@ -167,12 +169,12 @@ class SafeServoController:
                 self._abandoned = nu2 > 0.5 * p.abandon_threshold
             else:
                 self._abandoned = nu2 > p.abandon_threshold
-            qd = q_rep.copy() if self._abandoned else pinv.solve(A, s_com)
+            qd = q_rep.copy() if self._abandoned else full_task(s_com)
             active = not self._abandoned
         else:  # paper, eq. (24) in blended form
             A1 = x.L1_hat @ x.J
             s1_com = x.s1_des_dot + self._gamma1 * (x.s1_des - x.s1)  # eq. (25), kept partition
-            q_full = pinv.solve(A, s_com)
+            q_full = full_task(s_com)
             # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q̇_rep, i.e. N q̇_rep of eq. (26).
             rhs = np.empty((A1.shape[0], 2))
             rhs[:, 0] = s1_com
@@ -187,6 +189,6 @@ class SafeServoController:
             # Lowest priority: pull towards the posture inside the null space of the full visual task,
             # faded out with ν2 so it never competes with the repulsion.
             q_post = p.posture_gain * (self._q_posture - x.q)
-            q_post -= pinv.solve(A, A @ q_post)
+            q_post -= full_task(x.L_hat @ (x.J @ q_post))
             qd = qd + (1.0 - nu2) * q_post
         return ControlOutput(qd=qd, nu1=nu1, nu2=nu2, visual_task_active=active)

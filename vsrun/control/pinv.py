@@ -32,9 +32,28 @@ class DampedPinv:
         return self.lambda_max * self.lambda_max * (1.0 - sigma_min_sq / eps_sq)
 
     def solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """A⁺ b for b of shape (m,) or (m, r)."""
+        """A⁺ b for a wide (or square) A and b of shape (m,) or (m, r): Aᵀ (A Aᵀ + λ² I)⁻¹ b."""
         gram = A @ A.T
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
         return A.T @ np.linalg.solve(gram, b)
+
+    def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
+        gram = A.T @ A
+        lam_sq = self.damping(gram)
+        if lam_sq > 0.0:
+            gram.flat[:: gram.shape[0] + 1] += lam_sq
+        return np.linalg.solve(gram, A.T @ b)
+
+    def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq).
+
+        With more features than camera DOF (stacked points), L J is tall and rank-deficient; then
+        (L J)⁺ = J⁺ L⁺ (L of full column rank, J of full row rank): the camera velocity of eq. (4) by
+        least squares, mapped to the joints. Otherwise the one small solve of :meth:`solve`.
+        """
+        if L.shape[0] > L.shape[1]:
+            return self.solve(J, self.solve_left(L, b))
+        return self.solve(L @ J, b)

@@ -71,7 +71,9 @@ class EstimatorConfig:
 @dataclass
 class ObstacleConfig:
     radius: float = 0.06
-    waypoints: list[list[float]] = field(default_factory=list)
+    # Rows [t, x, y, z]; typed loosely because OmegaConf rejects ints (``[0, 0.6, ...]``) in nested float
+    # lists. vsrun.sim.obstacles validates every row and names the bad one.
+    waypoints: list[Any] = field(default_factory=list)
 
 
 @dataclass

@@ -293,11 +293,12 @@ class Episode:
             t6 = clock()
 
             if early_status is None:
+                now = f"at t = {world.time:.3f} s"
                 if M and distances[closest] < 0.0:
                     early_status = "collision"
-                    early_reason = f"robot link {prox[closest].link} touched obstacle {closest} at t = {world.time:.3f} s"
+                    early_reason = f"robot link {prox[closest].link} touched obstacle {closest} {now}"
                 elif not np.all(np.isfinite(out.qd)) or (fv is not None and ts.feature_error[step] > 1e3):
-                    early_status, early_reason = "diverged", f"command or feature error diverged at t = {world.time:.3f} s"
+                    early_status, early_reason = "diverged", f"command or feature error diverged {now}"
             if early_status is not None:
                 break
             try:
