@@ -215,5 +215,76 @@ def inspect_cmd(
     typer.echo(json.dumps(info, indent=2) if json_out else format_inspection(info))
 
 
+@app.command("bench", context_settings=EPISODE_CONTEXT)
+def bench_cmd(
+    ctx: typer.Context,
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object (case 1 headline keys first)."),
+    sweep: bool = typer.Option(False, "--sweep", help="Also time a 16-episode joblib sweep on 2 workers."),
+    debug: bool = _DEBUG,
+) -> None:
+    """Time case 1 and case 2 headless: wall time, real-time factor, per-phase cost of a control step,
+    and the ratio to bare MuJoCo stepping of the same model, measured in this process.
+
+    Examples:
+
+      vsrun bench
+
+      vsrun bench --json record=save
+    """
+    import json
+
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from vsrun.runner.bench import format_report, run_bench
+
+    try:
+        report = run_bench(list(ctx.args), sweep=sweep)
+    except (HydraException, OmegaConfBaseException, VsrunError) as e:
+        _fail(_one_line(e), debug)
+    typer.echo(json.dumps(report, indent=2) if json_out else format_report(report))
+
+
+@app.command("fuzzy-plot", context_settings=EPISODE_CONTEXT)
+def fuzzy_plot_cmd(
+    ctx: typer.Context,
+    outdir: Path | None = typer.Option(None, "--out", help="Directory for the PNG files "
+                                       "(default: a new outputs/fuzzy/<date>/<time> directory)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace PNG files already in --out."),
+    debug: bool = _DEBUG,
+) -> None:
+    """Draw the fuzzy planner's membership functions and decision surfaces (section IV.A, Figs. 5-8).
+
+    Examples:
+
+      vsrun fuzzy-plot
+
+      vsrun fuzzy-plot fuzzy=aggressive --out outputs/fuzzy-aggressive
+    """
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    from vsrun.planning.fuzzy import fuzzy_planner_from_config
+    from vsrun.planning.plots import plot_fuzzy
+    from vsrun.runner.inspect import compose_config
+
+    from datetime import datetime
+
+    if outdir is None:
+        outdir = Path("outputs/fuzzy") / datetime.now().strftime("%Y-%m-%d/%H-%M-%S-%f")
+    elif not overwrite and any(outdir.glob("*.png")):
+        _fail(f"{outdir} already holds PNG files; pass --overwrite to replace them", False)
+    overrides = list(ctx.args)
+    if not any(o.startswith("fuzzy=") for o in overrides):
+        overrides.append("fuzzy=on")
+    try:
+        cfg = compose_config(None, overrides)
+        paths = plot_fuzzy(fuzzy_planner_from_config(cfg.fuzzy), outdir)
+    except (HydraException, OmegaConfBaseException, VsrunError) as e:
+        _fail(_one_line(e), debug)
+    for p in paths:
+        typer.echo(str(p))
+
+
 def main() -> None:
     app()
