@@ -1,22 +1,86 @@
-"""Hydra callbacks: the metrics table of a sweep, written when the sweep ends."""
+"""Hydra callbacks: never reuse an output directory, and write the metrics table when a sweep ends.
+
+Hydra swallows exceptions raised in callbacks (they become warnings), so:
+
+- the directory guard refuses by printing one line and raising ``SystemExit`` (not an ``Exception``),
+  before Hydra writes anything into the directory;
+- the sweep outcome is left in :data:`LAST_SWEEP` for the CLI, which sets the exit code from it.
+"""
 
 from __future__ import annotations
 
+import json
+import sys
 from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
+from omegaconf import OmegaConf
 
-from vsrun.runner.summarize import format_table, summarize
+from vsrun.runner.summarize import failed_rows, format_table, summarize
 
-__all__ = ["SummaryCallback"]
+__all__ = ["SummaryCallback", "LAST_SWEEP"]
+
+# The sweep that ran last in this process: {"dir", "rows", "failed", "summary"} (``summary`` is False
+# when the table could not be written). Empty when no sweep started here. Read by the CLI.
+LAST_SWEEP: dict[str, Any] = {}
+
+
+def _refuse(message: str) -> None:
+    print(f"vsrun: error: {message}", file=sys.stderr, flush=True)
+    raise SystemExit(2)
+
+
+def _select(config: Any, key: str) -> Path | None:
+    try:
+        value = OmegaConf.select(config, key, throw_on_missing=True)
+    except Exception:  # an interpolation that cannot resolve here: let Hydra report it
+        return None
+    return None if value is None else Path(str(value))
+
+
+def _holds_runs(directory: Path) -> bool:
+    """True if ``directory`` already holds an episode or a sweep (anything but hidden dot files)."""
+    return directory.is_dir() and any(not p.name.startswith(".") or p.name == ".hydra"
+                                      for p in directory.iterdir())
 
 
 class SummaryCallback(Callback):
-    """Builds ``summary.csv``/``summary.parquet`` from the job files (joblib/Ray workers share no memory)."""
+    """Guards output directories and builds ``summary.csv``/``summary.parquet`` from the job files
+    (joblib and Ray workers share no memory with the parent, so the table is read back from disk)."""
+
+    def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        run_dir = _select(config, "hydra.run.dir")
+        if run_dir is not None and _holds_runs(run_dir):
+            _refuse(f"hydra.run.dir {run_dir} is not empty; nothing was written (pick a new directory)")
+
+    def on_multirun_start(self, config: Any, **kwargs: Any) -> None:
+        LAST_SWEEP.clear()
+        sweep_dir = _select(config, "hydra.sweep.dir")  # resolves ${now:} once; the launcher reuses it
+        if sweep_dir is not None and _holds_runs(sweep_dir):
+            _refuse(f"hydra.sweep.dir {sweep_dir} is not empty; nothing was written (pick a new directory)")
+        LAST_SWEEP.update({"dir": str(sweep_dir), "rows": 0, "failed": 0, "summary": False})
+
+    def on_job_end(self, config: Any, job_return: Any, **kwargs: Any) -> None:
+        # Safety net: vsrun's task records its own errors; a job that still raised gets a row too.
+        from hydra.core.utils import JobStatus
+
+        if job_return.status != JobStatus.FAILED:
+            return
+        out = _select(config, "hydra.runtime.output_dir")
+        if out is not None and out.is_dir() and not (out / "metrics.json").exists():
+            from vsrun.runner.io import atomic_write_json
+
+            e = job_return._return_value
+            atomic_write_json(out / "metrics.json", {"status": "error", "reason": f"{type(e).__name__}: {e}"})
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
-        sweep_dir = Path(config.hydra.sweep.dir)
-        table, csv, _ = summarize(sweep_dir)
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        LAST_SWEEP["dir"] = str(sweep_dir)
+        table, csv, parquet = summarize(sweep_dir)
+        failed = failed_rows(table)
+        LAST_SWEEP.update({"rows": len(table), "failed": len(failed), "summary": True})
         print(format_table(table))
-        print(f"summary: {csv}")
+        for _, row in failed.iterrows():
+            print(f"failed: {row['run']}: {row['status']}: {json.dumps(str(row.get('reason', '')))}")
+        print(f"summary: {csv} {parquet}", flush=True)

@@ -17,11 +17,15 @@ import yaml
 from vsrun.errors import EpisodeError
 from vsrun.runner.io import atomic_path
 
-__all__ = ["collect_runs", "summarize", "format_table", "SUMMARY_COLUMNS"]
+__all__ = ["collect_runs", "summarize", "format_table", "failed_rows", "SUMMARY_COLUMNS", "FAILED_STATUSES"]
 
 # Shown first in the printed table; every metric is in the files.
 SUMMARY_COLUMNS = ("status", "final_error", "convergence_time_s", "min_distance_m", "safety_violated",
                    "relaxed_time_s", "resume_time_s", "min_fov_margin_px", "peak_speed_ratio")
+
+# A job with one of these statuses did not run to the end (an exception, or no readable metrics.json);
+# every other status (converged, timeout, lost_features, collision, diverged) is an episode outcome.
+FAILED_STATUSES = ("error", "incomplete")
 
 
 def _run_dirs(root: Path) -> list[Path]:
@@ -75,6 +79,11 @@ def summarize(root: str | Path) -> tuple[pd.DataFrame, Path, Path]:
         # Mixed-type object columns (None next to floats) are stored as strings, not rejected.
         table.astype({c: str for c in table.columns if table[c].dtype == object}).to_parquet(tmp, index=False)
     return table, csv, parquet
+
+
+def failed_rows(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of jobs that did not run to the end (status ``error`` or ``incomplete``)."""
+    return table[table["status"].isin(FAILED_STATUSES)] if "status" in table.columns else table.iloc[:0]
 
 
 def format_table(table: pd.DataFrame) -> str:
