@@ -68,6 +68,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     from omegaconf.errors import OmegaConfBaseException
 
     from vsrun.runner import job
+    from vsrun.runner.callbacks import LAST_SWEEP
     from vsrun.runner.config import register_configs
 
     for o in overrides:
@@ -91,6 +92,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     sys.argv = argv
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises instead of printing its own traceback
     job.LAST_RESULT.clear()
+    LAST_SWEEP.clear()
     try:
         entry()
     except (HydraException, OmegaConfBaseException, VsrunError, ValueError) as e:
@@ -101,6 +103,14 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
             os.environ.pop("HYDRA_FULL_ERROR", None)
         else:
             os.environ["HYDRA_FULL_ERROR"] = saved_env
+    if multirun and LAST_SWEEP:  # exit-code policy of a sweep: see docs/sweeps.md
+        if not LAST_SWEEP["summary"]:
+            typer.echo(f"vsrun: error: sweep {LAST_SWEEP['dir']} ended without a summary", err=True)
+            raise typer.Exit(1)
+        if LAST_SWEEP["failed"]:
+            typer.echo(f"vsrun: {LAST_SWEEP['failed']} of {LAST_SWEEP['rows']} jobs failed "
+                       f"(status error in {LAST_SWEEP['dir']}/summary.csv)", err=True)
+            raise typer.Exit(1)
     status = job.LAST_RESULT.get("status")
     if not multirun and status not in (None, "converged"):
         typer.echo(f"vsrun: episode ended with status {status}: {job.LAST_RESULT.get('reason', '')}", err=True)
