@@ -8,8 +8,10 @@ shows the traceback).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import typer
@@ -42,11 +44,30 @@ def _root(
     """vsrun: experiment runner for IBVS with safe interaction."""
 
 
-def _fail(message: str, debug: bool, code: int = 2) -> None:
-    if debug:
-        raise
+def _fail(message: str, code: int = 2) -> None:
     typer.echo(f"vsrun: error: {message}", err=True)
     raise typer.Exit(code)
+
+
+@contextlib.contextmanager
+def _errors(debug: bool) -> Iterator[None]:
+    """The one error boundary of every command: a user's mistake is one line and exit 2, a bug one line
+    and exit 3 (``--debug`` re-raises both with their traceback)."""
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        yield
+    except (HydraException, OmegaConfBaseException, VsrunError) as e:
+        if debug:
+            raise
+        _fail(_one_line(e))
+    except (typer.Exit, KeyboardInterrupt):
+        raise
+    except Exception as e:
+        if debug:
+            raise
+        _fail(f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", 3)
 
 
 def _one_line(e: BaseException) -> str:
@@ -64,8 +85,6 @@ def _one_line(e: BaseException) -> str:
 def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str | None, debug: bool) -> None:
     """Run a Hydra job (or sweep) in this process; exit non-zero on bad input or a failed episode."""
     import hydra
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
 
     from vsrun.runner import job
     from vsrun.runner.callbacks import LAST_SWEEP
@@ -73,7 +92,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
 
     for o in overrides:
         if o.startswith("-") and o not in ("--info", "--help", "-h"):
-            _fail(f"unknown option {o!r} (Hydra overrides look like key=value)", False)
+            _fail(f"unknown option {o!r} (Hydra overrides look like key=value)")
     register_configs()
 
     @hydra.main(version_base="1.3", config_path="pkg://vsrun.conf", config_name="config")
@@ -94,9 +113,8 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     job.LAST_RESULT.clear()
     LAST_SWEEP.clear()
     try:
-        entry()
-    except (HydraException, OmegaConfBaseException, VsrunError, ValueError) as e:
-        _fail(_one_line(e), debug)
+        with _errors(debug):
+            entry()
     finally:
         sys.argv = saved_argv
         if saved_env is None:
@@ -166,10 +184,8 @@ def summarize_cmd(
     """
     from vsrun.runner.summarize import format_table, summarize
 
-    try:
+    with _errors(debug):
         table, csv, parquet = summarize(directory)
-    except VsrunError as e:
-        _fail(_one_line(e), debug)
     typer.echo(format_table(table))
     typer.echo(f"summary: {csv} {parquet}")
 
@@ -187,11 +203,9 @@ def view_cmd(
     """
     from vsrun.runner.view import open_viewer, verify_recording
 
-    try:
+    with _errors(debug):
         verify_recording(recording)
         open_viewer(recording)
-    except VsrunError as e:
-        _fail(_one_line(e), debug)
 
 
 @app.command("inspect", context_settings=EPISODE_CONTEXT)
@@ -211,17 +225,12 @@ def inspect_cmd(
     """
     import json
 
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
     from vsrun.runner.inspect import compose_config, format_inspection, inspect_preset
 
     if preset not in PRESETS + ("none",):
-        _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)", False)
-    try:
+        _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)")
+    with _errors(debug):
         info = inspect_preset(compose_config(None if preset == "none" else preset, list(ctx.args)))
-    except (HydraException, OmegaConfBaseException, VsrunError) as e:
-        _fail(_one_line(e), debug)
     typer.echo(json.dumps(info, indent=2) if json_out else format_inspection(info))
 
 
@@ -243,15 +252,10 @@ def bench_cmd(
     """
     import json
 
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
     from vsrun.runner.bench import format_report, run_bench
 
-    try:
+    with _errors(debug):
         report = run_bench(list(ctx.args), sweep=sweep)
-    except (HydraException, OmegaConfBaseException, VsrunError) as e:
-        _fail(_one_line(e), debug)
     typer.echo(json.dumps(report, indent=2) if json_out else format_report(report))
 
 
@@ -271,27 +275,22 @@ def fuzzy_plot_cmd(
 
       vsrun fuzzy-plot fuzzy=aggressive --out outputs/fuzzy-aggressive
     """
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
+    from datetime import datetime
 
     from vsrun.planning.fuzzy import fuzzy_planner_from_config
     from vsrun.planning.plots import plot_fuzzy
     from vsrun.runner.inspect import compose_config
 
-    from datetime import datetime
-
     if outdir is None:
         outdir = Path("outputs/fuzzy") / datetime.now().strftime("%Y-%m-%d/%H-%M-%S-%f")
     elif not overwrite and any(outdir.glob("*.png")):
-        _fail(f"{outdir} already holds PNG files; pass --overwrite to replace them", False)
+        _fail(f"{outdir} already holds PNG files; pass --overwrite to replace them")
     overrides = list(ctx.args)
     if not any(o.startswith("fuzzy=") for o in overrides):
         overrides.append("fuzzy=on")
-    try:
+    with _errors(debug):
         cfg = compose_config(None, overrides)
         paths = plot_fuzzy(fuzzy_planner_from_config(cfg.fuzzy), outdir)
-    except (HydraException, OmegaConfBaseException, VsrunError) as e:
-        _fail(_one_line(e), debug)
     for p in paths:
         typer.echo(str(p))
 

@@ -20,7 +20,7 @@ __all__ = ["DampedPinv"]
 class DampedPinv:
     """Singularity-robust right pseudo-inverse; ``eps`` and ``lambda_max`` in units of A's singular values."""
 
-    eps: float = 0.02
+    eps: float = 0.005
     lambda_max: float = 0.05
 
     def damping(self, gram: np.ndarray) -> float:

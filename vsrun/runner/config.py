@@ -47,7 +47,7 @@ class ControllerConfig:
     pivot: bool = False
     abandon_threshold: float = 0.5
     posture_gain: float = 0.0
-    pinv_eps: float = 0.02
+    pinv_eps: float = 0.005
     pinv_lambda_max: float = 0.05
 
 
@@ -108,6 +108,7 @@ class TargetConfig:
     center: list[float] = field(default_factory=lambda: [0.6, 0.0, 0.3])
     yaw_deg: float = 0.0
     depth_des: float = 0.2422
+    corners: list[Any] = field(default_factory=list)  # [[x, y], ...] target frame; empty: the rectangle
 
 
 @dataclass

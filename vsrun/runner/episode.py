@@ -73,7 +73,7 @@ def scene_spec(cfg: Any) -> SceneSpec:
     t, c = cfg.target, cfg.camera
     return SceneSpec(
         target=TargetSpec(width=float(t.width), height=float(t.height), center=np.array(t.center, dtype=float),
-                          yaw_deg=float(t.yaw_deg)),
+                          yaw_deg=float(t.yaw_deg), corners=list(t.corners) or None),
         camera=CameraMount(offset=np.array(c.offset, dtype=float), fovy_deg=float(c.fovy_deg),
                            width=int(c.width), height=int(c.height)),
         obstacles=obstacles_from_config(list(cfg.scenario.obstacles)),

@@ -19,7 +19,8 @@ METRIC_KEYS = (
     "status", "reason", "final_error", "converged", "convergence_time_s", "min_distance_m",
     "safety_violated", "features_left_fov", "min_fov_margin_px", "relaxed_time_s", "resume_time_s",
     "peak_speed_ratio", "min_joint_limit_margin_rad", "duration_s", "steps", "interaction_start_s",
-    "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "final_posture_error_rad",
+    "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "max_camera_approach_m",
+    "final_posture_error_rad",
 )
 
 
@@ -63,9 +64,10 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
     min_dist = float(np.min(ts.distance[finite])) if finite.any() else None
     min_link = int(ts.control_link[finite][np.argmin(ts.distance[finite])]) if finite.any() else None
     margin_q = np.minimum(ts.q - q_min, q_max - ts.q)
-    retraction = None
-    if idx.size:
-        retraction = float(np.max(camera_depth[idx[0]: idx[-1] + 1]) - camera_depth[idx[0]])
+    retraction = approach = None
+    if idx.size:  # camera depth change over the relaxed phase, from its start (the planner's lever)
+        window = camera_depth[idx[0]: idx[-1] + 1] - camera_depth[idx[0]]
+        retraction, approach = float(max(np.max(window), 0.0)), float(max(-np.min(window), 0.0))
 
     if early_status is not None:
         status, reason = early_status, early_reason
@@ -94,5 +96,6 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "interaction_end_s": t_end,
         "min_distance_link": min_link,
         "max_camera_retraction_m": retraction,
+        "max_camera_approach_m": approach,
         "final_posture_error_rad": float(np.linalg.norm(ts.q[-1] - q_posture)) if ts.n else None,
     }

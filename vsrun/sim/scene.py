@@ -53,24 +53,45 @@ def _vector3(value: Sequence[float], key: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TargetSpec:
-    """A planar rectangle lying face-up (normal +z), long side ``width`` along its x axis, yawed ``yaw_deg``.
+    """A planar target lying face-up (normal +z), yawed by ``yaw_deg``; ``center`` is the origin of its frame
+    on the visible face in the world (m).
 
-    ``center`` is the centre of the visible face in the world (m).
+    By default a rectangle, long side ``width`` along its x axis. ``corners`` ((N, 2), target frame, in order
+    around the boundary, N ≥ 3) makes it any simple polygon instead: the non-symmetric objects that the
+    feature set ``s`` (p_x, p_y of eq. 19) is meant for.
     """
 
     width: float = 0.16
     height: float = 0.10
     center: np.ndarray = field(default_factory=lambda: np.array([0.55, 0.0, 0.30]))
     yaw_deg: float = 0.0
+    corners: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "center", _vector3(self.center, "target.center"))
+        if self.corners is not None and len(self.corners) > 0:
+            try:
+                c = np.asarray(self.corners, dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"target.corners: must be [[x, y], ...] numbers, got {self.corners!r}") from None
+            if c.ndim != 2 or c.shape[1] != 2 or c.shape[0] < 3 or not np.all(np.isfinite(c)):
+                raise ConfigError(f"target.corners: need at least 3 rows [x, y] (m), got {self.corners!r}")
+            object.__setattr__(self, "corners", c)
+            return
+        object.__setattr__(self, "corners", None)
         for name in ("width", "height"):
             if not float(getattr(self, name)) > 0.0:
                 raise ConfigError(f"target.{name}: must be positive, got {getattr(self, name)!r}")
         if float(self.width) == float(self.height):
             # s_x, s_y of eq. (30) are undefined for a square (I1 = 0, NOTES.md)
             raise ConfigError("target: width == height gives a square, whose features s_x, s_y are undefined")
-        object.__setattr__(self, "center", _vector3(self.center, "target.center"))
+
+    def local_corners(self) -> np.ndarray:
+        """(N, 2) corners in the target frame: counter-clockwise from (−w/2, −h/2) for the rectangle."""
+        if self.corners is not None:
+            return self.corners
+        w, h = self.width / 2.0, self.height / 2.0
+        return np.array([[-w, -h], [w, -h], [w, h], [-w, h]])
 
 
 @dataclass(frozen=True)
@@ -126,10 +147,10 @@ def target_pose(target: TargetSpec) -> np.ndarray:
 
 
 def target_corners(spec: SceneSpec | TargetSpec) -> np.ndarray:
-    """(4, 3) world corners of the target face, counter-clockwise about its normal from (−w/2, −h/2)."""
+    """(N, 3) world corners of the target face (:meth:`TargetSpec.local_corners`)."""
     target = spec.target if isinstance(spec, SceneSpec) else spec
-    w, h = target.width / 2.0, target.height / 2.0
-    local = np.array([[-w, -h, 0.0], [w, -h, 0.0], [w, h, 0.0], [-w, h, 0.0]])
+    xy = target.local_corners()
+    local = np.column_stack([xy, np.zeros(len(xy))])
     T = target_pose(target)
     return local @ T[:3, :3].T + T[:3, 3]
 
@@ -145,25 +166,46 @@ def camera_pose_over_target(target: TargetSpec, depth: float) -> np.ndarray:
     return T
 
 
-def _add_target(world: mujoco.MjsBody, target: TargetSpec) -> None:
+def _add_target(s: mujoco.MjSpec, target: TargetSpec) -> None:
+    world = s.worldbody
     T = target_pose(target)
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, T[:3, :3].ravel())
     body = world.add_body(name="target", pos=target.center, quat=quat)
-    body.add_geom(name="target_face", type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=0,
-                  size=[target.width / 2, target.height / 2, _TARGET_THICKNESS / 2],
-                  pos=[0, 0, -_TARGET_THICKNESS / 2], rgba=TARGET_RGBA)
-    w, h = target.width / 2.0, target.height / 2.0
-    for i, (cx, cy) in enumerate([(-w, -h), (w, -h), (w, h), (-w, h)]):
+    if target.corners is None:
+        body.add_geom(name="target_face", type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=0,
+                      size=[target.width / 2, target.height / 2, _TARGET_THICKNESS / 2],
+                      pos=[0, 0, -_TARGET_THICKNESS / 2], rgba=TARGET_RGBA)
+    else:
+        _add_polygon_face(s, body, target.corners)
+    for i, (cx, cy) in enumerate(target.local_corners()):
         # thin discs just above the face so they win the depth test
         body.add_geom(name=f"target_corner{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, contype=0, conaffinity=0,
-                      size=[_CORNER_MARKER_RADIUS, 0.0002, 0], pos=[cx, cy, 0.0003], rgba=CORNER_RGBA[i])
+                      size=[_CORNER_MARKER_RADIUS, 0.0002, 0], pos=[cx, cy, 0.0003],
+                      rgba=CORNER_RGBA[i % len(CORNER_RGBA)])
     if target.center[2] > 0.0:
         hx, hy = _TABLE_HALF_SIZE
         hz = target.center[2] / 2.0
         world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, contype=0, conaffinity=1,
                        size=[hx, hy, hz], pos=[target.center[0], target.center[1], hz - _TARGET_THICKNESS],
                        rgba=[0.8, 0.8, 0.75, 1])
+
+
+def _add_polygon_face(s: mujoco.MjSpec, body: mujoco.MjsBody, corners: np.ndarray) -> None:
+    """A visual-only prism of the polygon (thickness ``_TARGET_THICKNESS`` below the face), fan-triangulated
+    from the vertex mean: exact for convex and star-shaped polygons."""
+    n = len(corners)
+    centre = corners.mean(axis=0)
+    ring = np.vstack([corners, centre[None]])
+    top = np.column_stack([ring, np.zeros(n + 1)])
+    vert = np.vstack([top, top - [0.0, 0.0, _TARGET_THICKNESS]])
+    faces = []
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [[n, i, j], [2 * n + 1, n + 1 + j, n + 1 + i], [i, n + 1 + i, n + 1 + j], [i, n + 1 + j, j]]
+    s.add_mesh(name="target_face", uservert=vert.ravel().tolist(), userface=np.ravel(faces).tolist())
+    body.add_geom(name="target_face", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="target_face", contype=0,
+                  conaffinity=0, rgba=TARGET_RGBA, group=0)
 
 
 def build_scene(spec: SceneSpec) -> mujoco.MjModel:
@@ -185,7 +227,7 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=False)
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3, 3, 0.1], contype=0, conaffinity=1,
                    rgba=[0.5, 0.55, 0.6, 1])
-    _add_target(world, spec.target)
+    _add_target(s, spec.target)
     for i, obstacle in enumerate(spec.obstacles):
         body = world.add_body(name=f"obstacle{i}", mocap=True, pos=obstacle.position(0.0))
         body.add_geom(name=f"obstacle{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0],

@@ -1,0 +1,79 @@
+"""Whole episodes: convergence rates in free space, and the paper's case studies (section IV.B)."""
+
+import numpy as np
+import pytest
+
+from vsrun.runner.episode import run_episode
+from vsrun.runner.inspect import compose_config
+
+
+def episode(*overrides, preset=None):
+    return run_episode(compose_config(preset, ["record=off", *overrides]))
+
+
+def target_for(features):
+    # s (p_x, p_y) is for non-symmetric objects: on the rectangle its last two rows vanish at the goal.
+    return "target=quad" if features == "s" else "target=rectangle"
+
+
+def decay_rate(ts, lo=1e-5, hi=1e-2):
+    """Slope of log ||e|| while the error is between ``lo`` and ``hi`` (after the speed-limited start)."""
+    sel = (ts.feature_error > lo) & (ts.feature_error < hi)
+    t, e = ts.t[: ts.n][sel[: ts.n]], ts.feature_error[: ts.n][sel[: ts.n]]
+    assert t.size > 20
+    return -np.polyfit(t, np.log(e), 1)[0]
+
+
+@pytest.mark.parametrize("features", ["s", "s_prime", "points"])
+def test_free_scenario_converges_exponentially_at_gamma(features):
+    # With the current interaction matrix (eq. 29, "current"), eq. (27) gives ds/dt = -gamma (s - s_des).
+    r = episode(f"features={features}", target_for(features), "estimator=current", "gains.gamma1=2",
+                "gains.gamma2=2")
+    m = r.metrics
+    assert m["status"] == "converged", m["reason"]
+    assert m["final_error"] < 1e-6
+    assert decay_rate(r.timeseries.trimmed()) == pytest.approx(2.0, rel=0.1)
+
+
+@pytest.mark.parametrize("features", ["s", "s_prime", "points"])
+@pytest.mark.parametrize("estimator", ["mean", "desired"])
+def test_free_scenario_converges_with_every_estimate(features, estimator):
+    m = episode(f"features={features}", target_for(features), f"estimator={estimator}").metrics
+    assert m["status"] == "converged", m["reason"]
+    assert not m["features_left_fov"]
+
+
+def test_free_camera_converges():
+    m = episode("robot=camera").metrics
+    assert m["status"] == "converged", m["reason"]
+
+
+@pytest.mark.parametrize("preset", ["case1", "case2"])
+def test_paper_law_keeps_safety_and_view_then_resumes(preset):
+    r = episode(preset=preset)
+    m = r.metrics
+    assert m["status"] == "converged", m["reason"]
+    assert not m["safety_violated"] and m["min_distance_m"] > 0.05
+    assert not m["features_left_fov"]
+    assert m["relaxed_time_s"] > 0.5 and m["resume_time_s"] is not None
+    ts = r.timeseries.trimmed()
+    assert ts.nu2.max() > 0.99 and ts.nu2[-1] < 1e-3  # relaxed fully, then the full task is back
+    link = {"case1": {3, 4}, "case2": {6, 7, 8}}[preset]
+    assert m["min_distance_link"] in link
+
+
+@pytest.mark.parametrize("preset", ["case1", "case2"])
+def test_plain_ibvs_violates_the_safety_distance(preset):
+    # The baseline that ignores the obstacle: what the paper's method buys.
+    m = episode("controller=ibvs", preset=preset).metrics
+    assert m["safety_violated"]
+
+
+def test_relaxation_frees_the_kept_task_only():
+    # During interaction eq. (24) still regulates the centroid: it stays near the desired value.
+    r = episode(preset="case1")
+    ts = r.timeseries.trimmed()
+    relaxed = ts.nu2 > 0.99
+    assert relaxed.any()
+    centroid_err = np.abs(ts.s[relaxed, :2] - ts.s_des[relaxed, :2]).max()
+    assert centroid_err < 0.02
