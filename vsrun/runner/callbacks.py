@@ -1,4 +1,5 @@
-"""Hydra callbacks: never reuse an output directory, and write the metrics table when a sweep ends.
+"""Hydra callbacks: check a single run's values, never reuse an output directory, and write the
+metrics table when a sweep ends.
 
 Hydra swallows exceptions raised in callbacks (they become warnings), so:
 
@@ -50,6 +51,18 @@ class SummaryCallback(Callback):
     (joblib and Ray workers share no memory with the parent, so the table is read back from disk)."""
 
     def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        from vsrun.errors import VsrunError
+        from vsrun.runner.config import validate
+
+        # A single run checks its values before Hydra creates the run directory: a bad value costs one
+        # line on stderr and leaves no empty directory (in a sweep the job records it as a failed row).
+        try:
+            validate(config)
+            from vsrun.sim.obstacles import obstacles_from_config  # waypoint shapes: not in validate()
+
+            obstacles_from_config(list(config.scenario.obstacles))
+        except (VsrunError, ValueError) as e:
+            _refuse(" ".join(str(e).split()) or type(e).__name__)
         run_dir = _select(config, "hydra.run.dir")
         if run_dir is not None and _holds_runs(run_dir):
             _refuse(f"hydra.run.dir {run_dir} is not empty; nothing was written (pick a new directory)")
