@@ -13,6 +13,7 @@ from vsrun.robot.model import load_robot
 from vsrun.sim.obstacles import ObstacleSpec
 from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
 from vsrun.sim.world import World, time_bare_step
+from vsrun.vision.detect import detect_markers, marker_masks
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ARM = yaml.safe_load((CONF / "robot" / "lwr4.yaml").read_text())
@@ -97,14 +98,6 @@ def _projection(T_cam: np.ndarray, points: np.ndarray, mount: CameraMount) -> np
                             mount.height / 2 + f * X[:, 1] / X[:, 2]])
 
 
-_MARKERS = (  # rendered colour classes of the corner markers (red, green, yellow, magenta)
-    lambda r, g, b: r - np.maximum(g, b) > 100,
-    lambda r, g, b: g - np.maximum(r, b) > 100,
-    lambda r, g, b: np.minimum(r, g) - b > 100,
-    lambda r, g, b: np.minimum(r, b) - g > 100,
-)
-
-
 @pytest.mark.skipif(not HEADLESS_GL, reason="rendering needs MUJOCO_GL=egl (or osmesa) at mujoco import")
 @pytest.mark.parametrize("robot", ["lwr4", "camera"])
 def test_render_matches_pinhole_projection(robot):
@@ -120,12 +113,8 @@ def test_render_matches_pinhole_projection(robot):
     image = world.render()
     assert image.shape == (MOUNT.height, MOUNT.width, 3) and image.dtype == np.uint8
     expected = _projection(T, world.target_corners_world, MOUNT)
-    r, g, b = (image[..., i].astype(int) for i in range(3))
-    for i, marker in enumerate(_MARKERS):
-        rows, cols = np.nonzero(marker(r, g, b))
-        assert len(rows) > 100, f"marker {i} not visible"
-        centroid = np.array([cols.mean() + 0.5, rows.mean() + 0.5])  # pixel centres
-        np.testing.assert_allclose(centroid, expected[i], atol=1.5)
+    assert (marker_masks(image).sum(axis=(1, 2)) > 100).all()
+    np.testing.assert_allclose(detect_markers(image), expected, atol=1.5)
     small = world.render(width=320, height=240)
     assert small.shape == (240, 320, 3)
     world.close()

@@ -30,6 +30,7 @@ from vsrun.sim.obstacles import obstacles_from_config
 from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
 from vsrun.sim.world import World
 from vsrun.vision.camera import PinholeCamera
+from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator
 from vsrun.vision.features import FeatureValue, get_feature_set
 
@@ -125,6 +126,9 @@ class Episode:
         self.steps = math.ceil(float(cfg.scenario.duration_s) * float(cfg.sim.control_rate_hz) - 1e-9)
         self.rng = np.random.default_rng(int(cfg.seed))
         self.pixel_noise = float(cfg.camera.pixel_noise_std)
+        self.from_image = cfg.camera.source == "image"
+        if self.from_image and self.corners.shape[0] > 4:
+            raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
@@ -204,6 +208,13 @@ class Episode:
             t1 = clock()
 
             xy, Z = camera_view(T_wc, self.corners, camera)
+            if self.from_image:
+                # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
+                # the range sensor (the analytic ones).
+                try:
+                    xy = camera.to_normalized(detect_markers(world.render(), len(xy)))
+                except FeatureError as e:
+                    early_status, early_reason = "lost_features", f"t = {world.time:.3f} s: {e}"
             if self.pixel_noise > 0.0:
                 xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
             margin = camera.fov_margin_px(xy)
