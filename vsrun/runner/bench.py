@@ -1,0 +1,348 @@
+"""``vsrun bench``: how fast the experiment runs, measured in this process (issue 7).
+
+For case 1 and case 2 (headless, ``record=off`` unless the overrides choose a record mode) it reports the
+episode wall time, simulated time, real-time factor, control steps per second, the median cost per control
+step of every phase of :data:`vsrun.runner.episode.PHASES` (µs, from ``Episode.run(profile=True)``), the
+median of the control step proper (kinematics + features + distance + planner + controller: no physics,
+no logging) and the ratio of the whole episode to bare MuJoCo stepping (``mj_step(model, data, nstep)``
+on the same compiled scene model, the same number of physics steps, timed in the same run).
+
+Everything is a median over ``repeats`` episodes (or over all their control steps) measured here and
+now: the machine is shared and noisy, so compare ratios and medians of one run, not absolute times
+across runs. ``record=save`` adds the cost of writing the Rerun recording and the Parquet table (into a
+temporary directory); ``camera.source=image`` adds the cost of rendering the eye-in-hand image at the
+configured size. ``sweep=True`` adds the throughput of a 16-episode joblib multirun on 2 workers (a
+``vsrun`` subprocess in a temporary directory) and the resident-memory growth of this process over a
+100-episode in-process loop.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import os
+import platform
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from vsrun.runner.episode import PHASES, Episode
+
+__all__ = ["CASES", "CONTROL_PHASES", "run_bench", "bench_case", "format_report"]
+
+CASES = ("case1", "case2")
+CONTROL_PHASES = ("kinematics", "features", "distance", "planner", "controller")
+DEFAULT_REPEATS = 3
+SWEEP_EPISODES = 16
+MEMORY_EPISODES = 100
+MEMORY_EPISODE_S = 1.0  # s simulated per episode of the memory loop: the loop is about building episodes
+RENDER_SAMPLES = 30
+_SWEEP_TIMEOUT_S = 3600.0
+
+
+def _key(override: str) -> str:
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _user_sets_record(overrides: list[str]) -> bool:
+    return any(_key(o) in ("record", "record.mode") for o in overrides)
+
+
+def _value(overrides: list[str], key: str) -> str | None:
+    found = None
+    for o in overrides:
+        if "=" in o and _key(o) == key:
+            found = o.split("=", 1)[1]
+    return found
+
+
+def _rss_mb() -> float:
+    """Current resident set size (MB); the peak on systems without /proc."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return _peak_rss_mb()
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0  # bytes on macOS, KB on Linux
+
+
+def _median(values: list[float] | np.ndarray) -> float:
+    return float(np.median(np.asarray(values, dtype=float)))
+
+
+def _bare_physics_s(ep: Episode, n_steps: int) -> float:
+    """Wall time of ``n_steps`` bare ``mj_step`` calls (one C call) on the episode's own model, from the
+    episode's initial state with a zero velocity command (the arm holds its posture)."""
+    world = ep.world
+    world.reset(ep.q_init)
+    data = mujoco.MjData(world.model)
+    mujoco.mj_copyData(data, world.model, world.data)
+    data.ctrl[:] = 0.0
+    data.qfrc_applied[:] = 0.0
+    t0 = time.perf_counter()
+    mujoco.mj_step(world.model, data, nstep=max(int(n_steps), 1))
+    return time.perf_counter() - t0
+
+
+def _render_cost(ep: Episode, samples: int = RENDER_SAMPLES) -> dict[str, Any]:
+    """Median time of ``World.render`` at the configured camera size (first call, which builds the
+    renderer, reported apart)."""
+    w, h = int(ep.cfg.camera.width), int(ep.cfg.camera.height)
+    try:
+        ep.world.reset(ep.q_init)
+        t0 = time.perf_counter()
+        ep.world.render(w, h)
+        first = time.perf_counter() - t0
+        times = []
+        for _ in range(samples):
+            t0 = time.perf_counter()
+            ep.world.render(w, h)
+            times.append(time.perf_counter() - t0)
+    except Exception as e:  # no GL context on this machine: say so, keep the rest of the report
+        return {"width": w, "height": h, "error": f"{type(e).__name__}: {e}"}
+    median = _median(times)
+    return {
+        "width": w, "height": h, "render_median_us": median * 1e6, "first_render_s": first,
+        "render_over_control_period": median / ep.control_dt,
+    }
+
+
+def _recording_cost(result: Any, cfg: Any, episode_s: float) -> dict[str, Any]:
+    """Time of writing the Rerun recording and the Parquet table of ``result`` into a temporary directory."""
+    from vsrun.runner.record import write_recording
+    from vsrun.runner.tables import write_timeseries
+
+    with tempfile.TemporaryDirectory(prefix="vsrun-bench-") as tmp:
+        t0 = time.perf_counter()
+        write_recording(result.timeseries, result.scene, Path(tmp) / "recording.rrd",
+                        decimate=int(cfg.record.decimate), mode="save")
+        t1 = time.perf_counter()
+        write_timeseries(result.timeseries, result.scene, Path(tmp) / "timeseries.parquet")
+        t2 = time.perf_counter()
+        rrd_mb = (Path(tmp) / "recording.rrd").stat().st_size / 1e6
+        parquet_mb = (Path(tmp) / "timeseries.parquet").stat().st_size / 1e6
+    total = t2 - t0
+    return {
+        "recording_s": t1 - t0, "parquet_s": t2 - t1, "total_s": total,
+        "overhead_pct": 100.0 * total / episode_s, "recording_mb": rrd_mb, "parquet_mb": parquet_mb,
+    }
+
+
+def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
+    """Everything measured for one composed config (see the module docstring)."""
+    ep = Episode(cfg)
+    try:
+        walls, bares, phase_runs = [], [], []
+        result = ep.run(profile=True)  # warm-up (first-call costs), also profiled
+        phase_runs.append(result.phase_seconds)
+        sim_time = float(ep.world.time)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = ep.run(profile=False)
+            walls.append(time.perf_counter() - t0)
+            sim_time = float(ep.world.time)
+            n_physics = round(sim_time / ep.world.dt)
+            bares.append(_bare_physics_s(ep, n_physics))
+            phase_runs.append(ep.run(profile=True).phase_seconds)
+        steps = int(result.timeseries.n)
+        phases = np.concatenate([p for p in phase_runs if p is not None and len(p)]) * 1e6  # µs
+        if len(phases) == 0:
+            phases = np.zeros((1, len(PHASES)))
+        control_cols = [PHASES.index(p) for p in CONTROL_PHASES]
+        control = phases[:, control_cols].sum(axis=1)
+        wall, bare = _median(walls), _median(bares)
+        report: dict[str, Any] = {
+            "status": result.metrics.get("status"),
+            "control_step_median_us": _median(control),
+            "control_step_p90_us": float(np.percentile(control, 90)),
+            "episode_over_bare_physics": wall / bare,
+            "real_time_factor": sim_time / wall,
+            "episode_wall_s": wall,
+            "simulated_s": sim_time,
+            "control_steps": steps,
+            "control_steps_per_s": steps / wall,
+            "control_rate_hz": float(cfg.sim.control_rate_hz),
+            "physics_substeps": int(ep.substeps),
+            "bare_physics_s": bare,
+            "bare_physics_per_control_step_us": bare / max(steps, 1) * 1e6,
+            "phase_median_us": {name: _median(phases[:, i]) for i, name in enumerate(PHASES)},
+            "phase_p90_us": {name: float(np.percentile(phases[:, i], 90)) for i, name in enumerate(PHASES)},
+            "repeats": repeats,
+        }
+        if cfg.record.mode == "save":
+            report["recording"] = _recording_cost(result, cfg, wall)
+        elif cfg.record.mode != "off":
+            report["recording"] = {"note": f"record.mode={cfg.record.mode}: only 'save' is timed (no viewer)"}
+        if cfg.camera.source == "image":
+            report["render"] = _render_cost(ep)
+        return report
+    finally:
+        ep.close()
+
+
+def _vsrun_command() -> list[str]:
+    script = Path(sys.executable).with_name("vsrun")
+    if script.is_file():
+        return [str(script)]
+    found = shutil.which("vsrun")
+    if found:
+        return [found]
+    return [sys.executable, "-c", "import sys; from vsrun.cli import main; sys.argv[0] = 'vsrun'; main()"]
+
+
+_SWEEP_OWN_KEYS = ("record", "record.mode", "record.figures", "scenario.duration_s", "gains.gamma1", "gains.gamma2",
+                   "hydra/launcher", "hydra.launcher.n_jobs")
+
+
+def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None) -> dict[str, Any]:
+    """Episodes per minute of a 16-episode joblib multirun on 2 workers (a subprocess in a temporary cwd)."""
+    extra = [o for o in overrides if _key(o) not in _SWEEP_OWN_KEYS]
+    cmd = _vsrun_command() + [
+        "case1", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "record=off", "record.figures=false",
+        f"scenario.duration_s={duration_s:g}", "gains.gamma1=1,2,3,4", "gains.gamma2=1,2,3,4", *extra,
+    ]
+    env = dict(os.environ)
+    env.setdefault("MUJOCO_GL", "egl")
+    with tempfile.TemporaryDirectory(prefix="vsrun-bench-sweep-") as tmp:
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=_SWEEP_TIMEOUT_S)
+        wall = time.perf_counter() - t0
+        done = len(list(Path(tmp).glob("outputs/multirun/**/metrics.json")))
+    report: dict[str, Any] = {
+        "episodes": SWEEP_EPISODES, "workers": 2, "scenario_duration_s": duration_s, "wall_s": wall,
+        "episodes_per_min": 60.0 * SWEEP_EPISODES / wall, "episodes_written": done, "returncode": proc.returncode,
+        "command": " ".join(cmd[-11:]),
+    }
+    if episodes_ref_s:
+        # the same episodes one after the other in this process, from the case-1 measurement above
+        report["in_process_serial_episodes_per_min"] = 60.0 / episodes_ref_s
+    if proc.returncode != 0:
+        report["stderr_tail"] = proc.stderr.strip().splitlines()[-5:]
+    return report
+
+
+def bench_memory(cfg_overrides: list[str], episodes: int = MEMORY_EPISODES) -> dict[str, Any]:
+    """RSS of this process before and after ``episodes`` episodes built and run in a loop (case 1)."""
+    from vsrun.runner.episode import run_episode
+    from vsrun.runner.inspect import compose_config
+
+    cfg = compose_config("case1", cfg_overrides)
+    run_episode(cfg)  # first-episode allocations (caches, imports) are not growth
+    gc.collect()
+    before = _rss_mb()
+    t0 = time.perf_counter()
+    for _ in range(episodes):
+        run_episode(cfg)
+    wall = time.perf_counter() - t0
+    gc.collect()
+    after = _rss_mb()
+    return {
+        "episodes": episodes, "scenario_duration_s": float(cfg.scenario.duration_s), "rss_before_mb": before,
+        "rss_after_mb": after, "growth_mb": after - before, "growth_per_episode_kb": (after - before) * 1024 / episodes,
+        "wall_s": wall,
+    }
+
+
+def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
+    """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
+    and, with ``sweep``, ``sweep`` and ``memory``."""
+    from vsrun.runner.inspect import compose_config
+
+    overrides = list(overrides)
+    composed = overrides if _user_sets_record(overrides) else ["record=off", *overrides]
+    cases: dict[str, Any] = {}
+    configs = {}
+    for case in CASES:
+        cfg = compose_config(case, composed)
+        configs[case] = cfg
+        cases[case] = bench_case(cfg, repeats=repeats)
+    c1 = cases["case1"]
+    report: dict[str, Any] = {
+        "control_step_median_us": c1["control_step_median_us"],
+        "episode_over_bare_physics": c1["episode_over_bare_physics"],
+        "real_time_factor": c1["real_time_factor"],
+    }
+    if "recording" in c1 and "overhead_pct" in c1["recording"]:
+        report["recording_overhead_pct"] = c1["recording"]["overhead_pct"]
+    if "render" in c1 and "render_median_us" in c1["render"]:
+        report["render_median_us"] = c1["render"]["render_median_us"]
+    report["cases"] = cases
+    if sweep:
+        duration = float(configs["case1"].scenario.duration_s)
+        report["sweep"] = bench_sweep(overrides, duration, episodes_ref_s=c1["episode_wall_s"])
+        mem_duration = min(duration, MEMORY_EPISODE_S)
+        report["memory"] = bench_memory([*composed, f"scenario.duration_s={mem_duration:g}"])
+    report["peak_rss_mb"] = _peak_rss_mb()
+    report["settings"] = {
+        "overrides": overrides, "repeats": repeats, "cpu_count": os.cpu_count(), "python": platform.python_version(),
+        "numpy": np.__version__, "mujoco": mujoco.__version__,
+        "note": "medians of this run on a possibly shared machine; compare ratios, not absolute times",
+    }
+    return _finite(report)
+
+
+def _finite(x: Any) -> Any:
+    """JSON-safe: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The report as a few aligned lines per case."""
+    lines = []
+    for case, c in report["cases"].items():
+        lines.append(
+            f"{case}: {c['status']}, {c['simulated_s']:.2f} s simulated in {c['episode_wall_s']:.3f} s "
+            f"(real-time factor {c['real_time_factor']:.1f}, {c['control_steps_per_s']:.0f} control steps/s, "
+            f"{c['physics_substeps']} physics steps each)"
+        )
+        lines.append(
+            f"  control step median {c['control_step_median_us']:.1f} us (p90 {c['control_step_p90_us']:.1f}); "
+            f"episode / bare mj_step {c['episode_over_bare_physics']:.2f}x "
+            f"(bare {c['bare_physics_per_control_step_us']:.1f} us per control step)"
+        )
+        lines.append("  phase median us: " + ", ".join(f"{k} {v:.1f}" for k, v in c["phase_median_us"].items()))
+        rec = c.get("recording")
+        if rec and "overhead_pct" in rec:
+            lines.append(f"  recording: rrd {rec['recording_s']:.3f} s + parquet {rec['parquet_s']:.3f} s = "
+                         f"{rec['overhead_pct']:.1f}% of the episode")
+        elif rec:
+            lines.append(f"  recording: {rec['note']}")
+        ren = c.get("render")
+        if ren and "render_median_us" in ren:
+            lines.append(f"  render {ren['width']}x{ren['height']}: median {ren['render_median_us']:.0f} us "
+                         f"({100 * ren['render_over_control_period']:.1f}% of a control period)")
+        elif ren:
+            lines.append(f"  render: {ren['error']}")
+    sw = report.get("sweep")
+    if sw:
+        lines.append(f"sweep: {sw['episodes']} episodes of {sw['scenario_duration_s']:g} s on {sw['workers']} workers "
+                     f"in {sw['wall_s']:.1f} s = {sw['episodes_per_min']:.1f} episodes/min "
+                     f"({sw['episodes_written']} written, exit {sw['returncode']})")
+    mem = report.get("memory")
+    if mem:
+        lines.append(f"memory: RSS {mem['rss_before_mb']:.1f} -> {mem['rss_after_mb']:.1f} MB over {mem['episodes']} "
+                     f"in-process episodes ({mem['growth_per_episode_kb']:.1f} KB/episode)")
+    lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB")
+    return "\n".join(lines)
