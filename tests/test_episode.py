@@ -77,3 +77,18 @@ def test_relaxation_frees_the_kept_task_only():
     assert relaxed.any()
     centroid_err = np.abs(ts.s[relaxed, :2] - ts.s_des[relaxed, :2]).max()
     assert centroid_err < 0.02
+
+
+def fast_pass(speed):
+    """Case 1's elbow pass at another obstacle speed (m/s), centred on the same instant."""
+    T = 1.8 / speed
+    t0 = 5.5 - T / 2
+    return f"scenario.obstacles=[{{radius:0.06,waypoints:[[{t0},0.16,-0.9,0.822],[{t0 + T},0.16,0.9,0.822]]}}]"
+
+
+def test_fast_pass_breaks_the_published_law_not_the_anticipating_one():
+    # The limit the feasibility study reported: at 0.7 m/s eq. (24) as published crosses rho2 ...
+    assert episode(fast_pass(0.7), preset="case1").metrics["safety_violated"]
+    # ... while the `safe` controller (anticipation 0.4 s, pivot, posture) keeps it and still converges.
+    m = episode(fast_pass(0.7), "controller=safe", preset="case1").metrics
+    assert not m["safety_violated"] and m["status"] == "converged"

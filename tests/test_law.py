@@ -152,3 +152,15 @@ def test_nu2_default_is_wider_than_nu1():
     p = ControllerParams()
     assert p.nu2.rho1 >= p.nu1.rho1 and p.nu2.rho2 > p.nu1.rho2
     assert isinstance(p.nu2, ProximityParams)
+
+
+def test_anticipation_shortens_distance_of_approaching_obstacles_only():
+    ctl = SafeServoController(ControllerParams(anticipation_s=0.5), N, K, True)
+    d = np.array([0.3, 0.3])
+    D = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    v = np.array([[0.4, 0.0, 0.0], [-0.4, 0.0, 0.0]])  # first closes in, second moves away
+    np.testing.assert_allclose(ctl.effective_distances(d, D, v), [0.1, 0.3])
+    assert ctl.relaxation(d, D, v) > SafeServoController(ControllerParams(), N, K, True).relaxation(d, D, v)
+    assert SafeServoController(ControllerParams(), N, K, True).relaxation(np.array([]), D[:0], v[:0]) == 0.0
+    with pytest.raises(ConfigError, match="anticipation_s"):
+        ControllerParams(anticipation_s=-1.0)

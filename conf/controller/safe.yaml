@@ -1,7 +1,12 @@
-# vsrun's extension of eq. (24): pivot repulsion (Flacco et al. 2012) and a lowest-priority posture term.
+# vsrun's extension of eq. (24), same law otherwise:
+# - anticipation: nu1 and nu2 see the distance the obstacle will have closed in 0.4 s (the paper,
+#   section III.C: "more wise to include also the direction and velocity of the obstacle");
+# - pivot repulsion (Flacco et al. 2012): escape across the obstacle's path;
+# - a lowest-priority posture term in the null space of the full visual task (returns the arm's posture).
 defaults:
   - paper
   - _self_
 
+anticipation_s: 0.4
 pivot: true
 posture_gain: 1.0

@@ -63,6 +63,7 @@ class ControllerParams:
     repulsion: RepulsionParams = field(default_factory=RepulsionParams)
     abandon_threshold: float = 0.5  # `abandon`: visual task dropped while ν2 exceeds this
     posture_gain: float = 0.0  # 1/s; 0 = off (the paper's law). Lowest-priority posture term.
+    anticipation_s: float = 0.0  # s; 0 = off (the paper's law). ν sees the distance this far ahead.
     pinv: DampedPinv = field(default_factory=DampedPinv)
 
     def __post_init__(self) -> None:
@@ -73,6 +74,8 @@ class ControllerParams:
             raise ConfigError(f"controller.abandon_threshold must be in (0, 1), got {self.abandon_threshold}")
         if self.posture_gain < 0.0:
             raise ConfigError(f"controller.posture_gain must be >= 0, got {self.posture_gain}")
+        if self.anticipation_s < 0.0:
+            raise ConfigError(f"controller.anticipation_s must be >= 0, got {self.anticipation_s}")
         if self.repulsion.v_max < 0.0:
             raise ConfigError(f"controller.v_max must be >= 0, got {self.repulsion.v_max}")
 
@@ -132,20 +135,37 @@ class SafeServoController:
     def reset(self) -> None:
         self._abandoned = False
 
+    def effective_distances(self, distances: np.ndarray, D: np.ndarray, obstacle_velocity: np.ndarray) -> np.ndarray:
+        """The distances that ν sees: shortened by how far each obstacle closes in over ``anticipation_s``.
+
+        The paper notes (section III.C) that the obstacle's direction and speed are worth using; with
+        ``anticipation_s`` = 0 (the published law) these are the measured distances.
+        """
+        tau = self.params.anticipation_s
+        if tau <= 0.0 or distances.size == 0:
+            return distances
+        closing = np.maximum(np.einsum("ij,ij->i", D, obstacle_velocity), 0.0)  # D points obstacle → robot
+        return distances - tau * closing
+
+    def relaxation(self, distances: np.ndarray, D: np.ndarray, obstacle_velocity: np.ndarray) -> float:
+        """ν2 (eq. 20 with ν2's parameters), governed by the closest obstacle; 0 without obstacles."""
+        if distances.size == 0:
+            return 0.0
+        return nu(float(np.min(self.effective_distances(distances, D, obstacle_velocity))), self.params.nu2)
+
     def _proximity(self, x: TaskInput) -> tuple[float, float, np.ndarray]:
         """ν1 (max), ν2 (closest obstacle) and Σ_i J_Pᵢᵀ V_rep,i (eqs. 20–22)."""
         p = self.params
-        nq = x.q.shape[0]
-        q_rep = np.zeros(nq)
+        q_rep = np.zeros(x.q.shape[0])
         if x.distances.size == 0:
             return 0.0, 0.0, q_rep
+        d = self.effective_distances(x.distances, x.D, x.obstacle_velocity)
         nu1_max = 0.0
-        for i in range(x.distances.shape[0]):
-            n1 = nu(float(x.distances[i]), p.nu1)
+        for i in range(d.shape[0]):
+            n1 = nu(float(d[i]), p.nu1)
             nu1_max = max(nu1_max, n1)
             q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion, x.obstacle_velocity[i]))
-        nu2 = nu(float(np.min(x.distances)), p.nu2)
-        return nu1_max, nu2, q_rep
+        return nu1_max, nu(float(np.min(d)), p.nu2), q_rep
 
     def compute(self, x: TaskInput) -> ControlOutput:
         p = self.params

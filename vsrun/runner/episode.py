@@ -25,7 +25,6 @@ from vsrun.runner.config import controller_params
 from vsrun.runner.metrics import MetricSettings, episode_metrics
 from vsrun.runner.timeseries import SceneInfo, Timeseries
 from vsrun.safety.distance import closest_points
-from vsrun.safety.proximity import nu
 from vsrun.sim.obstacles import obstacles_from_config
 from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
 from vsrun.sim.world import World
@@ -239,7 +238,7 @@ class Episode:
                 v_obs /= self.control_dt
             prev_O = O
             closest = int(np.argmin(distances)) if M else -1
-            nu2 = nu(float(distances[closest]), self.params.nu2) if M else 0.0
+            nu2 = ctl.relaxation(distances, D, v_obs)
             t3 = clock()
 
             if fv is not None and use_planner:
