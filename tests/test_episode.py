@@ -92,3 +92,16 @@ def test_fast_pass_breaks_the_published_law_not_the_anticipating_one():
     # ... while the `safe` controller (anticipation 0.4 s, pivot, posture) keeps it and still converges.
     m = episode(fast_pass(0.7), "controller=safe", preset="case1").metrics
     assert not m["safety_violated"] and m["status"] == "converged"
+
+
+def test_desired_trajectory_is_tracked_with_feed_forward():
+    # eq. (25) with ṡ_des: the features follow a moving reference closely, and the speed peak of the step
+    # response disappears.
+    step = episode("record=off").metrics
+    r = episode("task.ramp_s=2.0")
+    ts = r.timeseries.trimmed()
+    assert r.metrics["status"] == "converged"
+    assert r.metrics["peak_speed_ratio"] < 0.5 * step["peak_speed_ratio"]
+    during = ts.t < 2.0
+    tracking = np.linalg.norm(ts.s[during] - ts.s_des[during], axis=1)
+    assert tracking.max() < 0.05 * np.linalg.norm(ts.s[0] - ts.s_des[-1])

@@ -21,7 +21,7 @@ from vsrun.safety.repulsion import RepulsionParams
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
     "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "RecordConfig",
-    "SimConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
+    "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
     "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
@@ -127,6 +127,11 @@ class SimConfig:
 
 
 @dataclass
+class TaskConfig:
+    ramp_s: float = 0.0  # s; > 0: the desired features move from the initial ones to the goal (smoothstep)
+
+
+@dataclass
 class MetricsConfig:
     convergence_tol: float = 1e-3
     relaxed_nu2: float = 0.5
@@ -148,6 +153,7 @@ class VsrunConfig:
     record: RecordConfig = field(default_factory=RecordConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
     fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
 
 
@@ -206,6 +212,7 @@ def validate(cfg: Any) -> None:
            f"the control period must be a whole number of physics steps (got {ratio:g})")
     _check(cfg.target.depth_des > 0.0, "target.depth_des", "must be positive")
     _check(cfg.target.width > 0.0 and cfg.target.height > 0.0, "target.width/height", "must be positive")
+    _check(cfg.task.ramp_s >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg.task.ramp_s}")
     _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
     for key in ("q_des", "q_init"):
         _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")

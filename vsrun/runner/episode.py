@@ -20,6 +20,7 @@ from vsrun.control.law import ControlOutput, SafeServoController, TaskInput
 from vsrun.errors import ConfigError, FeatureError, VsrunError
 from vsrun.planning.base import Planner, PlanningContext
 from vsrun.planning.hold import HoldPlanner
+from vsrun.planning.reference import FeatureReference
 from vsrun.robot.model import DEFAULT_MJCF, load_robot
 from vsrun.runner.config import controller_params
 from vsrun.runner.metrics import MetricSettings, episode_metrics
@@ -125,6 +126,7 @@ class Episode:
         self.steps = math.ceil(float(cfg.scenario.duration_s) * float(cfg.sim.control_rate_hz) - 1e-9)
         self.rng = np.random.default_rng(int(cfg.seed))
         self.pixel_noise = float(cfg.camera.pixel_noise_std)
+        self.ramp_s = float(cfg.task.ramp_s)
         self.from_image = cfg.camera.source == "image"
         if self.from_image and self.corners.shape[0] > 4:
             raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
@@ -182,13 +184,16 @@ class Episode:
         phases = np.zeros((steps, len(PHASES))) if profile else None
         clock = time.perf_counter
 
+        start = self.features_at(self.q_init)
+        ref_full = FeatureReference(start.s, s_des_nominal, self.ramp_s)
+        ref_kept = FeatureReference(start.s1, s1_des_nominal, self.ramp_s)
         world.reset(self.q_init)
         ctl.reset()
-        s1_des = s1_des_nominal.copy()
+        s_des, s_des_dot = np.empty(n), np.empty(n)
+        s1_nom, s1_nom_dot = np.empty(k), np.empty(k)
+        ref_kept.at(0.0, s1_nom, s1_nom_dot)
+        s1_des = s1_nom.copy()
         s1_des_dot = np.zeros(k)
-        s_des = s_des_nominal.copy()
-        s_des_dot = np.zeros(n)
-        zeros_n = np.zeros(n)
         J = np.zeros((6, nq))
         distances, D = np.full(M, np.inf), np.zeros((M, 3))
         J_P, v_obs = np.zeros((M, 3, nq)), np.zeros((M, 3))
@@ -241,34 +246,37 @@ class Episode:
             nu2 = ctl.relaxation(distances, D, v_obs)
             t3 = clock()
 
-            if fv is not None and use_planner:
-                if nu2 > PLANNER_NU2_MIN:
-                    if not planning:
-                        self.planner.reset(s1_des)
-                        planning = True
-                    p = prox[closest]
-                    ctx = PlanningContext(
-                        t=world.time, dt=self.control_dt, nu2=nu2, s1=fv.s1, s1_des=s1_des,
-                        variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
-                        O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
-                        link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
-                        q=q, camera_depth=float(np.mean(Z)), fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
-                    )
-                    plan = self.planner.update(ctx)
-                    s1_des_dot = plan.s1_des_dot
-                    s1_des = plan.s1_des
-                else:
-                    # No interaction: the kept desired values return to the nominal ones smoothly.
-                    planning = False
-                    s1_des_dot = -gamma1 * (s1_des - s1_des_nominal)
-                    s1_des = s1_des + s1_des_dot * self.control_dt
-                if self.partitioned:
-                    s_des[:k] = s1_des
-                    s_des_dot[:k] = s1_des_dot
+            now = world.time
+            ref_full.at(now, s_des, s_des_dot)
+            ref_kept.at(now, s1_nom, s1_nom_dot)
+            if fv is not None and use_planner and nu2 > PLANNER_NU2_MIN:
+                if not planning:
+                    self.planner.reset(s1_des)
+                    planning = True
+                p = prox[closest]
+                ctx = PlanningContext(
+                    t=now, dt=self.control_dt, nu2=nu2, s1=fv.s1, s1_des=s1_des,
+                    variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
+                    O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
+                    link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
+                    q=q, camera_depth=float(np.mean(Z)), fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
+                )
+                plan = self.planner.update(ctx)
+                s1_des_dot = plan.s1_des_dot
+                s1_des = plan.s1_des
+            else:
+                # No interaction: the kept desired values follow the nominal reference, converging back
+                # to it exponentially from wherever a planner left them.
+                planning = False
+                s1_des_dot = s1_nom_dot - gamma1 * (s1_des - s1_nom)
+                s1_des = s1_des + s1_des_dot * self.control_dt
+            if self.partitioned:
+                s_des[:k] = s1_des
+                s_des_dot[:k] = s1_des_dot
             t4 = clock()
 
             if fv is not None:
-                x = TaskInput(s=fv.s, s_des=s_des, s_des_dot=s_des_dot if self.partitioned else zeros_n,
+                x = TaskInput(s=fv.s, s_des=s_des, s_des_dot=s_des_dot,
                               s1=fv.s1, s1_des=s1_des, s1_des_dot=s1_des_dot, L_hat=L_hat, L1_hat=L1_hat, J=J,
                               q=q, distances=distances, D=D, J_P=J_P, obstacle_velocity=v_obs)
                 out = ctl.compute(x)
