@@ -114,11 +114,13 @@ def test_ray_sweep(tmp_path, monkeypatch):
     # `make test` installs .[dev], which pulls hydra-ray-launcher: this test must run in CI, not skip.
     assert importlib.util.find_spec("ray") is not None, "Ray missing: pip install -e '.[dev]' (or '.[ray]')"
     monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
-    proc = run_vsrun("case1", "-m", "gains.gamma1=1,3", "hydra/launcher=ray",
+    # Sweeping the preset changes experiment_name, which the sweep dir template uses, from job to job:
+    # the jobs must still land in the one directory resolved by the parent (callbacks._pin_sweep_dir).
+    proc = run_vsrun("run", "-m", "experiment=case1,case2", "hydra/launcher=ray",
                      "+hydra.launcher.ray.init.num_cpus=2", *SHORT, cwd=tmp_path)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     [sweep] = _sweep_dirs(tmp_path)
     assert [p.name for p in _job_dirs(sweep)] == ["0", "1"]
     table = _summary(sweep)
-    assert sorted(table["override.gains.gamma1"]) == ["1", "3"]
+    assert sorted(table["override.experiment"]) == ["case1", "case2"]
     assert not set(table["status"]) & {"error", "incomplete"}

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
-from omegaconf import OmegaConf
+from omegaconf import OmegaConf, read_write
 
 from vsrun.runner.summarize import failed_rows, format_table, summarize
 
@@ -46,6 +46,21 @@ def _holds_runs(directory: Path) -> bool:
                                       for p in directory.iterdir())
 
 
+def _pin_sweep_dir(config: Any, sweep_dir: Path) -> None:
+    """Make every job use the sweep directory resolved here, in the parent.
+
+    Launchers recompose each job's config from ``hydra.overrides.hydra`` plus the job's own overrides
+    (``load_sweep_config``); only resolver caches such as ``${now:}`` are copied over. A value that
+    differs between jobs (``experiment_name`` when sweeping ``experiment=case1,case2``) would scatter the
+    jobs over several directories and leave the summary with none. Pinning the resolved path as a
+    Hydra override keeps them all in one place whatever the template or the launcher.
+    """
+    text = str(sweep_dir).replace("\\", "\\\\").replace("'", "\\'")
+    with read_write(config.hydra.overrides):
+        kept = [o for o in config.hydra.overrides.hydra if not str(o).lstrip("+~").startswith("hydra.sweep.dir=")]
+        config.hydra.overrides.hydra = kept + [f"hydra.sweep.dir='{text}'"]
+
+
 class SummaryCallback(Callback):
     """Guards output directories and builds ``summary.csv``/``summary.parquet`` from the job files
     (joblib and Ray workers share no memory with the parent, so the table is read back from disk)."""
@@ -72,6 +87,8 @@ class SummaryCallback(Callback):
         sweep_dir = _select(config, "hydra.sweep.dir")  # resolves ${now:} once; the launcher reuses it
         if sweep_dir is not None and _holds_runs(sweep_dir):
             _refuse(f"hydra.sweep.dir {sweep_dir} is not empty; nothing was written (pick a new directory)")
+        if sweep_dir is not None:
+            _pin_sweep_dir(config, sweep_dir)
         LAST_SWEEP.update({"dir": str(sweep_dir), "rows": 0, "failed": 0, "summary": False})
 
     def on_job_end(self, config: Any, job_return: Any, **kwargs: Any) -> None:
