@@ -133,3 +133,28 @@ def test_every_command_help_shows_examples():
 def test_installed_script_help(tmp_path):
     proc = run_vsrun("case1", "--help", cwd=tmp_path)
     assert proc.returncode == 0 and "Examples" in proc.stdout and "-m gains.gamma1=1,3,5" in proc.stdout
+
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+
+
+def test_experiment_scripts_parse_and_use_the_cli_only():
+    scripts = sorted(EXPERIMENTS.glob("*.sh"))
+    names = {p.name for p in scripts}
+    assert {"fig10_12_case1.sh", "fig13_16_case2.sh", "compare_controllers.sh", "sweep_gains.sh"} <= names
+    for script in scripts:
+        subprocess.run(["bash", "-n", str(script)], check=True)
+        text = script.read_text()
+        assert "python" not in text, script.name
+        if script.name != "_common.sh":
+            assert text.splitlines()[1].startswith("# "), f"{script.name}: header comment"
+
+
+def test_figure_script_prints_where_the_figures_are(tmp_path):
+    """The script itself, on a 0.3 s episode (the real one is not run in the tests)."""
+    env = dict(vsrun_env(), VSRUN=str(VSRUN))
+    proc = subprocess.run(["bash", str(EXPERIMENTS / "fig10_12_case1.sh"), "scenario.duration_s=0.3", "record=off"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600, check=False)
+    figures = next(line for line in proc.stdout.splitlines() if line.startswith("figures:")).split()[-1]
+    assert Path(figures).parent.parent.parent == tmp_path / "outputs"
+    assert {"distance_nu.png", "centroid_variance.png", "paths.png"} <= {p.name for p in Path(figures).glob("*.png")}
