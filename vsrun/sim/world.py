@@ -1,15 +1,22 @@
 """The simulated world: MuJoCo stepping at the physics rate under a joint-velocity interface.
 
 ``World.step(qd_cmd, n_substeps)`` is one control period: the command goes through the velocity
-interface (:mod:`vsrun.robot.limits`: speed scaling, then position limits), then ``mj_step`` runs
-``n_substeps`` times while the obstacles are moved kinematically along their waypoints.
+interface (:mod:`vsrun.robot.limits`: speed scaling, then position limits), then MuJoCo runs
+``n_substeps`` physics steps in one ``mj_step(model, data, nstep=n_substeps)`` call, with no Python per
+substep. The obstacles are moved kinematically to where their waypoints put them at the end of the period
+(they have no physical effect: contype = conaffinity = 0, so nothing in between needs them).
 
-Velocity tracking (arm): the MJCF velocity actuators (τ = kv (u − q̇), gravity compensated bodies,
-implicitfast integration) are driven by the command plus a proportional correction on the integrated
-reference, u = q̇_cmd + k_p (q_ref − q) with q_ref += q̇_cmd dt. That is how a real joint-velocity
-interface (e.g. the LWR's FRI, which integrates to joint position commands) behaves: the joints follow
-the integral of the command without drift. The free camera (robot=camera) is a mocap body whose pose is
-integrated exactly with the SE(3) exponential.
+Velocity tracking (arm): τ = kv (q̇_cmd − q̇) + k_p kv (q_ref − q) with q_ref the integral of the applied
+commands (gravity compensated bodies, implicitfast integration). That is how a real joint-velocity
+interface (e.g. the LWR's FRI, which integrates to joint position commands) behaves: the joints follow the
+integral of the command without drift. The MJCF actuators implement it as integrating servos
+(dyntype integrator, force = kp (act − q) − kv q̇ with kp = k_p kv, ``actearly``): ``ctrl`` is the command
+and World sets the activation to q_ref + q̇_cmd / k_p at the start of each period, after which MuJoCo
+integrates it (act = q_ref(t) + q̇_cmd / k_p at every substep), which gives exactly the law above.
+Models with plain velocity actuators (force = kv (ctrl − q̇)) are still accepted: for them the command
+u = q̇_cmd + k_p (q_ref − q) is computed in Python at every substep, as before.
+The free camera (robot=camera) is a mocap body whose pose is integrated exactly with the SE(3)
+exponential (the twist is constant over the period, so one exponential covers it).
 """
 
 from __future__ import annotations
@@ -50,11 +57,13 @@ class World:
             # speed limits: the actuators' ctrlrange, the one table (MJCF)
             self.qd_max = self.model.actuator_ctrlrange[:, 1].copy()
             self._camera_mocap = -1
+            self._servo_gain = _integrating_servo_gain(self.model)
         else:
             self.nq = 6
             self.q_min, self.q_max = np.full(6, -np.inf), np.full(6, np.inf)
             self.qd_max = np.array(SPEED_LIMITS)
             self._camera_mocap = int(self.model.body_mocapid[self.model.body("camera_free").id])
+            self._servo_gain = None
         self.target_corners_world = target_corners(spec)
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
@@ -106,6 +115,8 @@ class World:
         self._qd[:] = 0.0
         if self._camera_mocap < 0:
             self.data.qpos[: self.nq] = q0
+            if self._servo_gain is not None:
+                self.data.act[: self.nq] = q0
         else:
             self._place_camera()
         self._place_obstacles(0.0)
@@ -114,22 +125,31 @@ class World:
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
         """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
-        if qd_cmd.shape != (self.nq,) or not np.all(np.isfinite(qd_cmd)):
+        if qd_cmd.shape != (self.nq,) or not np.isfinite(qd_cmd).all():
             raise EpisodeError(f"step: the command must be {self.nq} finite values, got {qd_cmd!r}")
         qd = scale_to_speed_limits(qd_cmd, self.qd_max)
         qd = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, n_substeps * self.dt)
         self._qd[:] = qd
-        for _ in range(n_substeps):
-            self._place_obstacles(self.data.time + self.dt)
-            if self._camera_mocap < 0:
+        data = self.data
+        period = n_substeps * self.dt
+        self._place_obstacles(data.time + period)
+        if self._camera_mocap >= 0:
+            self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, period)
+            self._place_camera()
+            mujoco.mj_step(self.model, data, nstep=n_substeps)
+        elif self._servo_gain is not None:
+            data.ctrl[:] = qd
+            np.divide(qd, self._servo_gain, out=data.act[: self.nq])
+            data.act[: self.nq] += self._q_ref
+            mujoco.mj_step(self.model, data, nstep=n_substeps)
+            self._q_ref += qd * period
+        else:  # plain velocity actuators: the reference correction in Python, substep by substep
+            for _ in range(n_substeps):
                 self._q_ref += qd * self.dt
-                self.data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - self.data.qpos[: self.nq])
-            else:
-                self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, self.dt)
-                self._place_camera()
-            mujoco.mj_step(self.model, self.data)
+                data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
+                mujoco.mj_step(self.model, data)
         # mj_step leaves the kinematics at the start of the last step: refresh for readers of data
-        mujoco.mj_forward(self.model, self.data)
+        mujoco.mj_forward(self.model, data)
         return qd
 
     def _place_obstacles(self, t: float) -> None:
@@ -158,6 +178,26 @@ class World:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _integrating_servo_gain(model: mujoco.MjModel) -> np.ndarray | None:
+    """k_p = kp / kv (1/s) per joint when every actuator is an integrating velocity servo of joint ``a``
+    (dyntype integrator, force = kp (act − q) − kv q̇, actearly); None for plain velocity actuators."""
+    nu = model.nu
+    if nu == 0:
+        return None
+    if not (np.all(model.actuator_dyntype == mujoco.mjtDyn.mjDYN_INTEGRATOR)
+            and np.all(model.actuator_actearly) and np.all(model.actuator_trntype == mujoco.mjtTrn.mjTRN_JOINT)
+            and np.array_equal(model.actuator_trnid[:, 0], np.arange(nu))):
+        return None
+    kp = model.actuator_gainprm[:, 0]
+    kv = -model.actuator_biasprm[:, 2]
+    if not (np.all(kp > 0.0) and np.all(kv > 0.0) and np.allclose(model.actuator_biasprm[:, 1], -kp)
+            and np.all(model.actuator_biasprm[:, 0] == 0.0)):
+        raise EpisodeError("integrating actuators must be servos force = kp (act - q) - kv qdot with kp, kv > 0")
+    if np.any(model.actuator_actlimited):
+        raise EpisodeError("integrating velocity servos must not clamp their activation (actlimited)")
+    return kp / kv
 
 
 def time_bare_step(spec: SceneSpec, steps: int = 2000) -> float:

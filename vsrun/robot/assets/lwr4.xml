@@ -27,8 +27,15 @@
            loop well conditioned at the 1 ms step -->
       <joint type="hinge" armature="0.1" damping="0.0" limited="true"/>
     </default>
-    <!-- velocity servo: force = kv (ctrl - qdot); ctrlrange = speed limit, forcerange = torque limit -->
-    <velocity kv="400" ctrllimited="true" forcelimited="true"/>
+    <!-- joint-velocity servo (vsrun.sim.world): ctrl = commanded joint velocity qd, integrated into the
+         activation (dyntype integrator); force = kp (act - q) - kv qdot, kv = 400, kp = kv * 50 1/s
+         (POSITION_GAIN). World keeps act = q_ref + qd / 50, so that
+         force = kv (qd - qdot) + kp (q_ref - q): the velocity loop plus a proportional correction on the
+         integrated reference q_ref, and mj_step runs a whole control period without Python per substep.
+         actearly: the force uses the activation integrated over this step (q_ref at the end of the step).
+         ctrlrange = speed limit, forcerange = torque limit (of the whole force, as before). -->
+    <general dyntype="integrator" gaintype="fixed" biastype="affine" gainprm="20000" biasprm="0 -20000 -400"
+             actearly="true" ctrllimited="true" forcelimited="true"/>
   </default>
 
   <worldbody>
@@ -87,12 +94,12 @@
 
   <actuator>
     <!-- ctrlrange: speed limits 110, 110, 128, 128, 204, 184, 184 deg/s; forcerange: LWR 4 torque limits -->
-    <velocity name="joint1" joint="joint1" ctrlrange="-1.91986218 1.91986218" forcerange="-176 176"/>
-    <velocity name="joint2" joint="joint2" ctrlrange="-1.91986218 1.91986218" forcerange="-176 176"/>
-    <velocity name="joint3" joint="joint3" ctrlrange="-2.23402144 2.23402144" forcerange="-100 100"/>
-    <velocity name="joint4" joint="joint4" ctrlrange="-2.23402144 2.23402144" forcerange="-100 100"/>
-    <velocity name="joint5" joint="joint5" ctrlrange="-3.56047167 3.56047167" forcerange="-100 100"/>
-    <velocity name="joint6" joint="joint6" ctrlrange="-3.21140582 3.21140582" forcerange="-38 38"/>
-    <velocity name="joint7" joint="joint7" ctrlrange="-3.21140582 3.21140582" forcerange="-38 38"/>
+    <general name="joint1" joint="joint1" ctrlrange="-1.91986218 1.91986218" forcerange="-176 176"/>
+    <general name="joint2" joint="joint2" ctrlrange="-1.91986218 1.91986218" forcerange="-176 176"/>
+    <general name="joint3" joint="joint3" ctrlrange="-2.23402144 2.23402144" forcerange="-100 100"/>
+    <general name="joint4" joint="joint4" ctrlrange="-2.23402144 2.23402144" forcerange="-100 100"/>
+    <general name="joint5" joint="joint5" ctrlrange="-3.56047167 3.56047167" forcerange="-100 100"/>
+    <general name="joint6" joint="joint6" ctrlrange="-3.21140582 3.21140582" forcerange="-38 38"/>
+    <general name="joint7" joint="joint7" ctrlrange="-3.21140582 3.21140582" forcerange="-38 38"/>
   </actuator>
 </mujoco>
