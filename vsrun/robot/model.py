@@ -121,7 +121,8 @@ def capsule_table(mj_model: mujoco.MjModel) -> list[Capsule]:
 
 def skew(v: np.ndarray) -> np.ndarray:
     """[v]x, the matrix of the cross product v × ·."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    x, y, z = np.asarray(v, dtype=float).tolist()  # Python floats: building from numpy scalars costs 3x
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 class RobotModel:
@@ -177,6 +178,16 @@ class RobotModel:
         self._capsule_frame: list[int] = frames
         self._capsule_joint: list[int] = [self.model.frames[f].parentJoint for f in frames]
         self._capsule_local = np.array(local)  # (K, 2, 3) in the body frame
+        # The same end points in homogeneous coordinates of the parent JOINT frame (body frames are fixed
+        # to their joint): per step, one batched product with the joint placements gives every end.
+        in_joint = np.array([self.model.frames[f].placement.homogeneous for f in frames]).reshape(-1, 4, 4)
+        ends_h = np.concatenate([self._capsule_local, np.ones((len(frames), 2, 1))], axis=2)
+        self._capsule_local_joint_h = np.matmul(ends_h, in_joint.transpose(0, 2, 1))  # (K, 2, 4)
+        cam = self.model.frames[self.camera_frame]
+        self._camera_joint = int(cam.parentJoint)
+        self._camera_in_joint = cam.placement.homogeneous.copy()
+        # the capsules' joints, as rows of the (njoints, 4, 4) placement stack of update()
+        self._capsule_joint_rows = np.array(self._capsule_joint, dtype=np.int64)
 
     # ------------------------------------------------------------------ per-step kinematics
     def update(self, q: np.ndarray) -> None:
@@ -184,12 +195,11 @@ class RobotModel:
         self.q[:] = q
         pin.computeJointJacobians(self.model, self.data, self.q)  # also runs forward kinematics
         pin.updateFramePlacements(self.model, self.data)
-        cam = self.data.oMf[self.camera_frame]
-        self._camera_pose[:3, :3] = cam.rotation
-        self._camera_pose[:3, 3] = cam.translation
-        for k, fid in enumerate(self._capsule_frame):
-            placement = self.data.oMf[fid]
-            self._ends[k] = self._capsule_local[k] @ placement.rotation.T + placement.translation
+        # Every joint placement in one (njoints, 4, 4) array (one Python access per joint), then batched
+        # products: the camera pose and all capsule ends without a Python loop over frames.
+        H = np.array([M.homogeneous for M in self.data.oMi.tolist()])
+        np.matmul(H[self._camera_joint], self._camera_in_joint, out=self._camera_pose)
+        np.matmul(self._capsule_local_joint_h, H[self._capsule_joint_rows, :3].transpose(0, 2, 1), out=self._ends)
 
     def camera_pose(self) -> np.ndarray:
         """(4, 4) world pose of the vision frame (x right, y down, z optical axis)."""
@@ -217,14 +227,14 @@ class RobotModel:
                        out: np.ndarray | None = None) -> np.ndarray:
         """(3, nq) J_P of eq. (22): ṗ = J_P q̇ for the point ``p_world`` fixed to that capsule's body.
 
-        From the body's joint Jacobian in world axes: ṗ = v_o + ω × (p − o).
+        From the body's joint Jacobian in the WORLD frame (the twist at the world origin).
         """
-        jid = self._capsule_joint[capsule_index]
-        J = pin.getJointJacobian(self.model, self.data, jid, pin.LOCAL_WORLD_ALIGNED)
-        r = np.asarray(p_world) - self.data.oMi[jid].translation
+        # WORLD joint Jacobian: twist at the world origin (columns outside the joint's support are 0),
+        # so ṗ = v_0 + ω × p = (J_v − [p]x J_ω) q̇.
+        J = pin.getJointJacobian(self.model, self.data, self._capsule_joint[capsule_index], pin.WORLD)
         if out is None:
             out = np.empty((3, self.nq))
-        np.subtract(J[:3], skew(r) @ J[3:], out=out)
+        np.subtract(J[:3], skew(p_world) @ J[3:], out=out)
         return out
 
     def link_direction(self, capsule_index: int) -> np.ndarray:

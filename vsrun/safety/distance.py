@@ -49,26 +49,31 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
     ends = robot.capsules()  # (K, 2, 3)
     a = ends[:, 0]  # (K, 3)
     ab = ends[:, 1] - a  # (K, 3)
+    capsule_radii = robot.capsule_radii
     # parameter of the projection of every centre on every segment, clamped to the segment: (M, K)
-    ap = centers[:, None, :] - a[None, :, :]
-    t = np.clip(np.einsum("mkj,kj->mk", ap, ab) / np.einsum("kj,kj->k", ab, ab), 0.0, 1.0)
-    on_axis = a[None] + t[..., None] * ab[None]  # (M, K, 3)
+    ap = centers[:, None, :] - a  # (M, K, 3)
+    t = (ap * ab).sum(axis=2)
+    t /= (ab * ab).sum(axis=1)
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip, at a third of np.clip's cost on small arrays
+    on_axis = t[..., None] * ab  # (M, K, 3): a + t ab, from a
+    on_axis += a
     delta = on_axis - centers[:, None, :]  # from the centre towards the segment
-    axis_dist = np.linalg.norm(delta, axis=-1)
-    surface = axis_dist - robot.capsule_radii[None, :] - np.asarray(radii, dtype=float)[:, None]
-    best = np.argmin(surface, axis=1)
+    axis_dist = np.sqrt((delta * delta).sum(axis=2))
+    surface = axis_dist - capsule_radii
+    surface -= np.asarray(radii, dtype=float).reshape(-1, 1)
+    best = surface.argmin(axis=1).tolist()
     result = []
     for m, k in enumerate(best):
-        norm = axis_dist[m, k]
+        norm = float(axis_dist[m, k])
         if norm > 1e-12:
             D = delta[m, k] / norm
         else:  # centre on the capsule axis: any normal of the segment is a valid direction
             helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
             D = np.cross(ab[k], helper)
             D /= np.linalg.norm(D)
-        P = on_axis[m, k] - robot.capsule_radii[k] * D
+        P = on_axis[m, k] - capsule_radii[k] * D
         result.append(Proximity(
-            distance=float(surface[m, k]), P=P, O=centers[m].copy(), D=D, capsule=int(k),
-            link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(int(k), P),
+            distance=float(surface[m, k]), P=P, O=centers[m].copy(), D=D, capsule=k,
+            link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P),
         ))
     return result

@@ -43,7 +43,7 @@ class PinholeCamera:
         if p.ndim != 2 or p.shape[1] != 3:
             raise FeatureError(f"points_cam must have shape (N, 3), got {p.shape}")
         Z = p[:, 2]
-        if not np.all(Z > 0.0):
+        if not (Z > 0.0).all():
             raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
         return p[:, :2] / Z[:, None], Z.copy()
 
@@ -60,15 +60,11 @@ class PinholeCamera:
     def fov_margin_px(self, xy: np.ndarray) -> float:
         """Smallest signed distance (pixels) of any point to the image border; negative when a point
         is outside the image."""
-        uv = self.to_pixels(xy)
-        return float(
-            min(
-                uv[:, 0].min(),
-                self.width - uv[:, 0].max(),
-                uv[:, 1].min(),
-                self.height - uv[:, 1].max(),
-            )
-        )
+        xy = np.asarray(xy, dtype=float)
+        # extremes in normalised coordinates first (fx, fy > 0 keep the order): 2 reductions, no (N, 2) copy
+        (x_lo, y_lo), (x_hi, y_hi) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
+        return min(self.fx * x_lo + self.cx, self.width - (self.fx * x_hi + self.cx),
+                   self.fy * y_lo + self.cy, self.height - (self.fy * y_hi + self.cy))
 
     def in_view(self, xy: np.ndarray, margin_px: float = 0.0) -> bool:
         """True when every point is inside the image with at least ``margin_px`` pixels to spare."""

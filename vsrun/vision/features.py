@@ -132,6 +132,119 @@ def _basis(mom: Moments) -> tuple[list[float], np.ndarray]:
     return q, R
 
 
+# ---------------------------------------------------------------------------------------------------
+# fast path: discrete points, centred moments of order ≤ 3 straight from the points (the control loop's case)
+
+
+@lru_cache(maxsize=16)
+def _point_basis_map(n: int) -> np.ndarray:
+    """(7, 12) map from ``U @ L`` (see :func:`_point_basis`) to the rows of (x_m, y_m, c1, s1, c2, s2, I3).
+
+    Per point k, U[:, k] = (1, dx, dy, e20, e11, e02) with dx = x_k − x_m, dy = y_k − y_m and
+    e20 = dx² − μ20/N, e11 = dx dy − μ11/N, e02 = dy² − μ02/N. The point-coordinate gradients of the basis are
+    linear in U (∂μ20/∂x_k = 2 dx, ∂μ21/∂x_k = 2 e11, ∂μ03/∂y_k = 3 e02, ...: Σ dx = Σ dy = 0 removes the
+    centroid terms of order 2), so row r of the basis is Σ_k (A_x[r] · U_k) L_xk + (A_y[r] · U_k) L_yk, L_xk,
+    L_yk the point rows of eq. (3). Columns of the map: (i, c) for U row i and coordinate c in (x, y).
+    """
+    A = np.zeros((7, 6, 2))
+    A[0, 0, 0] = A[1, 0, 1] = 1.0 / n  # x_m, y_m
+    A[2, 1, 0], A[2, 2, 1] = 2.0, -2.0  # c1 = μ20 − μ02
+    A[3, 2, 0], A[3, 1, 1] = 2.0, 2.0  # s1 = 2 μ11
+    A[4, 4, 0], A[4, 3, 1], A[4, 5, 1] = -6.0, -3.0, 3.0  # c2 = μ03 − 3 μ21
+    A[5, 3, 0], A[5, 5, 0], A[5, 4, 1] = 3.0, -3.0, -6.0  # s2 = μ30 − 3 μ12
+    A[6, 1, 0], A[6, 2, 1] = 2.0, 2.0  # I3 = μ20 + μ02
+    return A.reshape(7, 12)
+
+
+def _point_basis(xy: np.ndarray, Z: np.ndarray) -> tuple[list[float], list[float], np.ndarray]:
+    """For N validated points with depths: the centred moments (μ20, μ11, μ02), the basis values
+    (x_m, y_m, c1, s1, c2, s2, I3) and their interaction rows (7, 6), by three small matrix products.
+
+    Equal (to rounding) to :func:`point_moments` followed by :func:`_basis` and :func:`centroid`, at a
+    fraction of the cost: no raw moments, no binomial centring, no (P+1, P+1, 6) row tensors.
+    """
+    n = xy.shape[0]
+    centroid_xy = xy.sum(axis=0) / n
+    U = np.empty((6, n))
+    U[0] = 1.0
+    np.subtract(xy.T, centroid_xy[:, None], out=U[1:3])  # dx, dy
+    dx, dy = U[1], U[2]
+    np.multiply(dx, dx, out=U[3])
+    np.multiply(dx, dy, out=U[4])
+    np.multiply(dy, dy, out=U[5])
+    # (1, dx, dy) · (dx², dx dy, dy²) summed over the points: (μ20 μ11 μ02; μ30 μ21 μ12; μ21 μ12 μ03)
+    (mu20, mu11, mu02), (mu30, _, mu12), (mu21, _, mu03) = (U[:3] @ U[3:].T).tolist()
+    U[3:] -= np.array([[mu20], [mu11], [mu02]]) / n  # e20, e11, e02
+    rows = _point_basis_map(n) @ (U @ _point_rows(xy, Z)).reshape(12, 6)
+    xm, ym = centroid_xy.tolist()
+    basis = [xm, ym, mu20 - mu02, 2.0 * mu11, mu03 - 3.0 * mu21, mu30 - 3.0 * mu12, mu20 + mu02]
+    return [mu20, mu11, mu02], basis, rows
+
+
+_ROTATION_BLOCK = np.array([[0.0, -1.0], [1.0, 0.0]])
+_DEPTH_BLOCK = -np.eye(2)
+
+
+def _point_rows(xy: np.ndarray, Z: np.ndarray) -> np.ndarray:
+    """Eq. (3) for every point as (N, 12) = [L_x | L_y] per row, the same numbers as
+    :func:`vsrun.vision.camera.point_interaction_matrix` (``.reshape(N, 12)``) in fewer array operations:
+    per point the (2, 6) block is [−I/Z | p/Z | p w + [[0, −1], [1, 0]] | w] with p = (x, y), w = (y, −x)."""
+    n = xy.shape[0]
+    L = np.empty((n, 2, 6))
+    iz = (1.0 / Z)[:, None, None]
+    np.multiply(iz, _DEPTH_BLOCK, out=L[:, :, 0:2])
+    np.multiply(xy, iz[:, 0], out=L[:, :, 2])
+    w = L[:, :, 5]
+    w[:, 0] = xy[:, 1]
+    np.negative(xy[:, 0], out=w[:, 1])
+    np.multiply(xy[:, :, None], w[:, None, :], out=L[:, :, 3:5])
+    L[:, :, 3:5] += _ROTATION_BLOCK
+    return L.reshape(n, 12)
+
+
+def _points_and_depths(points: object, depths: object, plane: object) -> tuple[np.ndarray, np.ndarray]:
+    """Validated (N, 2) points and (N,) depths, with the checks and messages of :func:`object_moments`."""
+    _check_depth_source(depths, plane)
+    xy = check_points(points)
+    if plane is not None:
+        return xy, plane_depths(xy, check_plane(plane))
+    return xy, check_depths(depths, xy.shape[0])
+
+
+def _check_not_collinear(mu20: float, mu11: float, mu02: float) -> None:
+    spread = mu20 + mu02
+    if mu20 * mu02 - mu11 * mu11 <= _COLLINEAR_TOL * spread * spread:
+        raise FeatureError("points are collinear or coincident (second-order moments singular)")
+
+
+# Feature rows as gradients over the basis b = (x_m, y_m, c1, s1, c2, s2, I3) of _point_basis; for discrete
+# points the normaliser a is I3, so a gradient over (c1, s1, c2, s2, I3, a) lands on b[2:] with a → I3.
+def _on_basis(g: list[float]) -> list[float]:
+    return [0.0, 0.0, g[0], g[1], g[2], g[3], g[4] + g[5]]
+
+
+def _fast_s(b: list[float]) -> tuple[list[float], list[list[float]]]:
+    """Set ``s`` = (x_m, y_m, μ02, μ20, p_x, p_y) from the basis values."""
+    xm, ym, c1, s1, c2, s2, I3 = b
+    (px, py), G = _px_py_of([c1, s1, c2, s2, I3, I3])
+    values = [xm, ym, 0.5 * (I3 - c1), 0.5 * (I3 + c1), px, py]
+    rows = [[1.0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0], [0, 0, -0.5, 0, 0, 0, 0.5], [0, 0, 0.5, 0, 0, 0, 0.5],
+            _on_basis(G[0]), _on_basis(G[1])]
+    return values, rows
+
+
+def _fast_s_prime(b: list[float]) -> tuple[list[float], list[list[float]]]:
+    """Set ``s_prime`` = (x_m, y_m, a, s_x, s_y, α) from the basis values."""
+    xm, ym, c1, s1, c2, s2, I3 = b
+    q = [c1, s1, c2, s2, I3, I3]
+    (sx, sy), G = _sx_sy_of(q)
+    (alpha,), Ga = _orientation_of(q)
+    values = [xm, ym, I3, sx, sy, alpha]
+    rows = [[1.0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0, 1.0], _on_basis(G[0]),
+            _on_basis(G[1]), _on_basis(Ga[0])]
+    return values, rows
+
+
 def area(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """a = μ20 + μ02, the third feature of ``s_prime`` (0.607 in eq. 30)."""
     return np.array([mom.mu[2, 0] + mom.mu[0, 2]]), (mom.L_mu[2, 0] + mom.L_mu[0, 2])[None, :]
@@ -143,12 +256,18 @@ def normaliser(mom: Moments) -> tuple[float, np.ndarray]:
     return q[5], R[5]
 
 
+def _orientation_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
+    """α and ∂α/∂(c1, s1, c2, s2, I3, a) from the basis values ``q`` of :func:`_basis`."""
+    c1, s1 = q[0], q[1]
+    k = 0.5 / (c1 * c1 + s1 * s1)
+    return [0.5 * math.atan2(s1, c1)], [[-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0]]
+
+
 def orientation(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     """α = ½ atan2(2μ11, μ20 − μ02) (section II.B); dα = ½ (c1 ds1 − s1 dc1)/(c1² + s1²)."""
-    (c1, s1, *_), R = _basis(mom)
-    k = 0.5 / (c1 * c1 + s1 * s1)
-    G = np.array([[-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0]])
-    return np.array([0.5 * math.atan2(s1, c1)]), G @ R
+    q, R = _basis(mom)
+    v, G = _orientation_of(q)
+    return np.array(v), np.array(G) @ R
 
 
 def invariants(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -164,26 +283,29 @@ def invariants(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     return np.array([c1 * c1 + s1 * s1, c2 * c2 + s2 * s2, I3]), G @ R
 
 
-def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
-    """p_x = I1/I3², p_y = a I2/I3³, eq. (19) (a: see :func:`normaliser`)."""
-    (c1, s1, c2, s2, I3, a), R = _basis(mom)
+def _px_py_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
+    """(p_x, p_y) and their gradients over (c1, s1, c2, s2, I3, a)."""
+    c1, s1, c2, s2, I3, a = q
     I1, I2 = c1 * c1 + s1 * s1, c2 * c2 + s2 * s2
     i2, i3 = 1.0 / I3**2, 1.0 / I3**3
     px, py = I1 * i2, a * I2 * i3
-    G = np.array(
-        [
-            [2 * c1 * i2, 2 * s1 * i2, 0.0, 0.0, -2.0 * px / I3, 0.0],
-            [0.0, 0.0, 2 * a * c2 * i3, 2 * a * s2 * i3, -3.0 * py / I3, I2 * i3],
-        ]
-    )
-    return np.array([px, py]), G @ R
+    G = [
+        [2 * c1 * i2, 2 * s1 * i2, 0.0, 0.0, -2.0 * px / I3, 0.0],
+        [0.0, 0.0, 2 * a * c2 * i3, 2 * a * s2 * i3, -3.0 * py / I3, I2 * i3],
+    ]
+    return [px, py], G
 
 
-def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
-    """Symmetric-object features of Chaumette 2004 / Tahri & Chaumette 2005 (rows 4–5 of eq. 30):
-    c3 = c1² − s1², s3 = 2 s1 c1, K = I1 I3^(3/2) / sqrt(a),
-    s_x = (c2 c3 + s2 s3)/K, s_y = (s2 c3 − c2 s3)/K.  Undefined when I1 ≈ 0 (e.g. a square)."""
-    (c1, s1, c2, s2, I3, a), R = _basis(mom)
+def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """p_x = I1/I3², p_y = a I2/I3³, eq. (19) (a: see :func:`normaliser`)."""
+    q, R = _basis(mom)
+    v, G = _px_py_of(q)
+    return np.array(v), np.array(G) @ R
+
+
+def _sx_sy_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
+    """(s_x, s_y) and their gradients over (c1, s1, c2, s2, I3, a); FeatureError when I1 ≈ 0."""
+    c1, s1, c2, s2, I3, a = q
     I1 = c1 * c1 + s1 * s1
     if I1 <= _I1_TOL * I3 * I3:
         raise FeatureError(
@@ -199,13 +321,20 @@ def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     # ds3 = 2s1 dc1 + 2c1 ds1).
     dNx = (2 * (c2 * c1 + s2 * s1), 2 * (s2 * c1 - c2 * s1), c3, s3, 0.0, 0.0)
     dNy = (2 * (s2 * c1 - c2 * s1), -2 * (s2 * s1 + c2 * c1), -s3, c3, 0.0, 0.0)
-    G = np.array(
-        [
-            [nx / K - sx * dk for nx, dk in zip(dNx, dlnK, strict=True)],
-            [ny / K - sy * dk for ny, dk in zip(dNy, dlnK, strict=True)],
-        ]
-    )
-    return np.array([sx, sy]), G @ R
+    G = [
+        [nx / K - sx * dk for nx, dk in zip(dNx, dlnK, strict=True)],
+        [ny / K - sy * dk for ny, dk in zip(dNy, dlnK, strict=True)],
+    ]
+    return [sx, sy], G
+
+
+def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetric-object features of Chaumette 2004 / Tahri & Chaumette 2005 (rows 4–5 of eq. 30):
+    c3 = c1² − s1², s3 = 2 s1 c1, K = I1 I3^(3/2) / sqrt(a),
+    s_x = (c2 c3 + s2 s3)/K, s_y = (s2 c3 − c2 s3)/K.  Undefined when I1 ≈ 0 (e.g. a square)."""
+    q, R = _basis(mom)
+    v, G = _sx_sy_of(q)
+    return np.array(v), np.array(G) @ R
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -264,9 +393,7 @@ def object_moments(
             raise FeatureError("a dense polygon needs its plane (A, B, C) for the interaction matrix")
         mom = polygon_moments(polygon, plane, order)
     mu = mom.mu
-    spread = mu[2, 0] + mu[0, 2]
-    if mu[2, 0] * mu[0, 2] - mu[1, 1] ** 2 <= _COLLINEAR_TOL * spread * spread:
-        raise FeatureError("points are collinear or coincident (second-order moments singular)")
+    _check_not_collinear(float(mu[2, 0]), float(mu[1, 1]), float(mu[0, 2]))
     return mom
 
 
@@ -305,8 +432,10 @@ class _MomentSet(FeatureSet):
         blocks: tuple[tuple[Block, tuple[str, ...]], ...],
         n_kept: int,
         variance_index: tuple[int, ...],
+        points_path: Callable[[list[float]], tuple[list[float], list[list[float]]]] | None = None,
     ) -> None:
         self.name = name
+        self._points_path = points_path
         self._blocks = tuple(b for b, _ in blocks)
         self._names = tuple(n for _, ns in blocks for n in ns)
         self._n_kept = n_kept
@@ -317,6 +446,23 @@ class _MomentSet(FeatureSet):
         return self._names
 
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        if self._points_path is not None and points is not None and polygon is None:
+            return self._evaluate_points(points, depths, plane)
+        return self.evaluate_general(points, depths, polygon, plane)
+
+    def _evaluate_points(self, points, depths, plane) -> FeatureValue:
+        """Discrete points: the dedicated order-≤3 path (tested equal to :meth:`evaluate_general`)."""
+        xy, Z = _points_and_depths(points, depths, plane)
+        mu, basis, basis_rows = _point_basis(xy, Z)
+        _check_not_collinear(*mu)
+        values, G = self._points_path(basis)
+        s = np.array(values)
+        L = np.array(G) @ basis_rows
+        k = self._n_kept
+        return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)
+
+    def evaluate_general(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        """Through :class:`Moments` and the feature blocks: any object (points, polygon), any order."""
         mom = object_moments(points, depths, polygon, plane)
         parts = [block(mom) for block in self._blocks]
         s = np.concatenate([v for v, _ in parts])
@@ -365,6 +511,7 @@ _SETS: dict[str, FeatureSet] = {
             ((centroid, ("x_m", "y_m")), (second_moments, ("mu02", "mu20")), (px_py, ("p_x", "p_y"))),
             n_kept=4,
             variance_index=(2, 3),
+            points_path=_fast_s,
         ),
         _MomentSet(
             "s_prime",
@@ -376,6 +523,7 @@ _SETS: dict[str, FeatureSet] = {
             ),
             n_kept=3,
             variance_index=(2,),
+            points_path=_fast_s_prime,
         ),
         _PointSet(),
     )

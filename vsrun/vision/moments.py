@@ -140,7 +140,7 @@ def check_depths(depths: object, n: int) -> np.ndarray:
     if Z.shape != (n,):
         raise FeatureError(f"depths must have shape ({n},), got {Z.shape}")
     _finite(Z, "depths")
-    if not np.all(Z > 0.0):
+    if not (Z > 0.0).all():
         raise FeatureError("depths must be strictly positive (object in front of the camera)")
     return Z
 
@@ -158,7 +158,7 @@ def plane_depths(xy: np.ndarray, plane: np.ndarray) -> np.ndarray:
     """Depths of image points on the plane 1/Z = A x + B y + C; FeatureError if the plane is behind
     the camera at any of them (1/Z ≤ 0)."""
     inv_z = xy @ plane[:2] + plane[2]
-    if not np.all(inv_z > 0.0):
+    if not (inv_z > 0.0).all():
         raise FeatureError("plane (A, B, C) gives 1/Z <= 0 at some point: object not in front of camera")
     return 1.0 / inv_z
 
