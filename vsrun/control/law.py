@@ -165,7 +165,7 @@ class SafeServoController:
             n1 = nu(float(d[i]), p.nu1)
             nu1_max = max(nu1_max, n1)
             q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion, x.obstacle_velocity[i]))
-        return nu1_max, nu(float(np.min(d)), p.nu2), q_rep
+        return nu1_max, nu(float(d.min()), p.nu2), q_rep
 
     def compute(self, x: TaskInput) -> ControlOutput:
         p = self.params

@@ -15,6 +15,26 @@ import numpy as np
 
 __all__ = ["DampedPinv"]
 
+try:
+    # The gufuncs behind np.linalg.eigvalsh / np.linalg.solve, without their Python wrappers (type and
+    # shape checks, errstate): 2-4x cheaper on the 3x3 and 6x6 Gram matrices of the control loop. They are
+    # only ever given symmetric, positive definite float64 matrices here (undamped only when
+    # σ_min ≥ eps > 0), so the wrappers' singular-matrix error handling is not needed.
+    # tests/test_pinv.py checks them against the public functions; numpy without them falls back.
+    from numpy.linalg import _umath_linalg as _ul
+
+    _eigvalsh, _solve1, _solve = _ul.eigvalsh_lo, _ul.solve1, _ul.solve
+except (ImportError, AttributeError):  # pragma: no cover - other numpy builds
+    _ul = None
+    _eigvalsh, _solve1, _solve = np.linalg.eigvalsh, np.linalg.solve, np.linalg.solve
+
+
+def _spd_solve(gram: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """gram⁻¹ b for a symmetric positive definite float64 ``gram`` and b of shape (m,) or (m, r)."""
+    if b.dtype != np.float64:
+        b = b.astype(np.float64)
+    return _solve1(gram, b) if b.ndim == 1 else _solve(gram, b)
+
 
 @dataclass(frozen=True, slots=True)
 class DampedPinv:
@@ -25,7 +45,7 @@ class DampedPinv:
 
     def damping(self, gram: np.ndarray) -> float:
         """λ² for the Gram matrix A Aᵀ (eigenvalues σ²)."""
-        sigma_min_sq = max(float(np.linalg.eigvalsh(gram)[0]), 0.0)
+        sigma_min_sq = max(float(_eigvalsh(gram)[0]), 0.0)
         eps_sq = self.eps * self.eps
         if sigma_min_sq >= eps_sq:
             return 0.0
@@ -37,7 +57,7 @@ class DampedPinv:
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
-        return A.T @ np.linalg.solve(gram, b)
+        return A.T @ _spd_solve(gram, np.asarray(b))
 
     def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
@@ -45,7 +65,7 @@ class DampedPinv:
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
-        return np.linalg.solve(gram, A.T @ b)
+        return _spd_solve(gram, A.T @ np.asarray(b))
 
     def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq).
