@@ -8,6 +8,7 @@ variance), ``runner`` (episodes, metrics, recordings, sweeps).
 
 from __future__ import annotations
 
+import logging
 from importlib.metadata import PackageNotFoundError, version
 
 from vsrun.errors import (
@@ -18,6 +19,10 @@ from vsrun.errors import (
     PlannerError,
     VsrunError,
 )
+
+# PyOpenGL (imported by MuJoCo for EGL rendering) logs at INFO that an optional accelerator is missing;
+# under Hydra's job logging that line would land in every run's output.
+logging.getLogger("OpenGL").setLevel(logging.WARNING)
 
 try:
     __version__ = version("vsrun")

@@ -73,9 +73,6 @@ class SummaryCallback(Callback):
         # line on stderr and leaves no empty directory (in a sweep the job records it as a failed row).
         try:
             validate(config)
-            from vsrun.sim.obstacles import obstacles_from_config  # waypoint shapes: not in validate()
-
-            obstacles_from_config(list(config.scenario.obstacles))
         except (VsrunError, ValueError) as e:
             _refuse(" ".join(str(e).split()) or type(e).__name__)
         run_dir = _select(config, "hydra.run.dir")

@@ -214,6 +214,9 @@ def validate(cfg: Any) -> None:
     _check(cfg.target.width > 0.0 and cfg.target.height > 0.0, "target.width/height", "must be positive")
     _check(cfg.task.ramp_s >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg.task.ramp_s}")
     _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
+    from vsrun.sim.obstacles import obstacles_from_config
+
+    obstacles_from_config(list(cfg.scenario.obstacles))  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
         _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")
     controller_params(cfg)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -173,7 +174,8 @@ class Episode:
             kept_names=list(self.desired.names1), rho1=self.params.nu1.rho1, rho2=self.params.nu1.rho2,
         )
 
-    def run(self, profile: bool = False) -> EpisodeResult:
+    def run(self, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
+        """The control loop; ``on_progress(t)`` (if given) is called once per step with the simulated time."""
         robot, world, camera, ctl = self.robot, self.world, self.camera, self.controller
         steps, nq, M = self.steps, robot.nq, self.radii.shape[0]
         s_des_nominal = self.desired.s
@@ -325,6 +327,8 @@ class Episode:
                 early_status, early_reason = "diverged", str(e)
                 break
             t7 = clock()
+            if on_progress is not None:
+                on_progress(world.time)
             if phases is not None:
                 phases[step] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t7 - t6, t6 - t5)
 
@@ -344,9 +348,9 @@ class Episode:
         self.world.close()
 
 
-def run_episode(cfg: Any, profile: bool = False) -> EpisodeResult:
+def run_episode(cfg: Any, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
     episode = Episode(cfg)
     try:
-        return episode.run(profile=profile)
+        return episode.run(profile=profile, on_progress=on_progress)
     finally:
         episode.close()

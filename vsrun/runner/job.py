@@ -17,6 +17,7 @@ from hydra.types import RunMode
 from omegaconf import OmegaConf
 
 from vsrun.runner.io import atomic_write_json, atomic_write_text
+from vsrun.runner.progress import progress
 
 __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 
@@ -60,7 +61,9 @@ def run_job(cfg: Any) -> dict[str, Any]:
     try:
         validate(cfg)
         t0 = time.perf_counter()
-        result = run_episode(cfg)
+        label = cfg.experiment_name if not sweeping else f"{cfg.experiment_name} #{hc.job.num}"
+        with progress(float(cfg.scenario.duration_s), label) as tick:
+            result = run_episode(cfg, on_progress=tick)
         wall = time.perf_counter() - t0
         timings = write_outputs(result, cfg, out)
         timings["episode_s"] = wall
