@@ -88,3 +88,13 @@ def test_saturated_commands_track_at_least_as_well(monkeypatch):
     assert max(err_fast) <= max(err_loop) + 1e-9
     assert np.median(err_fast) <= 1.05 * np.median(err_loop)  # measured: 3.21 vs 3.18 mrad
     assert fast.q[1] <= fast.q_max[1] + 1e-3
+
+
+def test_obstacle_placement_equals_the_waypoint_trajectories():
+    obstacles = [ObstacleSpec(0.06, [[3.0, 0.16, -0.9, 0.822], [8.0, 0.16, 0.9, 0.822]]),
+                 ObstacleSpec(0.05, [[0.0, 0.1, 0.2, 0.3]]),
+                 ObstacleSpec(0.05, [[0, 0, 0, 0], [1, 1, 2, 3], [2, 0, 5, 1]])]
+    world = World(SceneSpec(obstacles=obstacles))
+    for t in np.linspace(-1.0, 10.0, 1001):
+        world._place_obstacles(float(t))
+        np.testing.assert_allclose(world.obstacle_centers(), [o.position(t) for o in obstacles], atol=1e-15)

@@ -21,6 +21,7 @@ exponential (the twist is constant over the period, so one exponential covers it
 
 from __future__ import annotations
 
+import bisect
 import time
 
 import mujoco
@@ -65,6 +66,7 @@ class World:
             self._camera_mocap = int(self.model.body_mocapid[self.model.body("camera_free").id])
             self._servo_gain = None
         self.target_corners_world = target_corners(spec)
+        self._obstacle_tables = [(o.waypoints[:, 0].tolist(), o.waypoints[:, 1:].tolist()) for o in spec.obstacles]
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
         self._renderer: mujoco.Renderer | None = None
@@ -153,8 +155,23 @@ class World:
         return qd
 
     def _place_obstacles(self, t: float) -> None:
-        for mocap, obstacle in zip(self._obstacle_mocap, self.spec.obstacles, strict=True):
-            self.data.mocap_pos[mocap] = obstacle.position(t)
+        """Every obstacle centre at time ``t``: ObstacleSpec.position (piecewise linear, held at both ends)
+        evaluated with Python floats, a few times cheaper than its three np.interp calls."""
+        if not self._obstacle_tables:
+            return
+        centres = []
+        for times, points in self._obstacle_tables:
+            i = bisect.bisect_right(times, t)
+            if i == 0:
+                centres.append(points[0])
+            elif i == len(times):
+                centres.append(points[-1])
+            else:
+                t0, t1 = times[i - 1], times[i]
+                (x0, y0, z0), (x1, y1, z1) = points[i - 1], points[i]
+                u = (t - t0) / (t1 - t0)
+                centres.append((x0 + u * (x1 - x0), y0 + u * (y1 - y0), z0 + u * (z1 - z0)))
+        self.data.mocap_pos[self._obstacle_mocap] = centres
 
     def _place_camera(self) -> None:
         T = q_to_pose(self._q_ref)

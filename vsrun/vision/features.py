@@ -173,33 +173,43 @@ def _point_basis(xy: np.ndarray, Z: np.ndarray) -> tuple[list[float], list[float
     np.multiply(dx, dy, out=U[4])
     np.multiply(dy, dy, out=U[5])
     # (1, dx, dy) · (dx², dx dy, dy²) summed over the points: (μ20 μ11 μ02; μ30 μ21 μ12; μ21 μ12 μ03)
-    (mu20, mu11, mu02), (mu30, _, mu12), (mu21, _, mu03) = (U[:3] @ U[3:].T).tolist()
-    U[3:] -= np.array([[mu20], [mu11], [mu02]]) / n  # e20, e11, e02
+    M = U[:3] @ U[3:].T
+    (mu20, mu11, mu02), (mu30, _, mu12), (mu21, _, mu03) = M.tolist()
+    U[3:] -= M[0, :, None] * (1.0 / n)  # e20, e11, e02
     rows = _point_basis_map(n) @ (U @ _point_rows(xy, Z)).reshape(12, 6)
     xm, ym = centroid_xy.tolist()
     basis = [xm, ym, mu20 - mu02, 2.0 * mu11, mu03 - 3.0 * mu21, mu30 - 3.0 * mu12, mu20 + mu02]
     return [mu20, mu11, mu02], basis, rows
 
 
-_ROTATION_BLOCK = np.array([[0.0, -1.0], [1.0, 0.0]])
-_DEPTH_BLOCK = -np.eye(2)
+def _row_factors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. (3) as a bilinear form of F = (1, 1/Z, x, y) per point: [L_x | L_y] = (F C1) * (F C2) + C0."""
+    one, iz, x, y = np.eye(4)
+    pairs = (  # column: (first factor, second factor, constant)
+        (iz, -one, 0.0), (0 * one, one, 0.0), (x, iz, 0.0), (x, y, 0.0), (x, -x, -1.0), (y, one, 0.0),  # L_x
+        (0 * one, one, 0.0), (iz, -one, 0.0), (y, iz, 0.0), (y, y, 1.0), (x, -y, 0.0), (x, -one, 0.0),  # L_y
+    )
+    C1 = np.stack([a for a, _, _ in pairs], axis=1)
+    C2 = np.stack([b for _, b, _ in pairs], axis=1)
+    C0 = np.array([c for *_, c in pairs])
+    return C1, C2, C0
+
+
+_C1, _C2, _C0 = _row_factors()
 
 
 def _point_rows(xy: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """Eq. (3) for every point as (N, 12) = [L_x | L_y] per row, the same numbers as
-    :func:`vsrun.vision.camera.point_interaction_matrix` (``.reshape(N, 12)``) in fewer array operations:
-    per point the (2, 6) block is [−I/Z | p/Z | p w + [[0, −1], [1, 0]] | w] with p = (x, y), w = (y, −x)."""
-    n = xy.shape[0]
-    L = np.empty((n, 2, 6))
-    iz = (1.0 / Z)[:, None, None]
-    np.multiply(iz, _DEPTH_BLOCK, out=L[:, :, 0:2])
-    np.multiply(xy, iz[:, 0], out=L[:, :, 2])
-    w = L[:, :, 5]
-    w[:, 0] = xy[:, 1]
-    np.negative(xy[:, 0], out=w[:, 1])
-    np.multiply(xy[:, :, None], w[:, None, :], out=L[:, :, 3:5])
-    L[:, :, 3:5] += _ROTATION_BLOCK
-    return L.reshape(n, 12)
+    """Eq. (3) for every point as (N, 12) = [L_x | L_y] per row, the numbers of
+    :func:`vsrun.vision.camera.point_interaction_matrix` (``.reshape(N, 12)``) in six array operations:
+    every entry is a product of two of (1, 1/Z, x, y) plus a constant (−1 − x², 1 + y²)."""
+    F = np.empty((xy.shape[0], 4))
+    F[:, 0] = 1.0
+    np.divide(1.0, Z, out=F[:, 1])
+    F[:, 2:] = xy
+    Q = F @ _C1
+    Q *= F @ _C2
+    Q += _C0
+    return Q
 
 
 def _points_and_depths(points: object, depths: object, plane: object) -> tuple[np.ndarray, np.ndarray]:
