@@ -44,3 +44,15 @@ def test_file_appearing_during_write_is_not_clobbered(tmp_path):
         path.write_bytes(b"someone else's")
     assert path.read_bytes() == b"someone else's"
     assert [p.name for p in tmp_path.iterdir()] == ["r.rrd"]
+
+
+def test_outputs_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    from vsrun.runner.io import atomic_write_text
+
+    p = atomic_write_text(tmp_path / "a.txt", "x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask

@@ -75,3 +75,18 @@ def test_connect_streams_to_a_server(synthetic_episode):
     finally:
         server.terminate()
         server.wait(timeout=10)
+
+
+def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):
+    import numpy as np
+
+    from vsrun.runner.episode import encode_jpeg
+
+    ts, scene = synthetic_episode
+    image = np.zeros((scene.image_height, scene.image_width, 3), dtype=np.uint8)
+    image[::7] = 200
+    frames = (np.array([0.0, 0.1, 0.2]), [encode_jpeg(image)] * 3)
+    plain = write_recording(ts, scene, tmp_path / "plain.rrd")
+    with_frames = write_recording(ts, scene, tmp_path / "frames.rrd", frames=frames)
+    verify_recording(with_frames)
+    assert with_frames.stat().st_size > plain.stat().st_size + 2 * len(frames[1][0])

@@ -8,6 +8,7 @@ the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
 
 from __future__ import annotations
 
+import io
 import math
 import time
 from collections.abc import Callable
@@ -48,6 +49,7 @@ class EpisodeResult:
     timeseries: Timeseries
     scene: SceneInfo
     phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
+    frames: tuple[np.ndarray, list[bytes]] | None = None  # rendered frames (times, JPEG), camera.source=image
 
 
 def resolve_model_path(model: str) -> Path:
@@ -129,6 +131,8 @@ class Episode:
         self.pixel_noise = float(cfg.camera.pixel_noise_std)
         self.ramp_s = float(cfg.task.ramp_s)
         self.from_image = cfg.camera.source == "image"
+        # rendered frames kept for the recording (JPEG), at the decimated rate of its 3-D entities
+        self.frame_stride = int(cfg.record.decimate) if cfg.record.mode != "off" else self.steps + 1
         if self.from_image and self.corners.shape[0] > 4:
             raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
 
@@ -204,6 +208,8 @@ class Episode:
         gamma1 = self.params.gains.gamma1
         use_planner = self.params.kind == "paper"
         early_status, early_reason = None, ""
+        frame_times: list[float] = []
+        frames: list[bytes] = []
 
         for step in range(steps):
             t0 = clock()
@@ -218,7 +224,11 @@ class Episode:
                 # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
                 # the range sensor (the analytic ones).
                 try:
-                    xy = camera.to_normalized(detect_markers(world.render(), len(xy)))
+                    image = world.render()
+                    if step % self.frame_stride == 0:
+                        frame_times.append(world.time)
+                        frames.append(encode_jpeg(image))
+                    xy = camera.to_normalized(detect_markers(image, len(xy)))
                 except FeatureError as e:
                     early_status, early_reason = "lost_features", f"t = {world.time:.3f} s: {e}"
             if self.pixel_noise > 0.0:
@@ -342,10 +352,19 @@ class Episode:
         )
         if phases is not None:
             phases = phases[: max(ts.n - 1, 0)]
-        return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases)
+        return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
+                             frames=(np.array(frame_times), frames) if frames else None)
 
     def close(self) -> None:
         self.world.close()
+
+
+def encode_jpeg(image: np.ndarray, quality: int = 85) -> bytes:
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
 
 
 def run_episode(cfg: Any, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:

@@ -41,7 +41,7 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     if cfg.record.mode != "off":
         t0 = time.perf_counter()
         write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=cfg.record.decimate,
-                        mode=cfg.record.mode, url=cfg.record.url)
+                        mode=cfg.record.mode, url=cfg.record.url, frames=result.frames)
         timings["recording_s"] = time.perf_counter() - t0
     if cfg.record.figures:
         t0 = time.perf_counter()

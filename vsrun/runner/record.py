@@ -35,6 +35,7 @@ from vsrun.runner.timeseries import SceneInfo, Timeseries
 __all__ = ["DEFAULT_DECIMATE", "RecordMode", "blueprint", "write_recording"]
 
 RecordMode = Literal["off", "save", "spawn", "connect"]
+Frames = tuple[np.ndarray, list[bytes]]  # times (F,), JPEG-encoded rendered frames
 DEFAULT_DECIMATE = 10
 _TIMELINE = "time"
 _ROBOT_COLOR = (255, 140, 0)
@@ -153,21 +154,37 @@ def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> No
     _send_series(rec, "plots/joint_speeds", ts.t, ts.qd, [f"q̇_{j + 1}" for j in range(ts.qd.shape[1])])
 
 
-def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int) -> None:
+def _send_frames(rec: rr.RecordingStream, frames: Frames) -> None:
+    """Rendered eye-in-hand frames (``camera.source=image``, JPEG) behind the projected points.
+
+    One log call per frame: frames are few (decimated) and each is one large blob, unlike the per-step
+    scalars that go through ``send_columns``.
+    """
+    times, jpegs = frames
+    for t, jpeg in zip(times, jpegs, strict=True):
+        rec.set_time(_TIMELINE, duration=float(t))
+        rec.log("world/camera/image/rgb", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+
+
+def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int,
+                  frames: Frames | None) -> None:
     _send_scene(rec, ts, scene, step_rows(ts.n, decimate))
     _send_plots(rec, ts, scene)
+    if frames is not None and len(frames[0]):
+        _send_frames(rec, frames)
 
 
 def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str] | None = None, *,
                     application_id: str = "vsrun", decimate: int = DEFAULT_DECIMATE,
                     mode: RecordMode = "save", url: str | None = None,
-                    overwrite: bool = False) -> Path | None:
+                    overwrite: bool = False, frames: Frames | None = None) -> Path | None:
     """Record an episode with Rerun; returns the written .rrd path in ``save`` mode, else None.
 
     Modes: ``off`` does nothing; ``save`` writes ``path`` atomically (with the blueprint as default);
     ``spawn`` starts a Rerun viewer and streams to it; ``connect`` streams to a running viewer or server
     at ``url`` (``rerun+http://host:port/proxy``; None means Rerun's default local address).
-    A dedicated RecordingStream is used, so recordings made in one process do not mix.
+    A dedicated RecordingStream is used, so recordings made in one process do not mix. ``frames``
+    (times (F,), JPEG bytes of the rendered camera images at the pinhole's resolution) adds them.
 
     Raises:
         ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, or an empty episode.
@@ -188,7 +205,7 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
             raise ConfigError("record=save needs a path for the .rrd file")
         with atomic_path(path, overwrite=overwrite) as tmp:
             rec.save(tmp, default_blueprint=blueprint())
-            _send_episode(rec, ts, scene, decimate)
+            _send_episode(rec, ts, scene, decimate, frames)
             # disconnect() closes the file sink and writes the RRD footer; flush() alone does not.
             rec.disconnect()
         return Path(path)
@@ -196,7 +213,7 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
         rec.spawn(default_blueprint=blueprint())
     else:
         rec.connect_grpc(url, default_blueprint=blueprint())
-    _send_episode(rec, ts, scene, decimate)
+    _send_episode(rec, ts, scene, decimate, frames)
     rec.flush()  # block until the viewer has the data; then release the connection
     rec.disconnect()
     return None
