@@ -83,10 +83,12 @@ def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):
     from vsrun.runner.episode import encode_jpeg
 
     ts, scene = synthetic_episode
-    image = np.zeros((scene.image_height, scene.image_width, 3), dtype=np.uint8)
-    image[::7] = 200
-    frames = (np.array([0.0, 0.1, 0.2]), [encode_jpeg(image)] * 3)
+    rng = np.random.default_rng(0)
+    shape = (scene.image_height, scene.image_width, 3)
+    # noise: JPEGs that the recording's own compression cannot shrink, so their bytes must all be there
+    jpegs = [encode_jpeg(rng.integers(0, 256, shape, dtype=np.uint8)) for _ in range(3)]
+    frames = (np.array([0.0, 0.1, 0.2]), jpegs)
     plain = write_recording(ts, scene, tmp_path / "plain.rrd")
     with_frames = write_recording(ts, scene, tmp_path / "frames.rrd", frames=frames)
     verify_recording(with_frames)
-    assert with_frames.stat().st_size > plain.stat().st_size + 2 * len(frames[1][0])
+    assert with_frames.stat().st_size > plain.stat().st_size + 0.9 * sum(map(len, jpegs))
