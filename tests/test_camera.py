@@ -19,7 +19,10 @@ from scipy.linalg import expm
 from vsrun.errors import FeatureError
 from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
 
-H = 1e-6
+# Fourth-order central differences: truncation O(h^4) and rounding O(eps/h) both stay near 1e-12 at this
+# h, well below the 1e-6 relative tolerance (plain two-point differences at h = 1e-6 leave ~1e-8 of
+# rounding on features built from cancelling moment sums, enough to fail a small row).
+H = 1e-4
 RTOL = 1e-6
 
 
@@ -43,12 +46,15 @@ def moved(points_cam: np.ndarray, xi: np.ndarray, h: float) -> np.ndarray:
 
 
 def fd_interaction(f, points_cam: np.ndarray, h: float = H) -> np.ndarray:
-    """Central-difference interaction matrix (n, 6) of f(points_cam) -> (n,) under camera motion."""
+    """Central-difference interaction matrix (n, 6) of f(points_cam) -> (n,) under a real camera motion
+    (five-point stencil: f'(0) ≈ (f(−2h) − 8 f(−h) + 8 f(h) − f(2h)) / 12h)."""
     cols = []
     for c in range(6):
         xi = np.zeros(6)
         xi[c] = 1.0
-        cols.append((f(moved(points_cam, xi, h)) - f(moved(points_cam, xi, -h))) / (2 * h))
+        f1, f_1 = f(moved(points_cam, xi, h)), f(moved(points_cam, xi, -h))
+        f2, f_2 = f(moved(points_cam, xi, 2 * h)), f(moved(points_cam, xi, -2 * h))
+        cols.append((f_2 - 8.0 * f_1 + 8.0 * f1 - f2) / (12.0 * h))
     return np.column_stack(cols)
 
 

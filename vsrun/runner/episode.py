@@ -130,6 +130,7 @@ class Episode:
         self.rng = np.random.default_rng(int(cfg.seed))
         self.pixel_noise = float(cfg.camera.pixel_noise_std)
         self.ramp_s = float(cfg.task.ramp_s)
+        self.plane_depth = cfg.estimator.depth == "plane"  # read once: an OmegaConf lookup costs ~17 µs
         self.from_image = cfg.camera.source == "image"
         # rendered frames kept for the recording (JPEG), at the decimated rate of its 3-D entities
         self.frame_stride = int(cfg.record.decimate) if cfg.record.mode != "off" else self.steps + 1
@@ -234,12 +235,13 @@ class Episode:
             if self.pixel_noise > 0.0:
                 xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
             margin = camera.fov_margin_px(xy)
-            if np.any(Z <= 0.0) or margin < 0.0:
+            mean_depth = Z.sum() / Z.shape[0]
+            if (Z <= 0.0).any() or margin < 0.0:
                 early_status = "lost_features"
                 early_reason = f"a target corner left the field of view at t = {world.time:.3f} s"
             try:
                 fv = self.feature_set.evaluate(points=xy, depths=Z)
-                plane = target_plane(T_wc, self.corners) if self.cfg.estimator.depth == "plane" else None
+                plane = target_plane(T_wc, self.corners) if self.plane_depth else None
                 L_hat, L1_hat = self.estimator.estimate(fv, xy, Z, plane)
             except FeatureError as e:
                 early_status, early_reason = "lost_features", f"features undefined at t = {world.time:.3f} s: {e}"
@@ -254,7 +256,7 @@ class Episode:
                 np.subtract(O, prev_O, out=v_obs)
                 v_obs /= self.control_dt
             prev_O = O
-            closest = int(np.argmin(distances)) if M else -1
+            closest = int(distances.argmin()) if M else -1
             nu2 = ctl.relaxation(distances, D, v_obs)
             t3 = clock()
 
@@ -271,7 +273,7 @@ class Episode:
                     variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
                     O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
                     link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
-                    q=q, camera_depth=float(np.mean(Z)), fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
+                    q=q, camera_depth=mean_depth, fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
                 )
                 plan = self.planner.update(ctx)
                 s1_des_dot = plan.s1_des_dot
@@ -302,7 +304,8 @@ class Episode:
             ts.qd[step] = out.qd
             if fv is not None:
                 ts.s[step] = fv.s
-                ts.feature_error[step] = float(np.linalg.norm(fv.s - s_des_nominal))
+                e = fv.s - s_des_nominal
+                ts.feature_error[step] = math.sqrt(e @ e)
             else:
                 ts.s[step] = np.nan
                 ts.feature_error[step] = np.nan
@@ -318,17 +321,18 @@ class Episode:
             ts.fov_margin_px[step] = margin
             ts.camera_pose[step] = T_wc
             robot.capsules(out=ts.capsules[step])
-            depth[step] = float(np.mean(Z))
+            depth[step] = mean_depth
             ts.n = step + 1
             t6 = clock()
 
             if early_status is None:
-                now = f"at t = {world.time:.3f} s"
                 if M and distances[closest] < 0.0:
                     early_status = "collision"
-                    early_reason = f"robot link {prox[closest].link} touched obstacle {closest} {now}"
-                elif not np.all(np.isfinite(out.qd)) or (fv is not None and ts.feature_error[step] > 1e3):
-                    early_status, early_reason = "diverged", f"command or feature error diverged {now}"
+                    early_reason = (f"robot link {prox[closest].link} touched obstacle {closest} "
+                                    f"at t = {world.time:.3f} s")
+                elif not np.isfinite(out.qd).all() or (fv is not None and ts.feature_error[step] > 1e3):
+                    early_status = "diverged"
+                    early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
             if early_status is not None:
                 break
             try:
