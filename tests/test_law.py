@@ -13,6 +13,7 @@ from vsrun.control.law import (
 from vsrun.control.pinv import DampedPinv
 from vsrun.errors import ConfigError
 from vsrun.safety.proximity import ProximityParams
+from vsrun.safety.repulsion import RepulsionParams
 
 NQ, N, K = 7, 6, 3
 
@@ -164,3 +165,31 @@ def test_anticipation_shortens_distance_of_approaching_obstacles_only():
     assert SafeServoController(ControllerParams(), N, K, True).relaxation(np.array([]), D[:0], v[:0]) == 0.0
     with pytest.raises(ConfigError, match="anticipation_s"):
         ControllerParams(anticipation_s=-1.0)
+
+
+def test_joint_limit_avoidance_pushes_away_inside_the_band_only():
+    lo, hi = -np.ones(NQ), np.ones(NQ)
+    ctl = SafeServoController(ControllerParams(joint_limit_gain=2.0, joint_limit_band=0.2), N, K, True,
+                              q_limits=(lo, hi))
+    q = np.zeros(NQ)
+    q[0], q[1], q[2] = -0.9, 0.95, 0.5  # 0.1 above the lower limit, 0.05 below the upper one, far
+    v = ctl.joint_limit_velocity(q)
+    np.testing.assert_allclose(v[:3], [1.0, -1.5, 0.0])
+    assert not v[3:].any()
+    off = SafeServoController(ControllerParams(), N, K, True, q_limits=(lo, hi))
+    assert not off.joint_limit_velocity(q).any()
+
+
+@pytest.mark.parametrize("distance", [10.0, -1.0])
+def test_joint_limit_avoidance_never_disturbs_the_active_task(distance):
+    rng = np.random.default_rng(13)
+    x = make_input(rng, distance)
+    x.s_des[:] = x.s  # no task error and (far) no repulsion: any motion is the avoidance
+    x.q[:] = 0.0
+    x.q[0] = 0.95
+    params = ControllerParams(joint_limit_gain=1.0, joint_limit_band=0.2, repulsion=RepulsionParams(v_max=0.0))
+    lo, hi = -np.ones(NQ), np.ones(NQ)
+    out = SafeServoController(params, N, K, True, q_limits=(lo, hi)).compute(x)
+    assert np.linalg.norm(out.qd) > 1e-3 and out.qd[0] < 0.0  # moves joint 1 away from its upper limit
+    task = x.L_hat @ x.J if distance > 1.0 else x.L1_hat @ x.J  # full task far, kept task when relaxed
+    np.testing.assert_allclose(task @ out.qd, 0.0, atol=1e-9)

@@ -64,6 +64,8 @@ class ControllerParams:
     abandon_threshold: float = 0.5  # `abandon`: visual task dropped while ν2 exceeds this
     posture_gain: float = 0.0  # 1/s; 0 = off (the paper's law). Lowest-priority posture term.
     anticipation_s: float = 0.0  # s; 0 = off (the paper's law). ν sees the distance this far ahead.
+    joint_limit_gain: float = 0.0  # rad/s at a limit; 0 = off (the paper's law). Joint-limit avoidance.
+    joint_limit_band: float = 0.35  # rad; the avoidance acts within this distance of a limit
     pinv: DampedPinv = field(default_factory=DampedPinv)
 
     def __post_init__(self) -> None:
@@ -74,6 +76,9 @@ class ControllerParams:
             raise ConfigError(f"controller.abandon_threshold must be in (0, 1), got {self.abandon_threshold}")
         if self.posture_gain < 0.0:
             raise ConfigError(f"controller.posture_gain must be >= 0, got {self.posture_gain}")
+        if self.joint_limit_gain < 0.0 or not self.joint_limit_band > 0.0:
+            raise ConfigError(f"controller.joint_limit_gain must be >= 0 and joint_limit_band > 0, got "
+                              f"{self.joint_limit_gain}, {self.joint_limit_band}")
         if self.anticipation_s < 0.0:
             raise ConfigError(f"controller.anticipation_s must be >= 0, got {self.anticipation_s}")
         if self.repulsion.v_max < 0.0:
@@ -122,7 +127,8 @@ class SafeServoController:
     """
 
     def __init__(self, params: ControllerParams, n_features: int, n_kept: int, partitioned: bool,
-                 q_posture: np.ndarray | None = None) -> None:
+                 q_posture: np.ndarray | None = None,
+                 q_limits: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.params = params
         g = params.gains
         self._gamma_full = np.full(n_features, g.gamma2)
@@ -130,6 +136,7 @@ class SafeServoController:
             self._gamma_full[:n_kept] = g.gamma1
         self._gamma1 = g.gamma1
         self._q_posture = None if q_posture is None else np.asarray(q_posture, dtype=float).copy()
+        self._q_limits = None if q_limits is None else (np.asarray(q_limits[0], float), np.asarray(q_limits[1], float))
         self._abandoned = False
 
     def reset(self) -> None:
@@ -153,6 +160,20 @@ class SafeServoController:
             return 0.0
         return nu(float(np.min(self.effective_distances(distances, D, obstacle_velocity))), self.params.nu2)
 
+    def joint_limit_velocity(self, q: np.ndarray) -> np.ndarray:
+        """Joint-limit avoidance: a push away from each limit closer than ``joint_limit_band``, growing
+        linearly to ``joint_limit_gain`` (rad/s) at the limit; zero elsewhere and when off."""
+        p = self.params
+        out = np.zeros(q.shape[0])
+        if p.joint_limit_gain <= 0.0 or self._q_limits is None:
+            return out
+        lo, hi = self._q_limits
+        band = p.joint_limit_band
+        out += np.clip((band - (q - lo)) / band, 0.0, 1.0)
+        out -= np.clip((band - (hi - q)) / band, 0.0, 1.0)
+        out *= p.joint_limit_gain
+        return out
+
     def _proximity(self, x: TaskInput) -> tuple[float, float, np.ndarray]:
         """ν1 (max), ν2 (closest obstacle) and Σ_i J_Pᵢᵀ V_rep,i (eqs. 20–22)."""
         p = self.params
@@ -171,6 +192,7 @@ class SafeServoController:
         p = self.params
         pinv = p.pinv
         nu1, nu2, q_rep = self._proximity(x)
+        q_jl = self.joint_limit_velocity(x.q)
         s_com = x.s_des_dot + self._gamma_full * (x.s_des - x.s)  # eq. (25), both partitions
         kind = p.kind
 
@@ -196,19 +218,25 @@ class SafeServoController:
             s1_com = x.s1_des_dot + self._gamma1 * (x.s1_des - x.s1)  # eq. (25), kept partition
             q_full = full_task(s_com)
             # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q̇_rep, i.e. N q̇_rep of eq. (26).
+            # During interaction the joint-limit avoidance shares the kept task's null space with q̇_rep.
+            q_free = q_rep + q_jl
             rhs = np.empty((A1.shape[0], 2))
             rhs[:, 0] = s1_com
-            rhs[:, 1] = A1 @ q_rep
+            rhs[:, 1] = A1 @ q_free
             sol = pinv.solve(A1, rhs)
             q_kept = sol[:, 0]
-            q_null_rep = q_rep - sol[:, 1]
-            qd = (1.0 - nu2) * q_full + nu2 * (q_kept + q_null_rep)
+            q_null = q_free - sol[:, 1]
+            qd = (1.0 - nu2) * q_full + nu2 * (q_kept + q_null)
             active = True
 
-        if p.posture_gain > 0.0 and self._q_posture is not None and active:
-            # Lowest priority: pull towards the posture inside the null space of the full visual task,
-            # faded out with ν2 so it never competes with the repulsion.
-            q_post = p.posture_gain * (self._q_posture - x.q)
-            q_post -= full_task(x.L_hat @ (x.J @ q_post))
-            qd = qd + (1.0 - nu2) * q_post
+        # Lowest priority, in the null space of the full visual task: the posture pull and the joint-limit
+        # avoidance; for eq. (24) faded out with ν2 (where the kept task's null space takes over above).
+        q_sec = q_jl.copy()
+        if p.posture_gain > 0.0 and self._q_posture is not None:
+            q_sec += p.posture_gain * (self._q_posture - x.q)
+        if active and q_sec.any():
+            q_sec -= full_task(x.L_hat @ (x.J @ q_sec))
+            qd = qd + ((1.0 - nu2) if kind == "paper" else 1.0) * q_sec
+        elif not active:
+            qd = qd + q_jl  # `abandon` without a visual task: nothing to protect but the limits
         return ControlOutput(qd=qd, nu1=nu1, nu2=nu2, visual_task_active=active)

@@ -48,6 +48,8 @@ class ControllerConfig:
     abandon_threshold: float = 0.5
     posture_gain: float = 0.0
     anticipation_s: float = 0.0
+    joint_limit_gain: float = 0.0
+    joint_limit_band: float = 0.35
     pinv_eps: float = 0.005
     pinv_lambda_max: float = 0.05
 
@@ -178,7 +180,8 @@ def controller_params(cfg: Any) -> ControllerParams:
         kind=c.kind, gains=gains, nu1=_proximity(c.nu1, "controller.nu1"), nu2=_proximity(c.nu2, "controller.nu2"),
         repulsion=RepulsionParams(v_max=float(c.v_max), pivot=bool(c.pivot)),
         abandon_threshold=float(c.abandon_threshold), posture_gain=float(c.posture_gain),
-        anticipation_s=float(c.anticipation_s),
+        anticipation_s=float(c.anticipation_s), joint_limit_gain=float(c.joint_limit_gain),
+        joint_limit_band=float(c.joint_limit_band),
         pinv=DampedPinv(eps=float(c.pinv_eps), lambda_max=float(c.pinv_lambda_max)),
     )
 

@@ -122,7 +122,8 @@ class Episode:
                                               desired=self.desired, z_des=float(cfg.target.depth_des))
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
-        self.controller = SafeServoController(self.params, n, k, self.partitioned, q_posture=self.q_des)
+        self.controller = SafeServoController(self.params, n, k, self.partitioned, q_posture=self.q_des,
+                                              q_limits=(self.robot.q_min, self.robot.q_max))
         self.planner = self._planner()
         self.control_dt = 1.0 / float(cfg.sim.control_rate_hz)
         self.substeps = round(self.control_dt / float(cfg.sim.physics_dt))
