@@ -14,12 +14,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from vsrun.robot.model import CAMERA_MOUNT, capsule_table, robot_spec, skew
+from vsrun.robot.model import CAMERA_MOUNT, capsule_table, copy_into, robot_spec, skew
 
 __all__ = ["SPEED_LIMITS", "CameraRobot", "pose_to_q", "q_to_pose"]
 
 # Speed limits of the free camera: linear (m/s) then angular (rad/s), the one table for robot=camera.
 SPEED_LIMITS = (1.0, 1.0, 1.0, np.pi, np.pi, np.pi)
+_IDENTITY6 = np.eye(6)
 
 
 def q_to_pose(q: np.ndarray) -> np.ndarray:
@@ -73,16 +74,10 @@ class CameraRobot:
 
     def camera_jacobian(self, out: np.ndarray | None = None) -> np.ndarray:
         """Identity: q̇ is the camera twist itself (see the module docstring)."""
-        if out is None:
-            return np.eye(6)
-        out[:] = np.eye(6)
-        return out
+        return copy_into(_IDENTITY6, out)
 
     def capsules(self, out: np.ndarray | None = None) -> np.ndarray:
-        if out is None:
-            return self._ends.copy()
-        out[:] = self._ends
-        return out
+        return copy_into(self._ends, out)
 
     def point_jacobian(self, capsule_index: int, p_world: np.ndarray,
                        out: np.ndarray | None = None) -> np.ndarray:

@@ -26,7 +26,7 @@ from vsrun.errors import ModelError
 
 __all__ = [
     "DEFAULT_MJCF", "CAMERA_SITE", "CAMERA_MOUNT", "Capsule", "capsule_table", "robot_spec", "load_robot",
-    "skew", "RobotModel",
+    "skew", "copy_into", "RobotModel",
 ]
 
 DEFAULT_MJCF = Path(str(files("vsrun.robot") / "assets" / "lwr4.xml"))
@@ -117,6 +117,14 @@ def capsule_table(mj_model: mujoco.MjModel) -> list[Capsule]:
             ends=ends,
         ))
     return table
+
+
+def copy_into(value: np.ndarray, out: np.ndarray | None) -> np.ndarray:
+    """``value`` written into the caller's buffer ``out`` (no allocation in the control loop), or a copy."""
+    if out is None:
+        return value.copy()
+    out[...] = value
+    return out
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -211,17 +219,11 @@ class RobotModel:
         This is Pinocchio's LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes.
         """
         J = pin.getFrameJacobian(self.model, self.data, self.camera_frame, pin.LOCAL)
-        if out is None:
-            return J
-        out[:] = J
-        return out
+        return copy_into(J, out)
 
     def capsules(self, out: np.ndarray | None = None) -> np.ndarray:
         """(K, 2, 3) world end points of every collision capsule (camera body included)."""
-        if out is None:
-            return self._ends.copy()
-        out[:] = self._ends
-        return out
+        return copy_into(self._ends, out)
 
     def point_jacobian(self, capsule_index: int, p_world: np.ndarray,
                        out: np.ndarray | None = None) -> np.ndarray:
