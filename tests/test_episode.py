@@ -105,3 +105,18 @@ def test_desired_trajectory_is_tracked_with_feed_forward():
     during = ts.t < 2.0
     tracking = np.linalg.norm(ts.s[during] - ts.s_des[during], axis=1)
     assert tracking.max() < 0.05 * np.linalg.norm(ts.s[0] - ts.s_des[-1])
+
+
+TWO_PASSES = ("scenario.obstacles=[{radius:0.06,waypoints:[[3.0,0.16,-0.9,0.822],[8.0,0.16,0.9,0.822]]},"
+              "{radius:0.05,waypoints:[[5.0,0.67,0.9,0.57],[10.0,0.67,-0.9,0.57]]}]")
+
+
+def test_two_obstacles_published_law_drives_the_wrist_into_the_table():
+    # Elbow pass, then an end-effector pass the other way: every obstacle repels, the closest relaxes.
+    # Eq. (24) keeps both obstacles away but its free null-space motion puts link 6 on the table; the
+    # episode reports that contact instead of servoing on with a blocked arm.
+    m = episode(TWO_PASSES, preset="case1").metrics
+    assert m["status"] == "collision" and "link6/table" in m["reason"]
+    assert not m["safety_violated"]
+    m = episode(TWO_PASSES, "controller=safe", preset="case1").metrics
+    assert m["status"] == "converged" and not m["safety_violated"] and not m["features_left_fov"]

@@ -17,6 +17,7 @@ suggests for other feature vectors.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -66,6 +67,7 @@ class ControllerParams:
     anticipation_s: float = 0.0  # s; 0 = off (the paper's law). ν sees the distance this far ahead.
     joint_limit_gain: float = 0.0  # rad/s at a limit; 0 = off (the paper's law). Joint-limit avoidance.
     joint_limit_band: float = 0.35  # rad; the avoidance acts within this distance of a limit
+    fov_guard_px: float = 0.0  # px; 0 = off (the paper's law). Below this FOV margin ν2 is scaled down.
     pinv: DampedPinv = field(default_factory=DampedPinv)
 
     def __post_init__(self) -> None:
@@ -79,6 +81,8 @@ class ControllerParams:
         if self.joint_limit_gain < 0.0 or not self.joint_limit_band > 0.0:
             raise ConfigError(f"controller.joint_limit_gain must be >= 0 and joint_limit_band > 0, got "
                               f"{self.joint_limit_gain}, {self.joint_limit_band}")
+        if self.fov_guard_px < 0.0:
+            raise ConfigError(f"controller.fov_guard_px must be >= 0, got {self.fov_guard_px}")
         if self.anticipation_s < 0.0:
             raise ConfigError(f"controller.anticipation_s must be >= 0, got {self.anticipation_s}")
         if self.repulsion.v_max < 0.0:
@@ -103,6 +107,7 @@ class TaskInput:
     D: np.ndarray  # (M, 3) unit vectors obstacle → closest robot point
     J_P: np.ndarray  # (M, 3, nq) Jacobians of the closest points (eq. 22)
     obstacle_velocity: np.ndarray  # (M, 3)
+    fov_margin_px: float = math.inf  # smallest distance of a target point to the image border
 
 
 @dataclass(slots=True)
@@ -192,6 +197,11 @@ class SafeServoController:
         p = self.params
         pinv = p.pinv
         nu1, nu2, q_rep = self._proximity(x)
+        if p.fov_guard_px > 0.0:
+            # The kept centroid/area task does not bound the corners when rotation and tilt are released
+            # (a rotated rectangle keeps μ20 + μ02): near the image border the released features return,
+            # in proportion to the lost margin, before the target can leave the view.
+            nu2 *= min(max(x.fov_margin_px / p.fov_guard_px, 0.0), 1.0)
         q_jl = self.joint_limit_velocity(x.q)
         s_com = x.s_des_dot + self._gamma_full * (x.s_des - x.s)  # eq. (25), both partitions
         kind = p.kind

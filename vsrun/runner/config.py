@@ -50,6 +50,7 @@ class ControllerConfig:
     anticipation_s: float = 0.0
     joint_limit_gain: float = 0.0
     joint_limit_band: float = 0.35
+    fov_guard_px: float = 0.0
     pinv_eps: float = 0.005
     pinv_lambda_max: float = 0.05
 
@@ -181,7 +182,7 @@ def controller_params(cfg: Any) -> ControllerParams:
         repulsion=RepulsionParams(v_max=float(c.v_max), pivot=bool(c.pivot)),
         abandon_threshold=float(c.abandon_threshold), posture_gain=float(c.posture_gain),
         anticipation_s=float(c.anticipation_s), joint_limit_gain=float(c.joint_limit_gain),
-        joint_limit_band=float(c.joint_limit_band),
+        joint_limit_band=float(c.joint_limit_band), fov_guard_px=float(c.fov_guard_px),
         pinv=DampedPinv(eps=float(c.pinv_eps), lambda_max=float(c.pinv_lambda_max)),
     )
 

@@ -293,7 +293,8 @@ class Episode:
             if fv is not None:
                 x = TaskInput(s=fv.s, s_des=s_des, s_des_dot=s_des_dot,
                               s1=fv.s1, s1_des=s1_des, s1_des_dot=s1_des_dot, L_hat=L_hat, L1_hat=L1_hat, J=J,
-                              q=q, distances=distances, D=D, J_P=J_P, obstacle_velocity=v_obs)
+                              q=q, distances=distances, D=D, J_P=J_P, obstacle_velocity=v_obs,
+                              fov_margin_px=margin)
                 out = ctl.compute(x)
             else:
                 out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=nu2, visual_task_active=False)
@@ -341,6 +342,9 @@ class Episode:
             except VsrunError as e:
                 early_status, early_reason = "diverged", str(e)
                 break
+            if world.n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
+                touching = ", ".join(f"{a}/{b}" for a, b in world.contacts())
+                early_status, early_reason = "collision", f"contact {touching} at t = {world.time:.3f} s"
             t7 = clock()
             if on_progress is not None:
                 on_progress(world.time)

@@ -98,6 +98,19 @@ class World:
         """(M, 3) obstacle centre velocities now (world), from the waypoint trajectories."""
         return np.array([o.velocity(self.time) for o in self.spec.obstacles]).reshape(-1, 3)
 
+    @property
+    def n_contacts(self) -> int:
+        return int(self.data.ncon)
+
+    def contacts(self) -> list[tuple[str, str]]:
+        """Geom name pairs in contact now (the robot against the table, the floor or itself).
+
+        Obstacles and the target never collide (contype 0): a contact here is a real collision of the
+        robot with its environment, which the proximity terms of eqs. (20)–(22) do not cover.
+        """
+        d, m = self.data, self.model
+        return [(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[: d.ncon]]
+
     def camera_pose(self) -> np.ndarray:
         """(4, 4) world pose of the vision frame as MuJoCo simulates it (for cross-checks)."""
         T = np.eye(4)
