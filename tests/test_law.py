@@ -193,3 +193,17 @@ def test_joint_limit_avoidance_never_disturbs_the_active_task(distance):
     assert np.linalg.norm(out.qd) > 1e-3 and out.qd[0] < 0.0  # moves joint 1 away from its upper limit
     task = x.L_hat @ x.J if distance > 1.0 else x.L1_hat @ x.J  # full task far, kept task when relaxed
     np.testing.assert_allclose(task @ out.qd, 0.0, atol=1e-9)
+
+
+def test_fov_guard_brings_the_full_task_back_near_the_border():
+    rng = np.random.default_rng(17)
+    x = make_input(rng, -1.0)  # obstacle on the robot: ν2 = 1
+    guarded = ControllerParams(fov_guard_px=40.0)
+    x.fov_margin_px = 10.0
+    assert SafeServoController(guarded, N, K, True).compute(x).nu2 == pytest.approx(0.25)
+    x.fov_margin_px = 0.0  # at the border: the full task of eq. (27) (plus nothing relaxed)
+    out = SafeServoController(guarded, N, K, True).compute(x)
+    A = x.L_hat @ x.J
+    np.testing.assert_allclose(out.qd, np.linalg.pinv(A) @ (3.0 * (x.s_des - x.s)), atol=1e-9)
+    x.fov_margin_px = 100.0
+    assert SafeServoController(guarded, N, K, True).compute(x).nu2 == pytest.approx(1.0)
