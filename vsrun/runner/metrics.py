@@ -67,7 +67,7 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
     retraction = approach = None
     if idx.size:  # camera depth change over the relaxed phase, from its start (the planner's lever)
         window = camera_depth[idx[0]: idx[-1] + 1] - camera_depth[idx[0]]
-        retraction, approach = float(max(np.max(window), 0.0)), float(max(-np.min(window), 0.0))
+        retraction, approach = max(0.0, float(np.max(window))), max(0.0, -float(np.min(window)))
 
     if early_status is not None:
         status, reason = early_status, early_reason
