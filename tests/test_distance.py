@@ -78,3 +78,6 @@ def test_several_obstacles_and_free_camera():
     assert np.isclose(proxs[0].distance, 0.5 + 0.02 - 0.025 - 0.05)  # above the housing's front end
     assert proxs[1].J_P.shape == (3, 6)
     assert closest_points(cam, np.zeros((0, 3)), np.zeros(0)) == []
+    bare = closest_points(cam, centers, np.array([0.05, 0.05]), jacobians=False)
+    for b, p in zip(bare, proxs, strict=True):
+        assert b.J_P is None and b.distance == p.distance and (b.P == p.P).all()

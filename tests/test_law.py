@@ -4,15 +4,17 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from vsrun.control.law import (
+    NEGLIGIBLE_NU,
     ControllerParams,
     Gains,
     SafeServoController,
     TaskInput,
+    negligible_beyond,
     null_space_projector,
 )
 from vsrun.control.pinv import DampedPinv
 from vsrun.errors import ConfigError
-from vsrun.safety.proximity import ProximityParams
+from vsrun.safety.proximity import ProximityParams, nu
 from vsrun.safety.repulsion import RepulsionParams
 
 NQ, N, K = 7, 6, 3
@@ -207,3 +209,18 @@ def test_fov_guard_brings_the_full_task_back_near_the_border():
     np.testing.assert_allclose(out.qd, np.linalg.pinv(A) @ (3.0 * (x.s_des - x.s)), atol=1e-9)
     x.fov_margin_px = 100.0
     assert SafeServoController(guarded, N, K, True).compute(x).nu2 == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("p", [ProximityParams(), ProximityParams(0.35, 0.1, 3.0), ProximityParams(form="printed")])
+def test_negligible_beyond_is_where_nu_drops_below_the_threshold(p):
+    d = negligible_beyond(p)
+    assert nu(d, p) == pytest.approx(NEGLIGIBLE_NU, rel=1e-6)
+    assert nu(0.99 * d, p) > NEGLIGIBLE_NU > nu(1.01 * d, p)
+    assert negligible_beyond(ProximityParams(rho1=2.5, form="printed")) == np.inf  # ν grows with d there
+
+
+def test_far_obstacles_are_not_repelled_and_ibvs_repels_none():
+    ctl = SafeServoController(ControllerParams(), N, K, True)
+    reach = negligible_beyond(ControllerParams().nu1)
+    np.testing.assert_array_equal(ctl.repels(np.array([0.0, reach - 1e-6, reach, 10.0])), [True, True, False, False])
+    assert not SafeServoController(ControllerParams(kind="ibvs"), N, K, True).repels(np.zeros(2)).any()

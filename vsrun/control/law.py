@@ -28,10 +28,22 @@ from vsrun.errors import ConfigError
 from vsrun.safety.proximity import ProximityParams, nu
 from vsrun.safety.repulsion import RepulsionParams, joint_repulsion, repulsive_velocity
 
-__all__ = ["CONTROLLER_KINDS", "Gains", "ControllerParams", "TaskInput", "ControlOutput", "SafeServoController",
-           "null_space_projector"]
+__all__ = ["CONTROLLER_KINDS", "NEGLIGIBLE_NU", "Gains", "ControllerParams", "TaskInput", "ControlOutput",
+           "SafeServoController", "null_space_projector", "negligible_beyond"]
 
 CONTROLLER_KINDS = ("paper", "ibvs", "abandon", "additive")
+# A ν below this scales its term (repulsion, kept task) to rounding level of the command: the term is skipped.
+NEGLIGIBLE_NU = 1e-12
+
+
+def negligible_beyond(p: ProximityParams, eps: float = NEGLIGIBLE_NU) -> float:
+    """The distance beyond which ν(d) of eq. (20) is below ``eps``: ∞ when it never gets that small (the
+    ``printed`` form with ρ1 ≥ 2 grows with d)."""
+    logit = math.log(1.0 / eps - 1.0)  # ν = 1 / (1 + e^x) < eps  ⇔  x > logit
+    if p.form == "notes":  # x = α (2 (d − ρ2)/(ρ1 − ρ2) − 1)
+        return p.rho2 + 0.5 * (p.rho1 - p.rho2) * (1.0 + logit / p.alpha)
+    scale = (2.0 / p.rho1 - 1.0) * p.alpha  # x = (d − ρ2) / scale
+    return p.rho2 + logit * scale if scale > 0.0 else math.inf
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,7 +117,7 @@ class TaskInput:
     q: np.ndarray  # (nq,)
     distances: np.ndarray  # (M,) surface distances to the obstacles (m)
     D: np.ndarray  # (M, 3) unit vectors obstacle → closest robot point
-    J_P: np.ndarray  # (M, 3, nq) Jacobians of the closest points (eq. 22)
+    J_P: np.ndarray  # (M, 3, nq) Jacobians of the closest points (eq. 22); read only where ``repels``
     obstacle_velocity: np.ndarray  # (M, 3)
     fov_margin_px: float = math.inf  # smallest distance of a target point to the image border
 
@@ -143,6 +155,8 @@ class SafeServoController:
         self._q_posture = None if q_posture is None else np.asarray(q_posture, dtype=float).copy()
         self._q_limits = None if q_limits is None else (np.asarray(q_limits[0], float), np.asarray(q_limits[1], float))
         self._abandoned = False
+        # Beyond this effective distance ν1 < NEGLIGIBLE_NU: the obstacle's repulsion (and its J_P) is skipped.
+        self._repulsion_reach = -math.inf if params.kind == "ibvs" else negligible_beyond(params.nu1)
 
     def reset(self) -> None:
         self._abandoned = False
@@ -158,6 +172,12 @@ class SafeServoController:
             return distances
         closing = np.maximum(np.einsum("ij,ij->i", D, obstacle_velocity), 0.0)  # D points obstacle → robot
         return distances - tau * closing
+
+    def repels(self, effective_distances: np.ndarray) -> np.ndarray:
+        """(M,) booleans: the obstacles whose repulsion (eqs. 21–22) the law computes, i.e. whose J_P it
+        reads; the others are beyond reach (ν1 < NEGLIGIBLE_NU at these effective distances), or the
+        controller (``ibvs``) has no repulsion."""
+        return effective_distances < self._repulsion_reach
 
     def relaxation(self, distances: np.ndarray, D: np.ndarray, obstacle_velocity: np.ndarray) -> float:
         """ν2 (eq. 20 with ν2's parameters), governed by the closest obstacle; 0 without obstacles."""
@@ -187,10 +207,12 @@ class SafeServoController:
             return 0.0, 0.0, q_rep
         d = self.effective_distances(x.distances, x.D, x.obstacle_velocity)
         nu1_max = 0.0
-        for i in range(d.shape[0]):
+        for i, repels in enumerate(self.repels(d).tolist()):
             n1 = nu(float(d[i]), p.nu1)
             nu1_max = max(nu1_max, n1)
-            q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion, x.obstacle_velocity[i]))
+            if repels:
+                q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion,
+                                                                      x.obstacle_velocity[i]))
         return nu1_max, nu(float(d.min()), p.nu2), q_rep
 
     def compute(self, x: TaskInput) -> ControlOutput:
@@ -224,19 +246,20 @@ class SafeServoController:
             qd = q_rep.copy() if self._abandoned else full_task(s_com)
             active = not self._abandoned
         else:  # paper, eq. (24) in blended form
-            A1 = x.L1_hat @ x.J
-            s1_com = x.s1_des_dot + self._gamma1 * (x.s1_des - x.s1)  # eq. (25), kept partition
-            q_full = full_task(s_com)
-            # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q̇_rep, i.e. N q̇_rep of eq. (26).
-            # During interaction the joint-limit avoidance shares the kept task's null space with q̇_rep.
-            q_free = q_rep + q_jl
-            rhs = np.empty((A1.shape[0], 2))
-            rhs[:, 0] = s1_com
-            rhs[:, 1] = A1 @ q_free
-            sol = pinv.solve(A1, rhs)
-            q_kept = sol[:, 0]
-            q_null = q_free - sol[:, 1]
-            qd = (1.0 - nu2) * q_full + nu2 * (q_kept + q_null)
+            qd = (1.0 - nu2) * full_task(s_com)
+            if nu2 >= NEGLIGIBLE_NU:  # below, the kept-task term (weight ν2) is rounding level: skipped
+                A1 = x.L1_hat @ x.J
+                s1_com = x.s1_des_dot + self._gamma1 * (x.s1_des - x.s1)  # eq. (25), kept partition
+                # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q̇_rep, i.e. N q̇_rep of eq. (26).
+                # During interaction the joint-limit avoidance shares the kept task's null space with q̇_rep.
+                q_free = q_rep + q_jl
+                rhs = np.empty((A1.shape[0], 2))
+                rhs[:, 0] = s1_com
+                rhs[:, 1] = A1 @ q_free
+                sol = pinv.solve(A1, rhs)
+                q_kept = sol[:, 0]
+                q_null = q_free - sol[:, 1]
+                qd += nu2 * (q_kept + q_null)
             active = True
 
         # Lowest priority, in the null space of the full visual task: the posture pull and the joint-limit

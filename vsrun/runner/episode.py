@@ -250,21 +250,28 @@ class Episode:
             t2 = clock()
 
             O = world.obstacle_centers()
-            prox = closest_points(robot, O, self.radii)
+            prox = closest_points(robot, O, self.radii, jacobians=False)
             for i, p in enumerate(prox):
-                distances[i], D[i], J_P[i] = p.distance, p.D, p.J_P
+                distances[i], D[i] = p.distance, p.D
             if prev_O is not None:  # obstacle motion from the time variation of its position (V̇_rep)
                 np.subtract(O, prev_O, out=v_obs)
                 v_obs /= self.control_dt
             prev_O = O
             closest = int(distances.argmin()) if M else -1
             nu2 = ctl.relaxation(distances, D, v_obs)
+            interacting = fv is not None and use_planner and nu2 > PLANNER_NU2_MIN
+            # J_P (eq. 22) only where it is read: the obstacles the controller repels, the planner's closest
+            need_J_P = ctl.repels(ctl.effective_distances(distances, D, v_obs))
+            if interacting:
+                need_J_P[closest] = True
+            for i in need_J_P.nonzero()[0].tolist():
+                robot.point_jacobian(prox[i].capsule, prox[i].P, out=J_P[i])
             t3 = clock()
 
             now = world.time
             ref_full.at(now, s_des, s_des_dot)
             ref_kept.at(now, s1_nom, s1_nom_dot)
-            if fv is not None and use_planner and nu2 > PLANNER_NU2_MIN:
+            if interacting:
                 if not planning:
                     self.planner.reset(s1_des)
                     planning = True
@@ -274,7 +281,7 @@ class Episode:
                     variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
                     O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
                     link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
-                    q=q, camera_depth=mean_depth, fov_margin_px=margin, L1J=L1_hat @ J, J_P=p.J_P,
+                    q=q, camera_depth=mean_depth, fov_margin_px=margin, L1J=L1_hat @ J, J_P=J_P[closest],
                 )
                 plan = self.planner.update(ctx)
                 s1_des_dot = plan.s1_des_dot

@@ -38,11 +38,16 @@ class Proximity:
     D: np.ndarray  # (3,) unit vector from the obstacle towards P
     capsule: int  # index into the robot's capsules
     link: int  # robot link carrying P (1..7 arm links, 8 = camera body)
-    J_P: np.ndarray  # (3, nq) translational Jacobian of P, eq. (22)
+    J_P: np.ndarray | None  # (3, nq) translational Jacobian of P, eq. (22); None when not asked for
 
 
-def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray) -> list[Proximity]:
-    """One :class:`Proximity` per obstacle (sphere ``centers[m]``, ``radii[m]``), against every capsule."""
+def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray,
+                   jacobians: bool = True) -> list[Proximity]:
+    """One :class:`Proximity` per obstacle (sphere ``centers[m]``, ``radii[m]``), against every capsule.
+
+    ``jacobians=False`` leaves J_P None, for callers that need it for a few obstacles only (the control
+    loop: those within the repulsion's reach), computed as ``robot.point_jacobian(p.capsule, p.P)``.
+    """
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     if len(centers) == 0:
         return []
@@ -74,6 +79,6 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
         P = on_axis[m, k] - capsule_radii[k] * D
         result.append(Proximity(
             distance=float(surface[m, k]), P=P, O=centers[m].copy(), D=D, capsule=k,
-            link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P),
+            link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P) if jacobians else None,
         ))
     return result
