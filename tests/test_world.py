@@ -122,3 +122,22 @@ def test_render_matches_pinhole_projection(robot):
 
 def test_bare_step_timer():
     assert 0.0 < time_bare_step(SceneSpec(), steps=200) < 1e4
+
+
+def test_readers_see_the_state_after_the_step():
+    """World.step skips mj_forward: camera_pose, n_contacts and contacts refresh what they read."""
+    import mujoco
+
+    world = _world()
+    world.reset(Q_INIT)
+    down = np.zeros(7)
+    down[1] = -world.qd_max[1]  # the shoulder brings the camera down onto the table
+    for _ in range(30):
+        world.step(down, SUBSTEPS)
+    full = mujoco.MjData(world.model)
+    mujoco.mj_copyData(full, world.model, world.data)
+    mujoco.mj_forward(world.model, full)
+    assert world.n_contacts == full.ncon > 0 and world.contacts() == [
+        (world.model.geom(c.geom1).name, world.model.geom(c.geom2).name) for c in full.contact[: full.ncon]]
+    T = world.camera_pose()
+    np.testing.assert_array_equal(T[:3, 3], full.site_xpos[world._camera_site])

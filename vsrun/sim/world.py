@@ -17,6 +17,11 @@ Models with plain velocity actuators (force = kv (ctrl − q̇)) are still accep
 u = q̇_cmd + k_p (q_ref − q) is computed in Python at every substep, as before.
 The free camera (robot=camera) is a mocap body whose pose is integrated exactly with the SE(3)
 exponential (the twist is constant over the period, so one exponential covers it).
+
+``mj_step`` leaves the derived quantities (poses, contacts) at the start of its last substep; the next
+``mj_step`` recomputes them from the state anyway, so World refreshes them only for its readers: the
+contacts by kinematics + collision detection (``n_contacts``, ``contacts``, once per period in the
+control loop), everything by ``mj_forward`` for ``camera_pose`` and ``render``.
 """
 
 from __future__ import annotations
@@ -70,6 +75,8 @@ class World:
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
         self._renderer: mujoco.Renderer | None = None
+        # what the last mj_step left stale: "all" derived data, "dynamics" only (after _refresh_contacts)
+        self._stale: str | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -100,6 +107,7 @@ class World:
 
     @property
     def n_contacts(self) -> int:
+        self._refresh_contacts()
         return int(self.data.ncon)
 
     def contacts(self) -> list[tuple[str, str]]:
@@ -108,11 +116,26 @@ class World:
         Obstacles and the target never collide (contype 0): a contact here is a real collision of the
         robot with its environment, which the proximity terms of eqs. (20)–(22) do not cover.
         """
+        self._refresh_contacts()
         d, m = self.data, self.model
         return [(m.geom(c.geom1).name, m.geom(c.geom2).name) for c in d.contact[: d.ncon]]
 
+    def _refresh_contacts(self) -> None:
+        """Contacts of the current state: kinematics and collision detection, not all of mj_forward."""
+        if self._stale == "all":
+            mujoco.mj_kinematics(self.model, self.data)
+            mujoco.mj_collision(self.model, self.data)
+            self._stale = "dynamics"
+
+    def _refresh(self) -> None:
+        """Every derived quantity (poses, cameras, lights, contacts) of the current state."""
+        if self._stale is not None:
+            mujoco.mj_forward(self.model, self.data)
+            self._stale = None
+
     def camera_pose(self) -> np.ndarray:
         """(4, 4) world pose of the vision frame as MuJoCo simulates it (for cross-checks)."""
+        self._refresh()
         T = np.eye(4)
         T[:3, :3] = self.data.site_xmat[self._camera_site].reshape(3, 3)
         T[:3, 3] = self.data.site_xpos[self._camera_site]
@@ -136,6 +159,7 @@ class World:
             self._place_camera()
         self._place_obstacles(0.0)
         mujoco.mj_forward(self.model, self.data)
+        self._stale = None
 
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
         """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
@@ -163,8 +187,7 @@ class World:
                 self._q_ref += qd * self.dt
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
                 mujoco.mj_step(self.model, data)
-        # mj_step leaves the kinematics at the start of the last step: refresh for readers of data
-        mujoco.mj_forward(self.model, data)
+        self._stale = "all"  # derived data at the start of the last substep: refreshed when read
         return qd
 
     def _place_obstacles(self, t: float) -> None:
@@ -201,6 +224,7 @@ class World:
             if r is not None:
                 r.close()
             self._renderer = r = mujoco.Renderer(self.model, height=height, width=width)
+        self._refresh()
         r.update_scene(self.data, camera=self._camera_id)
         return r.render()
 
