@@ -155,6 +155,8 @@ class SafeServoController:
         self._q_posture = None if q_posture is None else np.asarray(q_posture, dtype=float).copy()
         self._q_limits = None if q_limits is None else (np.asarray(q_limits[0], float), np.asarray(q_limits[1], float))
         self._abandoned = False
+        # a lowest-priority term is configured (the paper's law has none: no null-space solve to consider)
+        self._secondary = params.joint_limit_gain > 0.0 or (params.posture_gain > 0.0 and self._q_posture is not None)
         # Beyond this effective distance ν1 < NEGLIGIBLE_NU: the obstacle's repulsion (and its J_P) is skipped.
         self._repulsion_reach = -math.inf if params.kind == "ibvs" else negligible_beyond(params.nu1)
 
@@ -183,7 +185,7 @@ class SafeServoController:
         """ν2 (eq. 20 with ν2's parameters), governed by the closest obstacle; 0 without obstacles."""
         if distances.size == 0:
             return 0.0
-        return nu(float(np.min(self.effective_distances(distances, D, obstacle_velocity))), self.params.nu2)
+        return nu(float(self.effective_distances(distances, D, obstacle_velocity).min()), self.params.nu2)
 
     def joint_limit_velocity(self, q: np.ndarray) -> np.ndarray:
         """Joint-limit avoidance: a push away from each limit closer than ``joint_limit_band``, growing
@@ -264,12 +266,13 @@ class SafeServoController:
 
         # Lowest priority, in the null space of the full visual task: the posture pull and the joint-limit
         # avoidance; for eq. (24) faded out with ν2 (where the kept task's null space takes over above).
-        q_sec = q_jl.copy()
-        if p.posture_gain > 0.0 and self._q_posture is not None:
-            q_sec += p.posture_gain * (self._q_posture - x.q)
-        if active and q_sec.any():
-            q_sec -= full_task(x.L_hat @ (x.J @ q_sec))
-            qd = qd + ((1.0 - nu2) if kind == "paper" else 1.0) * q_sec
-        elif not active:
+        if not active:
             qd = qd + q_jl  # `abandon` without a visual task: nothing to protect but the limits
+        elif self._secondary:
+            q_sec = q_jl.copy()
+            if p.posture_gain > 0.0 and self._q_posture is not None:
+                q_sec += p.posture_gain * (self._q_posture - x.q)
+            if q_sec.any():
+                q_sec -= full_task(x.L_hat @ (x.J @ q_sec))
+                qd = qd + ((1.0 - nu2) if kind == "paper" else 1.0) * q_sec
         return ControlOutput(qd=qd, nu1=nu1, nu2=nu2, visual_task_active=active)
