@@ -23,6 +23,8 @@ app = typer.Typer(
     name="vsrun",
     help="Image-moment visual servoing with safe human-robot interaction: run, sweep, inspect, view.",
     no_args_is_help=True,
+    epilog=("Examples: vsrun case1 | vsrun case2 fuzzy=off | vsrun case1 -m gains.gamma1=1,3,5 "
+            "hydra/launcher=joblib | vsrun inspect case1 --json | vsrun summarize DIR | vsrun view FILE.rrd"),
     add_completion=False,
     pretty_exceptions_enable=False,
 )
