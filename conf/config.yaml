@@ -35,6 +35,7 @@ hydra:
     dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S-%f}-${experiment_name}
     subdir: ${hydra.job.num}
   job:
+    name: vsrun   # the job's log file is vsrun.log (Hydra would name it after the calling module)
     chdir: false
   callbacks:
     summary:
