@@ -163,8 +163,9 @@ def test_anticipation_shortens_distance_of_approaching_obstacles_only():
     D = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     v = np.array([[0.4, 0.0, 0.0], [-0.4, 0.0, 0.0]])  # first closes in, second moves away
     np.testing.assert_allclose(ctl.effective_distances(d, D, v), [0.1, 0.3])
-    assert ctl.relaxation(d, D, v) > SafeServoController(ControllerParams(), N, K, True).relaxation(d, D, v)
-    assert SafeServoController(ControllerParams(), N, K, True).relaxation(np.array([]), D[:0], v[:0]) == 0.0
+    plain = SafeServoController(ControllerParams(), N, K, True)
+    assert ctl.relaxation(ctl.effective_distances(d, D, v)) > plain.relaxation(plain.effective_distances(d, D, v))
+    assert plain.relaxation(plain.effective_distances(np.array([]), D[:0], v[:0])) == 0.0
     with pytest.raises(ConfigError, match="anticipation_s"):
         ControllerParams(anticipation_s=-1.0)
 

@@ -181,11 +181,12 @@ class SafeServoController:
         controller (``ibvs``) has no repulsion."""
         return effective_distances < self._repulsion_reach
 
-    def relaxation(self, distances: np.ndarray, D: np.ndarray, obstacle_velocity: np.ndarray) -> float:
-        """ν2 (eq. 20 with ν2's parameters), governed by the closest obstacle; 0 without obstacles."""
-        if distances.size == 0:
+    def relaxation(self, effective_distances: np.ndarray) -> float:
+        """ν2 (eq. 20 with ν2's parameters) of :meth:`effective_distances`, governed by the closest
+        obstacle; 0 without obstacles."""
+        if effective_distances.size == 0:
             return 0.0
-        return nu(float(self.effective_distances(distances, D, obstacle_velocity).min()), self.params.nu2)
+        return nu(float(effective_distances.min()), self.params.nu2)
 
     def joint_limit_velocity(self, q: np.ndarray) -> np.ndarray:
         """Joint-limit avoidance: a push away from each limit closer than ``joint_limit_band``, growing
@@ -215,7 +216,7 @@ class SafeServoController:
             if repels:
                 q_rep += joint_repulsion(x.J_P[i], repulsive_velocity(n1, x.D[i], p.repulsion,
                                                                       x.obstacle_velocity[i]))
-        return nu1_max, nu(float(d.min()), p.nu2), q_rep
+        return nu1_max, self.relaxation(d), q_rep
 
     def compute(self, x: TaskInput) -> ControlOutput:
         p = self.params

@@ -258,10 +258,11 @@ class Episode:
                 v_obs /= self.control_dt
             prev_O = O
             closest = int(distances.argmin()) if M else -1
-            nu2 = ctl.relaxation(distances, D, v_obs)
+            d_eff = ctl.effective_distances(distances, D, v_obs)
+            nu2 = ctl.relaxation(d_eff)
             interacting = fv is not None and use_planner and nu2 > PLANNER_NU2_MIN
             # J_P (eq. 22) only where it is read: the obstacles the controller repels, the planner's closest
-            need_J_P = ctl.repels(ctl.effective_distances(distances, D, v_obs))
+            need_J_P = ctl.repels(d_eff)
             if interacting:
                 need_J_P[closest] = True
             for i in need_J_P.nonzero()[0].tolist():
