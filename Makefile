@@ -1,27 +1,46 @@
 # Two commands set everything up on a fresh clone: `make case1` and `make test`.
+# The environment is installed from uv.lock (exact versions of every package, direct and transitive);
+# `make lock` re-resolves it to the newest versions pyproject.toml allows, `make test-latest` tries them.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+UV_VERSION := 0.13.15
+UV := $(BIN)/uv
 STAMP := $(VENV)/.installed
+export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
+export MUJOCO_GL ?= egl
 
-.PHONY: install test case1 case2 lint bench clean
+.PHONY: install test test-latest lock case1 case2 lint bench clean
 
-$(STAMP): pyproject.toml
-	$(PY) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+# Bootstrap from a bare python3: a venv holding the pinned uv, then uv installs the locked set into it
+# (--inexact keeps pip and uv themselves).
+$(STAMP): pyproject.toml uv.lock
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
+	$(UV) sync --frozen --inexact --extra dev --quiet
 	touch $(STAMP)
 
 install: $(STAMP)
 
 test: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q
 
 case1: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/vsrun case1
+	$(BIN)/vsrun case1
 
 case2: $(STAMP)
-	MUJOCO_GL=egl $(BIN)/vsrun case2
+	$(BIN)/vsrun case2
+
+# Re-resolve to the newest versions allowed by pyproject.toml and rewrite uv.lock (commit it after `make test`).
+lock: $(STAMP)
+	$(UV) lock --upgrade
+
+# Not in CI: the suite against what the registry serves today, in a throw-away environment, lock ignored.
+test-latest: $(STAMP)
+	rm -rf .venv-latest
+	$(UV) venv --quiet --python $(BIN)/python .venv-latest
+	VIRTUAL_ENV=.venv-latest $(UV) pip install --quiet --upgrade -e '.[dev]'
+	.venv-latest/bin/python -m pytest -q; rc=$$?; rm -rf .venv-latest; exit $$rc
 
 lint: $(STAMP)
 	$(BIN)/ruff check vsrun tests
@@ -30,4 +49,4 @@ bench: $(STAMP)
 	$(BIN)/vsrun bench
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) .venv-latest build *.egg-info

@@ -1,5 +1,5 @@
 # vsrun's primary config. Groups mirror the code's seams; `experiment=case1` presets only override.
-# Every key is typed by vsrun/runner/config.py (schema `vsrun_schema`): unknown keys and wrong types fail.
+# Every key is typed by vsrun/app/config.py (schema `vsrun_schema`): unknown keys and wrong types fail.
 defaults:
   - vsrun_schema
   - features: s_prime
@@ -39,4 +39,4 @@ hydra:
     chdir: false
   callbacks:
     summary:
-      _target_: vsrun.runner.callbacks.SummaryCallback
+      _target_: vsrun.app.callbacks.SummaryCallback

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vsrun.runner.timeseries import SceneInfo, Timeseries
+from vsrun.episode.timeseries import SceneInfo, Timeseries
 
 FEATURES = ["x_m", "y_m", "mu02", "mu20", "p_x", "p_y"]  # vsrun.vision feature set "s"
 KEPT = ["x_m", "y_m", "mu02", "mu20"]

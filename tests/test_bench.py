@@ -8,8 +8,8 @@ import os
 
 import pytest
 
-from vsrun.runner.bench import CASES, format_report, run_bench
-from vsrun.runner.episode import PHASES
+from vsrun.app.bench import CASES, format_report, run_bench
+from vsrun.episode.loop import PHASES
 
 SHORT = ["scenario.duration_s=0.3"]
 HEADLESS_GL = os.environ.get("MUJOCO_GL", "").lower() in ("egl", "osmesa")

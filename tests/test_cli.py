@@ -1,7 +1,7 @@
 from typer.testing import CliRunner
 
 from vsrun import __version__
-from vsrun.cli import app
+from vsrun.app.cli import app
 
 runner = CliRunner()
 

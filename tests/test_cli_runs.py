@@ -13,8 +13,8 @@ import typer.main
 from cli_helpers import SHORT, VSRUN, run_vsrun, stderr_lines, vsrun_env
 from typer.testing import CliRunner
 
-from vsrun.cli import app
-from vsrun.runner.view import verify_recording
+from vsrun.app.cli import app
+from vsrun.outputs.view import verify_recording
 
 RUN_DIR = re.compile(r"outputs/\d{4}-\d{2}-\d{2}/\d{2}-\d{2}-\d{2}-\d{6}-case1$")
 

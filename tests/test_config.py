@@ -1,12 +1,12 @@
-"""Composition and validation of the Hydra configs (vsrun/runner/config.py, conf/)."""
+"""Composition and validation of the Hydra configs (vsrun/app/config.py, conf/)."""
 
 import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import OmegaConfBaseException
 
+from vsrun.app.config import controller_params
+from vsrun.app.inspect import compose_config
 from vsrun.errors import ConfigError
-from vsrun.runner.config import controller_params
-from vsrun.runner.inspect import compose_config
 
 
 @pytest.mark.parametrize("preset", ["case1", "case2"])

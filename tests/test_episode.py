@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from vsrun.runner.episode import run_episode
-from vsrun.runner.inspect import compose_config
+from vsrun.app.config import episode_spec
+from vsrun.app.inspect import compose_config
+from vsrun.episode.loop import run_episode
 
 
 def episode(*overrides, preset=None):
-    return run_episode(compose_config(preset, ["record=off", *overrides]))
+    return run_episode(episode_spec(compose_config(preset, ["record=off", *overrides])))
 
 
 def target_for(features):

@@ -1,8 +1,8 @@
 import pytest
 
 from vsrun.errors import EpisodeError
-from vsrun.runner import figures
-from vsrun.runner.figures import write_figures
+from vsrun.outputs import figures
+from vsrun.outputs.figures import write_figures
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

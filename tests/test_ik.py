@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vsrun.robot.ik import ELBOW_UP_SEED, case_study_poses, solve_camera_pose
 from vsrun.robot.model import load_robot
+from vsrun.sim.ik import ELBOW_UP_SEED, case_study_poses, solve_camera_pose
 from vsrun.sim.scene import CameraMount, TargetSpec, target_corners
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -31,7 +31,7 @@ def test_ik_reaches_a_reachable_pose_within_limits():
 def test_stored_case_study_configurations():
     """conf/robot/lwr4.yaml reproduces the desired and initial camera poses.
 
-    Regenerate them with ``python -m vsrun.robot.ik``.
+    Regenerate them with ``python -m vsrun.sim.ik``.
     """
     t, cam, arm, free = _yaml("target", "rectangle.yaml"), _yaml("camera", "default.yaml"), \
         _yaml("robot", "lwr4.yaml"), _yaml("robot", "camera.yaml")

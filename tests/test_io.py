@@ -3,7 +3,7 @@ import json
 import pytest
 
 from vsrun.errors import EpisodeError
-from vsrun.runner.io import atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
+from vsrun.outputs.io import atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
 
 
 def test_writes_and_creates_parent(tmp_path):
@@ -50,7 +50,7 @@ def test_outputs_get_the_usual_permissions(tmp_path):
     import os
     import stat
 
-    from vsrun.runner.io import atomic_write_text
+    from vsrun.outputs.io import atomic_write_text
 
     p = atomic_write_text(tmp_path / "a.txt", "x")
     mask = os.umask(0)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from vsrun.runner.metrics import METRIC_KEYS, MetricSettings, convergence_time, episode_metrics
-from vsrun.runner.timeseries import Timeseries
+from vsrun.episode.metrics import METRIC_KEYS, MetricSettings, convergence_time, episode_metrics
+from vsrun.episode.timeseries import Timeseries
 
 
 def test_convergence_time_is_last_entry_into_tolerance():

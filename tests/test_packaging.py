@@ -23,4 +23,4 @@ def test_wheel_has_configs_and_model(wheel):
               "vsrun/conf/__init__.py"):
         assert f in names, f
     entry = wheel.read([n for n in names if n.endswith("entry_points.txt")][0]).decode()
-    assert "vsrun = vsrun.cli:main" in entry
+    assert "vsrun = vsrun.app.cli:main" in entry

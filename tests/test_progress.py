@@ -7,8 +7,8 @@ import multiprocessing
 
 import pytest
 
-from vsrun.runner import progress as progress_mod
-from vsrun.runner.progress import ENV_VAR, progress, progress_enabled
+from vsrun.app import progress as progress_mod
+from vsrun.app.progress import ENV_VAR, progress, progress_enabled
 
 
 class FakeTTY(io.StringIO):

@@ -6,8 +6,8 @@ import pytest
 import rerun as rr
 
 from vsrun.errors import ConfigError, EpisodeError
-from vsrun.runner.record import write_recording
-from vsrun.runner.view import rerun_executable, verify_recording
+from vsrun.outputs.record import write_recording
+from vsrun.outputs.view import rerun_executable, verify_recording
 
 
 @pytest.fixture(autouse=True)
@@ -80,7 +80,7 @@ def test_connect_streams_to_a_server(synthetic_episode):
 def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):
     import numpy as np
 
-    from vsrun.runner.episode import encode_jpeg
+    from vsrun.episode.loop import encode_jpeg
 
     ts, scene = synthetic_episode
     rng = np.random.default_rng(0)

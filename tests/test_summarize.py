@@ -3,7 +3,7 @@ import json
 import pytest
 
 from vsrun.errors import EpisodeError
-from vsrun.runner.summarize import collect_runs, format_table, summarize
+from vsrun.outputs.summarize import collect_runs, format_table, summarize
 
 
 def make_run(root, name, metrics, overrides):

@@ -4,7 +4,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from vsrun.errors import EpisodeError
-from vsrun.runner.tables import (
+from vsrun.outputs.tables import (
     kept_features,
     rotation_to_quaternion_wxyz,
     step_rows,

@@ -3,8 +3,8 @@ import subprocess
 import pytest
 
 from vsrun.errors import EpisodeError
-from vsrun.runner.record import write_recording
-from vsrun.runner.view import open_viewer, verify_recording
+from vsrun.outputs.record import write_recording
+from vsrun.outputs.view import open_viewer, verify_recording
 
 
 @pytest.fixture

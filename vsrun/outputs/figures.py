@@ -24,9 +24,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from vsrun.runner.io import atomic_write_bytes  # noqa: E402
-from vsrun.runner.tables import image_points_px, kept_features, step_rows  # noqa: E402
-from vsrun.runner.timeseries import SceneInfo, Timeseries  # noqa: E402
+from vsrun.episode.timeseries import SceneInfo, Timeseries  # noqa: E402
+from vsrun.outputs.io import atomic_write_bytes  # noqa: E402
+from vsrun.outputs.tables import image_points_px, kept_features, step_rows  # noqa: E402
 
 __all__ = ["MAX_PLOT_POINTS", "write_figures"]
 

@@ -10,24 +10,32 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from hydra.core.config_store import ConfigStore
 
 from vsrun.control.law import CONTROLLER_KINDS, ControllerParams, Gains
 from vsrun.control.pinv import DampedPinv
+from vsrun.episode.metrics import MetricSettings
+from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
 from vsrun.errors import ConfigError
+from vsrun.planning.base import Planner
+from vsrun.planning.hold import HoldPlanner
+from vsrun.robot.model import DEFAULT_MJCF
 from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.repulsion import RepulsionParams
+from vsrun.sim.obstacles import obstacles_from_config
+from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
 
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
     "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "RecordConfig",
     "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
+    "scene_spec", "planner", "episode_spec", "compose_spec",
     "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
 PLANNERS = ("auto", "hold", "fuzzy", "gradient")
 RECORD_MODES = ("off", "save", "spawn", "connect")
-CAMERA_SOURCES = ("model", "image")
 
 
 @dataclass
@@ -187,6 +195,73 @@ def controller_params(cfg: Any) -> ControllerParams:
     )
 
 
+def scene_spec(cfg: Any) -> SceneSpec:
+    """The MuJoCo scene of the composed config (target, camera mount, obstacles, physics step, robot)."""
+    t, c = cfg.target, cfg.camera
+    return SceneSpec(
+        target=TargetSpec(width=float(t.width), height=float(t.height), center=np.array(t.center, dtype=float),
+                          yaw_deg=float(t.yaw_deg), corners=list(t.corners) or None),
+        camera=CameraMount(offset=np.array(c.offset, dtype=float), fovy_deg=float(c.fovy_deg),
+                           width=int(c.width), height=int(c.height)),
+        obstacles=obstacles_from_config(list(cfg.scenario.obstacles)),
+        physics_dt=float(cfg.sim.physics_dt),
+        robot=cfg.robot.name,
+    )
+
+
+def planner(cfg: Any, params: ControllerParams) -> Planner:
+    """The planner of the desired kept features (``planner``; ``auto``: fuzzy when a rule set is on)."""
+    choice = cfg.planner
+    fuzzy_on = bool(cfg.fuzzy.get("enabled", False))
+    if choice == "auto":
+        choice = "fuzzy" if fuzzy_on else "hold"
+    if choice == "hold":
+        return HoldPlanner()
+    if choice == "gradient":
+        from vsrun.planning.gradient import GradientPlanner
+
+        return GradientPlanner(gamma=params.gains.gamma1)
+    if not fuzzy_on:
+        raise ConfigError("planner=fuzzy needs a fuzzy rule set: add fuzzy=on (or another rule set)")
+    from vsrun.planning.fuzzy import fuzzy_planner_from_config
+
+    return fuzzy_planner_from_config(cfg.fuzzy)
+
+
+def episode_spec(cfg: Any) -> EpisodeSpec:
+    """The one conversion of a composed config to the typed episode the core runs."""
+    if cfg.robot.name not in ROBOTS:
+        raise ConfigError(f"robot.name: unknown robot {cfg.robot.name!r} (valid: {', '.join(ROBOTS)})")
+    params = controller_params(cfg)
+    c = cfg.camera
+    return EpisodeSpec(
+        scene=scene_spec(cfg),
+        q_des=np.array(list(cfg.robot.q_des), dtype=float),
+        q_init=np.array(list(cfg.robot.q_init), dtype=float),
+        features=cfg.features.name,
+        controller=params,
+        estimator=EstimatorSpec(mode=cfg.estimator.mode, depth=cfg.estimator.depth,
+                                z_des=float(cfg.target.depth_des)),
+        planner=planner(cfg, params),
+        sensor=SensorSpec(source=c.source, pixel_noise_std=float(c.pixel_noise_std),
+                          frame_stride=int(cfg.record.decimate) if cfg.record.mode != "off" else 0),
+        model=resolve_model_path(cfg.robot.model) if cfg.robot.name == "lwr4" else DEFAULT_MJCF,
+        duration_s=float(cfg.scenario.duration_s),
+        control_rate_hz=float(cfg.sim.control_rate_hz),
+        ramp_s=float(cfg.task.ramp_s),
+        seed=int(cfg.seed),
+        metrics=MetricSettings(convergence_tol=float(cfg.metrics.convergence_tol),
+                               relaxed_nu2=float(cfg.metrics.relaxed_nu2)),
+    )
+
+
+def compose_spec(preset: str | None = None, overrides: list[str] | tuple[str, ...] = ()) -> EpisodeSpec:
+    """Compose ``conf/`` like the CLI (``preset``: case1, case2 or None), validate, convert to a spec."""
+    from vsrun.app.inspect import compose_config
+
+    return episode_spec(compose_config(preset, list(overrides)))
+
+
 def _check(cond: bool, key: str, msg: str) -> None:
     if not cond:
         raise ConfigError(f"{key}: {msg}")
@@ -218,8 +293,6 @@ def validate(cfg: Any) -> None:
     _check(cfg.target.width > 0.0 and cfg.target.height > 0.0, "target.width/height", "must be positive")
     _check(cfg.task.ramp_s >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg.task.ramp_s}")
     _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
-    from vsrun.sim.obstacles import obstacles_from_config
-
     obstacles_from_config(list(cfg.scenario.obstacles))  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
         _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")

@@ -88,9 +88,9 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     """Run a Hydra job (or sweep) in this process; exit non-zero on bad input or a failed episode."""
     import hydra
 
-    from vsrun.runner import job
-    from vsrun.runner.callbacks import LAST_SWEEP
-    from vsrun.runner.config import register_configs
+    from vsrun.app import job
+    from vsrun.app.callbacks import LAST_SWEEP
+    from vsrun.app.config import register_configs
 
     for o in overrides:
         if o.startswith("-") and o not in ("--info", "--help", "-h"):
@@ -184,7 +184,7 @@ def summarize_cmd(
 
       vsrun summarize outputs/multirun/2026-12-13/10-00-00-000000-case1
     """
-    from vsrun.runner.summarize import format_table, summarize
+    from vsrun.outputs.summarize import format_table, summarize
 
     with _errors(debug):
         table, csv, parquet = summarize(directory)
@@ -203,7 +203,7 @@ def view_cmd(
 
       vsrun view outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
     """
-    from vsrun.runner.view import open_viewer, verify_recording
+    from vsrun.outputs.view import open_viewer, verify_recording
 
     with _errors(debug):
         verify_recording(recording)
@@ -227,7 +227,7 @@ def inspect_cmd(
     """
     import json
 
-    from vsrun.runner.inspect import compose_config, format_inspection, inspect_preset
+    from vsrun.app.inspect import compose_config, format_inspection, inspect_preset
 
     if preset not in PRESETS + ("none",):
         _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)")
@@ -254,7 +254,7 @@ def bench_cmd(
     """
     import json
 
-    from vsrun.runner.bench import format_report, run_bench
+    from vsrun.app.bench import format_report, run_bench
 
     with _errors(debug):
         report = run_bench(list(ctx.args), sweep=sweep)
@@ -279,9 +279,9 @@ def fuzzy_plot_cmd(
     """
     from datetime import datetime
 
+    from vsrun.app.inspect import compose_config
     from vsrun.planning.fuzzy import fuzzy_planner_from_config
     from vsrun.planning.plots import plot_fuzzy
-    from vsrun.runner.inspect import compose_config
 
     if outdir is None:
         outdir = Path("outputs/fuzzy") / datetime.now().strftime("%Y-%m-%d/%H-%M-%S-%f")

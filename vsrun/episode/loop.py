@@ -12,32 +12,27 @@ import io
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from vsrun.control.law import ControlOutput, SafeServoController, TaskInput
+from vsrun.episode.metrics import episode_metrics
+from vsrun.episode.spec import EpisodeSpec
+from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, FeatureError, VsrunError
-from vsrun.planning.base import Planner, PlanningContext
-from vsrun.planning.hold import HoldPlanner
+from vsrun.planning.base import PlanningContext
 from vsrun.planning.reference import FeatureReference
-from vsrun.robot.model import DEFAULT_MJCF, load_robot
-from vsrun.runner.config import controller_params
-from vsrun.runner.metrics import MetricSettings, episode_metrics
-from vsrun.runner.timeseries import SceneInfo, Timeseries
+from vsrun.robot.model import load_robot
 from vsrun.safety.distance import closest_points
-from vsrun.sim.obstacles import obstacles_from_config
-from vsrun.sim.scene import CameraMount, SceneSpec, TargetSpec
 from vsrun.sim.world import World
 from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator
 from vsrun.vision.features import FeatureValue, get_feature_set
 
-__all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "scene_spec", "resolve_model_path", "build_robot",
-           "camera_view", "target_plane"]
+__all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "build_robot", "camera_view", "target_plane"]
 
 PHASES = ("kinematics", "features", "distance", "planner", "controller", "physics", "logging")
 PLANNER_NU2_MIN = 1e-3  # below this ν2 there is no interaction: the planner is idle
@@ -51,39 +46,20 @@ class EpisodeResult:
     phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
     frames: tuple[np.ndarray, list[bytes]] | None = None  # rendered frames (times, JPEG), camera.source=image
 
+    def frame(self):
+        """The time series as a pandas DataFrame, one row per control step (the Parquet file's columns)."""
+        from vsrun.outputs.tables import timeseries_to_frame
 
-def resolve_model_path(model: str) -> Path:
-    """A robot model given in config: a path, or a file name among the shipped assets."""
-    p = Path(model)
-    if p.is_file():
-        return p
-    shipped = DEFAULT_MJCF.parent / p.name
-    if shipped.is_file():
-        return shipped
-    raise ConfigError(f"robot.model: no such model file {model!r}")
+        return timeseries_to_frame(self.timeseries, self.scene)
 
 
-def build_robot(cfg: Any):
-    if cfg.robot.name == "camera":
+def build_robot(spec: EpisodeSpec):
+    """The kinematics of the spec's robot: the arm (Pinocchio, with its camera mount) or the free camera."""
+    if spec.scene.robot == "camera":
         from vsrun.robot.camera_robot import CameraRobot
 
         return CameraRobot()
-    if cfg.robot.name != "lwr4":
-        raise ConfigError(f"robot.name: unknown robot {cfg.robot.name!r} (valid: lwr4, camera)")
-    return load_robot(camera_offset=list(cfg.camera.offset), path=resolve_model_path(cfg.robot.model))
-
-
-def scene_spec(cfg: Any) -> SceneSpec:
-    t, c = cfg.target, cfg.camera
-    return SceneSpec(
-        target=TargetSpec(width=float(t.width), height=float(t.height), center=np.array(t.center, dtype=float),
-                          yaw_deg=float(t.yaw_deg), corners=list(t.corners) or None),
-        camera=CameraMount(offset=np.array(c.offset, dtype=float), fovy_deg=float(c.fovy_deg),
-                           width=int(c.width), height=int(c.height)),
-        obstacles=obstacles_from_config(list(cfg.scenario.obstacles)),
-        physics_dt=float(cfg.sim.physics_dt),
-        robot=cfg.robot.name,
-    )
+    return load_robot(camera_offset=list(spec.scene.camera.offset), path=spec.model)
 
 
 def camera_view(T_wc: np.ndarray, corners_world: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
@@ -104,65 +80,48 @@ def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
 class Episode:
     """Everything one episode needs, built once from the composed config."""
 
-    def __init__(self, cfg: Any) -> None:
-        self.cfg = cfg
-        self.spec = scene_spec(cfg)
-        self.robot = build_robot(cfg)
-        self.world = World(self.spec)
-        self.camera = PinholeCamera.from_fovy(float(cfg.camera.fovy_deg), int(cfg.camera.width),
-                                              int(cfg.camera.height))
+    def __init__(self, spec: EpisodeSpec) -> None:
+        self.spec = spec
+        self.robot = build_robot(spec)
+        self.world = World(spec.scene)
+        mount = spec.scene.camera
+        self.camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
         self.corners = self.world.target_corners_world
-        self.radii = np.array([o.radius for o in self.spec.obstacles], dtype=float)
-        self.q_des = self._joint_vector(cfg.robot.q_des, "robot.q_des")
-        self.q_init = self._joint_vector(cfg.robot.q_init, "robot.q_init")
-        self.feature_set = get_feature_set(cfg.features.name)
+        self.radii = np.array([o.radius for o in spec.scene.obstacles], dtype=float)
+        self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
+        self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
+        self.feature_set = get_feature_set(spec.features)
         self.desired = self.features_at(self.q_des)
-        self.params = controller_params(cfg)
-        self.estimator = InteractionEstimator(self.feature_set, cfg.estimator.mode, cfg.estimator.depth,
-                                              desired=self.desired, z_des=float(cfg.target.depth_des))
+        self.params = spec.controller
+        est = spec.estimator
+        self.estimator = InteractionEstimator(self.feature_set, est.mode, est.depth, desired=self.desired,
+                                              z_des=est.z_des)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
         self.controller = SafeServoController(self.params, n, k, self.partitioned, q_posture=self.q_des,
                                               q_limits=(self.robot.q_min, self.robot.q_max))
-        self.planner = self._planner()
-        self.control_dt = 1.0 / float(cfg.sim.control_rate_hz)
-        self.substeps = round(self.control_dt / float(cfg.sim.physics_dt))
-        self.steps = math.ceil(float(cfg.scenario.duration_s) * float(cfg.sim.control_rate_hz) - 1e-9)
-        self.rng = np.random.default_rng(int(cfg.seed))
-        self.pixel_noise = float(cfg.camera.pixel_noise_std)
-        self.ramp_s = float(cfg.task.ramp_s)
-        self.plane_depth = cfg.estimator.depth == "plane"  # read once: an OmegaConf lookup costs ~17 µs
-        self.from_image = cfg.camera.source == "image"
+        self.planner = spec.planner
+        self.control_dt = 1.0 / spec.control_rate_hz
+        self.substeps = round(self.control_dt / spec.scene.physics_dt)
+        self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
+        self.rng = np.random.default_rng(spec.seed)
+        self.pixel_noise = spec.sensor.pixel_noise_std
+        self.ramp_s = spec.ramp_s
+        self.plane_depth = est.depth == "plane"
+        self.from_image = spec.sensor.source == "image"
         # rendered frames kept for the recording (JPEG), at the decimated rate of its 3-D entities
-        self.frame_stride = int(cfg.record.decimate) if cfg.record.mode != "off" else self.steps + 1
+        self.frame_stride = spec.sensor.frame_stride if spec.sensor.frame_stride > 0 else self.steps + 1
         if self.from_image and self.corners.shape[0] > 4:
             raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
         if q.shape != (self.robot.nq,):
-            raise ConfigError(f"{key}: needs {self.robot.nq} values for robot {self.cfg.robot.name}, got {q.size}")
+            raise ConfigError(f"{key}: needs {self.robot.nq} values for robot {self.spec.scene.robot}, "
+                              f"got {q.size}")
         if np.any(q < self.robot.q_min) or np.any(q > self.robot.q_max):
             raise ConfigError(f"{key}: outside the joint limits")
         return q
-
-    def _planner(self) -> Planner:
-        cfg = self.cfg
-        choice = cfg.planner
-        fuzzy_on = bool(cfg.fuzzy.get("enabled", False))
-        if choice == "auto":
-            choice = "fuzzy" if fuzzy_on else "hold"
-        if choice == "hold":
-            return HoldPlanner()
-        if choice == "gradient":
-            from vsrun.planning.gradient import GradientPlanner
-
-            return GradientPlanner(gamma=self.params.gains.gamma1)
-        if not fuzzy_on:
-            raise ConfigError("planner=fuzzy needs a fuzzy rule set: add fuzzy=on (or another rule set)")
-        from vsrun.planning.fuzzy import fuzzy_planner_from_config
-
-        return fuzzy_planner_from_config(cfg.fuzzy)
 
     def features_at(self, q: np.ndarray) -> FeatureValue:
         """Features of the target seen from configuration ``q`` (true depths)."""
@@ -362,9 +321,7 @@ class Episode:
         metrics = episode_metrics(
             ts, q_min=robot.q_min, q_max=robot.q_max, qd_max=robot.qd_max, q_posture=self.q_des,
             camera_depth=depth[: ts.n],
-            settings=MetricSettings(convergence_tol=float(self.cfg.metrics.convergence_tol),
-                                    relaxed_nu2=float(self.cfg.metrics.relaxed_nu2),
-                                    safety_distance_m=self.params.nu1.rho2),
+            settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
             early_status=early_status, early_reason=early_reason,
         )
         if phases is not None:
@@ -384,8 +341,10 @@ def encode_jpeg(image: np.ndarray, quality: int = 85) -> bytes:
     return buf.getvalue()
 
 
-def run_episode(cfg: Any, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
-    episode = Episode(cfg)
+def run_episode(spec: EpisodeSpec, profile: bool = False,
+                on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
+    """Build the episode of ``spec``, run it, release the simulator; the metrics and the time series."""
+    episode = Episode(spec)
     try:
         return episode.run(profile=profile, on_progress=on_progress)
     finally:

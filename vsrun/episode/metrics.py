@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vsrun.runner.timeseries import Timeseries
+from vsrun.episode.timeseries import Timeseries
 
 __all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
 

@@ -27,10 +27,10 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError
-from vsrun.runner.io import atomic_path
-from vsrun.runner.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
-from vsrun.runner.timeseries import SceneInfo, Timeseries
+from vsrun.outputs.io import atomic_path
+from vsrun.outputs.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 
 __all__ = ["DEFAULT_DECIMATE", "RecordMode", "blueprint", "write_recording"]
 
@@ -63,7 +63,7 @@ def blueprint() -> rrb.Blueprint:
             rrb.Vertical(*plots),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(expanded=True),
+        rrb.TimePanel(state="expanded"),
         collapse_panels=False,
     )
 

@@ -18,7 +18,7 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf, read_write
 
-from vsrun.runner.summarize import failed_rows, format_table, summarize
+from vsrun.outputs.summarize import failed_rows, format_table, summarize
 
 __all__ = ["SummaryCallback", "LAST_SWEEP"]
 
@@ -66,8 +66,8 @@ class SummaryCallback(Callback):
     (joblib and Ray workers share no memory with the parent, so the table is read back from disk)."""
 
     def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        from vsrun.app.config import validate
         from vsrun.errors import VsrunError
-        from vsrun.runner.config import validate
 
         # A single run checks its values before Hydra creates the run directory: a bad value costs one
         # line on stderr and leaves no empty directory (in a sweep the job records it as a failed row).
@@ -96,7 +96,7 @@ class SummaryCallback(Callback):
             return
         out = _select(config, "hydra.runtime.output_dir")
         if out is not None and out.is_dir() and not (out / "metrics.json").exists():
-            from vsrun.runner.io import atomic_write_json
+            from vsrun.outputs.io import atomic_write_json
 
             e = job_return._return_value
             atomic_write_json(out / "metrics.json", {"status": "error", "reason": f"{type(e).__name__}: {e}"})

@@ -15,7 +15,7 @@ import pandas as pd
 import yaml
 
 from vsrun.errors import EpisodeError
-from vsrun.runner.io import atomic_path
+from vsrun.outputs.io import atomic_path
 
 __all__ = ["collect_runs", "summarize", "format_table", "failed_rows", "SUMMARY_COLUMNS", "FAILED_STATUSES"]
 

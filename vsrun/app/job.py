@@ -16,8 +16,8 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import OmegaConf
 
-from vsrun.runner.io import atomic_write_json, atomic_write_text
-from vsrun.runner.progress import progress
+from vsrun.app.progress import progress
+from vsrun.outputs.io import atomic_write_json, atomic_write_text
 
 __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 
@@ -27,9 +27,9 @@ LAST_RESULT: dict[str, Any] = {}
 
 def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     """config.yaml, metrics.json, timeseries.parquet, recording.rrd, figures/*.png; returns timings (s)."""
-    from vsrun.runner.figures import write_figures
-    from vsrun.runner.record import write_recording
-    from vsrun.runner.tables import write_timeseries
+    from vsrun.outputs.figures import write_figures
+    from vsrun.outputs.record import write_recording
+    from vsrun.outputs.tables import write_timeseries
 
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
@@ -51,8 +51,8 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
 
 
 def run_job(cfg: Any) -> dict[str, Any]:
-    from vsrun.runner.config import validate
-    from vsrun.runner.episode import run_episode
+    from vsrun.app.config import episode_spec, validate
+    from vsrun.episode.loop import run_episode
 
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
@@ -63,7 +63,7 @@ def run_job(cfg: Any) -> dict[str, Any]:
         t0 = time.perf_counter()
         label = cfg.experiment_name if not sweeping else f"{cfg.experiment_name} #{hc.job.num}"
         with progress(float(cfg.scenario.duration_s), label) as tick:
-            result = run_episode(cfg, on_progress=tick)
+            result = run_episode(episode_spec(cfg), on_progress=tick)
         wall = time.perf_counter() - t0
         timings = write_outputs(result, cfg, out)
         timings["episode_s"] = wall

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from vsrun.runner.episode import Episode, camera_view, resolve_model_path
+from vsrun.app.config import episode_spec
+from vsrun.episode.loop import Episode, camera_view
+from vsrun.episode.spec import resolve_model_path
 
 __all__ = ["compose_config", "inspect_preset", "format_inspection"]
 
@@ -15,7 +17,7 @@ def compose_config(preset: str | None, overrides: list[str]) -> Any:
     """The composed, validated config of a preset (Hydra's compose API: no run directory is made)."""
     from hydra import compose, initialize_config_module
 
-    from vsrun.runner.config import register_configs, validate
+    from vsrun.app.config import register_configs, validate
 
     register_configs()
     with initialize_config_module("vsrun.conf", version_base="1.3"):
@@ -26,7 +28,7 @@ def compose_config(preset: str | None, overrides: list[str]) -> Any:
 
 def inspect_preset(cfg: Any) -> dict[str, Any]:
     """JSON-ready facts of the configured task at its desired and initial configurations."""
-    ep = Episode(cfg)
+    ep = Episode(episode_spec(cfg))
     try:
         fv = ep.desired
         views = {}

@@ -16,9 +16,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import EpisodeError
-from vsrun.runner.io import atomic_path
-from vsrun.runner.timeseries import SceneInfo, Timeseries
+from vsrun.outputs.io import atomic_path
 
 __all__ = [
     "image_points_px",

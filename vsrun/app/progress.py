@@ -4,7 +4,7 @@ The episode loop does not know about terminals. It takes an optional ``on_progre
 calls it once per control step with the simulated time; :func:`progress` hands out that callable::
 
     with progress(cfg.scenario.duration_s, "case1") as tick:
-        result = run_episode(cfg, on_progress=tick)
+        result = run_episode(spec, on_progress=tick)
 
 When bars are off (see :func:`progress_enabled`) ``tick`` is a no-op and rich is never imported. When
 on, the bar is drawn on stderr (stdout keeps the headline lines scripts parse), it is redrawn at most

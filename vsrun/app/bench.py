@@ -2,7 +2,7 @@
 
 For case 1 and case 2 (headless, ``record=off`` unless the overrides choose a record mode) it reports the
 episode wall time, simulated time, real-time factor, control steps per second, the median cost per control
-step of every phase of :data:`vsrun.runner.episode.PHASES` (µs, from ``Episode.run(profile=True)``), the
+step of every phase of :data:`vsrun.episode.loop.PHASES` (µs, from ``Episode.run(profile=True)``), the
 median of the control step proper (kinematics + features + distance + planner + controller: no physics,
 no logging) and the ratio of the whole episode to bare MuJoCo stepping (``mj_step(model, data, nstep)``
 on the same compiled scene model, the same number of physics steps, timed in the same run).
@@ -34,7 +34,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from vsrun.runner.episode import PHASES, Episode
+from vsrun.app.config import episode_spec
+from vsrun.episode.loop import PHASES, Episode
 
 __all__ = ["CASES", "CONTROL_PHASES", "run_bench", "bench_case", "format_report"]
 
@@ -101,7 +102,7 @@ def _bare_physics_s(ep: Episode, n_steps: int) -> float:
 def _render_cost(ep: Episode, samples: int = RENDER_SAMPLES) -> dict[str, Any]:
     """Median time of ``World.render`` at the configured camera size (first call, which builds the
     renderer, reported apart)."""
-    w, h = int(ep.cfg.camera.width), int(ep.cfg.camera.height)
+    w, h = ep.camera.width, ep.camera.height
     try:
         ep.world.reset(ep.q_init)
         t0 = time.perf_counter()
@@ -123,8 +124,8 @@ def _render_cost(ep: Episode, samples: int = RENDER_SAMPLES) -> dict[str, Any]:
 
 def _recording_cost(result: Any, cfg: Any, episode_s: float) -> dict[str, Any]:
     """Time of writing the Rerun recording and the Parquet table of ``result`` into a temporary directory."""
-    from vsrun.runner.record import write_recording
-    from vsrun.runner.tables import write_timeseries
+    from vsrun.outputs.record import write_recording
+    from vsrun.outputs.tables import write_timeseries
 
     with tempfile.TemporaryDirectory(prefix="vsrun-bench-") as tmp:
         t0 = time.perf_counter()
@@ -144,7 +145,7 @@ def _recording_cost(result: Any, cfg: Any, episode_s: float) -> dict[str, Any]:
 
 def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
     """Everything measured for one composed config (see the module docstring)."""
-    ep = Episode(cfg)
+    ep = Episode(episode_spec(cfg))
     try:
         walls, bares, phase_runs = [], [], []
         result = ep.run(profile=True)  # warm-up (first-call costs), also profiled
@@ -201,7 +202,7 @@ def _vsrun_command() -> list[str]:
     found = shutil.which("vsrun")
     if found:
         return [found]
-    return [sys.executable, "-c", "import sys; from vsrun.cli import main; sys.argv[0] = 'vsrun'; main()"]
+    return [sys.executable, "-c", "import sys; from vsrun.app.cli import main; sys.argv[0] = 'vsrun'; main()"]
 
 
 _SWEEP_OWN_KEYS = ("record", "record.mode", "record.figures", "scenario.duration_s", "gains.gamma1", "gains.gamma2",
@@ -237,16 +238,16 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
 
 def bench_memory(cfg_overrides: list[str], episodes: int = MEMORY_EPISODES) -> dict[str, Any]:
     """RSS of this process before and after ``episodes`` episodes built and run in a loop (case 1)."""
-    from vsrun.runner.episode import run_episode
-    from vsrun.runner.inspect import compose_config
+    from vsrun.app.inspect import compose_config
+    from vsrun.episode.loop import run_episode
 
     cfg = compose_config("case1", cfg_overrides)
-    run_episode(cfg)  # first-episode allocations (caches, imports) are not growth
+    run_episode(episode_spec(cfg))  # first-episode allocations (caches, imports) are not growth
     gc.collect()
     before = _rss_mb()
     t0 = time.perf_counter()
     for _ in range(episodes):
-        run_episode(cfg)
+        run_episode(episode_spec(cfg))
     wall = time.perf_counter() - t0
     gc.collect()
     after = _rss_mb()
@@ -260,7 +261,7 @@ def bench_memory(cfg_overrides: list[str], episodes: int = MEMORY_EPISODES) -> d
 def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
     """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
     and, with ``sweep``, ``sweep`` and ``memory``."""
-    from vsrun.runner.inspect import compose_config
+    from vsrun.app.inspect import compose_config
 
     overrides = list(overrides)
     composed = overrides if _user_sets_record(overrides) else ["record=off", *overrides]
