@@ -3,21 +3,33 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from vsrun.control.law import (
-    NEGLIGIBLE_NU,
-    ControllerParams,
-    Gains,
-    SafeServoController,
-    TaskInput,
-    negligible_beyond,
-    null_space_projector,
-)
+from vsrun.control.controllers import controller_names
+from vsrun.control.controllers.base import ControllerContext, make_controller
+from vsrun.control.params import NEGLIGIBLE_NU, ControllerParams, Gains, negligible_beyond
 from vsrun.control.pinv import DampedPinv
+from vsrun.control.solvers.blended import null_space_projector
+from vsrun.control.state import StepState
 from vsrun.errors import ConfigError
 from vsrun.safety.proximity import ProximityParams, nu
 from vsrun.safety.repulsion import RepulsionParams
+from vsrun.vision.camera import PinholeCamera
 
 NQ, N, K = 7, 6, 3
+
+
+class FixedRobot:
+    """One capsule whose closest-point Jacobian is a given matrix (the laws only read J_P through it)."""
+
+    capsule_radii = np.array([0.05])
+    capsule_link = np.array([1])
+    nq = NQ
+
+    def __init__(self, J_P):
+        self.J_P = J_P
+
+    def point_jacobian(self, k, p, out=None):
+        out[:] = self.J_P
+        return out
 
 
 def make_input(rng, distance):
@@ -25,19 +37,46 @@ def make_input(rng, distance):
     s_des = rng.normal(size=N)
     L = rng.normal(size=(N, 6))
     D = rng.normal(size=3)
-    return TaskInput(
-        s=s, s_des=s_des, s_des_dot=np.zeros(N), s1=s[:K], s1_des=s_des[:K], s1_des_dot=np.zeros(K),
-        L_hat=L, L1_hat=L[:K], J=rng.normal(size=(6, NQ)), q=rng.normal(size=NQ),
-        distances=np.array([distance]), D=(D / np.linalg.norm(D))[None], J_P=rng.normal(size=(1, 3, NQ)),
-        obstacle_velocity=np.zeros((1, 3)),
-    )
+    x = StepState(FixedRobot(rng.normal(size=(3, NQ))), 1, 0.01)
+    x.s, x.s_des, x.s_des_dot = s, s_des, np.zeros(N)
+    x.s1, x.s1_des, x.s1_des_dot = s[:K], s_des[:K], np.zeros(K)
+    x.L_hat, x.L1_hat = L, L[:K]
+    x.J[:] = rng.normal(size=(6, NQ))
+    x.q[:] = rng.normal(size=NQ)
+    x.distances[:] = distance
+    x.D[0] = D / np.linalg.norm(D)
+    return x
+
+
+def controller(params, partitioned=True, q_posture=None, q_limits=None):
+    lo, hi = q_limits if q_limits is not None else (np.full(NQ, -10.0), np.full(NQ, 10.0))
+    return make_controller(params, ControllerContext(
+        n_features=N, n_kept=K, partitioned=partitioned,
+        q_posture=np.zeros(NQ) if q_posture is None else q_posture, q_min=lo, q_max=hi, qd_max=np.full(NQ, 2.0),
+        dt=0.01, camera=PinholeCamera.from_fovy(45.0, 640, 480)))
+
+
+def compute(ctl, x):
+    ctl.prepare(x)
+    return ctl.compute(x)
+
+
+class Law:
+    """A controller built from the registry, called as the episode does (prepare, then compute)."""
+
+    def __init__(self, params, n, k, partitioned, q_posture=None, q_limits=None):
+        self.ctl = controller(params, partitioned, q_posture, q_limits)
+
+    def compute(self, x):
+        return compute(self.ctl, x)
+
+
 
 
 def literal_eq24(x, params):
-    """Eq. (24) exactly as printed, with plain pseudo-inverses."""
-    ctl = SafeServoController(params, N, K, partitioned=True)
-    out = ctl.compute(x)
-    nu2 = out.nu2
+    """Eq. (24) exactly as printed, with plain pseudo-inverses, and ν of eq. (20) computed here."""
+    d = float(x.distances[0])
+    nu1, nu2 = nu(d, params.nu1), nu(d, params.nu2)
     g = params.gains
     A = x.L_hat @ x.J
     A1, A2 = x.L1_hat @ x.J, x.L_hat[K:] @ x.J
@@ -46,9 +85,8 @@ def literal_eq24(x, params):
     A1p = np.linalg.pinv(A1)
     rhs = np.concatenate([s1c, (1 - nu2) * s2c + nu2 * A2 @ A1p @ s1c])
     Nproj = np.eye(NQ) - A1p @ A1
-    n1 = out.nu1
-    V = n1 * params.repulsion.v_max * x.D[0]
-    return np.linalg.pinv(A) @ rhs + nu2 * Nproj @ (x.J_P[0].T @ V), out
+    V = nu1 * params.repulsion.v_max * x.D[0]
+    return np.linalg.pinv(A) @ rhs + nu2 * Nproj @ (x.robot.J_P.T @ V)
 
 
 @settings(max_examples=40)
@@ -59,7 +97,8 @@ def test_blend_equals_literal_eq24(seed, distance):
     for A in (x.L_hat @ x.J, x.L1_hat @ x.J):  # away from the damped region, where eq. (24) is exact
         assume(np.linalg.svd(A, compute_uv=False).min() > 0.1)
     params = ControllerParams(gains=Gains(2.0, 4.0))
-    expected, out = literal_eq24(x, params)
+    expected = literal_eq24(x, params)
+    out = Law(params, N, K, True).compute(x)
     np.testing.assert_allclose(out.qd, expected, rtol=1e-7, atol=1e-9)
 
 
@@ -67,17 +106,17 @@ def test_reduces_to_eq27_far_and_eq28_near():
     rng = np.random.default_rng(3)
     params = ControllerParams()
     far = make_input(rng, 10.0)
-    out = SafeServoController(params, N, K, True).compute(far)
+    out = Law(params, N, K, True).compute(far)
     A = far.L_hat @ far.J
     eq27 = np.linalg.pinv(A) @ (3.0 * (far.s_des - far.s))
     assert out.nu2 < 1e-12
     np.testing.assert_allclose(out.qd, eq27, atol=1e-9)
 
     near = make_input(rng, -1.0)  # penetration: ν1 = ν2 = 1 to machine precision
-    out = SafeServoController(params, N, K, True).compute(near)
+    out = Law(params, N, K, True).compute(near)
     A1 = near.L1_hat @ near.J
     A1p = np.linalg.pinv(A1)
-    q_rep = near.J_P[0].T @ (out.nu1 * 5.0 * near.D[0])
+    q_rep = near.robot.J_P.T @ (nu(-1.0, params.nu1) * 5.0 * near.D[0])
     eq28 = A1p @ (3.0 * (near.s1_des - near.s1)) + (np.eye(NQ) - A1p @ A1) @ q_rep
     assert out.nu2 == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(out.qd, eq28, atol=1e-8)
@@ -97,7 +136,7 @@ def test_kept_task_unaffected_by_repulsion_when_relaxed():
     rng = np.random.default_rng(5)
     x = make_input(rng, -1.0)
     x.s1_des[:] = x.s1  # no kept error: the kept task must see no motion at all
-    out = SafeServoController(ControllerParams(), N, K, True).compute(x)
+    out = Law(ControllerParams(), N, K, True).compute(x)
     np.testing.assert_allclose((x.L1_hat @ x.J) @ out.qd, 0.0, atol=1e-9)
     assert np.linalg.norm(out.qd) > 1e-3
 
@@ -107,12 +146,12 @@ def test_baselines():
     x = make_input(rng, 0.0)
     A = x.L_hat @ x.J
     ibvs = np.linalg.pinv(A) @ (3.0 * (x.s_des - x.s))
-    out = SafeServoController(ControllerParams(kind="ibvs"), N, K, True).compute(x)
+    out = Law(ControllerParams(kind="ibvs"), N, K, True).compute(x)
     np.testing.assert_allclose(out.qd, ibvs, atol=1e-9)
-    out = SafeServoController(ControllerParams(kind="additive"), N, K, True).compute(x)
-    q_rep = x.J_P[0].T @ (out.nu1 * 5.0 * x.D[0])
+    out = Law(ControllerParams(kind="additive"), N, K, True).compute(x)
+    q_rep = x.robot.J_P.T @ (nu(0.0, ControllerParams().nu1) * 5.0 * x.D[0])
     np.testing.assert_allclose(out.qd, ibvs + q_rep, atol=1e-9)
-    ctl = SafeServoController(ControllerParams(kind="abandon"), N, K, True)
+    ctl = Law(ControllerParams(kind="abandon"), N, K, True)
     out = ctl.compute(x)
     assert not out.visual_task_active
     np.testing.assert_allclose(out.qd, q_rep, atol=1e-9)
@@ -127,7 +166,7 @@ def test_posture_term_stays_in_null_space_of_visual_task():
     x = make_input(rng, 10.0)
     x.s_des[:] = x.s
     params = ControllerParams(posture_gain=1.0)
-    out = SafeServoController(params, N, K, True, q_posture=np.zeros(NQ)).compute(x)
+    out = Law(params, N, K, True, q_posture=np.zeros(NQ)).compute(x)
     assert np.linalg.norm(out.qd) > 1e-3
     np.testing.assert_allclose((x.L_hat @ x.J) @ out.qd, 0.0, atol=1e-9)
 
@@ -135,7 +174,7 @@ def test_posture_term_stays_in_null_space_of_visual_task():
 def test_points_set_uses_gamma2_on_full_task():
     rng = np.random.default_rng(2)
     x = make_input(rng, 10.0)
-    out = SafeServoController(ControllerParams(gains=Gains(1.0, 2.0)), N, K, partitioned=False).compute(x)
+    out = Law(ControllerParams(gains=Gains(1.0, 2.0)), N, K, partitioned=False).compute(x)
     A = x.L_hat @ x.J
     np.testing.assert_allclose(out.qd, np.linalg.pinv(A) @ (2.0 * (x.s_des - x.s)), atol=1e-9)
 
@@ -158,29 +197,30 @@ def test_nu2_default_is_wider_than_nu1():
 
 
 def test_anticipation_shortens_distance_of_approaching_obstacles_only():
-    ctl = SafeServoController(ControllerParams(anticipation_s=0.5), N, K, True)
-    d = np.array([0.3, 0.3])
-    D = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
-    v = np.array([[0.4, 0.0, 0.0], [-0.4, 0.0, 0.0]])  # first closes in, second moves away
-    np.testing.assert_allclose(ctl.effective_distances(d, D, v), [0.1, 0.3])
-    plain = SafeServoController(ControllerParams(), N, K, True)
-    assert ctl.relaxation(ctl.effective_distances(d, D, v)) > plain.relaxation(plain.effective_distances(d, D, v))
-    assert plain.relaxation(plain.effective_distances(np.array([]), D[:0], v[:0])) == 0.0
+    ctl = controller(ControllerParams(anticipation_s=0.5))
+    x = StepState(FixedRobot(np.zeros((3, NQ))), 2, 0.01)
+    x.distances[:] = 0.3
+    x.D[:] = [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    x.obstacle_velocity[:] = [[0.4, 0.0, 0.0], [-0.4, 0.0, 0.0]]  # first closes in, second moves away
+    np.testing.assert_allclose(ctl.effective_distances(x), [0.1, 0.3])
+    assert ctl.prepare(x).nu2 == pytest.approx(nu(0.1, ControllerParams().nu2))
+    assert controller(ControllerParams()).prepare(x).nu2 == pytest.approx(nu(0.3, ControllerParams().nu2))
+    assert controller(ControllerParams()).prepare(StepState(FixedRobot(np.zeros((3, NQ))), 0, 0.01)).nu2 == 0.0
     with pytest.raises(ConfigError, match="anticipation_s"):
         ControllerParams(anticipation_s=-1.0)
 
 
 def test_joint_limit_avoidance_pushes_away_inside_the_band_only():
     lo, hi = -np.ones(NQ), np.ones(NQ)
-    ctl = SafeServoController(ControllerParams(joint_limit_gain=2.0, joint_limit_band=0.2), N, K, True,
-                              q_limits=(lo, hi))
-    q = np.zeros(NQ)
-    q[0], q[1], q[2] = -0.9, 0.95, 0.5  # 0.1 above the lower limit, 0.05 below the upper one, far
-    v = ctl.joint_limit_velocity(q)
+    ctl = controller(ControllerParams(joint_limit_gain=2.0, joint_limit_band=0.2), q_limits=(lo, hi))
+    x = make_input(np.random.default_rng(0), 1.0)
+    x.q[:] = 0.0
+    x.q[0], x.q[1], x.q[2] = -0.9, 0.95, 0.5  # 0.1 above the lower limit, 0.05 below the upper one, far
+    v = ctl.joint_limit_term(x)
     np.testing.assert_allclose(v[:3], [1.0, -1.5, 0.0])
     assert not v[3:].any()
-    off = SafeServoController(ControllerParams(), N, K, True, q_limits=(lo, hi))
-    assert not off.joint_limit_velocity(q).any()
+    off = controller(ControllerParams(), q_limits=(lo, hi))
+    assert not off.joint_limit_term(x).any()
 
 
 @pytest.mark.parametrize("distance", [10.0, -1.0])
@@ -192,7 +232,7 @@ def test_joint_limit_avoidance_never_disturbs_the_active_task(distance):
     x.q[0] = 0.95
     params = ControllerParams(joint_limit_gain=1.0, joint_limit_band=0.2, repulsion=RepulsionParams(v_max=0.0))
     lo, hi = -np.ones(NQ), np.ones(NQ)
-    out = SafeServoController(params, N, K, True, q_limits=(lo, hi)).compute(x)
+    out = Law(params, N, K, True, q_limits=(lo, hi)).compute(x)
     assert np.linalg.norm(out.qd) > 1e-3 and out.qd[0] < 0.0  # moves joint 1 away from its upper limit
     task = x.L_hat @ x.J if distance > 1.0 else x.L1_hat @ x.J  # full task far, kept task when relaxed
     np.testing.assert_allclose(task @ out.qd, 0.0, atol=1e-9)
@@ -203,13 +243,13 @@ def test_fov_guard_brings_the_full_task_back_near_the_border():
     x = make_input(rng, -1.0)  # obstacle on the robot: ν2 = 1
     guarded = ControllerParams(fov_guard_px=40.0)
     x.fov_margin_px = 10.0
-    assert SafeServoController(guarded, N, K, True).compute(x).nu2 == pytest.approx(0.25)
+    assert Law(guarded, N, K, True).compute(x).nu2 == pytest.approx(0.25)
     x.fov_margin_px = 0.0  # at the border: the full task of eq. (27) (plus nothing relaxed)
-    out = SafeServoController(guarded, N, K, True).compute(x)
+    out = Law(guarded, N, K, True).compute(x)
     A = x.L_hat @ x.J
     np.testing.assert_allclose(out.qd, np.linalg.pinv(A) @ (3.0 * (x.s_des - x.s)), atol=1e-9)
     x.fov_margin_px = 100.0
-    assert SafeServoController(guarded, N, K, True).compute(x).nu2 == pytest.approx(1.0)
+    assert Law(guarded, N, K, True).compute(x).nu2 == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("p", [ProximityParams(), ProximityParams(0.35, 0.1, 3.0), ProximityParams(form="printed")])
@@ -221,7 +261,12 @@ def test_negligible_beyond_is_where_nu_drops_below_the_threshold(p):
 
 
 def test_far_obstacles_are_not_repelled_and_ibvs_repels_none():
-    ctl = SafeServoController(ControllerParams(), N, K, True)
     reach = negligible_beyond(ControllerParams().nu1)
-    np.testing.assert_array_equal(ctl.repels(np.array([0.0, reach - 1e-6, reach, 10.0])), [True, True, False, False])
-    assert not SafeServoController(ControllerParams(kind="ibvs"), N, K, True).repels(np.zeros(2)).any()
+    x = StepState(FixedRobot(np.zeros((3, NQ))), 4, 0.01)
+    x.distances[:] = [0.0, reach - 1e-6, reach, 10.0]
+    np.testing.assert_array_equal(controller(ControllerParams()).prepare(x).repels, [True, True, False, False])
+    assert not controller(ControllerParams(kind="ibvs")).prepare(x).repels.any()
+
+
+def test_every_controller_is_registered():
+    assert {"paper", "ibvs", "abandon", "additive", "safe", "qp", "evade"} <= set(controller_names())

@@ -12,3 +12,4 @@ anticipation_s: 0.4
 pivot: true
 posture_gain: 1.0
 joint_limit_gain: 2.0
+kind: safe

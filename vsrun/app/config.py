@@ -7,13 +7,15 @@ adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) an
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 from hydra.core.config_store import ConfigStore
 
-from vsrun.control.law import CONTROLLER_KINDS, ControllerParams, Gains
+from vsrun.control.controllers import controller_names
+from vsrun.control.barriers import BarrierParams
+from vsrun.control.params import ControllerParams, Gains, QpWeights
 from vsrun.control.pinv import DampedPinv
 from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
@@ -47,6 +49,33 @@ class ProximityConfig:
 
 
 @dataclass
+class BarriersConfig:
+    """vsrun.control.barriers.BarrierParams (qp, evade, safe)."""
+
+    detect_m: float = 0.3
+    margin_m: float = 0.01
+    gamma: float = 10.0
+    env_detect_m: float = 0.15
+    env_margin_m: float = 0.005
+    env_gamma: float = 10.0
+    fov_detect_px: float = 120.0
+    fov_margin_px: float = 10.0
+    fov_gamma: float = 5.0
+    joint_margin_rad: float = 0.02
+    joint_gamma: float = 10.0
+
+
+@dataclass
+class QpConfig:
+    """vsrun.control.params.QpWeights (qp)."""
+
+    kept: float = 10.0
+    posture: float = 1e-3
+    damping: float = 1e-4
+    fov: float = 1e4
+
+
+@dataclass
 class ControllerConfig:
     kind: str = "paper"
     nu1: ProximityConfig = field(default_factory=ProximityConfig)
@@ -61,6 +90,8 @@ class ControllerConfig:
     fov_guard_px: float = 0.0
     pinv_eps: float = 0.005
     pinv_lambda_max: float = 0.05
+    barriers: BarriersConfig = field(default_factory=BarriersConfig)
+    qp: QpConfig = field(default_factory=QpConfig)
 
 
 @dataclass
@@ -182,8 +213,8 @@ def _proximity(cfg: Any, key: str) -> ProximityParams:
 def controller_params(cfg: Any) -> ControllerParams:
     """ControllerParams from the composed config (``controller`` and ``gains`` nodes)."""
     c = cfg.controller
-    if c.kind not in CONTROLLER_KINDS:
-        raise ConfigError(f"controller.kind: unknown controller {c.kind!r} (valid: {', '.join(CONTROLLER_KINDS)})")
+    if c.kind not in controller_names():
+        raise ConfigError(f"controller.kind: unknown controller {c.kind!r} (valid: {', '.join(controller_names())})")
     gains = Gains(gamma1=float(cfg.gains.gamma1), gamma2=float(cfg.gains.gamma2))
     return ControllerParams(
         kind=c.kind, gains=gains, nu1=_proximity(c.nu1, "controller.nu1"), nu2=_proximity(c.nu2, "controller.nu2"),
@@ -192,6 +223,8 @@ def controller_params(cfg: Any) -> ControllerParams:
         anticipation_s=float(c.anticipation_s), joint_limit_gain=float(c.joint_limit_gain),
         joint_limit_band=float(c.joint_limit_band), fov_guard_px=float(c.fov_guard_px),
         pinv=DampedPinv(eps=float(c.pinv_eps), lambda_max=float(c.pinv_lambda_max)),
+        barriers=BarrierParams(**{f.name: float(c.barriers[f.name]) for f in fields(BarrierParams)}),
+        qp=QpWeights(**{f.name: float(c.qp[f.name]) for f in fields(QpWeights)}),
     )
 
 

@@ -17,15 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from vsrun.control.law import ControlOutput, SafeServoController, TaskInput
+from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
+from vsrun.control.state import StepState
 from vsrun.episode.metrics import episode_metrics
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, FeatureError, VsrunError
-from vsrun.planning.base import PlanningContext
+from vsrun.planning.base import Planner, PlanningContext
 from vsrun.planning.reference import FeatureReference
 from vsrun.robot.model import load_robot
-from vsrun.safety.distance import closest_points
+from vsrun.safety.environment import environment_boxes
 from vsrun.sim.world import World
 from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.detect import detect_markers
@@ -77,6 +78,46 @@ def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
     return n_c / d
 
 
+class DesiredFeatures:
+    """The desired features of every step (eq. 25): the nominal references, and during interaction the
+    kept partition from the planner; after it, the kept values converge back to the nominal reference
+    exponentially (gain γ1) from wherever the planner left them. Writes them into the step state."""
+
+    def __init__(self, full: FeatureReference, kept: FeatureReference, gamma1: float, dt: float,
+                 partitioned: bool) -> None:
+        self.full, self.kept, self.gamma1, self.dt, self.partitioned = full, kept, gamma1, dt, partitioned
+        n, k = full.goal.shape[0], kept.goal.shape[0]
+        self.s_des, self.s_des_dot = np.empty(n), np.empty(n)
+        self.s1_nom, self.s1_nom_dot = np.empty(k), np.empty(k)
+        kept.at(0.0, self.s1_nom, self.s1_nom_dot)
+        self.s1_des = self.s1_nom.copy()
+        self.s1_des_dot = np.zeros(k)
+        self.planning = False
+
+    def update(self, state: StepState, planner: Planner,
+               context: Callable[[np.ndarray], PlanningContext] | None) -> None:
+        """Advance to ``state.t``; ``context`` (given while interacting) builds the planner's input."""
+        self.full.at(state.t, self.s_des, self.s_des_dot)
+        self.kept.at(state.t, self.s1_nom, self.s1_nom_dot)
+        if context is not None:
+            if not self.planning:
+                planner.reset(self.s1_des)
+                self.planning = True
+            plan = planner.update(context(self.s1_des))
+            self.s1_des_dot = plan.s1_des_dot
+            self.s1_des = plan.s1_des
+        else:
+            self.planning = False
+            self.s1_des_dot = self.s1_nom_dot - self.gamma1 * (self.s1_des - self.s1_nom)
+            self.s1_des = self.s1_des + self.s1_des_dot * self.dt
+        if self.partitioned:
+            k = self.s1_des.shape[0]
+            self.s_des[:k] = self.s1_des
+            self.s_des_dot[:k] = self.s1_des_dot
+        state.s_des, state.s_des_dot = self.s_des, self.s_des_dot
+        state.s1_des, state.s1_des_dot = self.s1_des, self.s1_des_dot
+
+
 class Episode:
     """Everything one episode needs, built once from the composed config."""
 
@@ -98,10 +139,13 @@ class Episode:
                                               z_des=est.z_des)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
-        self.controller = SafeServoController(self.params, n, k, self.partitioned, q_posture=self.q_des,
-                                              q_limits=(self.robot.q_min, self.robot.q_max))
         self.planner = spec.planner
         self.control_dt = 1.0 / spec.control_rate_hz
+        self.controller = make_controller(self.params, ControllerContext(
+            n_features=n, n_kept=k, partitioned=self.partitioned, q_posture=self.q_des, q_min=self.robot.q_min,
+            q_max=self.robot.q_max, qd_max=self.robot.qd_max, dt=self.control_dt, camera=self.camera,
+            boxes=environment_boxes(self.world.model), n_obstacles=self.radii.shape[0],
+            n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
         self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
         self.rng = np.random.default_rng(spec.seed)
@@ -144,162 +188,79 @@ class Episode:
         robot, world, camera, ctl = self.robot, self.world, self.camera, self.controller
         steps, nq, M = self.steps, robot.nq, self.radii.shape[0]
         s_des_nominal = self.desired.s
-        s1_des_nominal = self.desired.s1
-        n, k = s_des_nominal.shape[0], s1_des_nominal.shape[0]
+        n, k = s_des_nominal.shape[0], self.desired.s1.shape[0]
         ts = Timeseries.allocate(steps, nq, n, self.corners.shape[0], M, len(robot.capsule_radii))
         depth = np.zeros(steps)
         phases = np.zeros((steps, len(PHASES))) if profile else None
         clock = time.perf_counter
 
         start = self.features_at(self.q_init)
-        ref_full = FeatureReference(start.s, s_des_nominal, self.ramp_s)
-        ref_kept = FeatureReference(start.s1, s1_des_nominal, self.ramp_s)
+        desired = DesiredFeatures(FeatureReference(start.s, s_des_nominal, self.ramp_s),
+                                  FeatureReference(start.s1, self.desired.s1, self.ramp_s),
+                                  self.params.gains.gamma1, self.control_dt, self.partitioned)
         world.reset(self.q_init)
         ctl.reset()
-        s_des, s_des_dot = np.empty(n), np.empty(n)
-        s1_nom, s1_nom_dot = np.empty(k), np.empty(k)
-        ref_kept.at(0.0, s1_nom, s1_nom_dot)
-        s1_des = s1_nom.copy()
-        s1_des_dot = np.zeros(k)
-        J = np.zeros((6, nq))
-        distances, D = np.full(M, np.inf), np.zeros((M, 3))
-        J_P, v_obs = np.zeros((M, 3, nq)), np.zeros((M, 3))
+        state = StepState(robot, M, self.control_dt)
+        v_obs = np.zeros((M, 3))
         prev_O: np.ndarray | None = None
-        planning = False
-        gamma1 = self.params.gains.gamma1
-        use_planner = self.params.kind == "paper"
-        early_status, early_reason = None, ""
+        early_status, early_reason, contact = None, "", None
         frame_times: list[float] = []
         frames: list[bytes] = []
 
         for step in range(steps):
             t0 = clock()
-            q = world.q
-            robot.update(q)
+            state.update_kinematics(world.time, world.q)
             T_wc = robot.camera_pose()
-            robot.camera_jacobian(out=J)
             t1 = clock()
 
-            xy, Z = camera_view(T_wc, self.corners, camera)
-            if self.from_image:
-                # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
-                # the range sensor (the analytic ones).
-                try:
-                    image = world.render()
-                    if step % self.frame_stride == 0:
-                        frame_times.append(world.time)
-                        frames.append(encode_jpeg(image))
-                    xy = camera.to_normalized(detect_markers(image, len(xy)))
-                except FeatureError as e:
-                    early_status, early_reason = "lost_features", f"t = {world.time:.3f} s: {e}"
-            if self.pixel_noise > 0.0:
-                xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
-            margin = camera.fov_margin_px(xy)
+            xy, Z, margin, lost = self.observe(T_wc, step, frame_times, frames)
             mean_depth = Z.sum() / Z.shape[0]
-            if (Z <= 0.0).any() or margin < 0.0:
-                early_status = "lost_features"
-                early_reason = f"a target corner left the field of view at t = {world.time:.3f} s"
+            state.xy, state.Z, state.fov_margin_px = xy, Z, margin
             try:
+                if margin == -np.inf:
+                    raise FeatureError("the target is behind the camera")
                 fv = self.feature_set.evaluate(points=xy, depths=Z)
                 plane = target_plane(T_wc, self.corners) if self.plane_depth else None
-                L_hat, L1_hat = self.estimator.estimate(fv, xy, Z, plane)
+                state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
+                state.s, state.s1 = fv.s, fv.s1
             except FeatureError as e:
-                early_status, early_reason = "lost_features", f"features undefined at t = {world.time:.3f} s: {e}"
-                fv = None
+                lost = f"features undefined at t = {world.time:.3f} s: {e}"
+                state.s = state.s1 = None
+            if lost and ctl.needs_features and early_status is None:
+                early_status, early_reason = "lost_features", lost
             t2 = clock()
 
             O = world.obstacle_centers()
-            prox = closest_points(robot, O, self.radii, jacobians=False)
-            for i, p in enumerate(prox):
-                distances[i], D[i] = p.distance, p.D
             if prev_O is not None:  # obstacle motion from the time variation of its position (V̇_rep)
                 np.subtract(O, prev_O, out=v_obs)
                 v_obs /= self.control_dt
             prev_O = O
-            closest = int(distances.argmin()) if M else -1
-            d_eff = ctl.effective_distances(distances, D, v_obs)
-            nu2 = ctl.relaxation(d_eff)
-            interacting = fv is not None and use_planner and nu2 > PLANNER_NU2_MIN
-            # J_P (eq. 22) only where it is read: the obstacles the controller repels, the planner's closest
-            need_J_P = ctl.repels(d_eff)
-            if interacting:
-                need_J_P[closest] = True
-            for i in need_J_P.nonzero()[0].tolist():
-                robot.point_jacobian(prox[i].capsule, prox[i].P, out=J_P[i])
+            state.update_obstacles(O, self.radii, v_obs)
+            interaction = ctl.prepare(state)
             t3 = clock()
 
-            now = world.time
-            ref_full.at(now, s_des, s_des_dot)
-            ref_kept.at(now, s1_nom, s1_nom_dot)
-            if interacting:
-                if not planning:
-                    self.planner.reset(s1_des)
-                    planning = True
-                p = prox[closest]
-                ctx = PlanningContext(
-                    t=now, dt=self.control_dt, nu2=nu2, s1=fv.s1, s1_des=s1_des,
-                    variance_index=tuple(self.feature_set.variance_index), distance=p.distance, P=p.P,
-                    O=p.O, D=p.D, obstacle_velocity=v_obs[closest], link=p.link,
-                    link_direction=robot.link_direction(p.capsule), joint_axis=robot.joint_axis(p.capsule),
-                    q=q, camera_depth=mean_depth, fov_margin_px=margin, L1J=L1_hat @ J, J_P=J_P[closest],
-                )
-                plan = self.planner.update(ctx)
-                s1_des_dot = plan.s1_des_dot
-                s1_des = plan.s1_des
-            else:
-                # No interaction: the kept desired values follow the nominal reference, converging back
-                # to it exponentially from wherever a planner left them.
-                planning = False
-                s1_des_dot = s1_nom_dot - gamma1 * (s1_des - s1_nom)
-                s1_des = s1_des + s1_des_dot * self.control_dt
-            if self.partitioned:
-                s_des[:k] = s1_des
-                s_des_dot[:k] = s1_des_dot
+            planning = (state.features_valid and ctl.uses_planner and interaction.nu2 > PLANNER_NU2_MIN)
+            desired.update(state, self.planner,
+                           (lambda s1_des: self.planning_context(state, mean_depth, s1_des)) if planning else None)
             t4 = clock()
 
-            if fv is not None:
-                x = TaskInput(s=fv.s, s_des=s_des, s_des_dot=s_des_dot,
-                              s1=fv.s1, s1_des=s1_des, s1_des_dot=s1_des_dot, L_hat=L_hat, L1_hat=L1_hat, J=J,
-                              q=q, distances=distances, D=D, J_P=J_P, obstacle_velocity=v_obs,
-                              fov_margin_px=margin)
-                out = ctl.compute(x)
+            if state.features_valid or not ctl.needs_features:
+                out = ctl.compute(state)
             else:
-                out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=nu2, visual_task_active=False)
+                out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
             t5 = clock()
 
-            # log the state this command was computed from
-            ts.t[step] = world.time
-            ts.q[step] = q
-            ts.qd[step] = out.qd
-            if fv is not None:
-                ts.s[step] = fv.s
-                e = fv.s - s_des_nominal
-                ts.feature_error[step] = math.sqrt(e @ e)
-            else:
-                ts.s[step] = np.nan
-                ts.feature_error[step] = np.nan
-            ts.s_des[step] = s_des
-            ts.nu1[step] = out.nu1
-            ts.nu2[step] = out.nu2
-            if M:
-                ts.distance[step] = distances[closest]
-                ts.control_link[step] = prox[closest].link
-                ts.control_point[step] = prox[closest].P
-                ts.obstacle_pos[step] = O
-            ts.image_points[step] = xy
-            ts.fov_margin_px[step] = margin
-            ts.camera_pose[step] = T_wc
-            robot.capsules(out=ts.capsules[step])
+            self.log(ts, step, state, out, s_des_nominal)
             depth[step] = mean_depth
-            ts.n = step + 1
             t6 = clock()
 
             if early_status is None:
-                if M and distances[closest] < 0.0:
+                if M and ts.distance[step] < 0.0:
                     early_status = "collision"
-                    early_reason = (f"robot link {prox[closest].link} touched obstacle {closest} "
-                                    f"at t = {world.time:.3f} s")
-                elif not np.isfinite(out.qd).all() or (fv is not None and ts.feature_error[step] > 1e3):
+                    early_reason = (f"robot link {ts.control_link[step]} touched obstacle "
+                                    f"{int(state.distances.argmin())} at t = {world.time:.3f} s")
+                elif not np.isfinite(out.qd).all() or (ctl.needs_features and state.features_valid
+                                                       and ts.feature_error[step] > 1e3):
                     early_status = "diverged"
                     early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
             if early_status is not None:
@@ -310,7 +271,9 @@ class Episode:
                 early_status, early_reason = "diverged", str(e)
                 break
             if world.n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
-                touching = ", ".join(f"{a}/{b}" for a, b in world.contacts())
+                pairs = world.contacts()
+                contact = environment_of(pairs)
+                touching = ", ".join(f"{a}/{b}" for a, b in pairs)
                 early_status, early_reason = "collision", f"contact {touching} at t = {world.time:.3f} s"
             t7 = clock()
             if on_progress is not None:
@@ -322,15 +285,100 @@ class Episode:
             ts, q_min=robot.q_min, q_max=robot.q_max, qd_max=robot.qd_max, q_posture=self.q_des,
             camera_depth=depth[: ts.n],
             settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
-            early_status=early_status, early_reason=early_reason,
+            early_status=early_status, early_reason=early_reason, environment_contact=contact,
         )
         if phases is not None:
             phases = phases[: max(ts.n - 1, 0)]
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(frame_times), frames) if frames else None)
 
+    def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
+                frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, str]:
+        """Image points, depths, FOV margin (px) of this step, and why the target is not seen ("" if it is).
+
+        A corner behind the camera gives NaN points and a margin of −∞ (only a controller without vision,
+        ``evade``, goes on from there)."""
+        camera, t = self.camera, self.world.time
+        try:
+            xy, Z = camera_view(T_wc, self.corners, camera)
+        except FeatureError as e:
+            n = self.corners.shape[0]
+            return np.full((n, 2), np.nan), np.full(n, np.nan), -np.inf, f"t = {t:.3f} s: {e}"
+        lost = ""
+        if self.from_image:
+            # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
+            # the range sensor (the analytic ones).
+            try:
+                image = self.world.render()
+                if step % self.frame_stride == 0:
+                    frame_times.append(t)
+                    frames.append(encode_jpeg(image))
+                xy = camera.to_normalized(detect_markers(image, len(xy)))
+            except FeatureError as e:
+                lost = f"t = {t:.3f} s: {e}"
+        if self.pixel_noise > 0.0:
+            xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
+        margin = camera.fov_margin_px(xy)
+        if (Z <= 0.0).any() or margin < 0.0:
+            lost = f"a target corner left the field of view at t = {t:.3f} s"
+        return xy, Z, margin, lost
+
+    def planning_context(self, state: StepState, camera_depth: float, s1_des: np.ndarray) -> PlanningContext:
+        """What the planner sees of the closest obstacle's interaction (its control point P, eq. 21–22)."""
+        robot = self.robot
+        m = int(state.distances.argmin())
+        c = int(state.closest_capsule[m])
+        return PlanningContext(
+            t=state.t, dt=self.control_dt, nu2=state.interaction.nu2, s1=state.s1, s1_des=s1_des,
+            variance_index=tuple(self.feature_set.variance_index), distance=float(state.distances[m]),
+            P=state.pairs.point[m, c].copy(), O=state.centers[m].copy(), D=state.D[m].copy(),
+            obstacle_velocity=state.obstacle_velocity[m], link=int(robot.capsule_link[c]),
+            link_direction=robot.link_direction(c), joint_axis=robot.joint_axis(c), q=state.q,
+            camera_depth=camera_depth, fov_margin_px=state.fov_margin_px, L1J=state.L1_hat @ state.J,
+            J_P=state.closest_jacobian(m),
+        )
+
+    def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray) -> None:
+        """Row ``step`` of the time series: the state this command was computed from, and the command."""
+        ts.t[step] = state.t
+        ts.q[step] = state.q
+        ts.qd[step] = out.qd
+        if state.features_valid:
+            ts.s[step] = state.s
+            e = state.s - s_nominal
+            ts.feature_error[step] = math.sqrt(e @ e)
+        else:
+            ts.s[step] = np.nan
+            ts.feature_error[step] = np.nan
+        ts.s_des[step] = state.s_des
+        ts.nu1[step] = out.nu1
+        ts.nu2[step] = out.nu2
+        if state.n_obstacles:
+            m = int(state.distances.argmin())
+            ts.distance[step] = state.distances[m]
+            ts.control_link[step] = self.robot.capsule_link[state.closest_capsule[m]]
+            ts.control_point[step] = state.pairs.point[m, state.closest_capsule[m]]
+            ts.obstacle_pos[step] = state.centers
+        ts.image_points[step] = state.xy
+        ts.fov_margin_px[step] = state.fov_margin_px
+        ts.camera_pose[step] = self.robot.camera_pose()
+        ts.capsules[step] = state.ends
+        ts.active_barriers[step] = out.active_barriers
+        ts.max_slack[step] = out.max_slack
+        ts.qp_infeasible[step] = out.infeasible
+        ts.n = step + 1
+
     def close(self) -> None:
         self.world.close()
+
+
+def environment_of(contacts: list[tuple[str, str]]) -> str:
+    """What the robot touched, from the geom names of the contacts: "table", "floor" or "self"."""
+    names = {name for pair in contacts for name in pair}
+    for env in ("table", "floor"):
+        if env in names:
+            return env
+    return "self"
 
 
 def encode_jpeg(image: np.ndarray, quality: int = 85) -> bytes:

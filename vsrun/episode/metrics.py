@@ -20,7 +20,8 @@ METRIC_KEYS = (
     "safety_violated", "features_left_fov", "min_fov_margin_px", "relaxed_time_s", "resume_time_s",
     "peak_speed_ratio", "min_joint_limit_margin_rad", "duration_s", "steps", "interaction_start_s",
     "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "max_camera_approach_m",
-    "final_posture_error_rad",
+    "final_posture_error_rad", "environment_contact", "first_violation_time_s", "qp_infeasible_steps",
+    "qp_first_infeasible_s",
 )
 
 
@@ -45,8 +46,10 @@ def _none_if_nan(x: float) -> float | None:
 
 def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
                     q_posture: np.ndarray, camera_depth: np.ndarray, settings: MetricSettings,
-                    early_status: str | None = None, early_reason: str = "") -> dict:
-    """Metrics of a finished (or stopped) episode; ``camera_depth`` (T,) is the target depth per step."""
+                    early_status: str | None = None, early_reason: str = "",
+                    environment_contact: str | None = None) -> dict:
+    """Metrics of a finished (or stopped) episode; ``camera_depth`` (T,) is the target depth per step;
+    ``environment_contact``: what the robot touched besides the obstacles ("table", "floor", "self")."""
     ts = ts.trimmed()
     t = ts.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
@@ -68,6 +71,9 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
     if idx.size:  # camera depth change over the relaxed phase, from its start (the planner's lever)
         window = camera_depth[idx[0]: idx[-1] + 1] - camera_depth[idx[0]]
         retraction, approach = max(0.0, float(np.max(window))), max(0.0, -float(np.min(window)))
+
+    violated = np.flatnonzero(ts.distance < settings.safety_distance_m)
+    infeasible = np.flatnonzero(ts.qp_infeasible)
 
     if early_status is not None:
         status, reason = early_status, early_reason
@@ -98,4 +104,8 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "max_camera_retraction_m": retraction,
         "max_camera_approach_m": approach,
         "final_posture_error_rad": float(np.linalg.norm(ts.q[-1] - q_posture)) if ts.n else None,
+        "environment_contact": environment_contact,
+        "first_violation_time_s": float(t[violated[0]]) if violated.size else None,
+        "qp_infeasible_steps": int(infeasible.size),
+        "qp_first_infeasible_s": float(t[infeasible[0]]) if infeasible.size else None,
     }

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsrun.control.law import ControllerParams
+from vsrun.control.params import ControllerParams
 from vsrun.episode.metrics import MetricSettings
 from vsrun.errors import ConfigError
 from vsrun.planning.base import Planner

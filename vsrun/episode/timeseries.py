@@ -53,6 +53,9 @@ class Timeseries:
     camera_pose: np.ndarray  # (T, 4, 4) world pose of the camera (x right, y down, z optical axis)
     obstacle_pos: np.ndarray  # (T, M, 3)
     capsules: np.ndarray  # (T, K, 2, 3) world end points of the robot's link capsules
+    active_barriers: np.ndarray  # (T,) int, barrier rows active at the QP solution (0 without a QP)
+    max_slack: np.ndarray  # (T,) largest soft-barrier slack (FOV, px)
+    qp_infeasible: np.ndarray  # (T,) bool, the QP had no solution: the step fell back to `evade`
     n: int = field(default=0)  # rows filled
 
     @classmethod
@@ -65,7 +68,8 @@ class Timeseries:
             distance=np.full(steps, np.inf), control_link=np.full(steps, -1, dtype=np.int64),
             control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
             camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
-            capsules=z((steps, n_capsules, 2, 3)),
+            capsules=z((steps, n_capsules, 2, 3)), active_barriers=np.zeros(steps, dtype=np.int64),
+            max_slack=z(steps), qp_infeasible=np.zeros(steps, dtype=bool),
         )
 
     def trimmed(self) -> Timeseries:

@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["Proximity", "KinematicModel", "closest_points"]
+__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "closest_points"]
 
 
 class KinematicModel(Protocol):
@@ -41,20 +41,34 @@ class Proximity:
     J_P: np.ndarray | None  # (3, nq) translational Jacobian of P, eq. (22); None when not asked for
 
 
-def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray,
-                   jacobians: bool = True) -> list[Proximity]:
-    """One :class:`Proximity` per obstacle (sphere ``centers[m]``, ``radii[m]``), against every capsule.
+@dataclass(slots=True)
+class PairDistances:
+    """Every obstacle × capsule pair of one step: M obstacles (rows) × K capsules (columns)."""
 
-    ``jacobians=False`` leaves J_P None, for callers that need it for a few obstacles only (the control
-    loop: those within the repulsion's reach), computed as ``robot.point_jacobian(p.capsule, p.P)``.
+    surface: np.ndarray  # (M, K) m, surface-to-surface distance (negative when they overlap)
+    normal: np.ndarray  # (M, K, 3) unit vector from the obstacle centre towards the closest point
+    point: np.ndarray  # (M, K, 3) closest point on the capsule surface
+
+    @classmethod
+    def allocate(cls, n_obstacles: int, n_capsules: int) -> PairDistances:
+        return cls(surface=np.full((n_obstacles, n_capsules), np.inf), normal=np.zeros((n_obstacles, n_capsules, 3)),
+                   point=np.zeros((n_obstacles, n_capsules, 3)))
+
+
+def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                   out: PairDistances | None = None) -> PairDistances:
+    """Distances, normals D (eq. 21) and closest points of every sphere ``centers[m]`` (radius ``radii[m]``)
+    against every capsule (``ends`` (K, 2, 3), ``capsule_radii`` (K,)), vectorised over all pairs.
+
+    ``out`` (from :meth:`PairDistances.allocate`) is filled in place and returned.
     """
-    centers = np.asarray(centers, dtype=float).reshape(-1, 3)
-    if len(centers) == 0:
-        return []
-    ends = robot.capsules()  # (K, 2, 3)
+    M, K = centers.shape[0], ends.shape[0]
+    if out is None:
+        out = PairDistances.allocate(M, K)
+    if M == 0:
+        return out
     a = ends[:, 0]  # (K, 3)
     ab = ends[:, 1] - a  # (K, 3)
-    capsule_radii = robot.capsule_radii
     # parameter of the projection of every centre on every segment, clamped to the segment: (M, K)
     ap = centers[:, None, :] - a  # (M, K, 3)
     t = (ap * ab).sum(axis=2)
@@ -62,23 +76,37 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip, at a third of np.clip's cost on small arrays
     on_axis = t[..., None] * ab  # (M, K, 3): a + t ab, from a
     on_axis += a
-    delta = on_axis - centers[:, None, :]  # from the centre towards the segment
+    delta = np.subtract(on_axis, centers[:, None, :], out=out.normal)  # from the centre towards the segment
     axis_dist = np.sqrt((delta * delta).sum(axis=2))
-    surface = axis_dist - capsule_radii
-    surface -= np.asarray(radii, dtype=float).reshape(-1, 1)
-    best = surface.argmin(axis=1).tolist()
-    result = []
-    for m, k in enumerate(best):
-        norm = float(axis_dist[m, k])
-        if norm > 1e-12:
-            D = delta[m, k] / norm
-        else:  # centre on the capsule axis: any normal of the segment is a valid direction
+    np.subtract(axis_dist, capsule_radii, out=out.surface)
+    out.surface -= radii.reshape(-1, 1)
+    degenerate = axis_dist <= 1e-12
+    np.maximum(axis_dist, 1e-12, out=axis_dist)
+    delta /= axis_dist[..., None]
+    if degenerate.any():  # centre on a capsule axis: any normal of the segment is a valid direction
+        for m, k in zip(*degenerate.nonzero()):
             helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
-            D = np.cross(ab[k], helper)
-            D /= np.linalg.norm(D)
-        P = on_axis[m, k] - capsule_radii[k] * D
+            n = np.cross(ab[k], helper)
+            out.normal[m, k] = n / np.linalg.norm(n)
+    np.multiply(out.normal, capsule_radii[:, None], out=out.point)
+    np.subtract(on_axis, out.point, out=out.point)
+    return out
+
+
+def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray,
+                   jacobians: bool = True) -> list[Proximity]:
+    """One :class:`Proximity` per obstacle (sphere ``centers[m]``, ``radii[m]``): its closest capsule.
+
+    ``jacobians=False`` leaves J_P None, for callers that need it for a few obstacles only, computed as
+    ``robot.point_jacobian(p.capsule, p.P)``.
+    """
+    centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+    pairs = pair_distances(robot.capsules(), robot.capsule_radii, centers, np.asarray(radii, dtype=float))
+    result = []
+    for m, k in enumerate(pairs.surface.argmin(axis=1).tolist() if len(centers) else []):
+        P = pairs.point[m, k].copy()
         result.append(Proximity(
-            distance=float(surface[m, k]), P=P, O=centers[m].copy(), D=D, capsule=k,
-            link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P) if jacobians else None,
+            distance=float(pairs.surface[m, k]), P=P, O=centers[m].copy(), D=pairs.normal[m, k].copy(),
+            capsule=k, link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P) if jacobians else None,
         ))
     return result

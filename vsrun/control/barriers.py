@@ -1,0 +1,183 @@
+"""First-order barriers h(q, t) ≥ 0 of the control step, as linear rows on q̇.
+
+A barrier keeps ḣ ≥ −γ h, i.e. −(∂h/∂q) q̇ ≤ γ h + ∂h/∂t; over one control period Δt it keeps
+h_{k+1} ≥ (1 − γΔt) h_k, which needs γΔt ≤ 1 (checked by the controllers that use barriers).
+
+- obstacle (velocity damper, Faverjon–Tournassoud; NEO with the obstacle velocity): every capsule within
+  ``detect_m`` of an obstacle, h = d − d_s with d_s = ρ2 + ``margin_m``, ∂h/∂q = n̂ᵀ J_P (eq. 22),
+  ∂h/∂t = −n̂ᵀ v_obs (n̂ from the obstacle towards the robot point, eq. 21);
+- environment: every capsule within ``env_detect_m`` of a box of the scene (table, floor), h = its
+  surface distance − ``env_margin_m``, ∂h/∂q = nᵀ J at the closest axis point;
+- field of view: every image coordinate within ``fov_detect_px`` of a border, h = its pixel distance to
+  the border minus ``fov_margin_px``, ∂h/∂q through the point interaction matrix (eq. 3) and J; soft;
+- joint position limits as bounds on q̇ (with the speed limits): :func:`joint_bounds`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vsrun.control.state import StepState
+from vsrun.errors import ConfigError
+from vsrun.safety.environment import Box, capsule_box_distances
+from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
+
+__all__ = ["OBSTACLE", "ENVIRONMENT", "FOV", "BarrierParams", "BarrierRows", "obstacle_barriers",
+           "environment_barriers", "fov_barriers", "joint_bounds", "BarrierSet"]
+
+OBSTACLE, ENVIRONMENT, FOV = 0, 1, 2  # row kinds
+
+
+@dataclass(frozen=True, slots=True)
+class BarrierParams:
+    """Barrier settings (m, 1/s, px, rad). Defaults: d_s = ρ2 + 1 cm, γΔt = 0.1 at 100 Hz."""
+
+    detect_m: float = 0.3
+    margin_m: float = 0.01
+    gamma: float = 10.0
+    env_detect_m: float = 0.15
+    env_margin_m: float = 0.005
+    env_gamma: float = 10.0
+    fov_detect_px: float = 120.0
+    fov_margin_px: float = 10.0
+    fov_gamma: float = 5.0
+    joint_margin_rad: float = 0.02
+    joint_gamma: float = 10.0
+
+    def __post_init__(self) -> None:
+        for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+            if not getattr(self, key) > 0.0:
+                raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad"):
+            if getattr(self, key) < 0.0:
+                raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
+
+    def check_period(self, dt: float) -> None:
+        """γΔt ≤ 1 for every barrier gain: otherwise the discrete barrier promises nothing."""
+        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+            if getattr(self, key) * dt > 1.0:
+                raise ConfigError(f"controller.barriers.{key}: γ·Δt = {getattr(self, key) * dt:g} > 1 at the "
+                                  f"control period {dt:g} s")
+
+
+@dataclass(slots=True)
+class BarrierRows:
+    """Preallocated rows h ≥ 0: value h, Jacobian ∂h/∂q, time derivative ∂h/∂t, gain γ, kind, and the
+    pair (obstacle, capsule) or (plane, capsule) the row belongs to; ``n`` rows in use."""
+
+    value: np.ndarray
+    jacobian: np.ndarray
+    rate: np.ndarray
+    gain: np.ndarray
+    kind: np.ndarray
+    n: int = 0
+
+    @classmethod
+    def allocate(cls, max_rows: int, nq: int) -> BarrierRows:
+        return cls(value=np.zeros(max_rows), jacobian=np.zeros((max_rows, nq)), rate=np.zeros(max_rows),
+                   gain=np.zeros(max_rows), kind=np.zeros(max_rows, dtype=np.int64))
+
+    def clear(self) -> None:
+        self.n = 0
+
+    def _next(self, value: float, rate: float, gain: float, kind: int) -> np.ndarray:
+        i = self.n
+        self.value[i], self.rate[i], self.gain[i], self.kind[i] = value, rate, gain, kind
+        self.n = i + 1
+        return self.jacobian[i]
+
+    def constraint(self, G: np.ndarray, h: np.ndarray) -> None:
+        """Fill ``G q̇ ≤ h`` (first ``n`` rows): G = −∂h/∂q, h = γ h + ∂h/∂t."""
+        n = self.n
+        np.negative(self.jacobian[:n], out=G[:n])
+        np.multiply(self.gain[:n], self.value[:n], out=h[:n])
+        h[:n] += self.rate[:n]
+
+
+def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: BarrierRows) -> None:
+    """Velocity dampers on every obstacle × capsule pair within ``detect_m``; ḣ = n̂ᵀ(J_P q̇ − v_obs)."""
+    if state.n_obstacles == 0:
+        return
+    pairs = state.pairs
+    d_s = rho2 + p.margin_m
+    for m, k in zip(*np.nonzero(pairs.surface < p.detect_m)):
+        m, k = int(m), int(k)
+        n = pairs.normal[m, k]
+        jac = rows._next(float(pairs.surface[m, k]) - d_s, -float(n @ state.obstacle_velocity[m]), p.gamma, OBSTACLE)
+        np.matmul(n, state.pair_jacobian(m, k), out=jac)
+
+
+def environment_barriers(state: StepState, boxes: list[Box], p: BarrierParams, rows: BarrierRows,
+                         point_jac: np.ndarray) -> None:
+    """Capsule–box barriers against every box of the environment within ``env_detect_m``: ḣ = nᵀ J q̇ at the
+    closest axis point (n from the box towards the capsule)."""
+    robot = state.robot
+    for box in boxes:
+        d, normal, point = capsule_box_distances(state.ends, robot.capsule_radii, box)
+        for k in np.nonzero(d < p.env_detect_m)[0].tolist():
+            robot.point_jacobian(k, point[k], out=point_jac)
+            g = normal[k] @ point_jac
+            if g @ g < 1e-12:  # a part the joints cannot move (the base): no constraint to keep
+                continue
+            rows._next(float(d[k]) - p.env_margin_m, 0.0, p.env_gamma, ENVIRONMENT)[:] = g
+
+
+def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows: BarrierRows,
+                 LJ: np.ndarray, L_points: np.ndarray) -> None:
+    """Per image coordinate near a border: h = distance to the border (px) − ``fov_margin_px``.
+
+    ṡ_point = L_point J q̇ (eq. 3), so ∂u/∂q = f_x (L_x J) and ∂v/∂q = f_y (L_y J). ``LJ`` (2N, nq) and
+    ``L_points`` (2N, 6) are buffers."""
+    xy = state.xy
+    point_interaction_matrix(xy, state.Z, out=L_points)
+    np.matmul(L_points, state.J, out=LJ)
+    scale = (camera.fx, camera.fy)
+    centre = (camera.cx, camera.cy)
+    size = (camera.width, camera.height)
+    for i in range(xy.shape[0]):
+        for c in range(2):
+            u = scale[c] * float(xy[i, c]) + centre[c]
+            to_low, to_high = u - p.fov_margin_px, size[c] - p.fov_margin_px - u
+            if to_low < p.fov_detect_px:
+                np.multiply(LJ[2 * i + c], scale[c], out=rows._next(to_low, 0.0, p.fov_gamma, FOV))
+            if to_high < p.fov_detect_px:
+                np.multiply(LJ[2 * i + c], -scale[c], out=rows._next(to_high, 0.0, p.fov_gamma, FOV))
+
+
+def joint_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray, p: BarrierParams,
+                 lb: np.ndarray, ub: np.ndarray) -> None:
+    """Speed limits and joint-limit barriers as bounds: ±q̇ ≤ γ_q (distance to the limit − margin), never
+    tighter than 0 towards a limit already crossed by drift (the barrier then only forbids going further)."""
+    np.subtract(q_max - p.joint_margin_rad, q, out=ub)
+    ub *= p.joint_gamma
+    np.maximum(ub, 0.0, out=ub)
+    np.minimum(ub, qd_max, out=ub)
+    np.subtract(q_min + p.joint_margin_rad, q, out=lb)
+    lb *= p.joint_gamma
+    np.minimum(lb, 0.0, out=lb)
+    np.maximum(lb, -qd_max, out=lb)
+
+
+class BarrierSet:
+    """The barriers of one controller with their buffers: fills :class:`BarrierRows` from a step state."""
+
+    def __init__(self, params: BarrierParams, rho2: float, nq: int, n_obstacles: int, n_capsules: int,
+                 n_points: int, boxes: list[Box], camera: PinholeCamera) -> None:
+        self.params, self.rho2, self.boxes, self.camera = params, rho2, boxes, camera
+        max_rows = n_obstacles * n_capsules + n_capsules * len(boxes) + 4 * n_points
+        self.rows = BarrierRows.allocate(max_rows, nq)
+        self._point_jac = np.zeros((3, nq))
+        self._LJ, self._L_points = np.zeros((2 * n_points, nq)), np.zeros((2 * n_points, 6))
+
+    def fill(self, state: StepState, obstacles: bool = True, environment: bool = True, fov: bool = True) -> BarrierRows:
+        rows = self.rows
+        rows.clear()
+        if obstacles:
+            obstacle_barriers(state, self.params, self.rho2, rows)
+        if environment:
+            environment_barriers(state, self.boxes, self.params, rows, self._point_jac)
+        if fov:
+            fov_barriers(state, self.camera, self.params, rows, self._LJ, self._L_points)
+        return rows

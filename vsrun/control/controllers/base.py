@@ -1,0 +1,161 @@
+"""The controller interface and what every controller shares: the proximities of eq. (20) computed once
+per step (:meth:`Controller.prepare`), the repulsion of eqs. (21)–(22), the full-task solve of eq. (27)
+and the lowest-priority posture and joint-limit terms."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from vsrun.control.barriers import BarrierSet
+from vsrun.control.params import ControllerParams, negligible_beyond
+from vsrun.control.state import Interaction, StepState
+from vsrun.control.tasks import feature_command, joint_limit_velocity, posture_velocity
+from vsrun.safety.environment import Box
+from vsrun.safety.proximity import nu
+from vsrun.safety.repulsion import joint_repulsion, repulsive_velocity
+from vsrun.vision.camera import PinholeCamera
+
+__all__ = ["ControllerContext", "ControlOutput", "Controller", "make_controller"]
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerContext:
+    """What a controller knows of its episode besides the per-step state."""
+
+    n_features: int
+    n_kept: int
+    partitioned: bool  # the kept features are the first rows of the full vector (sets s, s_prime)
+    q_posture: np.ndarray
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qd_max: np.ndarray
+    dt: float
+    camera: PinholeCamera
+    boxes: list[Box] = field(default_factory=list)  # the environment (table, floor)
+    n_obstacles: int = 0
+    n_capsules: int = 0
+    n_points: int = 0  # target corners in the image
+
+    def barrier_set(self, params: ControllerParams) -> BarrierSet:
+        """The barriers of this episode (buffers sized for it), γΔt ≤ 1 checked."""
+        params.barriers.check_period(self.dt)
+        return BarrierSet(params.barriers, params.nu1.rho2, self.q_min.shape[0], self.n_obstacles, self.n_capsules,
+                          self.n_points, self.boxes, self.camera)
+
+
+@dataclass(slots=True)
+class ControlOutput:
+    qd: np.ndarray  # (nq,) command before the robot's limits
+    nu1: float  # largest repulsion activation over the obstacles
+    nu2: float  # task relaxation (governed by the closest obstacle)
+    visual_task_active: bool  # False while `abandon` or `evade` has dropped the task
+    active_barriers: int = 0  # barrier rows active at the solution (QP controllers)
+    max_slack: float = 0.0  # largest slack of a soft barrier (px for the FOV)
+    infeasible: bool = False  # the QP had no solution: the step fell back to `evade`
+
+
+class Controller(ABC):
+    """Maps a :class:`StepState` to a joint-velocity command. Subclasses set ``name`` and register."""
+
+    name: ClassVar[str]
+    uses_planner: ClassVar[bool] = False  # the desired kept features come from the planner while relaxed
+    repulsion: ClassVar[bool] = True  # eqs. (21)–(22) are part of the law
+    needs_features: ClassVar[bool] = True  # losing the target ends the episode (not for `evade`)
+
+    def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
+        self.params = params
+        self.ctx = ctx
+        g = params.gains
+        # eq. (25): γ1 on the kept rows of the full vector when partitioned, γ2 elsewhere
+        self.gamma_full = np.full(ctx.n_features, g.gamma2)
+        if ctx.partitioned:
+            self.gamma_full[: ctx.n_kept] = g.gamma1
+        self.gamma1 = g.gamma1
+        # Beyond this effective distance ν1 < NEGLIGIBLE_NU: the obstacle's repulsion (and its J_P) is skipped.
+        self._repulsion_reach = negligible_beyond(params.nu1) if self.repulsion else -np.inf
+
+    def reset(self) -> None:
+        """Forget the state of a previous episode."""
+
+    # ------------------------------------------------------------------ proximities, once per step
+    def effective_distances(self, state: StepState) -> np.ndarray:
+        """The distances that ν sees: shortened by how far each obstacle closes in over ``anticipation_s``.
+
+        The paper notes (section III.C) that the obstacle's direction and speed are worth using; with
+        ``anticipation_s`` = 0 (the published law) these are the measured distances.
+        """
+        tau = self.params.anticipation_s
+        if tau <= 0.0 or state.n_obstacles == 0:
+            return state.distances
+        closing = np.maximum(np.einsum("ij,ij->i", state.D, state.obstacle_velocity), 0.0)  # D: obstacle → robot
+        return state.distances - tau * closing
+
+    def prepare(self, state: StepState) -> Interaction:
+        """ν1 per obstacle, ν2 (closest obstacle, eq. 20, then the FOV guard) and the repelling obstacles:
+        stored in ``state.interaction`` for the planner, the controller and the log."""
+        p = self.params
+        d = self.effective_distances(state)
+        nu1 = np.array([nu(float(x), p.nu1) for x in d.tolist()])
+        nu2 = nu(float(d.min()), p.nu2) if d.size else 0.0
+        if p.fov_guard_px > 0.0:
+            # The kept centroid/area task does not bound the corners when rotation and tilt are released
+            # (a rotated rectangle keeps μ20 + μ02): near the image border the released features return,
+            # in proportion to the lost margin, before the target can leave the view.
+            nu2 *= min(max(state.fov_margin_px / p.fov_guard_px, 0.0), 1.0)
+        state.interaction = Interaction(distances=d, nu1=nu1, nu2=nu2, repels=d < self._repulsion_reach)
+        return state.interaction
+
+    # ------------------------------------------------------------------ shared terms
+    def joint_repulsion(self, state: StepState) -> np.ndarray:
+        """Σ_i J_Pᵢᵀ V_rep,i over the repelling obstacles (eqs. 21–22)."""
+        it = state.interaction
+        q_rep = np.zeros(state.q.shape[0])
+        for i in it.repels.nonzero()[0].tolist():
+            q_rep += joint_repulsion(state.closest_jacobian(i), repulsive_velocity(
+                float(it.nu1[i]), state.D[i], self.params.repulsion, state.obstacle_velocity[i]))
+        return q_rep
+
+    def full_command(self, state: StepState) -> np.ndarray:
+        """ṡ_com of eq. (25), both partitions."""
+        return feature_command(state.s, state.s_des, state.s_des_dot, self.gamma_full)
+
+    def kept_command(self, state: StepState) -> np.ndarray:
+        """ṡ_com-1 of eq. (25), kept partition."""
+        return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma1)
+
+    def full_task(self, state: StepState, b: np.ndarray) -> np.ndarray:
+        """(L̂J)⁺ b (eq. 27 for b = ṡ_com)."""
+        return self.params.pinv.solve_task(state.L_hat, state.J, b)
+
+    def joint_limit_term(self, state: StepState) -> np.ndarray:
+        p = self.params
+        return joint_limit_velocity(state.q, self.ctx.q_min, self.ctx.q_max, p.joint_limit_gain, p.joint_limit_band)
+
+    def secondary(self, state: StepState, q_jl: np.ndarray) -> np.ndarray | None:
+        """Lowest priority, in the null space of the full visual task: the posture pull and the joint-limit
+        avoidance; None when neither is configured (the paper's law has no such term)."""
+        p = self.params
+        posture = p.posture_gain > 0.0
+        if not (posture or p.joint_limit_gain > 0.0):
+            return None
+        q_sec = q_jl.copy()
+        if posture:
+            q_sec += posture_velocity(state.q, self.ctx.q_posture, p.posture_gain)
+        if not q_sec.any():
+            return None
+        q_sec -= self.full_task(state, state.L_hat @ (state.J @ q_sec))
+        return q_sec
+
+    @abstractmethod
+    def compute(self, state: StepState) -> ControlOutput:
+        """The command of this step (after :meth:`prepare`; ``state`` has valid features if ``needs_features``)."""
+
+
+def make_controller(params: ControllerParams, ctx: ControllerContext) -> Controller:
+    from vsrun.control.controllers import controller_class
+
+    return controller_class(params.kind)(params, ctx)

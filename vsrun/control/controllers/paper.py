@@ -1,0 +1,40 @@
+"""``paper``: eq. (24), the published safe-interaction law, by the blended solver."""
+
+from __future__ import annotations
+
+from vsrun.control.controllers import register
+from vsrun.control.controllers.base import Controller, ControlOutput
+from vsrun.control.params import NEGLIGIBLE_NU
+from vsrun.control.solvers.blended import blended_eq24
+from vsrun.control.state import StepState
+
+
+@register
+class PaperController(Controller):
+    """Eq. (24): the full task fades with ν2 into the kept task plus the repulsion in its null space.
+
+    With ``posture_gain`` or ``joint_limit_gain`` set, a lowest-priority term acts in the null space of the
+    full task (faded out with ν2); during interaction the joint-limit avoidance shares the kept task's null
+    space with q̇_rep.
+    """
+
+    name = "paper"
+    uses_planner = True
+
+    def blended(self, state: StepState) -> ControlOutput:
+        it = state.interaction
+        nu2 = it.nu2
+        q_jl = self.joint_limit_term(state)
+        full_qd = self.full_task(state, self.full_command(state))
+        if nu2 >= NEGLIGIBLE_NU:  # below, the kept-task term (weight ν2) is rounding level: skipped
+            qd = blended_eq24(full_qd, state.L1_hat @ state.J, self.kept_command(state),
+                              self.joint_repulsion(state) + q_jl, nu2, self.params.pinv)
+        else:
+            qd = (1.0 - nu2) * full_qd
+        q_sec = self.secondary(state, q_jl)
+        if q_sec is not None:
+            qd = qd + (1.0 - nu2) * q_sec
+        return ControlOutput(qd=qd, nu1=float(it.nu1.max(initial=0.0)), nu2=nu2, visual_task_active=True)
+
+    def compute(self, state: StepState) -> ControlOutput:
+        return self.blended(state)

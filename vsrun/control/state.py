@@ -1,0 +1,106 @@
+"""The per-step state every task, barrier and solver reads, computed once per control step by the
+episode loop: q, the camera Jacobian J, the features with L̂ and L̂1 (eq. 29), image points and depths,
+all obstacle × capsule distances with their normals (eqs. 20–21), and J_P (eq. 22) on demand, cached for
+the step so that two readers of the same pair share one Jacobian."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances
+
+__all__ = ["Interaction", "StepState"]
+
+
+@dataclass(slots=True)
+class Interaction:
+    """The proximities of eq. (20) as one controller sees them, once per step (read by the planner, the
+    controller and the log alike)."""
+
+    distances: np.ndarray  # (M,) effective distances ν sees (anticipation shortens them)
+    nu1: np.ndarray  # (M,) repulsion activation per obstacle
+    nu2: float  # task relaxation after the FOV guard
+    repels: np.ndarray  # (M,) bool: obstacles whose repulsion (and J_P) the law computes
+
+
+@dataclass(slots=True)
+class StepState:
+    """One control step's inputs. Arrays are filled in place by :meth:`update_*`; readers never write."""
+
+    robot: KinematicModel
+    n_obstacles: int
+    dt: float
+    t: float = 0.0
+    q: np.ndarray = field(default=None)  # (nq,)
+    J: np.ndarray = field(default=None)  # (6, nq) camera twist Jacobian, camera frame
+    ends: np.ndarray = field(default=None)  # (K, 2, 3) capsule end points, world
+    xy: np.ndarray = field(default=None)  # (N, 2) normalised image points
+    Z: np.ndarray = field(default=None)  # (N,) depths
+    fov_margin_px: float = np.inf
+    s: np.ndarray | None = None  # (n,) features (None when undefined this step)
+    s1: np.ndarray | None = None  # (k,)
+    L_hat: np.ndarray | None = None  # (n, 6) eq. (29)
+    L1_hat: np.ndarray | None = None  # (k, 6)
+    s_des: np.ndarray | None = None  # (n,) desired, with feed-forward (eq. 25)
+    s_des_dot: np.ndarray | None = None
+    s1_des: np.ndarray | None = None  # (k,)
+    s1_des_dot: np.ndarray | None = None
+    centers: np.ndarray = field(default=None)  # (M, 3) obstacle centres
+    obstacle_velocity: np.ndarray = field(default=None)  # (M, 3)
+    pairs: PairDistances = field(default=None)  # (M, K)
+    distances: np.ndarray = field(default=None)  # (M,) closest capsule per obstacle
+    closest_capsule: np.ndarray = field(default=None)  # (M,) int
+    D: np.ndarray = field(default=None)  # (M, 3) normal at the closest capsule
+    interaction: Interaction | None = None
+    _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
+    _J_P_valid: np.ndarray = field(default=None)  # (M, K) bool, cleared every step
+    _rows: np.ndarray = field(default=None)  # (M,)
+
+    def __post_init__(self) -> None:
+        robot, M = self.robot, self.n_obstacles
+        K, nq = len(robot.capsule_radii), robot.nq
+        self.q, self.J, self.ends = np.zeros(nq), np.zeros((6, nq)), np.zeros((K, 2, 3))
+        self.centers, self.obstacle_velocity = np.zeros((M, 3)), np.zeros((M, 3))
+        self.pairs = PairDistances.allocate(M, K)
+        self.distances, self.D = np.full(M, np.inf), np.zeros((M, 3))
+        self.closest_capsule = np.zeros(M, dtype=np.int64)
+        self._J_P, self._J_P_valid = np.zeros((M, K, 3, nq)), np.zeros((M, K), dtype=bool)
+        self._rows = np.arange(M)
+
+    def update_kinematics(self, t: float, q: np.ndarray) -> None:
+        """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache."""
+        self.t = t
+        self.q[:] = q
+        robot = self.robot
+        robot.update(q)
+        robot.camera_jacobian(out=self.J)
+        robot.capsules(out=self.ends)
+        self._J_P_valid[:] = False
+
+    def update_obstacles(self, centers: np.ndarray, radii: np.ndarray, velocity: np.ndarray) -> None:
+        """All obstacle × capsule distances (eqs. 20–21) and the closest capsule per obstacle."""
+        self.centers[:] = centers
+        self.obstacle_velocity[:] = velocity
+        if self.n_obstacles == 0:
+            return
+        pairs = pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
+        pairs.surface.argmin(axis=1, out=self.closest_capsule)
+        self.distances[:] = pairs.surface[self._rows, self.closest_capsule]
+        self.D[:] = pairs.normal[self._rows, self.closest_capsule]
+
+    def pair_jacobian(self, m: int, k: int) -> np.ndarray:
+        """(3, nq) J_P of eq. (22) at the closest point of capsule ``k`` to obstacle ``m`` (cached)."""
+        if not self._J_P_valid[m, k]:
+            self.robot.point_jacobian(k, self.pairs.point[m, k], out=self._J_P[m, k])
+            self._J_P_valid[m, k] = True
+        return self._J_P[m, k]
+
+    def closest_jacobian(self, m: int) -> np.ndarray:
+        """J_P of obstacle ``m``'s closest robot point (the control point of eqs. 21–22)."""
+        return self.pair_jacobian(m, int(self.closest_capsule[m]))
+
+    @property
+    def features_valid(self) -> bool:
+        return self.s is not None
