@@ -46,6 +46,7 @@ class EpisodeResult:
     scene: SceneInfo
     phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
     frames: tuple[np.ndarray, list[bytes]] | None = None  # rendered frames (times, JPEG), camera.source=image
+    spec: EpisodeSpec | None = None  # what ran (the snapshot figure rebuilds its scene)
 
     def frame(self):
         """The time series as a pandas DataFrame, one row per control step (the Parquet file's columns)."""
@@ -290,7 +291,7 @@ class Episode:
         if phases is not None:
             phases = phases[: max(ts.n - 1, 0)]
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
-                             frames=(np.array(frame_times), frames) if frames else None)
+                             frames=(np.array(frame_times), frames) if frames else None, spec=self.spec)
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, str]:

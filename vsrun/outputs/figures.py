@@ -3,7 +3,9 @@
 - ``distance_nu.png``: distance robot–obstacle with ρ1, ρ2, and ν1, ν2 (Figs. 10/14);
 - ``centroid_variance.png``: centroid and variance features with their desired values (Figs. 11/15);
 - ``paths.png``: camera (end-effector) 3-D path and image-plane corner trajectories (Figs. 12/16);
-- ``features.png``: every feature with its desired value, and the feature error.
+- ``features.png``: every feature with its desired value, and the feature error;
+- ``snapshots.png``: the arm, the obstacle and the target rendered at the interaction's instants (Figs. 9/13,
+  :mod:`vsrun.outputs.snapshots`), when the episode's scene is given.
 
 Lines are decimated to at most :data:`MAX_PLOT_POINTS` points (a 1 kHz episode has far more samples
 than a figure has pixels), which keeps a 15 000-step episode to about a second.
@@ -24,8 +26,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from vsrun.episode.spec import EpisodeSpec  # noqa: E402
 from vsrun.episode.timeseries import SceneInfo, Timeseries  # noqa: E402
 from vsrun.outputs.io import atomic_write_bytes  # noqa: E402
+from vsrun.outputs.snapshots import (  # noqa: E402
+    SnapshotSettings,
+    render_snapshots,
+    snapshot_figure,
+    snapshot_instants,
+)
 from vsrun.outputs.tables import image_points_px, kept_features, step_rows  # noqa: E402
 
 __all__ = ["MAX_PLOT_POINTS", "write_figures"]
@@ -135,15 +144,28 @@ def _decimated(ts: Timeseries) -> Timeseries:
     return Timeseries(**{f.name: getattr(ts, f.name)[rows] for f in fields(ts) if f.name != "n"}, n=len(rows))
 
 
+def _snapshots(ts: Timeseries, spec: EpisodeSpec, settings: SnapshotSettings) -> Figure:
+    instants = snapshot_instants(ts, spec.metrics.relaxed_nu2, settings)
+    return snapshot_figure(ts, instants, render_snapshots(ts, spec.scene, instants, settings.view))
+
+
 def write_figures(ts: Timeseries, scene: SceneInfo, outdir: str | os.PathLike[str], *,
+                  spec: EpisodeSpec | None = None, snapshots: SnapshotSettings = SnapshotSettings(),
                   overwrite: bool = False) -> list[Path]:
-    """Write the four figures into ``outdir`` (created if needed); returns their paths in order.
+    """Write the figures into ``outdir`` (created if needed); returns their paths in order.
+
+    The four plots always; ``snapshots.png`` too when the episode's ``spec`` is given (its scene is
+    rebuilt and rendered from the full-rate series, so the closest approach is the logged one).
 
     Raises:
         EpisodeError: a figure file exists and ``overwrite`` is False.
     """
-    ts = _decimated(ts.trimmed())
+    full = ts.trimmed()
+    ts = _decimated(full)
     outdir = Path(outdir)
     makers = {"distance_nu.png": _distance_nu, "centroid_variance.png": _centroid_variance,
               "paths.png": _paths, "features.png": _features}
-    return [_save(make(ts, scene), outdir / name, overwrite) for name, make in makers.items()]
+    paths = [_save(make(ts, scene), outdir / name, overwrite) for name, make in makers.items()]
+    if spec is not None:
+        paths.append(_save(_snapshots(full, spec, snapshots), outdir / "snapshots.png", overwrite))
+    return paths
