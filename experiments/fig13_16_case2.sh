@@ -4,7 +4,8 @@
 #   figures/distance_nu.png        Fig. 14  distance robot-obstacle with rho1, rho2, and nu1, nu2
 #   figures/centroid_variance.png  Fig. 15  centroid and variance features with their desired values
 #   figures/paths.png              Fig. 16  camera 3-D path and image-plane corner trajectories
-#   recording.rrd                  the whole scene over time (for the views of Fig. 13): vsrun view
+#   figures/snapshots.png          Fig. 13  the arm and the obstacle rendered around the interaction
+#   recording.rrd                  the whole scene over time: vsrun view
 # Usage: experiments/fig13_16_case2.sh [HYDRA OVERRIDES...]
 source "$(dirname "$0")/_common.sh"
 run_case case2 "$@"

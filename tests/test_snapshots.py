@@ -99,7 +99,7 @@ def test_figure_has_one_captioned_frame_per_instant(case1):
     frames = render_snapshots(ts, result.spec.scene, instants, SnapshotView(width=200, height=150))
     fig = snapshot_figure(ts, instants, frames)
     captions = [ax.get_xlabel() for ax in fig.axes]
-    assert len(captions) == 4
+    assert len(captions) == 4 and "obstacle (red)" in fig.texts[0].get_text()
     assert captions[1].startswith(f"t = {ts.t[instants[1].index]:.2f} s\n")
     assert f"d = {100 * result.metrics['min_distance_m']:.1f} cm" in captions[1]
     assert captions[1].endswith("(closest approach)")
@@ -135,3 +135,12 @@ def test_cli_writes_snapshots_unless_figures_are_off(tmp_path):
     proc = run_vsrun("case1", "scenario.duration_s=0.5", "record=off", "record.figures=false", cwd=tmp_path)
     out = proc.stdout.strip().splitlines()[-1].removeprefix("outputs: ")
     assert re.search(r"case1$", out) and not (tmp_path / out / "figures").exists(), proc.stderr
+
+
+def test_figure_without_obstacles_says_so():
+    ts, _ = make_episode(50)
+    ts.distance[:] = np.inf
+    instants = snapshot_instants(ts, settings=SnapshotSettings(count=3))
+    fig = snapshot_figure(ts, instants, np.zeros((3, 30, 40, 3), dtype=np.uint8))
+    assert fig.texts[0].get_text() == "Third-person view"
+    assert all(ax.get_xlabel().endswith("no obstacle") for ax in fig.axes)

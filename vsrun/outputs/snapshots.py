@@ -147,7 +147,7 @@ def render_snapshots(ts: Timeseries, spec: SceneSpec, instants: list[Snapshot],
 
 
 def _add_closest_segment(scene: mujoco.MjvScene, P: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> None:
-    """The logged closest point P on the arm, joined to the nearest obstacle's surface (a yellow rod)."""
+    """The logged closest point P on the robot, joined to the nearest obstacle's surface (a yellow rod)."""
     to_centres = centres - P
     lengths = np.linalg.norm(to_centres, axis=1)
     m = int(np.argmin(lengths - radii))
@@ -180,8 +180,10 @@ def snapshot_figure(ts: Timeseries, instants: list[Snapshot], frames: np.ndarray
     frame_w, frame_h, gap, title, caption = 3.0, 3.0 * h / w, 0.08, 0.35, 0.65
     width, height = n * frame_w + (n + 1) * gap, frame_h + title + caption
     fig = Figure(figsize=(width, height))
-    fig.suptitle("Third-person view: the obstacle (red) and its closest distance to the arm (yellow)",
-                 y=1.0 - 0.08 / height, va="top", fontsize="medium")
+    title = "Third-person view"
+    if np.isfinite(ts.distance[: ts.n]).any():
+        title += ": the obstacle (red) and its closest distance to the robot (yellow)"
+    fig.suptitle(title, y=1.0 - 0.08 / height, va="top", fontsize="medium")
     for i, (snap, frame) in enumerate(zip(instants, frames, strict=True)):
         ax = fig.add_axes(((gap + i * (frame_w + gap)) / width, caption / height, frame_w / width,
                            frame_h / height))
