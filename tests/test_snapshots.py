@@ -3,17 +3,17 @@
 
 from __future__ import annotations
 
-import io
-import re
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from cli_helpers import run_vsrun
+from cli_helpers import SHORT, run_vsrun, stderr_lines
 from conftest import make_episode
 from PIL import Image
 
 import vsrun
+from vsrun.app.config import snapshot_settings
+from vsrun.app.inspect import compose_config
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.figures import write_figures
 from vsrun.outputs.snapshots import (
@@ -110,31 +110,52 @@ def test_write_figures_adds_snapshots_and_never_overwrites(case1, tmp_path):
     paths = write_figures(result.timeseries, result.scene, tmp_path, spec=result.spec)
     assert [p.name for p in paths][-1] == "snapshots.png" and len(paths) == 5
     data = paths[-1].read_bytes()
-    assert data.startswith(PNG)
-    with Image.open(io.BytesIO(data)) as im:
-        w, h = im.size
-    assert w > 4 * SnapshotView().width * 0.7 and h > 300
+    assert data.startswith(PNG) and _png_width(paths[-1]) > 4 * 300
     with pytest.raises(EpisodeError, match="already exists"):
         write_figures(result.timeseries, result.scene, tmp_path, spec=result.spec)
     assert paths[-1].read_bytes() == data
 
 
-def test_bad_view_names_the_key():
-    with pytest.raises(ConfigError, match="snapshots.view.distance"):
+def test_bad_settings_name_the_key():
+    with pytest.raises(ConfigError, match="record.snapshots.distance"):
         SnapshotView(distance=0.0)
-    with pytest.raises(ConfigError, match="snapshots.count"):
+    with pytest.raises(ConfigError, match="record.snapshots.count"):
         SnapshotSettings(count=0)
+    with pytest.raises(ConfigError, match="record.snapshots.times_s"):
+        SnapshotSettings(times_s=(1.0, float("nan")))
+
+
+def test_config_defaults_are_the_settings_defaults_and_overrides_reach_them():
+    assert snapshot_settings(compose_config(None, [])) == SnapshotSettings()
+    cfg = compose_config("case1", ["record.snapshots.times_s=[4,5.5,7]", "record.snapshots.azimuth=60"])
+    settings = snapshot_settings(cfg)
+    assert settings.times_s == (4.0, 5.5, 7.0) and settings.view.azimuth == 60.0
+
+
+def _out_dir(proc) -> str:
+    return proc.stdout.strip().splitlines()[-1].removeprefix("outputs: ")
+
+
+def _png_width(path) -> int:
+    with Image.open(path) as im:
+        return im.size[0]
 
 
 def test_cli_writes_snapshots_unless_figures_are_off(tmp_path):
     proc = run_vsrun("case1", *CASE1_SHORT, "record=off", cwd=tmp_path)
-    out = proc.stdout.strip().splitlines()[-1].removeprefix("outputs: ")
-    png = tmp_path / out / "figures" / "snapshots.png"
+    png = tmp_path / _out_dir(proc) / "figures" / "snapshots.png"
     assert png.is_file() and png.read_bytes().startswith(PNG), proc.stderr
-    assert png.stat().st_size > 50_000
+    assert _png_width(png) > 4 * 300  # four frames of 3 in at 120 dpi (360 px) side by side
     proc = run_vsrun("case1", "scenario.duration_s=0.5", "record=off", "record.figures=false", cwd=tmp_path)
-    out = proc.stdout.strip().splitlines()[-1].removeprefix("outputs: ")
-    assert re.search(r"case1$", out) and not (tmp_path / out / "figures").exists(), proc.stderr
+    assert not (tmp_path / _out_dir(proc) / "figures").exists(), proc.stderr
+
+
+def test_cli_bad_snapshot_value_is_one_line(tmp_path):
+    proc = run_vsrun("case1", *SHORT, "record.snapshots.distance=0", cwd=tmp_path)
+    lines = stderr_lines(proc)
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith("vsrun: error:") and "record.snapshots.distance" in lines[0]
+    assert not (tmp_path / "outputs").exists()
 
 
 def test_figure_without_obstacles_says_so():

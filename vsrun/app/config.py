@@ -20,6 +20,7 @@ from vsrun.control.pinv import DampedPinv
 from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
 from vsrun.errors import ConfigError
+from vsrun.outputs.snapshots import SnapshotSettings, SnapshotView
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
@@ -30,9 +31,10 @@ from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
 
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
-    "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "RecordConfig",
+    "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig",
+    "RecordConfig",
     "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
-    "scene_spec", "planner", "episode_spec", "compose_spec",
+    "scene_spec", "planner", "episode_spec", "snapshot_settings", "compose_spec",
     "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
@@ -155,11 +157,26 @@ class TargetConfig:
 
 
 @dataclass
+class SnapshotsConfig:
+    """figures/snapshots.png (:class:`vsrun.outputs.snapshots.SnapshotSettings`, same defaults)."""
+
+    times_s: list[float] = field(default_factory=list)  # empty: the interaction's instants, or evenly spread
+    count: int = 4  # instants spread evenly when there is no obstacle
+    lookat: list[float] = field(default_factory=lambda: [0.33, 0.0, 0.46])  # the fixed third-person camera
+    distance: float = 1.5
+    azimuth: float = 35.0
+    elevation: float = -30.0
+    width: int = 400
+    height: int = 360
+
+
+@dataclass
 class RecordConfig:
     mode: str = "save"
     decimate: int = 10  # 3-D entities every `decimate` control steps; scalars at full rate
     url: str = "rerun+http://127.0.0.1:9876/proxy"
     figures: bool = True
+    snapshots: SnapshotsConfig = field(default_factory=SnapshotsConfig)
 
 
 @dataclass
@@ -288,6 +305,15 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
     )
 
 
+def snapshot_settings(cfg: Any) -> SnapshotSettings:
+    """The snapshot figure's instants and view (``record.snapshots``)."""
+    c = cfg.record.snapshots
+    view = SnapshotView(lookat=tuple(float(x) for x in c.lookat), distance=float(c.distance),
+                        azimuth=float(c.azimuth), elevation=float(c.elevation), width=int(c.width),
+                        height=int(c.height))
+    return SnapshotSettings(times_s=tuple(float(t) for t in c.times_s), count=int(c.count), view=view)
+
+
 def compose_spec(preset: str | None = None, overrides: list[str] | tuple[str, ...] = ()) -> EpisodeSpec:
     """Compose ``conf/`` like the CLI (``preset``: case1, case2 or None), validate, convert to a spec."""
     from vsrun.app.inspect import compose_config
@@ -330,3 +356,4 @@ def validate(cfg: Any) -> None:
     for key in ("q_des", "q_init"):
         _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")
     controller_params(cfg)
+    snapshot_settings(cfg)

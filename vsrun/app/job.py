@@ -28,6 +28,7 @@ LAST_RESULT: dict[str, Any] = {}
 def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     """config.yaml, metrics.json, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too);
     returns timings (s)."""
+    from vsrun.app.config import snapshot_settings
     from vsrun.outputs.figures import write_figures
     from vsrun.outputs.record import write_recording
     from vsrun.outputs.tables import write_timeseries
@@ -46,7 +47,8 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
         timings["recording_s"] = time.perf_counter() - t0
     if cfg.record.figures:
         t0 = time.perf_counter()
-        write_figures(result.timeseries, result.scene, out / "figures", spec=result.spec)
+        write_figures(result.timeseries, result.scene, out / "figures", spec=result.spec,
+                      snapshots=snapshot_settings(cfg))
         timings["figures_s"] = time.perf_counter() - t0
     return timings
 

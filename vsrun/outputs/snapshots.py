@@ -11,16 +11,19 @@ the scene is rebuilt from the episode's :class:`~vsrun.sim.scene.SceneSpec`, pos
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
-from matplotlib.figure import Figure
 
 from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.timeseries import Timeseries
 from vsrun.errors import ConfigError
 from vsrun.robot.camera_robot import q_to_pose
 from vsrun.sim.scene import SceneSpec, build_scene
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["SnapshotView", "SnapshotSettings", "Snapshot", "snapshot_instants", "render_snapshots",
            "snapshot_figure"]
@@ -48,11 +51,12 @@ class SnapshotView:
 
     def __post_init__(self) -> None:
         if len(self.lookat) != 3 or not np.all(np.isfinite(self.lookat)):
-            raise ConfigError(f"snapshots.view.lookat: must be 3 finite numbers, got {self.lookat!r}")
+            raise ConfigError(f"record.snapshots.lookat: must be 3 finite numbers, got {list(self.lookat)!r}")
         if not self.distance > 0.0:
-            raise ConfigError(f"snapshots.view.distance: must be positive, got {self.distance!r}")
-        if int(self.width) <= 0 or int(self.height) <= 0:
-            raise ConfigError(f"snapshots.view: width and height must be positive, got {self.width}×{self.height}")
+            raise ConfigError(f"record.snapshots.distance: must be positive, got {self.distance!r}")
+        for name in ("width", "height"):
+            if int(getattr(self, name)) <= 0:
+                raise ConfigError(f"record.snapshots.{name}: must be positive, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +75,9 @@ class SnapshotSettings:
 
     def __post_init__(self) -> None:
         if int(self.count) < 1:
-            raise ConfigError(f"snapshots.count: must be >= 1, got {self.count!r}")
+            raise ConfigError(f"record.snapshots.count: must be >= 1, got {self.count!r}")
+        if not np.all(np.isfinite(self.times_s)):
+            raise ConfigError(f"record.snapshots.times_s: must be finite times (s), got {list(self.times_s)!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,6 +180,8 @@ def _caption(ts: Timeseries, snap: Snapshot) -> str:
 
 def snapshot_figure(ts: Timeseries, instants: list[Snapshot], frames: np.ndarray) -> Figure:
     """The frames side by side, each captioned with its time, its distance robot–obstacle and ν2."""
+    from matplotlib.figure import Figure  # here: the settings above are read by the config, at every start
+
     n = len(instants)
     h, w = frames.shape[1:3]
     # laid out in inches by hand: a layout engine would centre the aspect-locked frames in their cells
