@@ -77,6 +77,7 @@ def test_frames_differ_and_show_the_obstacle_and_the_whole_arm(case1):
     frames = render_snapshots(ts, result.spec.scene, instants)
     view = SnapshotView()
     assert frames.shape == (4, view.height, view.width, 3) and frames.dtype == np.uint8
+    assert np.array_equal(render_snapshots(ts, result.spec.scene, instants), frames)  # reruns: same bytes
     for i in range(4):
         for j in range(i + 1, 4):
             assert np.mean(np.any(frames[i] != frames[j], axis=-1)) > 0.01, (i, j)
