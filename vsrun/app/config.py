@@ -166,8 +166,8 @@ class SnapshotsConfig:
     distance: float = 1.5
     azimuth: float = 35.0
     elevation: float = -30.0
-    width: int = 400
-    height: int = 360
+    width: int = 360
+    height: int = 324
 
 
 @dataclass

@@ -46,8 +46,8 @@ class SnapshotView:
     distance: float = 1.5
     azimuth: float = 35.0
     elevation: float = -30.0
-    width: int = 400
-    height: int = 360
+    width: int = 360  # 3 in at the figures' 120 dpi: drawn pixel for pixel
+    height: int = 324
 
     def __post_init__(self) -> None:
         if len(self.lookat) != 3 or not np.all(np.isfinite(self.lookat)):
