@@ -52,3 +52,32 @@ def test_early_status_wins():
                         camera_depth=np.zeros(100), settings=MetricSettings(), early_status="collision",
                         early_reason="distance < 0")
     assert m["status"] == "collision" and not m["converged"]
+
+
+def test_non_finite_error_is_not_converged():
+    """Features lost at the end (NaN error): no convergence time and no resume time."""
+    t = np.arange(6) * 0.1
+    assert convergence_time(t, np.array([1.0, 1e-4, 1e-5, 1e-6, 1e-6, np.nan]), 1e-3) is None
+    assert convergence_time(t, np.array([1.0, 1e-4, np.nan, 1e-6, 1e-6, 1e-6]), 1e-3) == pytest.approx(0.3)
+    ts = episode()
+    ts.feature_error[-5:] = np.nan
+    lim = np.full(7, 2.0)
+    m = episode_metrics(ts, q_min=-lim, q_max=lim, qd_max=np.ones(7), q_posture=np.zeros(7),
+                        camera_depth=np.zeros(100), settings=MetricSettings(convergence_tol=0.1),
+                        early_status="lost_features", early_reason="corners left the image")
+    assert m["convergence_time_s"] is None and m["resume_time_s"] is None and m["final_error"] is None
+    assert m["status"] == "lost_features" and not m["converged"]
+
+
+def test_metrics_without_a_value_are_null_in_strict_json():
+    """Unbounded joints (the free camera) and no obstacle: null, never inf or NaN."""
+    import json
+
+    ts = episode()
+    ts.distance[:] = np.inf
+    inf = np.full(7, np.inf)
+    m = episode_metrics(ts, q_min=-inf, q_max=inf, qd_max=inf, q_posture=np.zeros(7),
+                        camera_depth=np.zeros(100), settings=MetricSettings(convergence_tol=0.1))
+    assert m["min_joint_limit_margin_rad"] is None and m["min_distance_m"] is None
+    assert m["peak_speed_ratio"] == 0.0
+    json.dumps(m, allow_nan=False)

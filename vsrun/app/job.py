@@ -1,8 +1,10 @@
 """One Hydra job: validate the composed config, run the episode, write its outputs atomically.
 
-Inside a sweep a failing job never raises (Hydra would stop the basic launcher and skip the summary):
-its ``metrics.json`` records status ``error`` with the reason and the other jobs go on. A single run
-re-raises, so the CLI prints one line and exits non-zero.
+``metrics.json`` is written last: it is the commit mark of a run, so a directory without it is a job that
+did not finish (``vsrun summarize`` reports it as ``incomplete``). Inside a sweep a failing job never
+raises (Hydra would stop the basic launcher and skip the summary): whichever step failed, running the
+episode or any writer, its ``metrics.json`` records status ``error`` with the reason and the other jobs
+go on. A single run re-raises, so the CLI prints one line and exits non-zero.
 """
 
 from __future__ import annotations
@@ -26,8 +28,8 @@ LAST_RESULT: dict[str, Any] = {}
 
 
 def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
-    """config.yaml, metrics.json, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too);
-    returns timings (s)."""
+    """config.yaml, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too); not metrics.json,
+    the commit mark, which the caller writes once everything else is in place. Returns timings (s)."""
     from vsrun.app.config import snapshot_settings
     from vsrun.outputs.figures import write_figures
     from vsrun.outputs.record import write_recording
@@ -36,7 +38,6 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
-    atomic_write_json(out / "metrics.json", result.metrics)
     t0 = time.perf_counter()
     write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet")
     timings["parquet_s"] = time.perf_counter() - t0
@@ -73,6 +74,7 @@ def run_job(cfg: Any) -> dict[str, Any]:
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
         atomic_write_json(out / "timing.json", timings)
         metrics = result.metrics
+        atomic_write_json(out / "metrics.json", metrics)
     except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; single runs see it
         if not sweeping:
             raise

@@ -1,6 +1,8 @@
 """Episode metrics: one flat, JSON-ready dict per episode, computed from the logged timeseries.
 
-Key names are part of the public interface (metrics tables, sweeps): see ``METRIC_KEYS``.
+Key names are part of the public interface (metrics tables, sweeps): see ``METRIC_KEYS``. A metric that
+has no value (no obstacle, unbounded joints of the free camera, features lost) is ``None`` (JSON ``null``),
+never NaN or an infinity.
 """
 
 from __future__ import annotations
@@ -33,15 +35,22 @@ class MetricSettings:
 
 
 def convergence_time(t: np.ndarray, error: np.ndarray, tol: float) -> float | None:
-    """First time after which the error stays within ``tol`` to the end, or None."""
-    if error.size == 0 or error[-1] > tol:
+    """First time after which the error stays within ``tol`` to the end, or None.
+
+    A non-finite error (features lost) is never within the tolerance.
+    """
+    within = error <= tol  # False for NaN, unlike ``not error > tol``
+    if error.size == 0 or not within[-1]:
         return None
-    outside = np.flatnonzero(error > tol)
+    outside = np.flatnonzero(~within)
     return float(t[0]) if outside.size == 0 else float(t[outside[-1] + 1])
 
 
-def _none_if_nan(x: float) -> float | None:
-    return None if not np.isfinite(x) else float(x)
+def _finite_or_none(value):
+    """The one place that turns a metric without a value (NaN, ±inf) into None."""
+    if isinstance(value, float | np.floating):
+        return float(value) if np.isfinite(value) else None
+    return value
 
 
 def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
@@ -82,10 +91,10 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
     else:
         status = "timeout"
         reason = f"||s - s_des|| = {err[-1]:.3g} > {tol:g} at the end" if err.size else "no step ran"
-    return {
+    metrics = {
         "status": status,
         "reason": reason,
-        "final_error": _none_if_nan(float(err[-1])) if err.size else None,
+        "final_error": float(err[-1]) if err.size else None,
         "converged": status == "converged",
         "convergence_time_s": t_conv,
         "min_distance_m": min_dist,
@@ -109,3 +118,4 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "qp_infeasible_steps": int(infeasible.size),
         "qp_first_infeasible_s": float(t[infeasible[0]]) if infeasible.size else None,
     }
+    return {key: _finite_or_none(value) for key, value in metrics.items()}

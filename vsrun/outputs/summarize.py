@@ -2,8 +2,8 @@
 
 Rows come from files only (``metrics.json`` and Hydra's ``.hydra/overrides.yaml`` in each run
 directory), so the table is the same whether the jobs ran in this process, in joblib workers or on Ray.
-A run directory without a readable ``metrics.json`` (interrupted, crashed) is a row with status
-``incomplete``, never a crash.
+``metrics.json`` is the last file a job writes (its commit mark): a run directory without a readable one
+(interrupted, killed, crashed while writing) is a row with status ``incomplete``, never a crash.
 """
 
 from __future__ import annotations
@@ -59,6 +59,8 @@ def collect_runs(root: str | Path) -> pd.DataFrame:
         row.update({f"override.{k}": v for k, v in _overrides(run).items()})
         try:
             metrics = json.loads((run / "metrics.json").read_text())
+        except FileNotFoundError:
+            metrics = {"status": "incomplete", "reason": "no metrics.json: the job did not finish"}
         except (OSError, ValueError) as e:
             metrics = {"status": "incomplete", "reason": f"metrics.json unreadable: {type(e).__name__}"}
         row.update(metrics)
