@@ -84,6 +84,41 @@ def _one_line(e: BaseException) -> str:
     return text
 
 
+def config_groups() -> dict[str, list[str]]:
+    """Every config group of ``conf/`` and its options (file names)."""
+    from importlib.resources import files
+
+    root = files("vsrun.conf")
+    return {d.name: sorted(f.name.removesuffix(".yaml") for f in d.iterdir() if f.name.endswith(".yaml"))
+            for d in root.iterdir() if d.is_dir() and not d.name.startswith("_")}
+
+
+def _check_overrides(overrides: list[str]) -> None:
+    """Refuse, naming the key, what Hydra's parser rejects or would pass on to the internals: unparsable
+    values, and config groups given something other than option names (numbers, booleans, dicts)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    parser = OverridesParser.create()
+    groups = config_groups()
+    for text in (t for t in overrides if not t.startswith("-")):
+        key = text.partition("=")[0].lstrip("+~")
+        try:
+            [o] = parser.parse_overrides([text])
+            values = list(o.sweep_iterator()) if o.is_sweep_override() else [o.value()]
+        except HydraException as e:
+            _fail(f"{key}: cannot parse {text!r}: {str(e).splitlines()[0]}")
+        except Exception:  # interval sweeps have no iterator; Hydra checks them itself
+            continue
+        if o.key_or_group not in groups or o.is_delete():
+            continue
+        for v in values:
+            names = v if isinstance(v, list) else [v]
+            if not names or not all(isinstance(n, str) for n in names):
+                _fail(f"{o.key_or_group}: takes an option name (valid: {', '.join(groups[o.key_or_group])}), "
+                      f"got {v!r}")
+
+
 def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str | None, debug: bool) -> None:
     """Run a Hydra job (or sweep) in this process; exit non-zero on bad input or a failed episode."""
     import hydra
@@ -95,6 +130,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     for o in overrides:
         if o.startswith("-") and o not in ("--info", "--help", "-h"):
             _fail(f"unknown option {o!r} (Hydra overrides look like key=value)")
+    _check_overrides(overrides)
     register_configs()
 
     @hydra.main(version_base="1.3", config_path="pkg://vsrun.conf", config_name="config")

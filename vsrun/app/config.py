@@ -7,11 +7,15 @@ adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) an
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, fields
+from importlib.resources import files
 from typing import Any
 
 import numpy as np
+import yaml
 from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
 
 from vsrun.control.controllers import controller_names
 from vsrun.control.barriers import BarrierParams
@@ -34,7 +38,7 @@ __all__ = [
     "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig",
     "RecordConfig",
     "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
-    "scene_spec", "planner", "episode_spec", "snapshot_settings", "compose_spec",
+    "scene_spec", "planner", "joint_configurations", "episode_spec", "snapshot_settings", "compose_spec",
     "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
@@ -278,16 +282,53 @@ def planner(cfg: Any, params: ControllerParams) -> Planner:
     return fuzzy_planner_from_config(cfg.fuzzy)
 
 
+@functools.cache
+def _conf_yaml(group: str, option: str) -> dict:
+    """A stored option of ``conf/`` (the installed vsrun.conf package), as plain YAML."""
+    return yaml.safe_load(files("vsrun.conf").joinpath(group, f"{option}.yaml").read_text())
+
+
+def joint_configurations(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(q_des, q_init) of the composed config.
+
+    conf/robot/*.yaml stores them for the default target pose and camera mount (conf/target/rectangle.yaml,
+    conf/camera/default.yaml). A run that moves the target (``target.center``, ``target.yaw_deg``,
+    ``target.depth_des``) or the mount (``camera.offset``) gets them solved again by IK
+    (:func:`vsrun.sim.ik.case_study_configurations`, cached), unless it sets ``robot.q_des``/``q_init``
+    itself; the target's size and shape do not move the desired pose.
+    """
+    robot = cfg.robot
+    given = np.array(list(robot.q_des), dtype=float), np.array(list(robot.q_init), dtype=float)
+    if robot.name not in ("lwr4", "camera"):
+        return given
+    t, stored_t = cfg.target, _conf_yaml("target", "rectangle")
+    pose = (tuple(float(v) for v in t.center), float(t.yaw_deg), float(t.depth_des))
+    offset = tuple(float(v) for v in cfg.camera.offset)
+    moved = pose != (tuple(stored_t["center"]), stored_t["yaw_deg"], stored_t["depth_des"])
+    if robot.name == "lwr4":
+        moved |= offset != tuple(_conf_yaml("camera", "default")["offset"])
+    stored_q = _conf_yaml("robot", robot.name)
+    own = list(robot.q_des) != stored_q["q_des"] or list(robot.q_init) != stored_q["q_init"]
+    if not moved or own:
+        return given
+    from vsrun.sim.ik import case_study_configurations
+
+    model = str(resolve_model_path(robot.model)) if robot.name == "lwr4" else None
+    q_des, q_init = case_study_configurations(robot.name, pose[0], pose[1], pose[2], offset, model)
+    return np.array(q_des), np.array(q_init)
+
+
 def episode_spec(cfg: Any) -> EpisodeSpec:
     """The one conversion of a composed config to the typed episode the core runs."""
     if cfg.robot.name not in ROBOTS:
         raise ConfigError(f"robot.name: unknown robot {cfg.robot.name!r} (valid: {', '.join(ROBOTS)})")
     params = controller_params(cfg)
     c = cfg.camera
+    q_des, q_init = joint_configurations(cfg)
     return EpisodeSpec(
         scene=scene_spec(cfg),
-        q_des=np.array(list(cfg.robot.q_des), dtype=float),
-        q_init=np.array(list(cfg.robot.q_init), dtype=float),
+        q_des=q_des,
+        q_init=q_init,
         features=cfg.features.name,
         controller=params,
         estimator=EstimatorSpec(mode=cfg.estimator.mode, depth=cfg.estimator.depth,
@@ -326,12 +367,41 @@ def _check(cond: bool, key: str, msg: str) -> None:
         raise ConfigError(f"{key}: {msg}")
 
 
+MAX_CONTROL_STEPS = 10**7  # the timeseries is preallocated: 28 h at 100 Hz
+MAX_PHYSICS_PER_CONTROL = 10**4
+MAX_IMAGE_PX = 16384
+
+
+def _non_finite_key(node: Any, key: str) -> str | None:
+    """The first key at or under ``node`` whose value is a NaN or an infinity (no config value may be)."""
+    if OmegaConf.is_dict(node):
+        children = ((f"{key}.{k}", node[k]) for k in node)
+    elif OmegaConf.is_list(node):
+        children = ((f"{key}[{i}]", v) for i, v in enumerate(node))
+    else:
+        return key if isinstance(node, float) and not np.isfinite(node) else None
+    return next((found for k, child in children if (found := _non_finite_key(child, k))), None)
+
+
+def _numbers(values: Any) -> bool:
+    return all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+
+
 def validate(cfg: Any) -> None:
     """Every check that the schema's types cannot express; raises ConfigError naming the key."""
     from vsrun.vision.features import FEATURE_SET_NAMES
 
+    for top in (k for k in cfg if k != "hydra"):
+        bad = _non_finite_key(cfg[top], top)
+        _check(bad is None, str(bad), "must be a finite number")
+    _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
+
     _check(cfg.features.name in FEATURE_SET_NAMES, "features.name",
            f"unknown feature set {cfg.features.name!r} (valid: {', '.join(FEATURE_SET_NAMES)})")
+    enabled = cfg.fuzzy.get("enabled", False)
+    _check(isinstance(enabled, bool), "fuzzy.enabled", f"must be true or false, got {enabled!r}")
+    _check(not enabled or len(cfg.fuzzy) > 1, "fuzzy.enabled",
+           "true needs a rule set: choose one with fuzzy=on or fuzzy=aggressive")
     _check(cfg.planner in PLANNERS, "planner", f"unknown planner {cfg.planner!r} (valid: {', '.join(PLANNERS)})")
     _check(cfg.record.mode in RECORD_MODES, "record.mode",
            f"unknown mode {cfg.record.mode!r} (valid: {', '.join(RECORD_MODES)})")
@@ -339,21 +409,32 @@ def validate(cfg: Any) -> None:
     _check(cfg.camera.source in CAMERA_SOURCES, "camera.source",
            f"unknown source {cfg.camera.source!r} (valid: {', '.join(CAMERA_SOURCES)})")
     _check(0.0 < cfg.camera.fovy_deg < 170.0, "camera.fovy_deg", f"must be in (0, 170), got {cfg.camera.fovy_deg}")
-    _check(cfg.camera.width > 0 and cfg.camera.height > 0, "camera.width/height", "must be positive")
+    for key in ("width", "height"):
+        _check(0 < cfg.camera[key] <= MAX_IMAGE_PX, f"camera.{key}", f"must be in 1..{MAX_IMAGE_PX} px, "
+               f"got {cfg.camera[key]}")
     _check(cfg.camera.pixel_noise_std >= 0.0, "camera.pixel_noise_std", "must be >= 0")
-    _check(len(cfg.camera.offset) == 3, "camera.offset", "needs 3 numbers (m, flange frame)")
     _check(cfg.scenario.duration_s > 0.0, "scenario.duration_s", f"must be positive, got {cfg.scenario.duration_s}")
     _check(cfg.sim.physics_dt > 0.0, "sim.physics_dt", f"must be positive, got {cfg.sim.physics_dt}")
     _check(cfg.sim.control_rate_hz > 0.0, "sim.control_rate_hz", "must be positive")
+    steps = cfg.scenario.duration_s * cfg.sim.control_rate_hz
+    _check(steps <= MAX_CONTROL_STEPS, "scenario.duration_s",
+           f"{steps:.3g} control steps is too long (at most {MAX_CONTROL_STEPS:.0e}: the timeseries is preallocated)")
     ratio = 1.0 / (cfg.sim.control_rate_hz * cfg.sim.physics_dt)
     _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz",
            f"the control period must be a whole number of physics steps (got {ratio:g})")
+    _check(ratio <= MAX_PHYSICS_PER_CONTROL, "sim.physics_dt",
+           f"{ratio:.3g} physics steps per control period (at most {MAX_PHYSICS_PER_CONTROL})")
     _check(cfg.target.depth_des > 0.0, "target.depth_des", "must be positive")
-    _check(cfg.target.width > 0.0 and cfg.target.height > 0.0, "target.width/height", "must be positive")
+    for key in ("width", "height"):
+        _check(cfg.target[key] > 0.0, f"target.{key}", f"must be positive, got {cfg.target[key]}")
     _check(cfg.task.ramp_s >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg.task.ramp_s}")
     _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
     obstacles_from_config(list(cfg.scenario.obstacles))  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
-        _check(len(getattr(cfg.robot, key)) > 0, f"robot.{key}", "is empty")
+        _check(len(cfg.robot[key]) > 0, f"robot.{key}", "is empty")
+        _check(_numbers(cfg.robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {cfg.robot[key]}")
+    for key, what in (("camera.offset", "m, flange frame"), ("target.center", "m, world")):
+        value = OmegaConf.select(cfg, key)
+        _check(len(value) == 3 and _numbers(value), key, f"needs 3 numbers ({what}), got {value}")
     controller_params(cfg)
     snapshot_settings(cfg)

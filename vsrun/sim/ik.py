@@ -1,13 +1,16 @@
 """Damped-least-squares inverse kinematics on the camera frame pose (Pinocchio), within joint limits.
 
-Used offline to find the case-study configurations: ``python -m vsrun.sim.ik`` reads the target and
-camera YAML, solves the desired and initial camera poses from an elbow-up seed and rewrites
-conf/robot/lwr4.yaml and conf/robot/camera.yaml.
+:func:`case_study_configurations` gives (q_des, q_init) for any target pose and camera mount (cached in
+memory, keyed by those values); the config conversion calls it when a run moves the target or the camera
+away from the defaults that conf/robot/*.yaml was solved for. ``python -m vsrun.sim.ik`` solves the
+defaults from conf/target/rectangle.yaml and conf/camera/default.yaml and rewrites conf/robot/lwr4.yaml
+and conf/robot/camera.yaml.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,11 +18,12 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from vsrun.errors import ModelError
+from vsrun.errors import ConfigError
 from vsrun.robot.camera_robot import pose_to_q
 from vsrun.robot.model import RobotModel, load_robot
 
-__all__ = ["IKResult", "solve_camera_pose", "InitialDisplacement", "case_study_poses", "main"]
+__all__ = ["IKResult", "solve_camera_pose", "InitialDisplacement", "case_study_poses", "case_study_configurations",
+           "main"]
 
 
 @dataclass(slots=True)
@@ -77,7 +81,8 @@ class InitialDisplacement:
         return T
 
 
-# Elbow-up posture, reaching forward and down (q2 < 0, q4 > 0, q6 < 0; NOTES.md), joints well inside limits.
+# Elbow-up posture, reaching forward and down (q2 < 0, q4 > 0, q6 < 0; docs/derivations.md), joints well
+# inside the limits.
 ELBOW_UP_SEED = np.array([0.0, -0.5, 0.0, 1.5, 0.0, -1.1, 0.0])
 
 
@@ -89,44 +94,67 @@ def case_study_poses(target, depth: float, displacement: InitialDisplacement = I
     return T_des, T_des @ displacement.matrix()
 
 
-def _fmt(q: np.ndarray) -> str:
+@functools.lru_cache(maxsize=128)
+def case_study_configurations(robot: str, center: tuple[float, float, float], yaw_deg: float, depth: float,
+                              offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                              model: str | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(q_des, q_init) of the case studies for a target at ``center``/``yaw_deg`` seen from ``depth``.
+
+    ``lwr4``: IK of the desired camera pose from the elbow-up seed, then of the initial pose from q_des
+    (camera mount ``offset`` on the flange, arm from ``model``); ``camera``: the two poses as free-camera
+    coordinates. Tuples, so the cache cannot be mutated through a result.
+
+    Raises:
+        ConfigError: the arm cannot put the camera at one of the poses (naming the keys that set it).
+    """
+    from vsrun.sim.scene import TargetSpec  # sim depends on robot, not the reverse
+
+    # The pose over the target depends on its centre and yaw only, not on its size or shape.
+    target = TargetSpec(width=0.16, height=0.10, center=np.array(center, dtype=float), yaw_deg=yaw_deg)
+    T_des, T_init = case_study_poses(target, depth)
+    if robot == "camera":
+        return tuple(pose_to_q(T_des)), tuple(pose_to_q(T_init))
+    arm = load_robot(offset, model)
+    des = solve_camera_pose(arm, T_des, ELBOW_UP_SEED)
+    init = solve_camera_pose(arm, T_init, des.q)
+    for name, res in (("q_des", des), ("q_init", init)):
+        if not res.converged:
+            raise ConfigError(f"target.center / target.yaw_deg / target.depth_des / camera.offset: the arm cannot "
+                              f"reach the camera pose of robot.{name} (IK error {res.error:.2e})")
+    return tuple(des.q), tuple(init.q)
+
+
+def _fmt(q) -> str:
     return "[" + ", ".join(f"{v:.9f}" for v in q) + "]"
 
 
 def main(argv: list[str] | None = None) -> None:
-    from vsrun.sim.scene import TargetSpec
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--conf", type=Path, default=Path(__file__).resolve().parents[2] / "conf")
     args = parser.parse_args(argv)
     t_cfg = yaml.safe_load((args.conf / "target" / "rectangle.yaml").read_text())
     c_cfg = yaml.safe_load((args.conf / "camera" / "default.yaml").read_text())
-    target = TargetSpec(width=t_cfg["width"], height=t_cfg["height"], center=t_cfg["center"],
-                        yaw_deg=t_cfg["yaw_deg"])
-    T_des, T_init = case_study_poses(target, t_cfg["depth_des"])
-    robot = load_robot(c_cfg["offset"])
-    des = solve_camera_pose(robot, T_des, ELBOW_UP_SEED)
-    init = solve_camera_pose(robot, T_init, des.q)
-    for name, res in (("q_des", des), ("q_init", init)):
-        if not res.converged:
-            raise ModelError(f"IK for {name} did not converge (error {res.error:.2e})")
+    pose = (tuple(t_cfg["center"]), float(t_cfg["yaw_deg"]), float(t_cfg["depth_des"]))
+    q_des, q_init = case_study_configurations("lwr4", *pose, tuple(c_cfg["offset"]))
+    c_des, c_init = case_study_configurations("camera", *pose)
     command = "python -m vsrun.sim.ik"
     (args.conf / "robot" / "lwr4.yaml").write_text(
         f"# KUKA LWR 4 with the eye-in-hand camera. q_des / q_init: generated by `{command}` (IK on the\n"
         "# camera pose from conf/target/rectangle.yaml and conf/camera/default.yaml); do not edit by hand.\n"
+        "# A run that moves the target or the camera mount gets them solved again (vsrun.sim.ik).\n"
         "name: lwr4\n"
         "model: vsrun/robot/assets/lwr4.xml\n"
-        f"q_des: {_fmt(des.q)}  # rad\n"
-        f"q_init: {_fmt(init.q)}  # rad\n")
+        f"q_des: {_fmt(q_des)}  # rad\n"
+        f"q_init: {_fmt(q_init)}  # rad\n")
     (args.conf / "robot" / "camera.yaml").write_text(
         f"# Free-flying camera: q = (position m, rotation vector rad) of the vision frame in the world.\n"
         f"# Generated by `{command}` from the same desired / initial camera poses as lwr4.yaml.\n"
         "name: camera\n"
         "model: free_camera\n"
-        f"q_des: {_fmt(pose_to_q(T_des))}\n"
-        f"q_init: {_fmt(pose_to_q(T_init))}\n")
-    print(f"q_des  = {_fmt(np.degrees(des.q))} deg  (IK error {des.error:.1e})")
-    print(f"q_init = {_fmt(np.degrees(init.q))} deg  (IK error {init.error:.1e})")
+        f"q_des: {_fmt(c_des)}\n"
+        f"q_init: {_fmt(c_init)}\n")
+    print(f"q_des  = {_fmt(np.degrees(q_des))} deg")
+    print(f"q_init = {_fmt(np.degrees(q_init))} deg")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,118 @@
+"""Bad input never reaches the internals: generated overrides through the CLI entry point, in process.
+
+Keys are those of the real composed config (every leaf of ``vsrun run fuzzy=on scenario=case1``, and
+every config group); values are of every kind (numbers, huge numbers, non-finite numbers, strings, lists,
+dicts, nested, empty, garbage). Every example must end without a traceback, with exit code 0 or 1 (the
+episode ran) or 2 (bad input) and, on 2, an error line that names the key. Exit 3 means a vsrun bug.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import math
+import re
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from omegaconf import OmegaConf
+from typer.testing import CliRunner
+
+from vsrun.app.cli import app
+from vsrun.app.inspect import compose_config
+
+EXAMPLES = int(os.environ.get("VSRUN_FUZZ_EXAMPLES", "200"))
+SHORT = ["scenario.duration_s=0.05", "record=off", "record.figures=false"]
+GROUPS = ("features", "scenario", "controller", "gains", "fuzzy", "estimator", "robot", "camera", "target",
+          "record", "sim", "experiment")
+# Values that would make a valid episode long (not wrong, only slow): the test skips them.
+COSTLY = {"scenario.duration_s": lambda x: x > 0.3, "sim.physics_dt": lambda x: 0.0 < x < 1e-4,
+          "sim.control_rate_hz": lambda x: 0.0 < x < 10.0}
+
+
+def _leaves(node, prefix: str = "") -> list[str]:
+    if OmegaConf.is_dict(node):
+        return list(itertools.chain.from_iterable(_leaves(node[k], f"{prefix}{k}.") for k in node))
+    return [prefix.rstrip(".")]
+
+
+def schema_keys() -> list[str]:
+    cfg = compose_config(None, ["fuzzy=on", "scenario=case1"])
+    return sorted(set(_leaves(cfg)) | set(GROUPS))
+
+
+KEYS = schema_keys()
+
+_atoms = st.one_of(
+    st.integers(-(10**20), 10**20).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["1e308", "-1e308", "1e400", "99999999999", "-0", "0", "1", "0.0", "true", "false", "null",
+                     "nan", "inf", "-inf", "''", "\"\"", "abc", "s", "on", "off", "lwr4", "camera", "quad",
+                     "${oops}", "${seed}", "a b", "=", ",", "[", "]", "{", "}", "::", "\\"]),
+    st.text(alphabet=st.characters(codec="ascii", exclude_categories=("Cc",)), max_size=8),
+)
+_values = st.recursive(
+    _atoms,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=8).map(lambda xs: "[" + ",".join(xs) + "]"),
+        st.dictionaries(st.sampled_from(["radius", "waypoints", "x", "a", "name"]), inner, max_size=3).map(
+            lambda d: "{" + ",".join(f"{k}:{v}" for k, v in d.items()) + "}"),
+    ),
+    max_leaves=10,
+)
+
+
+def _costly(key: str, value: str) -> bool:
+    try:
+        x = float(value)
+    except ValueError:
+        return False
+    return key in COSTLY and math.isfinite(x) and COSTLY[key](x)
+
+
+def _names_key(key: str, message: str) -> bool:
+    """The message names the key: its group and its last part (``controller.nu1: rho2 ...`` for
+    ``controller.nu1.rho2``), or the whole key."""
+    parts = key.split(".")
+    return key in message or (parts[0] in message and re.sub(r"\[\d+\]$", "", parts[-1]) in message)
+
+
+def invoke(override: str, run_dir: Path):
+    return CliRunner().invoke(app, ["run", *SHORT, f"hydra.run.dir={run_dir}", override])
+
+
+@pytest.fixture(scope="module")
+def run_dirs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad")
+    return (root / str(i) for i in itertools.count())
+
+
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(key=st.sampled_from(KEYS), value=_values)
+def test_generated_override_is_a_clean_outcome(run_dirs, key, value):
+    if _costly(key, value):
+        return
+    override = f"{key}={value}"
+    res = invoke(override, next(run_dirs))
+    assert res.exception is None or isinstance(res.exception, SystemExit), (override, repr(res.exception))
+    assert "Traceback" not in res.output, (override, res.output)
+    assert res.exit_code in (0, 1, 2), (override, res.output)
+    if res.exit_code == 2:
+        errors = [line for line in res.stderr.splitlines() if line.startswith("vsrun: error:")]
+        assert len(errors) == 1, (override, res.stderr)
+        assert _names_key(key, errors[0]), (override, errors[0])
+
+
+@pytest.mark.parametrize("override", [
+    "features=1e308", "features=[0,0,0,0,0,0,0]", "robot.q_init=[{radius:0.05}]", "camera.width=99999999999",
+    "scenario.duration_s=1e308", "controller.v_max=nan", "seed=-1",
+])
+def test_reported_bad_overrides_are_exit_2_naming_the_key(tmp_path, override):
+    res = invoke(override, tmp_path / "run")
+    assert res.exit_code == 2, res.output
+    [line] = [line for line in res.stderr.splitlines() if line.startswith("vsrun: error:")]
+    assert _names_key(override.partition("=")[0], line), line
+    assert not (tmp_path / "run").exists()
