@@ -9,8 +9,8 @@ episode ran) or 2 (bad input) and, on 2, an error line that names the key. Exit 
 from __future__ import annotations
 
 import itertools
-import os
 import math
+import os
 import re
 from pathlib import Path
 
