@@ -6,6 +6,7 @@ import json
 import math
 import os
 
+import numpy as np
 import pytest
 
 from vsrun.app.bench import CASES, format_report, run_bench
@@ -67,3 +68,70 @@ def test_image_source_reports_the_render_cost():
     assert (render["width"], render["height"]) == (160, 120)
     assert _positive(render["render_median_us"])
     assert report["render_median_us"] == render["render_median_us"]
+
+
+@pytest.fixture(scope="module")
+def spied_report():
+    """A case-1 bench run with spies on the episodes it builds, their profiled runs and the bare stepping."""
+    import mujoco
+
+    import vsrun.app.bench as bench
+
+    episodes, profiles, bare_calls = [], [], []
+
+    class SpyEpisode(bench.Episode):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            episodes.append(self)
+
+        def run(self, *args, profile=False, **kwargs):
+            result = super().run(*args, profile=profile, **kwargs)
+            if profile:
+                profiles.append(np.array(result.phase_seconds))
+            return result
+
+    real_step = mujoco.mj_step
+
+    def spy_step(model, data, *args, **kwargs):
+        bare_calls.append((model, data, kwargs.get("nstep", args[0] if args else 1)))
+        return real_step(model, data, *args, **kwargs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(bench, "Episode", SpyEpisode)
+        mp.setattr(bench.mujoco, "mj_step", spy_step)
+        case = bench.bench_case(bench_config(), repeats=2)
+    return case, episodes, profiles, bare_calls
+
+
+def bench_config():
+    from vsrun.app.inspect import compose_config
+
+    return compose_config("case1", [*SHORT, "record=off", "record.figures=false"])
+
+
+def test_bare_run_steps_the_same_model_as_many_physics_steps(spied_report):
+    case, [ep], _, calls = spied_report
+    bare_calls = [(model, nstep) for model, data, nstep in calls if data is not ep.world.data]
+    assert len(bare_calls) == case["repeats"] == 2
+    for model, nstep in bare_calls:
+        assert model is ep.world.model  # the episode's own compiled scene, not a bare robot
+        assert nstep == case["control_steps"] * case["physics_substeps"] == 300
+
+
+def test_ratio_to_bare_physics_is_at_least_one(spied_report):
+    """The episode does the same physics plus the control step: it cannot be faster than bare stepping."""
+    case = spied_report[0]
+    assert case["episode_over_bare_physics"] >= 1.0
+    assert case["episode_over_bare_physics"] == pytest.approx(case["episode_wall_s"] / case["bare_physics_s"])
+
+
+def test_control_median_is_the_median_of_the_summed_phases(spied_report):
+    from vsrun.app.bench import CONTROL_PHASES
+
+    case, _, profiles, _ = spied_report
+    assert len(profiles) == case["repeats"] + 1  # the warm-up run is profiled too
+    phases = np.concatenate(profiles) * 1e6
+    control = phases[:, [PHASES.index(p) for p in CONTROL_PHASES]].sum(axis=1)
+    assert case["control_step_median_us"] == pytest.approx(float(np.median(control)))
+    kinematics = phases[:, PHASES.index("kinematics")]
+    assert case["phase_median_us"]["kinematics"] == pytest.approx(float(np.median(kinematics)))
