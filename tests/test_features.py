@@ -28,7 +28,7 @@ from vsrun.vision.moments import point_moments
 
 BLOCKS = (centroid, second_moments, area, orientation, invariants, px_py, sx_sy)
 
-# Eq. (30) scene (NOTES.md): 0.16 m × 0.10 m rectangle, long side along x, parallel at Z = 0.2422 m.
+# Eq. (30) scene (docs/derivations.md): 0.16 m × 0.10 m rectangle, long side along x, parallel at Z = 0.2422 m.
 Z30 = 0.2422
 CORNERS30 = np.array([[0.08, 0.05], [-0.08, 0.05], [-0.08, -0.05], [0.08, -0.05]]) / Z30
 L30 = np.array(

@@ -42,7 +42,7 @@ def test_stored_case_study_configurations():
     for key, T in (("q_des", T_des), ("q_init", T_init)):
         q = np.array(arm[key])
         assert np.all(np.abs(q) < 0.85 * robot.q_max), key  # well inside the limits
-        assert abs(np.degrees(q[6])) < 150.0, key  # q7 far from 180 deg (NOTES.md)
+        assert abs(np.degrees(q[6])) < 150.0, key  # q7 far from 180 deg (docs/derivations.md)
         robot.update(q)
         np.testing.assert_allclose(robot.camera_pose(), T, atol=1e-7)
     np.testing.assert_allclose(np.array(free["q_des"])[:3], T_des[:3, 3], atol=1e-8)

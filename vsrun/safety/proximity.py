@@ -2,7 +2,7 @@
 
 The printed exponent ``(‖D‖ − ρ2)/(2/ρ1 − 1)α`` stays near 0.5 over [ρ2, ρ1] under any literal parse,
 which contradicts the text ("one below ρ2, zero above ρ1"). The default ``"notes"`` form is the reading
-of shared/paper/NOTES.md that does what the text says,
+that does what the text says (docs/derivations.md),
 
     ν(d) = 1 / (1 + exp(α (2 (d − ρ2)/(ρ1 − ρ2) − 1))),
 

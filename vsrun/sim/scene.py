@@ -83,7 +83,7 @@ class TargetSpec:
             if not float(getattr(self, name)) > 0.0:
                 raise ConfigError(f"target.{name}: must be positive, got {getattr(self, name)!r}")
         if float(self.width) == float(self.height):
-            # s_x, s_y of eq. (30) are undefined for a square (I1 = 0, NOTES.md)
+            # s_x, s_y of eq. (30) are undefined for a square (I1 = 0, docs/derivations.md)
             raise ConfigError("target: width == height gives a square, whose features s_x, s_y are undefined")
 
     def local_corners(self) -> np.ndarray:

@@ -8,7 +8,7 @@ finite difference. Feature sets (section III.D, eq. 23):
 - ``points``  = the stacked (x_k, y_k) of eq. (3); kept task (x_m, y_m, σ²_x, σ²_y) of eqs. (12)–(17),
   L1 = J_mv L_points, variance at (2, 3).
 
-Deviations from the printed paper (see /work/shared/paper/NOTES.md, checked against eq. 30):
+Deviations from the printed paper (docs/derivations.md; checked against eq. 30):
 
 - I3 = μ20 + μ02 (Tahri & Chaumette 2005, ViSP) instead of the printed μ20 − μ02 of eq. (18); with the
   printed sign p_x = 1 at the goal of eq. (30) instead of 0.
