@@ -116,3 +116,9 @@ def test_reported_bad_overrides_are_exit_2_naming_the_key(tmp_path, override):
     [line] = [line for line in res.stderr.splitlines() if line.startswith("vsrun: error:")]
     assert _names_key(override.partition("=")[0], line), line
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("command", [["inspect", "case1"], ["bench"], ["fuzzy-plot"]])
+def test_other_commands_check_overrides_too(command):
+    res = CliRunner().invoke(app, [*command, "features=[0,0,0]"])
+    assert res.exit_code == 2 and "features: takes an option name" in res.stderr, res.output

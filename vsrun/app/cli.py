@@ -267,6 +267,7 @@ def inspect_cmd(
 
     if preset not in PRESETS + ("none",):
         _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)")
+    _check_overrides(list(ctx.args))
     with _errors(debug):
         info = inspect_preset(compose_config(None if preset == "none" else preset, list(ctx.args)))
     typer.echo(json.dumps(info, indent=2) if json_out else format_inspection(info))
@@ -292,6 +293,7 @@ def bench_cmd(
 
     from vsrun.app.bench import format_report, run_bench
 
+    _check_overrides(list(ctx.args))
     with _errors(debug):
         report = run_bench(list(ctx.args), sweep=sweep)
     typer.echo(json.dumps(report, indent=2) if json_out else format_report(report))
@@ -324,6 +326,7 @@ def fuzzy_plot_cmd(
     elif not overwrite and any(outdir.glob("*.png")):
         _fail(f"{outdir} already holds PNG files; pass --overwrite to replace them")
     overrides = list(ctx.args)
+    _check_overrides(overrides)
     if not any(o.startswith("fuzzy=") for o in overrides):
         overrides.append("fuzzy=on")
     with _errors(debug):
