@@ -395,7 +395,6 @@ def validate(cfg: Any) -> None:
         bad = _non_finite_key(cfg[top], top)
         _check(bad is None, str(bad), "must be a finite number")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
-
     _check(cfg.features.name in FEATURE_SET_NAMES, "features.name",
            f"unknown feature set {cfg.features.name!r} (valid: {', '.join(FEATURE_SET_NAMES)})")
     enabled = cfg.fuzzy.get("enabled", False)
