@@ -17,8 +17,8 @@ import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
-from vsrun.control.controllers import controller_names
 from vsrun.control.barriers import BarrierParams
+from vsrun.control.controllers import controller_names
 from vsrun.control.params import ControllerParams, Gains, QpWeights
 from vsrun.control.pinv import DampedPinv
 from vsrun.episode.metrics import MetricSettings
@@ -419,9 +419,9 @@ def validate(cfg: Any) -> None:
     _check(steps <= MAX_CONTROL_STEPS, "scenario.duration_s",
            f"{steps:.3g} control steps is too long (at most {MAX_CONTROL_STEPS:.0e}: the timeseries is preallocated)")
     ratio = 1.0 / (cfg.sim.control_rate_hz * cfg.sim.physics_dt)
-    _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz",
+    _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz, sim.physics_dt",
            f"the control period must be a whole number of physics steps (got {ratio:g})")
-    _check(ratio <= MAX_PHYSICS_PER_CONTROL, "sim.physics_dt",
+    _check(ratio <= MAX_PHYSICS_PER_CONTROL, "sim.control_rate_hz, sim.physics_dt",
            f"{ratio:.3g} physics steps per control period (at most {MAX_PHYSICS_PER_CONTROL})")
     _check(cfg.target.depth_des > 0.0, "target.depth_des", "must be positive")
     for key in ("width", "height"):
