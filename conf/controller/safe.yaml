@@ -1,4 +1,6 @@
-# vsrun's extension of eq. (24), same law otherwise:
+# vsrun's extension of eq. (24), then a barrier filter (vsrun/control/controllers/safe.py): the command
+# closest to the extended law's that keeps qp's hard obstacle/table/floor barriers and joint bounds.
+# The extended law:
 # - anticipation: nu1 and nu2 see the distance the obstacle will have closed in 0.4 s (the paper,
 #   section III.C: "more wise to include also the direction and velocity of the obstacle");
 # - pivot repulsion (Flacco et al. 2012): escape across the obstacle's path;
@@ -8,8 +10,8 @@ defaults:
   - paper
   - _self_
 
+kind: safe
 anticipation_s: 0.4
 pivot: true
 posture_gain: 1.0
 joint_limit_gain: 2.0
-kind: safe

@@ -1,0 +1,111 @@
+"""``qp``: one small QP per control step over x = (q̇, σ) that keeps the constraints eq. (24) cannot.
+
+Objective (weights from ``controller.qp``), with A = L̂J, b = ṡ_com and A1 = L̂1J, b1 = ṡ_com-1 (eq. 25):
+
+    w_k ‖A1 q̇ − b1‖² + (1 − ν2) ‖A q̇ − b‖² + w_p ‖q̇ − k_p (q* − q)‖² + w_d ‖q̇‖² + w_f σ²
+
+— the kept task with high weight, the released features weighted by (1 − ν2) as eq. (24) does (ν2 of
+eq. 20; the planner still sets the desired kept features), the posture lowest.
+
+Constraints (:mod:`vsrun.control.barriers`):
+- obstacle velocity dampers with the obstacle velocity, n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s), d_s = ρ2 + margin,
+  on every capsule within the detection distance — hard;
+- environment (table, floor) the same way, without a velocity term — hard;
+- field of view ±(L_point J) q̇ ≤ γ_f (bound ∓ s) per image coordinate near a border — soft, through the
+  one slack σ ≥ 0 (px/s) shared by every FOV row, at weight w_f;
+- joint position limits as barriers and the speed limits, as bounds on q̇.
+
+Feasibility policy (the order in which constraints give way):
+1. the visual task is an objective, never a constraint: it gives way first, to anything;
+2. the FOV gives way next, through σ, but only as much as the hard constraints force (w_f ≫ the task);
+3. obstacle and environment barriers and the joint bounds never give way. When they cannot all hold
+   (the obstacle pushes the arm faster than its speed limits allow, or squeezes it against the table),
+   the QP is infeasible: that step falls back to ``evade`` (the fastest escape that keeps the
+   environment barriers and bounds), and is counted in ``qp_infeasible_steps`` with the time of the first.
+Why: a lost view can be regained, a collision cannot; and a best-effort escape is better defined than a
+least-squares violation of barriers whose units (m, px) do not compare.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsrun.control.barriers import FOV, joint_bounds
+from vsrun.control.controllers import register
+from vsrun.control.controllers.base import Controller, ControlOutput
+from vsrun.control.controllers.evade import EvadeController
+from vsrun.control.solvers.qp import DenseQP
+from vsrun.control.state import StepState
+from vsrun.control.tasks import posture_velocity
+
+
+class BarrierProgram:
+    """The constraint side shared by the barrier QPs (``qp``, ``safe``): x = (q̇, σ), hard obstacle and
+    environment barriers, FOV rows relaxed by the slack σ ≥ 0 at weight ``qp.fov``, joint bounds; and
+    the fallback to ``evade`` when infeasible. Callers fill ``qp.H[:nq, :nq]`` and ``qp.f[:nq]``."""
+
+    def __init__(self, controller: Controller) -> None:
+        params, ctx = controller.params, controller.ctx
+        self.params, self.ctx = params, ctx
+        self.nq = nq = ctx.q_min.shape[0]
+        self.barriers = ctx.barrier_set(params)
+        self.qp = DenseQP(nq + 1, self.barriers.rows.value.shape[0])
+        self.qp.lb[nq], self.qp.ub[nq] = 0.0, SLACK_BOUND
+        self.qp.H[nq, nq] = params.qp.fov
+        self.fallback = EvadeController(params, ctx)
+
+    def solve(self, state: StepState, visual_task_active: bool = True) -> ControlOutput:
+        """Constrain, solve; the command with what the QP did (or the ``evade`` fallback)."""
+        nq, qp, it = self.nq, self.qp, state.interaction
+        rows = self.barriers.fill(state)
+        rows.constraint(qp.G[:, :nq], qp.h)
+        qp.G[: rows.n, nq] = np.where(rows.kind[: rows.n] == FOV, -1.0, 0.0)  # σ relaxes the FOV rows only
+        joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, self.params.barriers,
+                     qp.lb[:nq], qp.ub[:nq])
+        nu1 = float(it.nu1.max(initial=0.0))
+        if qp.solve(rows.n):
+            return ControlOutput(qd=qp.x[:nq].copy(), nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
+                                 active_barriers=qp.active_rows(rows.n), max_slack=float(qp.x[nq]))
+        qd, active, _ = self.fallback.escape(state)
+        return ControlOutput(qd=qd, nu1=nu1, nu2=it.nu2, visual_task_active=False, active_barriers=active,
+                             infeasible=True)
+
+
+SLACK_BOUND = 1e6  # px/s: the FOV slack's upper bound (daqp wants finite bounds); never binds
+
+
+@register
+class QpController(Controller):
+    name = "qp"
+    uses_planner = True
+    repulsion = False  # the barriers replace the repulsion of eqs. (21)–(22)
+
+    def __init__(self, params, ctx) -> None:
+        super().__init__(params, ctx)
+        self.program = BarrierProgram(self)
+
+    def objective(self, state: StepState, nu2: float) -> None:
+        """H and f of the weighted task sum (the module docstring)."""
+        w, qp = self.params.qp, self.program.qp
+        nq = self.program.nq
+        A1 = state.L1_hat @ state.J
+        b1 = self.kept_command(state)
+        H = qp.H[:nq, :nq]
+        f = qp.f[:nq]
+        np.matmul(A1.T, A1, out=H)
+        H *= w.kept
+        np.matmul(A1.T, b1, out=f)
+        f *= -w.kept
+        if nu2 < 1.0:
+            A = state.L_hat @ state.J
+            b = self.full_command(state)
+            H += (1.0 - nu2) * (A.T @ A)
+            f -= (1.0 - nu2) * (A.T @ b)
+        H[np.diag_indices(nq)] += w.posture + w.damping
+        gain = self.params.posture_gain
+        if gain > 0.0:
+            f -= w.posture * posture_velocity(state.q, self.ctx.q_posture, gain)
+
+    def compute(self, state: StepState) -> ControlOutput:
+        self.objective(state, state.interaction.nu2)
+        return self.program.solve(state)
