@@ -15,7 +15,6 @@ import numpy as np
 __all__ = ["PLANE_DEPTH", "Box", "environment_boxes", "capsule_box_distances"]
 
 PLANE_DEPTH = 10.0  # m, depth of the box that stands for a plane
-_ITERATIONS = 12  # alternating projections segment ↔ box (convex sets: converges to the closest pair)
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,21 +51,35 @@ def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box)
     """Per capsule (``ends`` (K, 2, 3)): the surface distance to ``box`` (K,), the unit normal from the box
     towards the capsule (K, 3) and the closest point on the capsule axis (K, 3).
 
-    The closest pair is found by alternating projections between the segment and the box (both convex);
-    0 distance between axis and box (penetration deeper than the radius) gives −radius and an upward normal.
+    Exact: along the axis p(t) = a + t (b − a), the squared distance to the box is piecewise quadratic in
+    t, with breaks where a coordinate crosses a face; its minimum is a break, an end, or the stationary
+    point of one piece. An axis through the box gives −radius and the box's own z axis as the normal.
     """
     a = (ends[:, 0] - box.center) @ box.R  # box frame
     ab = (ends[:, 1] - box.center) @ box.R - a
-    ab2 = np.maximum((ab * ab).sum(axis=1), 1e-18)
-    t = np.full(a.shape[0], 0.5)
-    for _ in range(_ITERATIONS):
-        p = a + t[:, None] * ab
-        b = np.clip(p, -box.half, box.half)
-        t = np.clip(((b - a) * ab).sum(axis=1) / ab2, 0.0, 1.0)
-    p = a + t[:, None] * ab
-    b = np.clip(p, -box.half, box.half)
-    delta = p - b
-    gap = np.sqrt((delta * delta).sum(axis=1))
+    half = box.half
+    with np.errstate(divide="ignore", invalid="ignore"):
+        breaks = np.concatenate([(half - a) / ab, (-half - a) / ab], axis=1)  # (K, 6)
+    breaks = np.nan_to_num(breaks, nan=0.0, posinf=1.0, neginf=0.0)
+    K = a.shape[0]
+    T = np.sort(np.concatenate([np.zeros((K, 1)), np.ones((K, 1)), np.clip(breaks, 0.0, 1.0)], axis=1), axis=1)
+    lo, hi = T[:, :-1], T[:, 1:]
+    mid = 0.5 * (lo + hi)  # (K, 7): one point inside each piece fixes which faces are outside
+    p_mid = a[:, None] + mid[..., None] * ab[:, None]
+    target = np.clip(p_mid, -half, half)
+    out = np.abs(p_mid) > half
+    num = (out * (target - a[:, None]) * ab[:, None]).sum(axis=2)
+    den = (out * ab[:, None] ** 2).sum(axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stationary = np.where(den > 1e-18, num / den, mid)
+    candidates = np.concatenate([T, np.clip(stationary, lo, hi)], axis=1)  # (K, 15)
+    p = a[:, None] + candidates[..., None] * ab[:, None]
+    delta = p - np.clip(p, -half, half)
+    gap2 = (delta * delta).sum(axis=2)
+    best = gap2.argmin(axis=1)
+    rows = np.arange(K)
+    p, delta = p[rows, best], delta[rows, best]
+    gap = np.sqrt(gap2[rows, best])
     normal = np.empty_like(delta)
     inside = gap < 1e-12
     normal[~inside] = delta[~inside] / gap[~inside, None]

@@ -1,0 +1,171 @@
+"""Barriers of the control step against finite differences of the real motion: move q (Pinocchio
+kinematics of the LWR 4), move the obstacle, move the camera; and the barrier QPs keep their rows."""
+
+import numpy as np
+import pytest
+
+import vsrun
+from vsrun.control.barriers import ENVIRONMENT, FOV, OBSTACLE, BarrierParams, BarrierSet, joint_bounds
+from vsrun.control.controllers.base import ControllerContext, make_controller
+from vsrun.control.state import StepState
+from vsrun.episode.loop import Episode, build_robot, camera_view
+from vsrun.errors import ConfigError
+from vsrun.safety.environment import Box, capsule_box_distances
+from vsrun.sim.world import World
+
+SPEC = vsrun.compose_spec("case1", [])
+ROBOT = build_robot(SPEC)
+WORLD = World(SPEC.scene)
+EPISODE = Episode(SPEC)
+CAMERA = EPISODE.camera
+from vsrun.safety.environment import environment_boxes  # noqa: E402
+
+BOXES = environment_boxes(WORLD.model)
+RADII = np.array([0.06])
+Q = np.array(SPEC.q_des, dtype=float)
+
+
+def state_at(q, centers, velocity, t=0.0):
+    s = StepState(ROBOT, centers.shape[0], 0.01)
+    s.update_kinematics(t, q)
+    xy, Z = camera_view(ROBOT.camera_pose(), EPISODE.corners, CAMERA)
+    s.xy, s.Z, s.fov_margin_px = xy, Z, CAMERA.fov_margin_px(xy)
+    s.update_obstacles(centers, RADII[: centers.shape[0]], velocity)
+    return s
+
+
+def barrier_set(params=None):
+    return BarrierSet(params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), 0.05, ROBOT.nq, 1,
+                      len(ROBOT.capsule_radii), 4, BOXES, CAMERA)
+
+
+def rows_of(state, params=None):
+    rows = barrier_set(params).fill(state)
+    n = rows.n
+    return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), rows.kind[:n].copy()
+
+
+def near_elbow():
+    """An obstacle 4 cm (surface) off the elbow capsule at q_des, moving."""
+    ROBOT.update(Q)
+    ends = ROBOT.capsules()
+    mid = ends[3].mean(axis=0)
+    centre = mid + np.array([0.0, 1.0, 0.0]) * (ROBOT.capsule_radii[3] + RADII[0] + 0.04)
+    return centre[None], np.array([[0.1, -0.3, 0.05]])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_barrier_jacobians_match_finite_differences_of_the_motion(seed):
+    rng = np.random.default_rng(seed)
+    centers, v = near_elbow()
+    base = state_at(Q, centers, v)
+    h0, G, rate, kind = rows_of(base)
+    assert {OBSTACLE, ENVIRONMENT, FOV} <= set(kind.tolist())
+    dq = rng.normal(size=ROBOT.nq)
+    eps = 1e-6
+    h_plus = rows_of(state_at(Q + eps * dq, centers, v))[0]
+    h_minus = rows_of(state_at(Q - eps * dq, centers, v))[0]
+    assert h_plus.shape == h0.shape  # the same rows (nothing crossed a detection distance)
+    np.testing.assert_allclose((h_plus - h_minus) / (2 * eps), G @ dq, rtol=1e-4, atol=1e-6)
+    # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
+    dt = 1e-6
+    moved = rows_of(state_at(Q, centers + v * dt, v))[0]
+    obstacle = kind == OBSTACLE
+    np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
+    assert not rate[~obstacle].any()
+
+
+def test_capsule_box_distance_matches_brute_force():
+    rng = np.random.default_rng(4)
+    box = Box("b", np.array([0.5, 0.0, 0.2]), np.linalg.qr(rng.normal(size=(3, 3)))[0], np.array([0.2, 0.3, 0.1]))
+    for _ in range(20):
+        ends = rng.normal(size=(1, 2, 3)) * 0.4 + box.center
+        d, n, p = capsule_box_distances(ends, np.array([0.02]), box)
+        ts = np.linspace(0.0, 1.0, 2001)
+        pts = ends[0, 0] + ts[:, None] * (ends[0, 1] - ends[0, 0])
+        local = (pts - box.center) @ box.R
+        outside = np.linalg.norm(np.maximum(np.abs(local) - box.half, 0.0), axis=1)
+        if outside.min() < 1e-9:  # the axis goes through the box: a contact, distance ≤ −radius
+            assert d[0] <= -0.02 + 1e-9
+            continue
+        assert d[0] == pytest.approx(outside.min() - 0.02, abs=1e-6)
+        assert np.linalg.norm(n[0]) == pytest.approx(1.0)
+
+
+def test_environment_is_read_from_the_scene():
+    names = {b.name for b in BOXES}
+    assert names == {"table", "floor"}
+    floor = next(b for b in BOXES if b.name == "floor")
+    d, n, _ = capsule_box_distances(np.array([[[0.0, 0.0, 0.3], [0.0, 0.0, 0.5]]]), np.array([0.05]), floor)
+    assert d[0] == pytest.approx(0.25) and n[0] == pytest.approx([0.0, 0.0, 1.0])
+
+
+def test_joint_bounds_respect_speed_and_position_limits():
+    p = BarrierParams()
+    lo, hi, vmax = -np.ones(3), np.ones(3), np.full(3, 2.0)
+    lb, ub = np.zeros(3), np.zeros(3)
+    joint_bounds(np.array([0.0, 0.98, 1.05]), lo, hi, vmax, p, lb, ub)
+    np.testing.assert_allclose(ub, [2.0, 0.0, 0.0])  # 0.98 is at the margin; 1.05 is past the limit: stop
+    np.testing.assert_allclose(lb, [-2.0, -2.0, -2.0])
+
+
+def test_gamma_dt_above_one_is_refused():
+    with pytest.raises(ConfigError, match="barriers.gamma"):
+        BarrierParams(gamma=200.0).check_period(0.01)
+
+
+def _controller(kind):
+    params = vsrun.compose_spec("case1", [f"controller={kind}"]).controller
+    ctx = EPISODE.controller.ctx
+    return make_controller(params, ControllerContext(
+        n_features=ctx.n_features, n_kept=ctx.n_kept, partitioned=ctx.partitioned, q_posture=ctx.q_posture,
+        q_min=ctx.q_min, q_max=ctx.q_max, qd_max=ctx.qd_max, dt=ctx.dt, camera=CAMERA, boxes=BOXES,
+        n_obstacles=1, n_capsules=ctx.n_capsules, n_points=4))
+
+
+def _servo_state(centers, v):
+    s = state_at(Q, centers, v)
+    fv = EPISODE.feature_set.evaluate(points=s.xy, depths=s.Z)
+    s.L_hat, s.L1_hat = EPISODE.estimator.estimate(fv, s.xy, s.Z, None)
+    s.s, s.s1 = fv.s, fv.s1
+    s.s_des, s.s_des_dot = fv.s + 0.05, np.zeros_like(fv.s)
+    s.s1_des, s.s1_des_dot = fv.s1 + 0.05, np.zeros_like(fv.s1)
+    return s
+
+
+@pytest.mark.parametrize("kind", ["qp", "safe"])
+def test_barrier_qp_keeps_every_hard_row(kind):
+    centers, v = near_elbow()
+    centers = centers + np.array([[0.0, 0.025, 0.0]])  # d = 6.5 cm, 0.5 cm from d_s: the damper binds
+    v = np.array([[0.0, -0.2, 0.0]])  # straight at the elbow, slower than the elbow can move away
+    ctl = _controller(kind)
+    s = _servo_state(centers, v)
+    ctl.prepare(s)
+    out = ctl.compute(s)
+    assert not out.infeasible and out.active_barriers >= 1
+    rows = ctl.program.barriers.rows
+    G, h = np.zeros((rows.n, ROBOT.nq)), np.zeros(rows.n)
+    rows.constraint(G, h)
+    hard = rows.kind[: rows.n] != FOV
+    assert (G[hard] @ out.qd <= h[hard] + 1e-7).all()
+    assert (np.abs(out.qd) <= ROBOT.qd_max + 1e-9).all()
+    # the damper row of the elbow: the distance rate n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s)
+    d = s.pairs.surface[0, 3]
+    rate = s.pairs.normal[0, 3] @ (s.pair_jacobian(0, 3) @ out.qd - v[0])
+    assert rate >= -BarrierParams().gamma * (d - 0.06) - 1e-7
+
+
+def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
+    centers, v = near_elbow()
+    ctl = _controller("evade")
+    s = _servo_state(centers, np.zeros((1, 3)))
+    ctl.prepare(s)
+    out = ctl.compute(s)
+    assert not out.visual_task_active and not out.infeasible
+    before = s.pairs.surface.min()
+    after = state_at(Q + 1e-3 * out.qd, centers, np.zeros((1, 3))).pairs.surface.min()
+    assert after > before
+    assert np.isclose(np.abs(out.qd / ROBOT.qd_max).max(), 1.0, atol=1e-3)  # saturates a speed limit
+    far = _servo_state(centers + 5.0, np.zeros((1, 3)))
+    ctl.prepare(far)
+    assert not ctl.compute(far).qd.any()  # nothing within reach: hold still
