@@ -18,7 +18,9 @@ Constraints (:mod:`vsrun.control.barriers`):
 Feasibility policy (the order in which constraints give way):
 1. the visual task is an objective, never a constraint: it gives way first, to anything;
 2. the FOV gives way next, through σ, but only as much as the hard constraints force (w_f ≫ the task);
-3. obstacle and environment barriers and the joint bounds never give way. When they cannot all hold
+3. obstacle and environment barriers and the joint bounds never give way, except a barrier that no
+   command within the bounds can keep even alone (:func:`relax_unkeepable`): it asks for the fastest
+   escape of its pair instead. When the rest cannot all hold
    (the obstacle pushes the arm faster than its speed limits allow, or squeezes it against the table),
    the QP is infeasible: that step falls back to ``evade`` (the fastest escape that keeps the
    environment barriers and bounds), and is counted in ``qp_infeasible_steps`` with the time of the first.
@@ -62,6 +64,7 @@ class BarrierProgram:
         qp.G[: rows.n, nq] = np.where(rows.kind[: rows.n] == FOV, -1.0, 0.0)  # σ relaxes the FOV rows only
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, self.params.barriers,
                      qp.lb[:nq], qp.ub[:nq])
+        relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], qp.lb[:nq], qp.ub[:nq], rows.kind[: rows.n] != FOV)
         nu1 = float(it.nu1.max(initial=0.0))
         if qp.solve(rows.n):
             return ControlOutput(qd=qp.x[:nq].copy(), nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
@@ -72,6 +75,17 @@ class BarrierProgram:
 
 
 SLACK_BOUND = 1e6  # px/s: the FOV slack's upper bound (daqp wants finite bounds); never binds
+
+
+def relax_unkeepable(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, hard: np.ndarray) -> int:
+    """Hard rows that no q̇ within the bounds can keep on its own (a pair the joints cannot pull apart fast
+    enough, like link 1 next to the base) are relaxed to the best the bounds allow: min over the box of
+    G_r q̇ (the fastest escape of that pair). Kept as they are, they would make every step infeasible
+    without any command being able to help them. Returns how many rows were relaxed."""
+    best = np.minimum(G * lb, G * ub).sum(axis=1)  # min of G_r q̇ over lb ≤ q̇ ≤ ub, row by row
+    unkeepable = hard & (best > h)
+    h[unkeepable] = best[unkeepable] + 1e-9 * (1.0 + np.abs(best[unkeepable]))
+    return int(np.count_nonzero(unkeepable))
 
 
 @register
