@@ -176,12 +176,16 @@ class Episode:
 
     def scene_info(self) -> SceneInfo:
         c = self.camera
+        boxes = [b for b in self.controller.ctx.boxes if np.isfinite(b.half).all()]
         return SceneInfo(
             target_corners_world=self.corners.copy(), obstacle_radii=self.radii.copy(),
             capsule_radii=np.asarray(self.robot.capsule_radii, dtype=float).copy(),
             capsule_names=list(self.robot.capsule_names), image_width=c.width, image_height=c.height,
             fx=c.fx, fy=c.fy, cx=c.cx, cy=c.cy, feature_names=list(self.desired.names),
             kept_names=list(self.desired.names1), rho1=self.params.nu1.rho1, rho2=self.params.nu1.rho2,
+            box_names=[b.name for b in boxes], box_centers=np.array([b.center for b in boxes]).reshape(-1, 3),
+            box_half_sizes=np.array([b.half for b in boxes]).reshape(-1, 3),
+            box_quaternions=np.array([b.quaternion_xyzw for b in boxes]).reshape(-1, 4),
         )
 
     def run(self, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:

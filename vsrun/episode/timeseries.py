@@ -31,6 +31,12 @@ class SceneInfo:
     kept_names: list[str]
     rho1: float
     rho2: float
+    # the bounded environment boxes of the scene (the table; the floor is unbounded): world centre, half
+    # sizes and orientation (quaternion x, y, z, w)
+    box_names: list[str] = field(default_factory=list)
+    box_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    box_half_sizes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    box_quaternions: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
 
 @dataclass(slots=True)

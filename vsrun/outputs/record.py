@@ -11,10 +11,12 @@ write time.
 
 Entity tree (world frame z up, metres; timeline ``time`` in seconds):
 ``world/robot`` link capsules, ``world/target`` target outline, ``world/obstacles`` spheres,
-``world/control_point`` closest point P, ``world/camera_path`` camera trajectory,
+``world/control_point`` closest point P, ``world/environment`` the table (box), ``world/camera_path``
+camera trajectory,
 ``world/camera`` camera pose with ``world/camera/image`` pinhole (Rerun's default RDF convention:
 x right, y down, z forward, the same as vsrun's camera frame) holding the corner points, their
-image-plane trajectories and the image border in pixels; ``plots/*`` time series.
+image-plane trajectories and the image border in pixels; ``plots/*`` time series (``plots/qp``: active
+barrier rows, FOV slack and infeasible steps of a barrier QP).
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(name="Variance", origin="/plots/variance"),
         rrb.TimeSeriesView(name="Feature error", origin="/plots/feature_error"),
         rrb.TimeSeriesView(name="Joint speeds [rad/s]", origin="/plots/joint_speeds"),
+        rrb.TimeSeriesView(name="Barrier QP", origin="/plots/qp"),
     ]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -105,6 +108,11 @@ def _send_scene(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, rows:
         positions=ts.control_point[rows][has_point]).partition(has_point.astype(int)))
     rec.log("world/control_point", rr.Points3D.from_fields(radii=0.015, colors=(255, 255, 0)), static=True)
 
+    if scene.box_names:  # the environment the barriers keep the arm off (the table)
+        rec.log("world/environment", rr.Boxes3D(
+            centers=scene.box_centers, half_sizes=scene.box_half_sizes, quaternions=scene.box_quaternions,
+            labels=scene.box_names, colors=(200, 200, 190)), static=True)
+
     corners = np.asarray(scene.target_corners_world, dtype=float)
     rec.log("world/target", rr.LineStrips3D([np.vstack([corners, corners[:1]])], colors=_TARGET_COLOR),
             static=True)
@@ -152,6 +160,9 @@ def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> No
                      names[cols] + [f"{name} desired" for name in names[cols]])
     _send_series(rec, "plots/feature_error", ts.t, ts.feature_error[:, None], ["‖s − s*‖"])
     _send_series(rec, "plots/joint_speeds", ts.t, ts.qd, [f"q̇_{j + 1}" for j in range(ts.qd.shape[1])])
+    # what a barrier QP did (qp, safe, evade; zeros for the other controllers)
+    _send_series(rec, "plots/qp", ts.t, np.stack([ts.active_barriers, ts.max_slack, ts.qp_infeasible], 1).astype(float),
+                 ["active barriers", "max FOV slack [px/s]", "infeasible"])
 
 
 def _send_frames(rec: rr.RecordingStream, frames: Frames) -> None:

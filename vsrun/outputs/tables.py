@@ -121,6 +121,7 @@ def timeseries_to_frame(ts: Timeseries, scene: SceneInfo) -> pd.DataFrame:
         cols[f"corner_{c + 1}_u_px"] = px[:, c, 0]
         cols[f"corner_{c + 1}_v_px"] = px[:, c, 1]
     cols["fov_margin_px"] = ts.fov_margin_px
+    cols |= {"active_barriers": ts.active_barriers, "max_slack_px": ts.max_slack, "qp_infeasible": ts.qp_infeasible}
     for a, axis in enumerate("xyz"):
         cols[f"camera_{axis}_m"] = ts.camera_pose[:, a, 3]
     quat = rotation_to_quaternion_wxyz(ts.camera_pose[:, :3, :3])

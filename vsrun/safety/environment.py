@@ -26,6 +26,13 @@ class Box:
     R: np.ndarray  # (3, 3)
     half: np.ndarray  # (3,)
 
+    @property
+    def quaternion_xyzw(self) -> np.ndarray:
+        """The orientation as a unit quaternion (x, y, z, w)."""
+        wxyz = np.zeros(4)
+        mujoco.mju_mat2Quat(wxyz, self.R.ravel())
+        return np.roll(wxyz, -1)
+
 
 def environment_boxes(model: mujoco.MjModel) -> list[Box]:
     """The collidable plane and box geoms of the world body. World-body geoms are static: their pose is

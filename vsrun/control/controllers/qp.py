@@ -68,7 +68,7 @@ class BarrierProgram:
         nu1 = float(it.nu1.max(initial=0.0))
         if qp.solve(rows.n):
             return ControlOutput(qd=qp.x[:nq].copy(), nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
-                                 active_barriers=qp.active_rows(rows.n), max_slack=float(qp.x[nq]))
+                                 active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
         qd, active, _ = self.fallback.escape(state)
         return ControlOutput(qd=qd, nu1=nu1, nu2=it.nu2, visual_task_active=False, active_barriers=active,
                              infeasible=True)
