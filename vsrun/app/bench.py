@@ -170,6 +170,7 @@ def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
             "status": result.metrics.get("status"),
             "control_step_median_us": _median(control),
             "control_step_p90_us": float(np.percentile(control, 90)),
+            "control_step_p99_us": float(np.percentile(control, 99)),
             "episode_over_bare_physics": wall / bare,
             "real_time_factor": sim_time / wall,
             "episode_wall_s": wall,
@@ -319,7 +320,8 @@ def format_report(report: dict[str, Any]) -> str:
             f"{c['physics_substeps']} physics steps each)"
         )
         lines.append(
-            f"  control step median {c['control_step_median_us']:.1f} us (p90 {c['control_step_p90_us']:.1f}); "
+            f"  control step median {c['control_step_median_us']:.1f} us (p90 {c['control_step_p90_us']:.1f}, "
+            f"p99 {c['control_step_p99_us']:.1f}); "
             f"episode / bare mj_step {c['episode_over_bare_physics']:.2f}x "
             f"(bare {c['bare_physics_per_control_step_us']:.1f} us per control step)"
         )
