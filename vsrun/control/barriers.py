@@ -115,7 +115,7 @@ def environment_barriers(state: StepState, boxes: list[Box], p: BarrierParams, r
     closest axis point (n from the box towards the capsule)."""
     robot = state.robot
     for box in boxes:
-        d, normal, point = capsule_box_distances(state.ends, robot.capsule_radii, box)
+        d, normal, point = capsule_box_distances(state.ends, robot.capsule_radii, box, reach=p.env_detect_m)
         for k in np.nonzero(d < p.env_detect_m)[0].tolist():
             robot.point_jacobian(k, point[k], out=point_jac)
             g = normal[k] @ point_jac

@@ -53,42 +53,64 @@ def environment_boxes(model: mujoco.MjModel) -> list[Box]:
     return boxes
 
 
-def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray,
-                                                                                                np.ndarray]:
+def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
+                          reach: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per capsule (``ends`` (K, 2, 3)): the surface distance to ``box`` (K,), the unit normal from the box
-    towards the capsule (K, 3) and the closest point on the capsule axis (K, 3).
+    towards the capsule (K, 3) and the closest point on the capsule axis (K, 3). Capsules certainly
+    farther than ``reach`` get ``inf`` (a bound from the axis midpoint, before the exact computation).
 
     Exact: along the axis p(t) = a + t (b − a), the squared distance to the box is piecewise quadratic in
     t, with breaks where a coordinate crosses a face; its minimum is a break, an end, or the stationary
     point of one piece. An axis through the box gives −radius and the box's own z axis as the normal.
     """
+    K = ends.shape[0]
+    dist, normal, point = np.full(K, np.inf), np.zeros((K, 3)), np.zeros((K, 3))
     a = (ends[:, 0] - box.center) @ box.R  # box frame
     ab = (ends[:, 1] - box.center) @ box.R - a
     half = box.half
+    if np.isinf(half[:2]).all():  # a plane: the closest point of a segment is one of its ends
+        z = np.stack([a[:, 2], a[:, 2] + ab[:, 2]], axis=1)
+        end = z.argmin(axis=1)
+        rows = np.arange(K)
+        dist[:] = z[rows, end] - half[2] - capsule_radii
+        normal[:] = box.R[:, 2]
+        point[:] = ends[rows, end]
+        return dist, normal, point
+    if np.isfinite(reach):
+        mid = a + 0.5 * ab
+        outside = np.maximum(np.abs(mid) - half, 0.0)
+        bound = np.sqrt((outside * outside).sum(axis=1)) - 0.5 * np.sqrt((ab * ab).sum(axis=1)) - capsule_radii
+        near = np.nonzero(bound < reach)[0]
+        if near.size == 0:
+            return dist, normal, point
+        a, ab, radii = a[near], ab[near], capsule_radii[near]
+    else:
+        near, radii = slice(None), capsule_radii
     with np.errstate(divide="ignore", invalid="ignore"):
-        breaks = np.concatenate([(half - a) / ab, (-half - a) / ab], axis=1)  # (K, 6)
-    breaks = np.nan_to_num(breaks, nan=0.0, posinf=1.0, neginf=0.0)
-    K = a.shape[0]
-    T = np.sort(np.concatenate([np.zeros((K, 1)), np.ones((K, 1)), np.clip(breaks, 0.0, 1.0)], axis=1), axis=1)
+        breaks = np.concatenate([(half - a) / ab, (-half - a) / ab], axis=1)  # (K, 6); nan/±inf where ab = 0
+    n = a.shape[0]
+    T = np.sort(np.concatenate([np.zeros((n, 1)), np.ones((n, 1)), np.clip(breaks, 0.0, 1.0)], axis=1), axis=1)
+    T[np.isnan(T)] = 0.0
     lo, hi = T[:, :-1], T[:, 1:]
-    mid = 0.5 * (lo + hi)  # (K, 7): one point inside each piece fixes which faces are outside
-    p_mid = a[:, None] + mid[..., None] * ab[:, None]
+    mid_t = 0.5 * (lo + hi)  # one point inside each piece fixes which faces are outside
+    p_mid = a[:, None] + mid_t[..., None] * ab[:, None]
     target = np.clip(p_mid, -half, half)
     out = np.abs(p_mid) > half
     num = (out * (target - a[:, None]) * ab[:, None]).sum(axis=2)
     den = (out * ab[:, None] ** 2).sum(axis=2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        stationary = np.where(den > 1e-18, num / den, mid)
+        stationary = np.where(den > 1e-18, num / den, mid_t)
     candidates = np.concatenate([T, np.clip(stationary, lo, hi)], axis=1)  # (K, 15)
     p = a[:, None] + candidates[..., None] * ab[:, None]
     delta = p - np.clip(p, -half, half)
     gap2 = (delta * delta).sum(axis=2)
     best = gap2.argmin(axis=1)
-    rows = np.arange(K)
+    rows = np.arange(n)
     p, delta = p[rows, best], delta[rows, best]
     gap = np.sqrt(gap2[rows, best])
-    normal = np.empty_like(delta)
+    nrm = np.empty_like(delta)
     inside = gap < 1e-12
-    normal[~inside] = delta[~inside] / gap[~inside, None]
-    normal[inside] = [0.0, 0.0, 1.0]
-    return gap - capsule_radii, normal @ box.R.T, p @ box.R.T + box.center
+    nrm[~inside] = delta[~inside] / gap[~inside, None]
+    nrm[inside] = [0.0, 0.0, 1.0]
+    dist[near], normal[near], point[near] = gap - radii, nrm @ box.R.T, p @ box.R.T + box.center
+    return dist, normal, point
