@@ -63,3 +63,11 @@ def test_unknown_controller_is_a_one_line_error(tmp_path):
     proc = run_vsrun("case1", "controller.kind=nope", *SHORT, cwd=tmp_path)
     assert proc.returncode == 2
     assert "controller.kind" in proc.stderr and "evade" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_undefined_features_never_count_as_converged():
+    from vsrun.episode.metrics import convergence_time
+
+    t = np.arange(4.0)
+    assert convergence_time(t, np.array([1.0, 1e-4, 1e-4, np.nan]), 1e-3) is None  # target lost at the end
+    assert convergence_time(t, np.array([1.0, np.nan, 1e-4, 1e-4]), 1e-3) == 2.0
