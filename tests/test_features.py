@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from test_camera import assert_rows_close, fd_interaction, plane_of, point_clouds, polygons, project
 
 from vsrun.errors import FeatureError
@@ -75,7 +75,8 @@ def _check_blocks(P, dense: bool) -> None:
     _well_posed(P, dense)
     for block in BLOCKS:
         s, L = block(object_moments(**_object(P, dense)))
-        L_fd = fd_interaction(lambda Q, b=block: b(object_moments(**_object(Q, dense)))[0], P)
+        names = ("alpha",) * s.shape[0] if block is orientation else ()
+        L_fd = _fd_near(lambda Q, b=block: b(object_moments(**_object(Q, dense)))[0], P, s, names)
         assert_rows_close(L, L_fd, s)
 
 
@@ -91,17 +92,39 @@ def test_every_feature_row_dense(P):
     _check_blocks(P, dense=True)
 
 
+def _near(values: np.ndarray, ref: np.ndarray, names) -> np.ndarray:
+    """``values`` with the orientation α taken modulo π nearest to ``ref``: α = ½ atan2(2μ11, μ20 − μ02)
+    jumps by π across the branch cut, which a difference quotient must not see as a rate."""
+    out = values.copy()
+    for i, n in enumerate(names):
+        if n == "alpha":
+            out[i] = ref[i] + (values[i] - ref[i] + 0.5 * np.pi) % np.pi - 0.5 * np.pi
+    return out
+
+
+def _fd_near(f, P, ref: np.ndarray, names) -> np.ndarray:
+    """Finite-difference interaction matrix of ``f`` at ``P``, α rows taken nearest to ``ref``."""
+    return fd_interaction(lambda Q: _near(f(Q), ref, names), P)
+
+
 def _check_sets(P, names, dense: bool, on_plane: bool = False) -> None:
     for name in names:
         fv = evaluate(name, **_object(P, dense, on_plane))
-        L_fd = fd_interaction(lambda Q, n=name: evaluate(n, **_object(Q, dense, on_plane)).s, P)
+        L_fd = _fd_near(lambda Q, n=name: evaluate(n, **_object(Q, dense, on_plane)).s, P, fv.s, fv.names)
         assert_rows_close(fv.L, L_fd, fv.s)
-        L1_fd = fd_interaction(lambda Q, n=name: evaluate(n, **_object(Q, dense, on_plane)).s1, P)
+        L1_fd = _fd_near(lambda Q, n=name: evaluate(n, **_object(Q, dense, on_plane)).s1, P, fv.s1, fv.names1)
         assert_rows_close(fv.L1, L1_fd, fv.s1)
+
+
+# α across its branch cut (2μ11 ≈ 0, μ20 < μ02): a wrapped difference quotient once read −2619 for −1.
+ALPHA_BRANCH_CUT = np.array([[0.01494242, 0, 0.62985087], [0.03961333, 0.04619115, 0.64523409],
+                             [-0.00704605, 0.10088352, 0.64166528], [0.00355069, -0.11547787, 0.60583027],
+                             [0.08064733, 0, 0.64871537]])
 
 
 @settings(max_examples=30, deadline=None)
 @given(point_clouds())
+@example(ALPHA_BRANCH_CUT)
 def test_every_set_discrete_with_depths(P):
     _well_posed(P, dense=False)
     _check_sets(P, FEATURE_SET_NAMES, dense=False)
