@@ -102,7 +102,7 @@ def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: Bar
         return
     pairs = state.pairs
     d_s = rho2 + p.margin_m
-    for m, k in zip(*np.nonzero(pairs.surface < p.detect_m)):
+    for m, k in zip(*np.nonzero(pairs.surface < p.detect_m), strict=True):
         m, k = int(m), int(k)
         n = pairs.normal[m, k]
         jac = rows._next(float(pairs.surface[m, k]) - d_s, -float(n @ state.obstacle_velocity[m]), p.gamma, OBSTACLE)

@@ -190,10 +190,10 @@ class Episode:
 
     def run(self, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
         """The control loop; ``on_progress(t)`` (if given) is called once per step with the simulated time."""
-        robot, world, camera, ctl = self.robot, self.world, self.camera, self.controller
+        robot, world, ctl = self.robot, self.world, self.controller
         steps, nq, M = self.steps, robot.nq, self.radii.shape[0]
         s_des_nominal = self.desired.s
-        n, k = s_des_nominal.shape[0], self.desired.s1.shape[0]
+        n = s_des_nominal.shape[0]
         ts = Timeseries.allocate(steps, nq, n, self.corners.shape[0], M, len(robot.capsule_radii))
         depth = np.zeros(steps)
         phases = np.zeros((steps, len(PHASES))) if profile else None
@@ -246,7 +246,7 @@ class Episode:
 
             planning = (state.features_valid and ctl.uses_planner and interaction.nu2 > PLANNER_NU2_MIN)
             desired.update(state, self.planner,
-                           (lambda s1_des: self.planning_context(state, mean_depth, s1_des)) if planning else None)
+                           (lambda s1, d=mean_depth: self.planning_context(state, d, s1)) if planning else None)
             t4 = clock()
 
             if state.features_valid or not ctl.needs_features:

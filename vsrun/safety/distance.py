@@ -84,7 +84,7 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
     np.maximum(axis_dist, 1e-12, out=axis_dist)
     delta /= axis_dist[..., None]
     if degenerate.any():  # centre on a capsule axis: any normal of the segment is a valid direction
-        for m, k in zip(*degenerate.nonzero()):
+        for m, k in zip(*degenerate.nonzero(), strict=True):
             helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
             n = np.cross(ab[k], helper)
             out.normal[m, k] = n / np.linalg.norm(n)

@@ -47,7 +47,8 @@ def environment_boxes(model: mujoco.MjModel) -> list[Box]:
         pos = model.geom_pos[g].copy()
         kind = model.geom_type[g]
         if kind == mujoco.mjtGeom.mjGEOM_PLANE:
-            boxes.append(Box(model.geom(g).name, pos - PLANE_DEPTH * R[:, 2], R, np.array([np.inf, np.inf, PLANE_DEPTH])))
+            half = np.array([np.inf, np.inf, PLANE_DEPTH])
+            boxes.append(Box(model.geom(g).name, pos - PLANE_DEPTH * R[:, 2], R, half))
         elif kind == mujoco.mjtGeom.mjGEOM_BOX:
             boxes.append(Box(model.geom(g).name, pos, R, model.geom_size[g].copy()))
     return boxes

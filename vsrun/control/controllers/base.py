@@ -78,7 +78,7 @@ class Controller(ABC):
         # Beyond this effective distance ν1 < NEGLIGIBLE_NU: the obstacle's repulsion (and its J_P) is skipped.
         self._repulsion_reach = negligible_beyond(params.nu1) if self.repulsion else -np.inf
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - an optional hook: most controllers keep no state
         """Forget the state of a previous episode."""
 
     # ------------------------------------------------------------------ proximities, once per step

@@ -51,7 +51,7 @@ class EvadeController(Controller):
             return np.zeros(nq), 0, True
         d_min = float(pairs.surface[near].min())
         r = 0
-        for m, k in zip(*near):
+        for m, k in zip(*near, strict=True):
             m, k = int(m), int(k)
             n = pairs.normal[m, k]
             np.matmul(n, state.pair_jacobian(m, k), out=qp.G[r, :nq])
