@@ -18,6 +18,7 @@ $(STAMP): pyproject.toml uv.lock
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
 	$(UV) sync --frozen --inexact --extra dev --quiet
+	$(BIN)/python -m vsrun.jit --warm
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
+
 __all__ = ["DampedPinv"]
 
 try:
@@ -36,6 +38,84 @@ def _spd_solve(gram: np.ndarray, b: np.ndarray) -> np.ndarray:
     return _solve1(gram, b) if b.ndim == 1 else _solve(gram, b)
 
 
+# Compiled (vsrun.jit): the same damped solve for small dense A, tested equal to the numpy methods below
+# (tests/test_pinv.py). Undamped is decided by a Cholesky factorisation of gram − eps² I (it exists iff
+# σ_min² > eps², the rule of DampedPinv.damping), so the eigenvalues are needed only inside the damping band.
+# Plain loops: numba's ``@`` would need SciPy's BLAS, which is not a dependency.
+
+
+@jit.helper
+def _cholesky(G):
+    """In-place lower Cholesky factor of the symmetric G; False if G is not positive definite."""
+    m = G.shape[0]
+    for j in range(m):
+        d = G[j, j]
+        for k in range(j):
+            d -= G[j, k] * G[j, k]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        G[j, j] = d
+        for i in range(j + 1, m):
+            v = G[i, j]
+            for k in range(j):
+                v -= G[i, k] * G[j, k]
+            G[i, j] = v / d
+    return True
+
+
+@jit.helper
+def _matmul_tn(A, B):
+    """Aᵀ B."""
+    n, p, r = A.shape[0], A.shape[1], B.shape[1]
+    out = np.zeros((p, r))
+    for k in range(n):
+        for i in range(p):
+            a = A[k, i]
+            for j in range(r):
+                out[i, j] += a * B[k, j]
+    return out
+
+
+@jit.kernel("Tuple((float64[:, ::1], float64))(float64[:, :], float64[:, :], boolean, float64, float64)")
+def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
+    """(A⁺ B, λ²) for B (m, r): ``solve`` (``left`` False) or ``solve_left`` (True) of :class:`DampedPinv`.
+    With ``lam_sq`` < 0 the damping is 0 if gram − eps² I is positive definite, else the result is
+    (empty, −1) and the caller computes λ² from the eigenvalues and calls again with it."""
+    At = A.T if left else A  # gram = At Atᵀ
+    m, n = At.shape
+    G = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            v = 0.0
+            for k in range(n):
+                v += At[i, k] * At[j, k]
+            G[i, j] = G[j, i] = v
+    if lam_sq < 0.0:
+        T = G.copy()
+        for i in range(m):
+            T[i, i] -= eps_sq
+        if not _cholesky(T):
+            return np.empty((0, 0)), -1.0
+        lam_sq = 0.0
+    for i in range(m):
+        G[i, i] += lam_sq
+    _cholesky(G)  # positive definite: σ_min² > eps² undamped, else λ² > 0 added
+    Y = _matmul_tn(A, B) if left else B.copy()  # right-hand side: Aᵀ B (solve_left) or B (solve)
+    for c in range(Y.shape[1]):  # forward and back substitution with the factor
+        for i in range(m):
+            v = Y[i, c]
+            for k in range(i):
+                v -= G[i, k] * Y[k, c]
+            Y[i, c] = v / G[i, i]
+        for i in range(m - 1, -1, -1):
+            v = Y[i, c]
+            for k in range(i + 1, m):
+                v -= G[k, i] * Y[k, c]
+            Y[i, c] = v / G[i, i]
+    return (Y if left else _matmul_tn(A, Y)), lam_sq
+
+
 @dataclass(frozen=True, slots=True)
 class DampedPinv:
     """Singularity-robust right pseudo-inverse; ``eps`` and ``lambda_max`` in units of A's singular values."""
@@ -53,19 +133,40 @@ class DampedPinv:
 
     def solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a wide (or square) A and b of shape (m,) or (m, r): Aᵀ (A Aᵀ + λ² I)⁻¹ b."""
+        if _damped_solve_kernel is not None:
+            return self._compiled(A, b, False)
+        return self.reference_solve(A, b)
+
+    def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
+        if _damped_solve_kernel is not None:
+            return self._compiled(A, b, True)
+        return self.reference_solve_left(A, b)
+
+    def reference_solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`solve` in numpy (the reference of the compiled kernel, and the path of VSRUN_JIT=0)."""
         gram = A @ A.T
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
         return A.T @ _spd_solve(gram, np.asarray(b))
 
-    def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
+    def reference_solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`solve_left` in numpy."""
         gram = A.T @ A
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
         return _spd_solve(gram, A.T @ np.asarray(b))
+
+    def _compiled(self, A: np.ndarray, b: np.ndarray, left: bool) -> np.ndarray:
+        b = np.asarray(b, dtype=np.float64)
+        B = b.reshape(b.shape[0], 1) if b.ndim == 1 else b
+        eps_sq = self.eps * self.eps
+        X, lam_sq = _damped_solve_kernel(A, B, left, eps_sq, -1.0)
+        if lam_sq < 0.0:  # inside the damping band: λ² from the eigenvalues, as the reference does
+            X, _ = _damped_solve_kernel(A, B, left, eps_sq, self.damping(A.T @ A if left else A @ A.T))
+        return X[:, 0] if b.ndim == 1 else X
 
     def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq).

@@ -66,9 +66,7 @@ def build_robot(spec: EpisodeSpec):
 
 def camera_view(T_wc: np.ndarray, corners_world: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
     """Normalised image points and depths of world points seen from the camera pose ``T_wc``."""
-    # camera-frame points: R_wcᵀ (X − p), written as a row-vector product
-    points_cam = (corners_world - T_wc[:3, 3]) @ T_wc[:3, :3]
-    return camera.project(points_cam)
+    return camera.view(T_wc, corners_world)
 
 
 def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:

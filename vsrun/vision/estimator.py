@@ -40,6 +40,7 @@ class InteractionEstimator:
             raise ConfigError(f"z_des must be a positive finite depth, got {z_des!r}")
         self.desired = desired
         self.z_des = float(z_des)
+        self._kept_rows_lead = desired.L1.base is desired.L
 
     def _current(
         self, current: FeatureValue, points: np.ndarray, depths: np.ndarray, plane: np.ndarray | None
@@ -70,4 +71,9 @@ class InteractionEstimator:
         now = self._current(current, points, depths, plane)
         if self.mode == "current":
             return now.L, now.L1
-        return 0.5 * (self.desired.L + now.L), 0.5 * (self.desired.L1 + now.L1)
+        L = self.desired.L + now.L
+        L *= 0.5
+        k = now.L1.shape[0]
+        if self._kept_rows_lead and now.L1.base is now.L:  # L1 = L[:k] (moment sets): one sum, the same bits
+            return L, L[:k]
+        return L, 0.5 * (self.desired.L1 + now.L1)

@@ -30,6 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.errors import FeatureError
 from vsrun.vision.camera import point_interaction_matrix
 from vsrun.vision.moments import (
@@ -266,11 +267,12 @@ def normaliser(mom: Moments) -> tuple[float, np.ndarray]:
     return q[5], R[5]
 
 
-def _orientation_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
-    """α and ∂α/∂(c1, s1, c2, s2, I3, a) from the basis values ``q`` of :func:`_basis`."""
+def _orientation_of(q):
+    """α and ∂α/∂(c1, s1, c2, s2, I3, a) from the basis values ``q`` of :func:`_basis` (tuples: numba
+    compiles this same function inside :func:`_moment_features_kernel`)."""
     c1, s1 = q[0], q[1]
     k = 0.5 / (c1 * c1 + s1 * s1)
-    return [0.5 * math.atan2(s1, c1)], [[-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0]]
+    return (0.5 * math.atan2(s1, c1),), ((-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0),)
 
 
 def orientation(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -293,17 +295,17 @@ def invariants(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     return np.array([c1 * c1 + s1 * s1, c2 * c2 + s2 * s2, I3]), G @ R
 
 
-def _px_py_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
-    """(p_x, p_y) and their gradients over (c1, s1, c2, s2, I3, a)."""
+def _px_py_of(q):
+    """(p_x, p_y) and their gradients over (c1, s1, c2, s2, I3, a) (tuples, also compiled by numba)."""
     c1, s1, c2, s2, I3, a = q
     I1, I2 = c1 * c1 + s1 * s1, c2 * c2 + s2 * s2
     i2, i3 = 1.0 / I3**2, 1.0 / I3**3
     px, py = I1 * i2, a * I2 * i3
-    G = [
-        [2 * c1 * i2, 2 * s1 * i2, 0.0, 0.0, -2.0 * px / I3, 0.0],
-        [0.0, 0.0, 2 * a * c2 * i3, 2 * a * s2 * i3, -3.0 * py / I3, I2 * i3],
-    ]
-    return [px, py], G
+    G = (
+        (2 * c1 * i2, 2 * s1 * i2, 0.0, 0.0, -2.0 * px / I3, 0.0),
+        (0.0, 0.0, 2 * a * c2 * i3, 2 * a * s2 * i3, -3.0 * py / I3, I2 * i3),
+    )
+    return (px, py), G
 
 
 def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -313,8 +315,9 @@ def px_py(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     return np.array(v), np.array(G) @ R
 
 
-def _sx_sy_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
-    """(s_x, s_y) and their gradients over (c1, s1, c2, s2, I3, a); FeatureError when I1 ≈ 0."""
+def _sx_sy_of(q):
+    """(s_x, s_y) and their gradients over (c1, s1, c2, s2, I3, a); FeatureError when I1 ≈ 0 (tuples,
+    also compiled by numba)."""
     c1, s1, c2, s2, I3, a = q
     I1 = c1 * c1 + s1 * s1
     if I1 <= _I1_TOL * I3 * I3:
@@ -331,11 +334,13 @@ def _sx_sy_of(q: list[float]) -> tuple[list[float], list[list[float]]]:
     # ds3 = 2s1 dc1 + 2c1 ds1).
     dNx = (2 * (c2 * c1 + s2 * s1), 2 * (s2 * c1 - c2 * s1), c3, s3, 0.0, 0.0)
     dNy = (2 * (s2 * c1 - c2 * s1), -2 * (s2 * s1 + c2 * c1), -s3, c3, 0.0, 0.0)
-    G = [
-        [nx / K - sx * dk for nx, dk in zip(dNx, dlnK, strict=True)],
-        [ny / K - sy * dk for ny, dk in zip(dNy, dlnK, strict=True)],
-    ]
-    return [sx, sy], G
+    G = (
+        (dNx[0] / K - sx * dlnK[0], dNx[1] / K - sx * dlnK[1], dNx[2] / K - sx * dlnK[2],
+         dNx[3] / K - sx * dlnK[3], dNx[4] / K - sx * dlnK[4], dNx[5] / K - sx * dlnK[5]),
+        (dNy[0] / K - sy * dlnK[0], dNy[1] / K - sy * dlnK[1], dNy[2] / K - sy * dlnK[2],
+         dNy[3] / K - sy * dlnK[3], dNy[4] / K - sy * dlnK[4], dNy[5] / K - sy * dlnK[5]),
+    )
+    return (sx, sy), G
 
 
 def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -345,6 +350,106 @@ def sx_sy(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
     q, R = _basis(mom)
     v, G = _sx_sy_of(q)
     return np.array(v), np.array(G) @ R
+
+
+_px_py_compiled = jit.helper(_px_py_of)
+_sx_sy_compiled = jit.helper(_sx_sy_of)
+_orientation_compiled = jit.helper(_orientation_of)
+
+
+# The same path compiled (vsrun.jit): one call from (points, depths) to (s, L), tested equal to the numpy
+# path above (tests/test_features_fast.py). The feature gradients are the functions above, compiled.
+_KERNEL_SETS = {"s": 0, "s_prime": 1}
+
+
+@jit.kernel("Tuple((float64[::1], float64[:, ::1]))(float64[:, ::1], float64[::1], int64)")
+def _moment_features_kernel(xy, Z, which):
+    """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths: :func:`_point_basis` then
+    :func:`_fast_s` / :func:`_fast_s_prime` and ``L = G @ rows``, in loops, with the same FeatureErrors."""
+    n = xy.shape[0]
+    for k in range(n):
+        if not (math.isfinite(xy[k, 0]) and math.isfinite(xy[k, 1])):
+            raise FeatureError("points contains NaN or inf")
+    for k in range(n):
+        if not math.isfinite(Z[k]):
+            raise FeatureError("depths contains NaN or inf")
+    for k in range(n):
+        if not Z[k] > 0.0:
+            raise FeatureError("depths must be strictly positive (object in front of the camera)")
+    xm = 0.0
+    ym = 0.0
+    for k in range(n):
+        xm += xy[k, 0]
+        ym += xy[k, 1]
+    xm /= n
+    ym /= n
+    mu20 = mu11 = mu02 = mu30 = mu21 = mu12 = mu03 = 0.0
+    for k in range(n):
+        dx, dy = xy[k, 0] - xm, xy[k, 1] - ym
+        dx2, dxy, dy2 = dx * dx, dx * dy, dy * dy
+        mu20 += dx2
+        mu11 += dxy
+        mu02 += dy2
+        mu30 += dx * dx2
+        mu21 += dx * dxy
+        mu12 += dx * dy2
+        mu03 += dy * dy2
+    spread = mu20 + mu02
+    if mu20 * mu02 - mu11 * mu11 <= _COLLINEAR_TOL * spread * spread:
+        raise FeatureError("points are collinear or coincident (second-order moments singular)")
+    # rows of the basis (x_m, y_m, c1, s1, c2, s2, I3): Σ_k w_x[r] L_xk + w_y[r] L_yk (see _point_basis_map)
+    R = np.zeros((7, 6))
+    inv_n = 1.0 / n
+    for k in range(n):
+        x, y = xy[k, 0], xy[k, 1]
+        dx, dy = x - xm, y - ym
+        e20, e11, e02 = dx * dx - mu20 * inv_n, dx * dy - mu11 * inv_n, dy * dy - mu02 * inv_n
+        iz = 1.0 / Z[k]
+        Lx = (-iz, 0.0, x * iz, x * y, x * -x - 1.0, y)  # eq. (3)
+        Ly = (0.0, -iz, y * iz, y * y + 1.0, x * -y, -x)
+        wx = (inv_n, 0.0, 2.0 * dx, 2.0 * dy, -6.0 * e11, 3.0 * e20 - 3.0 * e02, 2.0 * dx)
+        wy = (0.0, inv_n, -2.0 * dy, 2.0 * dx, 3.0 * e02 - 3.0 * e20, -6.0 * e11, 2.0 * dy)
+        for r in range(7):
+            for c in range(6):
+                R[r, c] += wx[r] * Lx[c] + wy[r] * Ly[c]
+    c1, s1, c2, s2, I3 = mu20 - mu02, 2.0 * mu11, mu03 - 3.0 * mu21, mu30 - 3.0 * mu12, mu20 + mu02
+    q = (c1, s1, c2, s2, I3, I3)
+    s = np.empty(6)
+    G = np.zeros((6, 7))  # ∂features/∂basis
+    s[0], s[1] = xm, ym
+    G[0, 0] = G[1, 1] = 1.0
+    if which == 0:
+        (a, b), (ga, gb) = _px_py_compiled(q)
+        s[2], s[3] = 0.5 * (I3 - c1), 0.5 * (I3 + c1)
+        G[2, 2], G[2, 6], G[3, 2], G[3, 6] = -0.5, 0.5, 0.5, 0.5
+    else:
+        (a, b), (ga, gb) = _sx_sy_compiled(q)
+        (alpha,), (g_alpha,) = _orientation_compiled(q)
+        s[2], s[5] = I3, alpha
+        G[2, 6] = 1.0
+        for i in range(4):
+            G[5, 2 + i] = g_alpha[i]
+        G[5, 6] = g_alpha[4] + g_alpha[5]
+    o = 4 if which == 0 else 3  # rows of (p_x, p_y) in s, of (s_x, s_y) in s_prime
+    s[o], s[o + 1] = a, b
+    for i in range(4):  # _on_basis: the normaliser a of discrete points is I3
+        G[o, 2 + i], G[o + 1, 2 + i] = ga[i], gb[i]
+    G[o, 6], G[o + 1, 6] = ga[4] + ga[5], gb[4] + gb[5]
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for r in range(7):
+            g = G[i, r]
+            if g != 0.0:
+                for c in range(6):
+                    L[i, c] += g * R[r, c]
+    return s, L
+
+
+def _kernel_input(points: object, depths: object) -> bool:
+    """True when (points, depths) are what the kernel's signature takes: C-contiguous float64 (N ≥ 3, 2) and
+    (N,) arrays. Anything else goes through the numpy path, which also words the errors."""
+    return (jit.plain(points, depths) and points.ndim == 2 and points.shape[1] == 2 and points.shape[0] >= 3
+            and depths.shape == (points.shape[0],))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -457,6 +562,10 @@ class _MomentSet(FeatureSet):
 
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if self._points_path is not None and points is not None and polygon is None:
+            if _moment_features_kernel is not None and plane is None and _kernel_input(points, depths):
+                s, L = _moment_features_kernel(points, depths, _KERNEL_SETS[self.name])
+                k = self._n_kept
+                return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)
             return self._evaluate_points(points, depths, plane)
         return self.evaluate_general(points, depths, polygon, plane)
 
