@@ -185,3 +185,33 @@ def test_point_interaction_matrix_fills_out():
     x, y = xy[0]
     assert np.allclose(out[0], [-2.0, 0.0, x / 0.5, x * y, -(1 + x * x), y])
     assert np.allclose(out[1], [0.0, -2.0, y / 0.5, 1 + y * y, -x * y, -x])
+
+
+# --- compiled kernels (vsrun.jit) against the numpy code of PinholeCamera
+
+
+def test_view_and_fov_margin_kernels_equal_numpy():
+    from vsrun.vision import camera as cam_mod
+
+    if cam_mod._view_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    cam = PinholeCamera.from_fovy(60.0, 320, 240)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        T = np.eye(4)
+        T[:3, :3] = R * np.sign(np.linalg.det(R))
+        T[:3, 3] = rng.normal(size=3)
+        P = (T[:3, 3] + (rng.normal(size=(5, 3)) * 0.1 + [0.0, 0.0, 1.0]) @ T[:3, :3].T).copy()
+        xy, Z = cam.view(T, P)
+        xy_ref, Z_ref = cam.project((P - T[:3, 3]) @ T[:3, :3])
+        np.testing.assert_allclose(xy, xy_ref, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(Z, Z_ref, rtol=1e-12)
+        margin_ref = min(cam.fx * xy[:, 0].min() + cam.cx, cam.width - (cam.fx * xy[:, 0].max() + cam.cx),
+                         cam.fy * xy[:, 1].min() + cam.cy, cam.height - (cam.fy * xy[:, 1].max() + cam.cy))
+        assert cam.fov_margin_px(xy) == pytest.approx(margin_ref, rel=1e-12, abs=1e-12)
+    behind = np.array([[0.0, 0.0, -1.0], [0.1, 0.0, 1.0]])
+    with pytest.raises(FeatureError, match="behind the camera"):
+        cam.view(np.eye(4), behind)
+    with pytest.raises(FeatureError, match="behind the camera"):
+        cam.project(behind)

@@ -72,3 +72,72 @@ def test_point_rows_equal_eq3(P):
     # x · (1/Z) against x / Z: equal to the last bit or so
     np.testing.assert_allclose(_point_rows(xy, Z), point_interaction_matrix(xy, Z).reshape(len(xy), 12),
                                rtol=1e-14, atol=1e-15)
+
+
+# --- the compiled kernel (vsrun.jit) against the numpy fast path above: 1e-12 relative, the same errors
+
+def _kernel_or_skip():
+    from vsrun.vision import features
+
+    if features._moment_features_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    return features._moment_features_kernel
+
+
+def _kernel_vs_numpy(name, xy, Z):
+    """(kernel, numpy) values and rows, or their two FeatureError messages."""
+    kernel = _kernel_or_skip()
+    from vsrun.vision.features import _KERNEL_SETS
+
+    out = []
+    for f in (lambda: kernel(xy, Z, _KERNEL_SETS[name]),
+              lambda: (lambda v: (v.s, v.L))(get_feature_set(name)._evaluate_points(xy, Z, None))):
+        try:
+            out.append(f())
+        except FeatureError as e:
+            out.append(str(e))
+    return out
+
+
+@settings(max_examples=80, deadline=None)
+@given(point_clouds(min_n=3, max_n=9))
+@pytest.mark.parametrize("name", MOMENT_SETS)
+def test_kernel_equals_numpy_fast_path(name, P):
+    xy, Z = project(P)
+    compiled, reference = _kernel_vs_numpy(name, np.ascontiguousarray(xy), np.ascontiguousarray(Z))
+    if isinstance(reference, str) or isinstance(compiled, str):
+        assert compiled == reference
+        return
+    for a, b in zip(compiled, reference, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.abs(b).max()))
+
+
+@pytest.mark.parametrize("name", MOMENT_SETS)
+def test_kernel_raises_the_numpy_errors(name):
+    corners = np.array([[0.08, 0.05], [-0.08, 0.05], [-0.08, -0.04], [0.08, -0.05]])
+    cases = [
+        (np.array([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.3]]), np.ones(4)),  # collinear
+        (np.array([[0.1, 0.1], [-0.1, 0.1], [-0.1, -0.1], [0.1, -0.1]]), np.ones(4)),  # square: I1 = 0
+        (corners, np.array([1.0, -1.0, 1.0, 1.0])),
+        (corners, np.array([1.0, np.nan, 1.0, 1.0])),
+        (np.where(np.eye(4, 2, dtype=bool), np.inf, corners), np.ones(4)),
+    ]
+    for xy, Z in cases:
+        compiled, reference = _kernel_vs_numpy(name, xy, Z)
+        if isinstance(reference, str):
+            assert compiled == reference
+        else:
+            np.testing.assert_allclose(compiled[1], reference[1], rtol=1e-12, atol=1e-12)
+
+
+def test_evaluate_dispatches_to_the_kernel_only_for_plain_arrays():
+    """Lists, non-contiguous views and plane depths take the numpy path: same numbers either way."""
+    corners = np.array([[0.08, 0.05], [-0.07, 0.05], [-0.08, -0.04], [0.08, -0.05]]) / 0.25
+    Z = np.array([0.24, 0.25, 0.26, 0.24])
+    fs = get_feature_set("s_prime")
+    direct = fs.evaluate(points=corners, depths=Z)
+    wide = np.zeros((4, 4))
+    wide[:, ::2] = corners
+    for points, depths in ((corners.tolist(), Z.tolist()), (wide[:, ::2], Z)):
+        other = fs.evaluate(points=points, depths=depths)
+        np.testing.assert_allclose(other.L, direct.L, rtol=1e-12, atol=1e-14)

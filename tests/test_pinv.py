@@ -50,3 +50,36 @@ def test_fast_linear_algebra_equals_numpy_linalg():
         np.testing.assert_array_equal(module._eigvalsh(gram), np.linalg.eigvalsh(gram))
         for b in (rng.normal(size=m), rng.normal(size=(m, 2)), np.arange(m)):
             np.testing.assert_allclose(module._spd_solve(gram, b), np.linalg.solve(gram, b), rtol=1e-13, atol=1e-13)
+
+
+# --- the compiled kernel (vsrun.jit) against the numpy reference methods: 1e-12 relative
+
+
+def _random_task(rng, m, n, sigma_min=None):
+    U, _ = np.linalg.qr(rng.normal(size=(m, m)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    s = np.sort(rng.uniform(0.2, 3.0, size=m))[::-1]
+    if sigma_min is not None:
+        s[-1] = sigma_min
+    return (U * s) @ V[:m]
+
+
+def test_kernel_equals_numpy_inside_and_outside_the_damping_band():
+    import pytest
+
+    from vsrun.control import pinv as pinv_mod
+
+    if pinv_mod._damped_solve_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    p = DampedPinv()
+    rng = np.random.default_rng(7)
+    for m, n in ((3, 7), (4, 7), (6, 7), (6, 6), (2, 6)):
+        for sigma_min in (None, 0.004, 0.0025, 0.0):  # undamped, then inside the band (eps = 0.005)
+            A = _random_task(rng, m, n, sigma_min)
+            for b in (rng.normal(size=m), rng.normal(size=(m, 3)), np.asfortranarray(rng.normal(size=(m, 2)))):
+                x, ref = p.solve(A, b), p.reference_solve(A, b)
+                np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+            tall = A.T.copy()
+            bt = rng.normal(size=n)
+            x, ref = p.solve_left(tall, bt), p.reference_solve_left(tall, bt)
+            np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())

@@ -141,3 +141,28 @@ def test_readers_see_the_state_after_the_step():
         (world.model.geom(c.geom1).name, world.model.geom(c.geom2).name) for c in full.contact[: full.ncon]]
     T = world.camera_pose()
     np.testing.assert_array_equal(T[:3, 3], full.site_xpos[world._camera_site])
+
+
+def test_velocity_interface_kernel_equals_the_limits_module():
+    """The compiled velocity interface of World.step equals scale_to_speed_limits then
+    enforce_position_limits (vsrun.robot.limits), bit for bit, and refuses non-finite commands."""
+    from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
+    from vsrun.sim import world as world_mod
+
+    kernel = world_mod._velocity_interface_kernel
+    if kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(11)
+    q_min, q_max, qd_max = -np.full(7, 2.0), np.full(7, 2.0), np.linspace(1.0, 2.0, 7)
+    for _ in range(200):
+        qd = rng.normal(scale=rng.choice([0.1, 1.0, 5.0]), size=7)
+        q = rng.uniform(-2.05, 2.05, size=7)  # some joints beyond their limits (drift)
+        ref = enforce_position_limits(q, scale_to_speed_limits(qd, qd_max), q_min, q_max, 0.01)
+        np.testing.assert_array_equal(kernel(qd, qd_max, q, q_min, q_max, 0.01), ref)
+    free = kernel(np.ones(6), np.full(6, 0.5), np.zeros(6), np.full(6, -np.inf), np.full(6, np.inf), 0.01)
+    np.testing.assert_array_equal(free, np.full(6, 0.5))
+    assert kernel(np.array([0.0, np.nan, 0.0]), np.ones(3), np.zeros(3), -np.ones(3), np.ones(3), 0.01) is None
+    w = _world()
+    w.reset(Q_INIT)
+    with pytest.raises(EpisodeError, match="finite values"):
+        w.step(np.full(w.nq, np.inf), 10)

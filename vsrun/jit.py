@@ -56,26 +56,65 @@ def _numba():
     return numba
 
 
+class _Helper:
+    """A function kernels call: plain Python until a kernel of its module loads, which compiles it."""
+
+    def __init__(self, fn: Callable[..., Any]) -> None:
+        self.py_func = fn
+        self.dispatcher: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        return self.py_func(*args)
+
+    def compiled(self) -> Any:
+        if self.dispatcher is None:
+            self.dispatcher = _numba().njit(cache=True, nogil=True, error_model="numpy")(self.py_func)
+        return self.dispatcher
+
+
+class _Kernel:
+    """Stands in for a kernel until its first call (or :func:`warm`), which loads it from the cache
+    (compiling it when the cache lacks it) and rebinds the module global of the same name to the compiled
+    dispatcher, so that later calls go straight to it. Importing vsrun thus never imports numba; only a
+    process that runs a kernel pays numba's start-up."""
+
+    def __init__(self, fn: Callable[..., Any], signatures: tuple[str, ...]) -> None:
+        self.py_func = fn
+        self.signatures = signatures
+        self.dispatcher: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        return self.load()(*args)
+
+    def load(self) -> Any:
+        if self.dispatcher is None:
+            module = vars(sys.modules[self.py_func.__module__])
+            for name, value in list(module.items()):  # the helpers it calls, compiled first
+                if isinstance(value, _Helper):
+                    module[name] = value.compiled()
+            self.dispatcher = _numba().njit(list(self.signatures), cache=True, nogil=True,
+                                            error_model="numpy")(self.py_func)
+            module[self.py_func.__name__] = self.dispatcher
+        return self.dispatcher
+
+
 def kernel(*signatures: str) -> Callable[[F], F | None]:
-    """Compile the decorated function for ``signatures`` (cached); None when ``VSRUN_JIT=0``, so the
-    caller picks its numpy reference. The plain function stays available as ``.py_func``."""
+    """Compile the decorated function for ``signatures`` (cached, on first use); None when
+    ``VSRUN_JIT=0``, so the caller picks its numpy reference. The plain function is ``.py_func``."""
 
     def wrap(fn: F) -> F | None:
         if not ENABLED:
             return None
-        numba = _numba()
-        compiled = numba.njit(list(signatures), cache=True, nogil=True, error_model="numpy")(fn)
-        _KERNELS.append(compiled)
-        return compiled
+        k = _Kernel(fn, signatures)
+        _KERNELS.append(k)
+        return k  # type: ignore[return-value]
 
     return wrap
 
 
 def helper(fn: F) -> F:
-    """A function a kernel calls (compiled into it, lazily); the plain function when ``VSRUN_JIT=0``."""
-    if not ENABLED:
-        return fn
-    return _numba().njit(cache=True, nogil=True, error_model="numpy")(fn)
+    """Mark a function that kernels of the same module call (compiled when they load)."""
+    return _Helper(fn) if ENABLED else fn  # type: ignore[return-value]
 
 
 def plain(*arrays: object) -> bool:
@@ -88,7 +127,7 @@ def plain(*arrays: object) -> bool:
 
 
 def kernels() -> list[Any]:
-    """Every kernel compiled (or loaded) in this process so far."""
+    """Every kernel defined in this process so far (loaded or not)."""
     return list(_KERNELS)
 
 
@@ -101,9 +140,10 @@ def warm() -> dict[str, Any]:
     t0 = time.perf_counter()
     for name in KERNEL_MODULES:
         importlib.import_module(name)
+    loaded = [k.load() for k in _KERNELS]
     elapsed = time.perf_counter() - t0
-    stats = {k.py_func.__qualname__: {"hits": sum(k.stats.cache_hits.values()),
-                                      "misses": sum(k.stats.cache_misses.values())} for k in _KERNELS}
+    stats = {d.py_func.__qualname__: {"hits": sum(d.stats.cache_hits.values()),
+                                      "misses": sum(d.stats.cache_misses.values())} for d in loaded}
     return {"enabled": ENABLED, "seconds": elapsed, "cache_dir": str(cache_dir() or "beside the sources"),
             "kernels": stats}
 

@@ -27,11 +27,13 @@ control loop), everything by ``mj_forward`` for ``camera_pose`` and ``render``.
 from __future__ import annotations
 
 import bisect
+import math
 import time
 
 import mujoco
 import numpy as np
 
+from vsrun import jit
 from vsrun.errors import EpisodeError
 from vsrun.robot.camera_robot import SPEED_LIMITS, CameraRobot, q_to_pose
 from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
@@ -40,6 +42,25 @@ from vsrun.sim.scene import SceneSpec, build_scene, name_prefix, target_corners
 __all__ = ["POSITION_GAIN", "World", "time_bare_step"]
 
 POSITION_GAIN = 50.0  # 1/s, k_p of the reference correction: well below the velocity loop's bandwidth
+
+
+@jit.kernel("optional(float64[::1])(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64)")
+def _velocity_interface_kernel(qd_cmd, qd_max, q, q_min, q_max, period):
+    """The velocity interface of :mod:`vsrun.robot.limits` in one pass: ``scale_to_speed_limits`` then
+    ``enforce_position_limits`` over ``period`` (> 0); None when the command is not finite."""
+    n = qd_cmd.shape[0]
+    ratio = 0.0
+    for i in range(n):
+        if not math.isfinite(qd_cmd[i]):
+            return None
+        ratio = max(ratio, abs(qd_cmd[i]) / qd_max[i])
+    scale = 1.0 / ratio if ratio > 1.0 else 1.0
+    qd = np.empty(n)
+    for i in range(n):
+        lower = min((q_min[i] - q[i]) / period, 0.0)
+        upper = max((q_max[i] - q[i]) / period, 0.0)
+        qd[i] = min(max(qd_cmd[i] * scale, lower), upper)
+    return qd
 
 
 class World:
@@ -164,13 +185,18 @@ class World:
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
         """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
-        if qd_cmd.shape != (self.nq,) or not np.isfinite(qd_cmd).all():
+        period = n_substeps * self.dt
+        qd = None
+        if qd_cmd.shape == (self.nq,):
+            if _velocity_interface_kernel is not None and qd_cmd.flags.c_contiguous and period > 0.0:
+                qd = _velocity_interface_kernel(qd_cmd, self.qd_max, self._q_ref, self.q_min, self.q_max, period)
+            elif np.isfinite(qd_cmd).all():
+                qd = scale_to_speed_limits(qd_cmd, self.qd_max)
+                qd = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, period)
+        if qd is None:
             raise EpisodeError(f"step: the command must be {self.nq} finite values, got {qd_cmd!r}")
-        qd = scale_to_speed_limits(qd_cmd, self.qd_max)
-        qd = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, n_substeps * self.dt)
         self._qd[:] = qd
         data = self.data
-        period = n_substeps * self.dt
         self._place_obstacles(data.time + period)
         if self._camera_mocap >= 0:
             self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, period)
