@@ -135,3 +135,23 @@ def test_control_median_is_the_median_of_the_summed_phases(spied_report):
     assert case["control_step_median_us"] == pytest.approx(float(np.median(control)))
     kinematics = phases[:, PHASES.index("kinematics")]
     assert case["phase_median_us"]["kinematics"] == pytest.approx(float(np.median(kinematics)))
+
+
+def test_tail_latency_and_the_visp_comparable_part_are_reported(report):
+    from vsrun import jit
+
+    for case in report["cases"].values():
+        assert case["control_step_p99_us"] >= case["control_step_p90_us"] >= 0.0
+        assert 0.0 < case["features_controller_median_us"]
+    assert report["settings"]["jit"] is jit.ENABLED
+    assert "p99" in format_report(report) and "kernels" in format_report(report)
+
+
+def test_jit_load_is_measured_in_a_fresh_process():
+    from vsrun import jit
+    from vsrun.app.bench import bench_jit_load
+
+    load = bench_jit_load()
+    assert load["enabled"] is jit.ENABLED
+    if jit.ENABLED:
+        assert load["kernels"] >= 5 and _positive(load["load_s"]) and load["process_s"] >= load["load_s"]

@@ -19,6 +19,7 @@ configured size. ``sweep=True`` adds the throughput of a 16-episode joblib multi
 from __future__ import annotations
 
 import gc
+import json
 import math
 import os
 import platform
@@ -34,6 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from vsrun import jit
 from vsrun.app.config import episode_spec
 from vsrun.episode.loop import PHASES, Episode
 
@@ -171,6 +173,9 @@ def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
             "control_step_median_us": _median(control),
             "control_step_p90_us": float(np.percentile(control, 90)),
             "control_step_p99_us": float(np.percentile(control, 99)),
+            # the part of a step ViSP's IBVS loop also does (image features, L̂, the control law)
+            "features_controller_median_us": _median(phases[:, PHASES.index("features")]
+                                                     + phases[:, PHASES.index("controller")]),
             "episode_over_bare_physics": wall / bare,
             "real_time_factor": sim_time / wall,
             "episode_wall_s": wall,
@@ -232,6 +237,8 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
     if episodes_ref_s:
         # the same episodes one after the other in this process, from the case-1 measurement above
         report["in_process_serial_episodes_per_min"] = 60.0 / episodes_ref_s
+        # worker-seconds per job (process start-up, composition, outputs included) over one episode here
+        report["job_over_episode"] = wall * 2 / SWEEP_EPISODES / episodes_ref_s
     if proc.returncode != 0:
         report["stderr_tail"] = proc.stderr.strip().splitlines()[-5:]
     return report
@@ -257,6 +264,20 @@ def bench_memory(cfg_overrides: list[str], episodes: int = MEMORY_EPISODES) -> d
         "rss_after_mb": after, "growth_mb": after - before, "growth_per_episode_kb": (after - before) * 1024 / episodes,
         "wall_s": wall,
     }
+
+
+def bench_jit_load() -> dict[str, Any]:
+    """What a fresh process (a sweep worker) pays for the compiled kernels: ``vsrun.jit.warm()`` in a
+    subprocess, with the cache ``make install`` filled (misses > 0 means it compiled)."""
+    code = "import json; from vsrun.jit import warm; print(json.dumps(warm()))"
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=_SWEEP_TIMEOUT_S)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        return {"error": proc.stderr.strip().splitlines()[-1:]}
+    warm = json.loads(proc.stdout.strip().splitlines()[-1])
+    return {"enabled": warm["enabled"], "load_s": warm["seconds"], "process_s": wall, "kernels": len(warm["kernels"]),
+            "compiled": sum(k["misses"] for k in warm["kernels"].values())}
 
 
 def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
@@ -288,10 +309,11 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
         report["sweep"] = bench_sweep(overrides, duration, episodes_ref_s=c1["episode_wall_s"])
         mem_duration = min(duration, MEMORY_EPISODE_S)
         report["memory"] = bench_memory([*composed, f"scenario.duration_s={mem_duration:g}"])
+        report["jit_load"] = bench_jit_load()
     report["peak_rss_mb"] = _peak_rss_mb()
     report["settings"] = {
         "overrides": overrides, "repeats": repeats, "cpu_count": os.cpu_count(), "python": platform.python_version(),
-        "numpy": np.__version__, "mujoco": mujoco.__version__,
+        "numpy": np.__version__, "mujoco": mujoco.__version__, "jit": jit.ENABLED,
         "note": "medians of this run on a possibly shared machine; compare ratios, not absolute times",
     }
     return _finite(report)
@@ -321,7 +343,7 @@ def format_report(report: dict[str, Any]) -> str:
         )
         lines.append(
             f"  control step median {c['control_step_median_us']:.1f} us (p90 {c['control_step_p90_us']:.1f}, "
-            f"p99 {c['control_step_p99_us']:.1f}); "
+            f"p99 {c['control_step_p99_us']:.1f}; features + controller {c['features_controller_median_us']:.1f}); "
             f"episode / bare mj_step {c['episode_over_bare_physics']:.2f}x "
             f"(bare {c['bare_physics_per_control_step_us']:.1f} us per control step)"
         )
@@ -343,9 +365,16 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(f"sweep: {sw['episodes']} episodes of {sw['scenario_duration_s']:g} s on {sw['workers']} workers "
                      f"in {sw['wall_s']:.1f} s = {sw['episodes_per_min']:.1f} episodes/min "
                      f"({sw['episodes_written']} written, exit {sw['returncode']})")
+        if "job_over_episode" in sw:
+            lines.append(f"  a job costs {sw['job_over_episode']:.2f} x its episode in this process "
+                         f"(in-process serial: {sw['in_process_serial_episodes_per_min']:.1f} episodes/min)")
+    jl = report.get("jit_load")
+    if jl and "load_s" in jl:
+        lines.append(f"jit: {jl['kernels']} kernels loaded in {jl['load_s']:.2f} s by a fresh process "
+                     f"({jl['compiled']} compiled)")
     mem = report.get("memory")
     if mem:
         lines.append(f"memory: RSS {mem['rss_before_mb']:.1f} -> {mem['rss_after_mb']:.1f} MB over {mem['episodes']} "
                      f"in-process episodes ({mem['growth_per_episode_kb']:.1f} KB/episode)")
-    lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB")
+    lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB; kernels {'compiled (numba)' if report['settings']['jit'] else 'numpy (VSRUN_JIT=0)'}")
     return "\n".join(lines)

@@ -51,6 +51,12 @@ def _save(fig: Figure, path: Path, overwrite: bool) -> Path:
     return atomic_write_bytes(path, buf.getvalue(), overwrite=overwrite)
 
 
+def _grid(bottom: float, left: float, top: float, right: float, hspace: float, wspace: float = 0.2) -> dict:
+    """Fixed margins (figure fractions) for these known layouts: matplotlib's constrained layout cost
+    about 60% of the drawing time, measuring every label's extent (issue 13)."""
+    return {"bottom": bottom, "left": left, "top": top, "right": right, "hspace": hspace, "wspace": wspace}
+
+
 def _plot_pairs(ax, t: np.ndarray, names: list[str], values: np.ndarray, desired: np.ndarray,
                 title: str) -> None:
     """Each column of ``values`` solid with its desired value dashed in the same colour."""
@@ -63,7 +69,7 @@ def _plot_pairs(ax, t: np.ndarray, names: list[str], values: np.ndarray, desired
 
 
 def _distance_nu(ts: Timeseries, scene: SceneInfo) -> Figure:
-    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), layout="constrained")
+    fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), gridspec_kw=_grid(0.1, 0.11, 0.97, 0.98, 0.08))
     finite = np.isfinite(ts.distance)
     top.plot(ts.t[finite], ts.distance[finite], label="‖D(P, O)‖ min")
     top.axhline(scene.rho1, color="tab:orange", ls="--", label=f"ρ1 = {scene.rho1:g} m")
@@ -82,7 +88,7 @@ def _distance_nu(ts: Timeseries, scene: SceneInfo) -> Figure:
 
 
 def _centroid_variance(ts: Timeseries, scene: SceneInfo) -> Figure:
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5), layout="constrained")
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5), gridspec_kw=_grid(0.1, 0.1, 0.95, 0.98, 0.25))
     names, s1, s1_des = kept_features(ts, scene)
     for ax, cols, title in zip(axes, (slice(0, 2), slice(2, None)), ("Centroid", "Variance"), strict=True):
         _plot_pairs(ax, ts.t, names[cols], s1[:, cols], s1_des[:, cols], title)
@@ -91,7 +97,8 @@ def _centroid_variance(ts: Timeseries, scene: SceneInfo) -> Figure:
 
 
 def _paths(ts: Timeseries, scene: SceneInfo) -> Figure:
-    fig = plt.figure(figsize=(11, 4.8), layout="constrained")
+    fig = plt.figure(figsize=(11, 4.8))
+    fig.subplots_adjust(**_grid(0.11, 0.03, 0.93, 0.98, 0.0, wspace=0.2))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     p = ts.camera_pose[:, :3, 3]
     ax3.plot(p[:, 0], p[:, 1], p[:, 2], label="camera path")
@@ -118,8 +125,8 @@ def _features(ts: Timeseries, scene: SceneInfo) -> Figure:
     n = len(scene.feature_names)
     cols = 2
     rows = math.ceil((n + 1) / cols)
-    fig, axes = plt.subplots(rows, cols, sharex=True, figsize=(10, 2.2 * rows), layout="constrained",
-                             squeeze=False)
+    fig, axes = plt.subplots(rows, cols, sharex=True, figsize=(10, 2.2 * rows), squeeze=False,
+                             gridspec_kw=_grid(0.5 / rows, 0.07, 1.0 - 0.25 / rows, 0.98, 0.45, wspace=0.2))
     flat = axes.ravel()
     for i in range(n):
         name = scene.feature_names[i]
