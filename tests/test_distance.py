@@ -81,3 +81,26 @@ def test_several_obstacles_and_free_camera():
     bare = closest_points(cam, centers, np.array([0.05, 0.05]), jacobians=False)
     for b, p in zip(bare, proxs, strict=True):
         assert b.J_P is None and b.distance == p.distance and (b.P == p.P).all()
+
+
+def test_pair_distances_kernel_equals_numpy():
+    """The compiled pair distances (vsrun.jit) against the numpy reference, including centres on an axis."""
+    import pytest
+
+    from vsrun.safety import distance as dist
+    from vsrun.safety.distance import PairDistances, pair_distances, pair_distances_numpy
+
+    if dist._pair_distances_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(5)
+    for trial in range(100):
+        K, M = rng.integers(1, 10), rng.integers(1, 4)
+        ends = rng.normal(scale=0.3, size=(K, 2, 3))
+        capsule_radii, radii = rng.uniform(0.02, 0.08, K), rng.uniform(0.02, 0.1, M)
+        centers = rng.normal(scale=0.4, size=(M, 3))
+        if trial % 10 == 0:  # a centre on capsule 0's axis: the normal is chosen by the numpy path
+            centers[0] = ends[0, 0] + 0.3 * (ends[0, 1] - ends[0, 0])
+        got = pair_distances(ends, capsule_radii, centers, radii, out=PairDistances.allocate(M, K))
+        ref = pair_distances_numpy(ends, capsule_radii, centers, radii, PairDistances.allocate(M, K))
+        for name in ("surface", "normal", "point"):
+            np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=1e-12, atol=1e-15)

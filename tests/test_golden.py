@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import vsrun
+from vsrun import jit
 
 TOL = 1e-9
 
@@ -347,7 +348,8 @@ def _close(a, b) -> bool:
 @pytest.mark.parametrize("key", sorted(GOLDEN))
 def test_golden(key: str) -> None:
     case, controller = key.split("/")
-    result = vsrun.run_episode(vsrun.compose_spec(case, [f"controller={controller}"]))
+    with jit.disabled():  # the numpy path; tests/test_jit.py compares the compiled kernels with it
+        result = vsrun.run_episode(vsrun.compose_spec(case, [f"controller={controller}"]))
     want = GOLDEN[key]
     for name, value in want["metrics"].items():
         assert _close(result.metrics[name], value), (name, result.metrics[name], value)

@@ -79,33 +79,36 @@ def test_warm_command_usage():
     assert out.returncode == 2 and "usage" in out.stderr
 
 
-CASE_METRICS = (
-    "import json, sys; from vsrun.app.inspect import compose_config; from vsrun.app.config import episode_spec\n"
-    "from vsrun.episode.loop import run_episode\n"
-    "print(json.dumps({c: run_episode(episode_spec(compose_config(c, ['record=off']))).metrics\n"
-    "                  for c in ('case1', 'case2')}))"
-)
-
-
 @pytest.mark.skipif(not jit.ENABLED, reason="compares the compiled kernels with VSRUN_JIT=0")
-def test_case_studies_with_kernels_agree_with_numpy():
+@pytest.mark.parametrize("controller", ["paper", "safe"])
+def test_case_studies_with_kernels_agree_with_numpy(controller):
     """Same status; distances within 1 mm, times within two control periods (10 ms each). Case 1 amplifies
     rounding: the closest point switches between links 3 and 4 (almost equidistant) a step earlier or
-    later, so the last-bit differences of the kernels grow to ~0.3 mm and one control step there."""
-    runs = {}
-    for flag in ("1", "0"):
-        out = _python(CASE_METRICS, VSRUN_JIT=flag)
-        assert out.returncode == 0, out.stderr
-        runs[flag] = json.loads(out.stdout.strip().splitlines()[-1])
+    later, so last-bit differences of the kernels grow to ~0.3 mm and one control step there. Case 2 has
+    no such tie and agrees to rounding."""
+    import vsrun
+
     for case in ("case1", "case2"):
-        a, b = runs["1"][case], runs["0"][case]
-        assert a["status"] == b["status"] == "converged"
+        spec = vsrun.compose_spec(case, [f"controller={controller}", "record=off"])
+        a = vsrun.run_episode(spec).metrics
+        with jit.disabled():
+            b = vsrun.run_episode(spec).metrics
+        assert a["status"] == b["status"]
         assert a["safety_violated"] == b["safety_violated"]
         assert abs(a["min_distance_m"] - b["min_distance_m"]) < 1e-3
         for key in ("convergence_time_s", "relaxed_time_s", "resume_time_s"):
             if a.get(key) is not None or b.get(key) is not None:
                 assert abs(a[key] - b[key]) <= 0.02 + 1e-9, key
         assert abs(a["peak_speed_ratio"] - b["peak_speed_ratio"]) < 1e-3
-    a, b = runs["1"]["case2"], runs["0"]["case2"]  # no tie: agreement to rounding
-    assert a["min_distance_m"] == pytest.approx(b["min_distance_m"], rel=1e-9)
-    assert a["convergence_time_s"] == b["convergence_time_s"]
+        if case == "case2":
+            assert a["min_distance_m"] == pytest.approx(b["min_distance_m"], rel=1e-9)
+            assert a["convergence_time_s"] == b["convergence_time_s"]
+
+
+def test_disabled_restores_the_kernels():
+    from vsrun.vision import features
+
+    before = features._moment_features_kernel
+    with jit.disabled():
+        assert features._moment_features_kernel is None
+    assert features._moment_features_kernel is before

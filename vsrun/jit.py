@@ -15,20 +15,22 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ENABLED", "KERNEL_MODULES", "cache_dir", "helper", "kernel", "kernels", "plain", "warm"]
+__all__ = ["ENABLED", "KERNEL_MODULES", "cache_dir", "disabled", "helper", "kernel", "kernels", "plain", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 ENABLED: bool = os.environ.get("VSRUN_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
 
 # Modules defining kernels: importing them compiles (or loads from the cache) every kernel.
-KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.control.pinv", "vsrun.sim.world")
+KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.control.pinv", "vsrun.safety.distance",
+                  "vsrun.sim.world")
 
 _KERNELS: list[Any] = []
 
@@ -124,6 +126,22 @@ def plain(*arrays: object) -> bool:
         if type(a) is not np.ndarray or a.dtype != np.float64 or not a.flags.c_contiguous:
             return False
     return True
+
+
+@contextmanager
+def disabled() -> Iterator[None]:
+    """Within the block every kernel's module global is None, so each caller takes its numpy reference: the
+    VSRUN_JIT=0 path in this process (the golden test of the case studies runs there)."""
+    saved = []
+    for k in _KERNELS:
+        module = vars(sys.modules[k.py_func.__module__])
+        saved.append((module, k.py_func.__name__, module[k.py_func.__name__]))
+        module[k.py_func.__name__] = None
+    try:
+        yield
+    finally:
+        for module, name, value in saved:
+            module[name] = value
 
 
 def kernels() -> list[Any]:

@@ -376,5 +376,6 @@ def format_report(report: dict[str, Any]) -> str:
     if mem:
         lines.append(f"memory: RSS {mem['rss_before_mb']:.1f} -> {mem['rss_after_mb']:.1f} MB over {mem['episodes']} "
                      f"in-process episodes ({mem['growth_per_episode_kb']:.1f} KB/episode)")
-    lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB; kernels {'compiled (numba)' if report['settings']['jit'] else 'numpy (VSRUN_JIT=0)'}")
+    kernels = "compiled (numba)" if report["settings"]["jit"] else "numpy (VSRUN_JIT=0)"
+    lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB; kernels {kernels}")
     return "\n".join(lines)

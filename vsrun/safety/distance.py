@@ -13,7 +13,9 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "closest_points"]
+from vsrun import jit
+
+__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy", "closest_points"]
 
 
 class KinematicModel(Protocol):
@@ -67,6 +69,17 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
         out = PairDistances.allocate(M, K)
     if M == 0:
         return out
+    if _pair_distances_kernel is not None and jit.plain(ends, capsule_radii, centers, radii, out.surface, out.normal,
+                                                          out.point):
+        if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point):
+            return out
+        # a centre on a capsule axis: the numpy path picks the normal
+    return pair_distances_numpy(ends, capsule_radii, centers, radii, out)
+
+
+def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                         out: PairDistances) -> PairDistances:
+    """:func:`pair_distances` in numpy (the reference of its compiled kernel, and the VSRUN_JIT=0 path)."""
     a = ends[:, 0]  # (K, 3)
     ab = ends[:, 1] - a  # (K, 3)
     # parameter of the projection of every centre on every segment, clamped to the segment: (M, K)
@@ -91,6 +104,32 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
     np.multiply(out.normal, capsule_radii[:, None], out=out.point)
     np.subtract(on_axis, out.point, out=out.point)
     return out
+
+
+@jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], "
+            "float64[:, :, ::1], float64[:, :, ::1])")
+def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal, point):
+    """:func:`pair_distances` in loops over the pairs (vsrun.jit; tests/test_distance.py checks it equal);
+    False, with the outputs partly written, when a centre lies on a capsule axis (left to the numpy path)."""
+    for k in range(ends.shape[0]):
+        a0, a1, a2 = ends[k, 0, 0], ends[k, 0, 1], ends[k, 0, 2]
+        b0, b1, b2 = ends[k, 1, 0] - a0, ends[k, 1, 1] - a1, ends[k, 1, 2] - a2
+        bb = b0 * b0 + b1 * b1 + b2 * b2
+        r = capsule_radii[k]
+        for m in range(centers.shape[0]):
+            c0, c1, c2 = centers[m, 0], centers[m, 1], centers[m, 2]
+            t = ((c0 - a0) * b0 + (c1 - a1) * b1 + (c2 - a2) * b2) / bb
+            t = min(max(t, 0.0), 1.0)
+            p0, p1, p2 = t * b0 + a0, t * b1 + a1, t * b2 + a2  # closest point on the axis
+            d0, d1, d2 = p0 - c0, p1 - c1, p2 - c2
+            axis_dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if axis_dist <= 1e-12:
+                return False
+            surface[m, k] = axis_dist - r - radii[m]
+            n0, n1, n2 = d0 / axis_dist, d1 / axis_dist, d2 / axis_dist
+            normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
+            point[m, k, 0], point[m, k, 1], point[m, k, 2] = p0 - n0 * r, p1 - n1 * r, p2 - n2 * r
+    return True
 
 
 def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray,
