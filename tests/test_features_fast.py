@@ -26,10 +26,14 @@ def _same(a, b) -> None:
 
 def _both(fs, **kwargs):
     """(fast, general) results, or the two FeatureError messages."""
+    return _results_or_errors(lambda: fs.evaluate(**kwargs), lambda: fs.evaluate_general(**kwargs))
+
+
+def _results_or_errors(*calls):
     out = []
-    for f in (fs.evaluate, fs.evaluate_general):
+    for f in calls:
         try:
-            out.append(f(**kwargs))
+            out.append(f())
         except FeatureError as e:
             out.append(str(e))
     return out
@@ -89,14 +93,11 @@ def _kernel_vs_numpy(name, xy, Z):
     kernel = _kernel_or_skip()
     from vsrun.vision.features import _KERNEL_SETS
 
-    out = []
-    for f in (lambda: kernel(xy, Z, _KERNEL_SETS[name]),
-              lambda: (lambda v: (v.s, v.L))(get_feature_set(name)._evaluate_points(xy, Z, None))):
-        try:
-            out.append(f())
-        except FeatureError as e:
-            out.append(str(e))
-    return out
+    def numpy_path():
+        v = get_feature_set(name)._evaluate_points(xy, Z, None)
+        return v.s, v.L
+
+    return _results_or_errors(lambda: kernel(xy, Z, _KERNEL_SETS[name]), numpy_path)
 
 
 @settings(max_examples=80, deadline=None)

@@ -228,7 +228,8 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=_SWEEP_TIMEOUT_S)
         wall = time.perf_counter() - t0
-        done = len(list(Path(tmp).glob("outputs/multirun/**/metrics.json")))
+        finished = sorted(f.stat().st_mtime for f in Path(tmp).glob("outputs/multirun/**/metrics.json"))
+        done = len(finished)
     report: dict[str, Any] = {
         "episodes": SWEEP_EPISODES, "workers": 2, "scenario_duration_s": duration_s, "wall_s": wall,
         "episodes_per_min": 60.0 * SWEEP_EPISODES / wall, "episodes_written": done, "returncode": proc.returncode,
@@ -239,6 +240,12 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
         report["in_process_serial_episodes_per_min"] = 60.0 / episodes_ref_s
         # worker-seconds per job (process start-up, composition, outputs included) over one episode here
         report["job_over_episode"] = wall * 2 / SWEEP_EPISODES / episodes_ref_s
+        if done > 3:
+            # once the workers run (imports done, kernels loaded): the jobs after each worker's first one
+            span = finished[-1] - finished[1]
+            report["steady_job_over_episode"] = 2 * span / (done - 2) / episodes_ref_s
+            report["steady_episodes_per_min"] = 60.0 * (done - 2) / span
+            report["start_up_s"] = wall - span * done / (done - 2)  # what the sweep costs beyond steady jobs
     if proc.returncode != 0:
         report["stderr_tail"] = proc.stderr.strip().splitlines()[-5:]
     return report
@@ -368,6 +375,9 @@ def format_report(report: dict[str, Any]) -> str:
         if "job_over_episode" in sw:
             lines.append(f"  a job costs {sw['job_over_episode']:.2f} x its episode in this process "
                          f"(in-process serial: {sw['in_process_serial_episodes_per_min']:.1f} episodes/min)")
+        if "steady_job_over_episode" in sw:
+            lines.append(f"  once the workers run: {sw['steady_job_over_episode']:.2f} x "
+                         f"({sw['steady_episodes_per_min']:.1f} episodes/min); start-up {sw['start_up_s']:.1f} s")
     jl = report.get("jit_load")
     if jl and "load_s" in jl:
         lines.append(f"jit: {jl['kernels']} kernels loaded in {jl['load_s']:.2f} s by a fresh process "
