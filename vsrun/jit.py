@@ -128,10 +128,18 @@ def plain(*arrays: object) -> bool:
     return True
 
 
+def _import_kernel_modules() -> None:
+    import importlib
+
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+
+
 @contextmanager
 def disabled() -> Iterator[None]:
     """Within the block every kernel's module global is None, so each caller takes its numpy reference: the
     VSRUN_JIT=0 path in this process (the golden test of the case studies runs there)."""
+    _import_kernel_modules()  # kernels defined inside the block would otherwise stay on
     saved = []
     for k in _KERNELS:
         module = vars(sys.modules[k.py_func.__module__])
@@ -152,12 +160,10 @@ def kernels() -> list[Any]:
 def warm() -> dict[str, Any]:
     """Import every kernel module (compiling into the cache what is not there yet); timings and the cache
     hits and misses of each kernel (a miss is a compilation)."""
-    import importlib
     import time
 
     t0 = time.perf_counter()
-    for name in KERNEL_MODULES:
-        importlib.import_module(name)
+    _import_kernel_modules()
     loaded = [k.load() for k in _KERNELS]
     elapsed = time.perf_counter() - t0
     stats = {d.py_func.__qualname__: {"hits": sum(d.stats.cache_hits.values()),
