@@ -93,6 +93,8 @@ class World:
             self._servo_gain = None
         self.target_corners_world = target_corners(spec)
         self._obstacle_tables = [(o.waypoints[:, 0].tolist(), o.waypoints[:, 1:].tolist()) for o in spec.obstacles]
+        # views of MjData's fixed buffers, kept: each attribute access of MjData builds a new array object
+        self._ctrl, self._act = self.data.ctrl, self.data.act[: self.nq]
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
         self._renderer: mujoco.Renderer | None = None
@@ -203,9 +205,9 @@ class World:
             self._place_camera()
             mujoco.mj_step(self.model, data, nstep=n_substeps)
         elif self._servo_gain is not None:
-            data.ctrl[:] = qd
-            np.divide(qd, self._servo_gain, out=data.act[: self.nq])
-            data.act[: self.nq] += self._q_ref
+            self._ctrl[:] = qd
+            np.divide(qd, self._servo_gain, out=self._act)
+            self._act += self._q_ref
             mujoco.mj_step(self.model, data, nstep=n_substeps)
             self._q_ref += qd * period
         else:  # plain velocity actuators: the reference correction in Python, substep by substep
