@@ -1,4 +1,4 @@
-"""Shared fixtures: a synthetic episode (no simulation) for the writers' tests."""
+"""Shared fixtures: a synthetic episode (no simulation) for the writers' tests; the kernels loaded up front."""
 
 from __future__ import annotations
 
@@ -6,6 +6,15 @@ import numpy as np
 import pytest
 
 from vsrun.episode.timeseries import SceneInfo, Timeseries
+
+def pytest_sessionstart(session) -> None:
+    """Load the compiled kernels (vsrun.jit) once, before any test: numba's start-up (about a second, paid
+    by the first kernel call of a process) must not land inside a hypothesis example's deadline."""
+    from vsrun import jit
+
+    if jit.ENABLED:
+        jit.warm()
+
 
 FEATURES = ["x_m", "y_m", "mu02", "mu20", "p_x", "p_y"]  # vsrun.vision feature set "s"
 KEPT = ["x_m", "y_m", "mu02", "mu20"]
