@@ -7,6 +7,7 @@ import pytest
 
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 
+
 def pytest_sessionstart(session) -> None:
     """Load the compiled kernels (vsrun.jit) once, before any test: numba's start-up (about a second, paid
     by the first kernel call of a process) must not land inside a hypothesis example's deadline."""
