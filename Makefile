@@ -14,7 +14,7 @@ export MUJOCO_GL ?= egl
 
 # Bootstrap from a bare python3: a venv holding the pinned uv, then uv installs the locked set into it
 # (--inexact keeps pip and uv themselves).
-$(STAMP): pyproject.toml uv.lock
+$(STAMP): pyproject.toml uv.lock Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
 	$(UV) sync --frozen --inexact --extra dev --quiet
