@@ -209,6 +209,50 @@ def run_cmd(ctx: typer.Context, multirun: bool = _MULTIRUN, cfg: str | None = _C
     _launch(None, list(ctx.args), multirun, cfg, debug)
 
 
+@app.command("campaign", context_settings=EPISODE_CONTEXT)
+def campaign_cmd(
+    ctx: typer.Context,
+    n: int | None = typer.Option(None, "--n", help="Number of passes (default: campaign.n)."),
+    seed: int | None = typer.Option(None, "--seed", help="Seed of the passes (default: campaign.seed)."),
+    controllers: str | None = typer.Option(None, "--controllers", help="Comma list, e.g. paper,ibvs,safe."),
+    workers: int = typer.Option(1, "--workers", help="Parallel worker processes (or Ray CPUs)."),
+    backend: str = typer.Option("joblib", "--backend", help="joblib (process pool) or ray."),
+    address: str | None = typer.Option(None, "--address", help="Ray cluster address (default: a local one)."),
+    resume: Path | None = typer.Option(None, "--resume", help="Finish the campaign in this directory."),
+    debug: bool = _DEBUG,
+) -> None:
+    """The safety campaign: every controller on seeded random obstacle passes (docs/campaign.md).
+    Extra arguments are episode overrides (features, gains, fuzzy, ...) and campaign.* keys.
+
+    Examples:
+
+      vsrun campaign --n 200 --workers 2
+
+      vsrun campaign --n 50 --controllers paper,safe features=points campaign.generator.speed_mps=[0.1,0.4]
+
+      vsrun campaign --resume outputs/campaigns/2026-12-16/03-00-00-000000
+    """
+    from vsrun.app.campaign import report, resume_campaign, run_campaign
+
+    with _errors(debug):
+        if resume is not None:
+            if ctx.args or n is not None or seed is not None or controllers is not None:
+                _fail("--resume takes no overrides, --n, --seed or --controllers (they are in campaign.yaml)")
+            outcome = resume_campaign(resume, workers=workers, backend=backend, address=address)
+        else:
+            for o in ctx.args:
+                if o.startswith("-"):
+                    _fail(f"unknown option {o!r} (overrides look like key=value)")
+            names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers is not None else None
+            outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
+                                   backend=backend, address=address)
+    typer.echo(report(outcome))
+    if outcome.errors:
+        typer.echo(f"vsrun: {outcome.errors} episodes failed (status error in {outcome.directory}/results.csv)",
+                   err=True)
+        raise typer.Exit(1)
+
+
 @app.command("summarize")
 def summarize_cmd(
     directory: Path = typer.Argument(..., help="A run directory or a sweep directory."),

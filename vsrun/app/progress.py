@@ -48,14 +48,15 @@ def progress_enabled(stream: TextIO | None = None) -> bool:
         return False
 
 
-def _noop(done: float) -> None:
+def _noop(done: float, note: str | None = None) -> None:
     pass
 
 
 @contextlib.contextmanager
 def progress(total: float, description: str = "", *, unit: str = "s", enabled: bool | None = None,
-             stream: TextIO | None = None, steps: int = 200) -> Iterator[Callable[[float], None]]:
-    """Yield ``tick(done)``: report that ``done`` out of ``total`` (in ``unit``) is finished.
+             stream: TextIO | None = None, steps: int = 200, digits: int = 1) -> Iterator[Callable[..., None]]:
+    """Yield ``tick(done, note=None)``: report that ``done`` out of ``total`` (in ``unit``) is finished;
+    ``note`` (e.g. a running count) is shown right of the bar until the next note.
 
     Args:
         total: the amount of work (simulated seconds of an episode, number of jobs...), > 0.
@@ -63,6 +64,7 @@ def progress(total: float, description: str = "", *, unit: str = "s", enabled: b
         enabled: None picks :func:`progress_enabled` for ``stream``.
         stream: where to draw (default stderr).
         steps: the bar is redrawn at most this many times (``tick`` is cheap between redraws).
+        digits: decimals of the done/total counts (0 for whole jobs or passes).
     """
     stream = sys.stderr if stream is None else stream
     if not (enabled if enabled is not None else progress_enabled(stream)) or not total > 0:
@@ -76,17 +78,18 @@ def progress(total: float, description: str = "", *, unit: str = "s", enabled: b
     stride = total / max(int(steps), 1)
     bar = Progress(
         TextColumn("{task.description}"), BarColumn(),
-        TextColumn(f"{{task.completed:.1f}}/{{task.total:.1f}} {unit}"),
-        TimeElapsedColumn(), TimeRemainingColumn(),
+        TextColumn(f"{{task.completed:.{digits}f}}/{{task.total:.{digits}f}} {unit}"),
+        TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[note]}"),
         console=Console(file=stream), transient=True, auto_refresh=False,
     )
-    task = bar.add_task(description, total=total)
+    task = bar.add_task(description, total=total, note="")
     next_at = 0.0
 
-    def tick(done: float) -> None:
+    def tick(done: float, note: str | None = None) -> None:
         nonlocal next_at
         if done >= next_at or done >= total:
-            bar.update(task, completed=min(float(done), total), refresh=True)
+            fields = {} if note is None else {"note": note}
+            bar.update(task, completed=min(float(done), total), refresh=True, **fields)
             next_at = done + stride
 
     with bar:
