@@ -119,7 +119,7 @@ class Pass:
 
     def row(self) -> dict:
         """Flat, JSON-ready parameters (obstacle j's columns are ``o<j>_*``; absent ones are None)."""
-        row: dict = {"pass": self.index, "phase": self.phase, "duration_s": self.duration_s,
+        row: dict = {"pass": self.index, "phase": self.phase, "pass_duration_s": self.duration_s,
                      "n_obstacles": len(self.obstacles), "dry_min_distance_m": self.dry_min_distance_m}
         for j in (1, 2):
             o = self.obstacles[j - 1] if j <= len(self.obstacles) else None
@@ -180,7 +180,7 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
     radius = rng.uniform(*g.radius_m)
     speed = rng.uniform(*g.speed_mps)
     t_close = max(t_close, g.earliest_s, g.start_clearance_m / speed)
-    k = min(int(round(t_close / (dry.t[1] - dry.t[0]))), len(dry.t) - 1)
+    k = min(int(np.searchsorted(dry.t, t_close - 1e-9)), len(dry.t) - 1)  # the first step at or after it
     t_close = float(dry.t[k])  # a logged control step: its configuration is the dry run's exactly
     ends, radii = dry.capsules[k], dry.capsule_radii
     cam = dry.capsule_names.index(CAMERA_CAPSULE) if camera else -1

@@ -15,6 +15,7 @@ import pandas as pd
 import yaml
 
 from vsrun.errors import EpisodeError
+from vsrun.outputs.campaign import format_summary, is_campaign_dir, write_tables
 from vsrun.outputs.io import atomic_path
 
 __all__ = ["collect_runs", "summarize", "format_table", "failed_rows", "SUMMARY_COLUMNS", "FAILED_STATUSES"]
@@ -71,10 +72,21 @@ def collect_runs(root: str | Path) -> pd.DataFrame:
 
 
 def summarize(root: str | Path) -> tuple[pd.DataFrame, Path, Path]:
-    """Collect the runs under ``root`` and write ``summary.csv`` and ``summary.parquet`` there."""
+    """Collect the runs under ``root`` and write ``summary.csv`` and ``summary.parquet`` there.
+
+    A campaign directory (``vsrun campaign``) is summarised per controller instead: its results tables
+    are rebuilt from the finished passes (also of an interrupted campaign) and the summary is the
+    per-controller rates table (``table.attrs["campaign"]`` is set).
+    """
     root = Path(root)
-    table = collect_runs(root)
     csv, parquet = root / "summary.csv", root / "summary.parquet"
+    if is_campaign_dir(root):
+        _, table = write_tables(root)
+        table.attrs["campaign"] = True
+        with atomic_path(parquet, overwrite=True) as tmp:
+            table.to_parquet(tmp, index=False)
+        return table, csv, parquet
+    table = collect_runs(root)
     with atomic_path(csv, overwrite=True) as tmp:
         table.to_csv(tmp, index=False)
     with atomic_path(parquet, overwrite=True) as tmp:
@@ -89,6 +101,8 @@ def failed_rows(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def format_table(table: pd.DataFrame) -> str:
+    if table.attrs.get("campaign"):
+        return format_summary(table)
     cols = ["run"] + [c for c in table.columns if c.startswith("override.")]
     cols += [c for c in SUMMARY_COLUMNS if c in table.columns]
     shown = table[cols].rename(columns=lambda c: c.removeprefix("override."))

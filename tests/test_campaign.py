@@ -1,0 +1,141 @@
+"""The campaign end to end: bit-identical with 1 or 2 workers (and on Ray), resume after an interruption,
+error rows, the CLI with a tiny campaign, summarize of a campaign dir, Wilson intervals."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from cli_helpers import run_vsrun, stderr_lines
+
+from vsrun import compose_spec
+from vsrun.app.campaign import resume_campaign, run_campaign
+from vsrun.app.campaign_worker import PassTask, environment_contact, run_pass
+from vsrun.errors import ConfigError
+from vsrun.outputs.campaign import finished_passes, part_path, wilson
+from vsrun.outputs.summarize import format_table, summarize
+
+# short passes (and a short dry run) keep each episode well under a second
+TINY = ["campaign.reference=abandon", "campaign.worst=1", "campaign.generator.max_duration_s=5",
+        "campaign.generator.after_window_s=1.5", "campaign.generator.resume_window_s=1"]
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    names = ["results.parquet", "results.csv", "summary.csv", "passes.parquet"]
+    return {**{n: (root / n).read_bytes() for n in names},
+            **{p.name: p.read_bytes() for p in sorted((root / "parts").glob("pass_*.json"))}}
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    root = tmp_path_factory.mktemp("serial")
+    return run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], workers=1, root=root)
+
+
+def test_serial_outputs(serial):
+    results = pd.read_parquet(serial.directory / "results.parquet")
+    assert list(results["controller"]) == ["abandon", "ibvs"] * 3  # reference first in every pass
+    assert set(results["label"]) <= {"avoidable", "unavoidable"}
+    for col in ("environment_contact", "first_violation_time_s", "min_distance_link", "o1_speed_mps",
+                "status", "safety_violated", "resume_time_s"):
+        assert col in results.columns
+    assert sorted(p.name for p in (serial.directory / "worst").glob("*.rrd"))  # worst passes recorded
+    assert len(list((serial.directory / "figures").glob("*.png"))) == 3
+
+
+def test_resume_runs_only_the_missing_passes(serial, tmp_path):
+    d = tmp_path / "camp"
+    shutil.copytree(serial.directory, d)
+    part_path(d, 1).unlink()  # pass 1 never finished ...
+    (d / "parts" / ".pass_000001.abc.tmp.json").write_text("[{")  # ... its write was cut short
+    for name in ("results.parquet", "results.csv", "summary.csv"):
+        (d / name).unlink()
+    outcome = resume_campaign(d)
+    assert outcome.episodes_run == 2  # one pass × (reference + ibvs)
+    assert finished_passes(d) == {0, 1, 2}
+    assert _files(d) == _files(serial.directory)
+
+
+def test_failing_episode_is_an_error_row():
+    good = compose_spec("case1", ["record=off"])
+    bad = good.with_(q_init=np.full(7, 10.0))  # outside the joint limits: the episode cannot start
+    rows = run_pass(PassTask(index=0, duration_s=0.3, obstacles=()), {"abandon": good, "broken": bad}, "abandon")
+    assert [r["controller"] for r in rows] == ["abandon", "broken"]
+    assert rows[0]["status"] in ("timeout", "converged")
+    assert rows[1]["status"] == "error" and "ConfigError" in rows[1]["reason"] and "q_init" in rows[1]["reason"]
+    assert rows[1]["label"] == rows[0]["label"] == "avoidable"
+
+
+def test_environment_contact_from_status():
+    assert environment_contact({"status": "collision", "reason": "contact link6/table, link7/table at t = 3.2 s"}) \
+        == "table"
+    assert environment_contact({"status": "collision", "reason": "contact link2/link6 at t = 1 s"}) == "self"
+    assert environment_contact({"status": "collision", "reason": "robot link 4 touched obstacle 0 at t = 1 s"}) == ""
+    assert environment_contact({"status": "converged", "reason": ""}) == ""
+    assert environment_contact({"environment_contact": "floor"}) == "floor"
+
+
+def test_wilson_known_values():
+    # Wilson (1927) score interval, z = 1.96: textbook values (e.g. Newcombe 1998, Table I)
+    assert wilson(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson(81, 263) == pytest.approx((0.2553, 0.3662), abs=1e-4)
+    assert wilson(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert all(np.isnan(wilson(0, 0)))
+
+
+def test_ray_backend_matches_joblib(serial, tmp_path):
+    pytest.importorskip("ray")
+    on_ray = run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], workers=1, backend="ray", root=tmp_path)
+    assert _files(on_ray.directory) == _files(serial.directory)
+
+
+def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
+    proc = run_vsrun("campaign", "--n", "3", "--seed", "5", "--workers", "2", "--controllers", "ibvs", *TINY,
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "obstacle collision" in proc.stdout and "ibvs" in proc.stdout
+    line = next(s for s in proc.stdout.splitlines() if s.startswith("campaign: "))
+    d = tmp_path / line.split()[1]
+    assert d.parent.parent == tmp_path / "outputs" / "campaigns"
+    assert _files(d) == _files(serial.directory)  # 2 worker processes = 1 in-process worker, bit for bit
+    stored = json.loads((d / "parts" / "pass_000002.json").read_text())
+    assert [r["controller"] for r in stored] == ["abandon", "ibvs"]
+    summary = pd.read_csv(d / "summary.csv")
+    assert list(summary["controller"]) == ["abandon", "abandon", "ibvs", "ibvs"]
+    assert {"obstacle_collision_lo", "converged_hi", "min_distance_p5_m", "resume_time_median_s"} <= set(summary)
+
+    table, csv, _ = summarize(d)  # the library call the CLI makes
+    assert "obstacle collision" in format_table(table)
+    pd.testing.assert_frame_equal(pd.read_csv(csv), summary)
+    again = run_vsrun("summarize", str(d), cwd=tmp_path)
+    assert again.returncode == 0 and "obstacle collision" in again.stdout
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"workers": 0}, "--workers"),
+    ({"backend": "dask"}, "--backend"),
+    ({"overrides": ["campaign.reference=nope"]}, "campaign.reference"),
+    ({"overrides": ["controller=safe"]}, "controller=safe"),
+    ({"overrides": ["campaign.generator.speed_mps=[1.0,0.1]"]}, "campaign.generator.speed_mps"),
+    ({"controllers": ["paper", "nope"]}, "--controllers"),
+])
+def test_bad_input_names_the_key(tmp_path, kwargs, key):
+    overrides = kwargs.pop("overrides", [])
+    if not any(o.startswith("campaign.reference=") for o in overrides):
+        overrides.append("campaign.reference=abandon")  # evade is not in the registry on every branch
+    with pytest.raises(ConfigError, match=key):
+        run_campaign(overrides, n=2, root=tmp_path, **kwargs)
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_cli_bad_input_is_one_line(tmp_path):
+    proc = run_vsrun("campaign", "--n", "2", "campaign.reference=nope", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    lines = stderr_lines(proc)
+    assert len(lines) == 1 and "campaign.reference" in lines[0], lines
+    assert not (tmp_path / "outputs").exists()
