@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import datetime
 from importlib.resources import files
@@ -28,33 +29,14 @@ from vsrun.app.campaign_passes import DryRun, GeneratorParams, Pass, generate_pa
 from vsrun.app.campaign_worker import PassTask, episode_of, run_pass
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
-from vsrun.outputs.campaign import (finished_passes, format_summary, part_path, write_campaign_figures,
-                                    write_tables)
-from vsrun.outputs.io import atomic_write_json, atomic_write_text
+from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
+from vsrun.outputs.io import atomic_path, atomic_write_json, atomic_write_text
 
-__all__ = ["GeneratorConfig", "CampaignConfig", "BACKENDS", "compose_campaign", "Plan", "make_plan",
+__all__ = ["CampaignConfig", "BACKENDS", "compose_campaign", "Plan", "make_plan",
            "run_campaign", "resume_campaign", "CampaignOutcome"]
 
 BACKENDS = ("joblib", "ray")
 ROOT = Path("outputs/campaigns")
-
-
-@dataclass
-class GeneratorConfig:
-    speed_mps: list[float] = field(default_factory=lambda: [0.1, 1.0])
-    radius_m: list[float] = field(default_factory=lambda: [0.04, 0.10])
-    gap_max_m: float = 0.45
-    during_share: float = 0.5
-    earliest_s: float = 0.3
-    after_window_s: float = 4.0
-    start_clearance_m: float = 0.4
-    two_obstacle_share: float = 0.15
-    second_offset_s: list[float] = field(default_factory=lambda: [-1.0, 1.0])
-    camera_share: float = 0.1
-    extent_m: float = 3.0
-    leave_distance_m: float = 0.5
-    resume_window_s: float = 3.0
-    max_duration_s: float = 14.0
 
 
 @dataclass
@@ -66,7 +48,7 @@ class CampaignConfig:
     reference: str = "evade"
     dry_run_controller: str = "ibvs"
     worst: int = 2
-    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    generator: GeneratorParams = field(default_factory=GeneratorParams)
 
 
 def _generator(cfg: Any) -> GeneratorParams:
@@ -98,10 +80,17 @@ def compose_campaign(preset: str = "default", overrides: list[str] = ()) -> Any:
     """The composed campaign config ``conf/campaign/<preset>.yaml`` with ``overrides`` (keys without prefix)."""
     from hydra import compose, initialize_config_module
     from hydra.core.config_store import ConfigStore
+    from hydra.errors import HydraException
 
     ConfigStore.instance().store(name="campaign_schema", node=CampaignConfig)
-    with initialize_config_module("vsrun.conf", version_base="1.3"):
-        return compose(f"campaign/{preset}", overrides=list(overrides))
+    try:
+        with initialize_config_module("vsrun.conf", version_base="1.3"):
+            return compose(f"campaign/{preset}", overrides=list(overrides))
+    except HydraException as e:  # Hydra names the key without the campaign. prefix the user typed
+        cause = f" -- {str(e.__cause__).splitlines()[0]}" if e.__cause__ else ""
+        given = ", ".join("campaign." + o for o in overrides) or "none"
+        raise ConfigError(f"campaign: {str(e).splitlines()[0]}{cause} (campaign overrides: {given}; "
+                          f"preset campaign={preset})") from None
 
 
 def _known_controllers() -> list[str]:
@@ -285,8 +274,10 @@ def new_directory(root: Path = ROOT) -> Path:
 
 def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int | None = None,
                  controllers: list[str] | None = None, workers: int = 1, backend: str = "joblib",
-                 address: str | None = None, root: Path = ROOT) -> CampaignOutcome:
-    """A new campaign in ``root/<date>/<time>/``; ``overrides`` are episode and ``campaign.*`` overrides."""
+                 address: str | None = None, root: Path = ROOT,
+                 on_start: Callable[[Path], None] | None = None) -> CampaignOutcome:
+    """A new campaign in ``root/<date>/<time>/``; ``overrides`` are episode and ``campaign.*`` overrides.
+    ``on_start(directory)`` is called once the directory exists (the CLI names it, for ``--resume``)."""
     _check_execution(workers, backend)
     preset, mine, episode = split_overrides(list(overrides))
     cfg = compose_campaign(preset, mine)
@@ -298,8 +289,10 @@ def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int |
     atomic_write_text(out / "campaign.yaml", yaml.safe_dump({
         "campaign": OmegaConf.to_container(cfg, resolve=True), "overrides": episode,
         "episode": plan.episode_config}, sort_keys=False))
-    frame = passes_frame(plan.passes)
-    frame.to_parquet(out / "passes.parquet", index=False)
+    with atomic_path(out / "passes.parquet") as tmp:
+        passes_frame(plan.passes).to_parquet(tmp, index=False)
+    if on_start is not None:
+        on_start(out)
     episodes, wall = _execute(plan, out, workers, backend, address)
     return _finish(plan, out, episodes, wall, workers, backend)
 

@@ -32,9 +32,10 @@ CAMERA_CAPSULE = "camera_body"
 _MAX_DRAWS = 200  # redraws of a pass whose geometry is rejected (hidden surface point, obstacle in the table)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass
 class GeneratorParams:
-    """The ranges a pass is drawn from (the ``generator`` node of ``conf/campaign/*.yaml``)."""
+    """The ranges a pass is drawn from; also the schema of the ``generator`` node of ``conf/campaign/``
+    (mutable for Hydra's overrides; the generator builds its own validated copy)."""
 
     speed_mps: tuple[float, float] = (0.1, 1.0)
     radius_m: tuple[float, float] = (0.04, 0.10)

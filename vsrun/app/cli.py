@@ -234,18 +234,24 @@ def campaign_cmd(
     """
     from vsrun.app.campaign import report, resume_campaign, run_campaign
 
-    with _errors(debug):
-        if resume is not None:
-            if ctx.args or n is not None or seed is not None or controllers is not None:
-                _fail("--resume takes no overrides, --n, --seed or --controllers (they are in campaign.yaml)")
-            outcome = resume_campaign(resume, workers=workers, backend=backend, address=address)
-        else:
-            for o in ctx.args:
-                if o.startswith("-"):
-                    _fail(f"unknown option {o!r} (overrides look like key=value)")
-            names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers is not None else None
-            outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
-                                   backend=backend, address=address)
+    where: list[Path] = [resume] if resume is not None else []
+    try:
+        with _errors(debug):
+            if resume is not None:
+                if ctx.args or n is not None or seed is not None or controllers is not None:
+                    _fail("--resume takes no overrides, --n, --seed or --controllers (they are in campaign.yaml)")
+                outcome = resume_campaign(resume, workers=workers, backend=backend, address=address)
+            else:
+                for o in ctx.args:
+                    if o.startswith("-"):
+                        _fail(f"unknown option {o!r} (overrides look like key=value)")
+                names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers else None
+                outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
+                                       backend=backend, address=address, on_start=where.append)
+    except KeyboardInterrupt:
+        hint = f": finished passes are kept, go on with vsrun campaign --resume {where[0]}" if where else ""
+        typer.echo(f"vsrun: campaign interrupted{hint}", err=True)
+        raise typer.Exit(130) from None
     typer.echo(report(outcome))
     if outcome.errors:
         typer.echo(f"vsrun: {outcome.errors} episodes failed (status error in {outcome.directory}/results.csv)",
