@@ -139,3 +139,19 @@ def test_cli_bad_input_is_one_line(tmp_path):
     lines = stderr_lines(proc)
     assert len(lines) == 1 and "campaign.reference" in lines[0], lines
     assert not (tmp_path / "outputs").exists()
+
+
+def test_workers_import_no_hydra(tmp_path):
+    """What a worker unpickles (the task function, the specs) pulls in no Hydra (OmegaConf is still
+    imported by vsrun.planning.fuzzy, for its config loader)."""
+    import pickle
+    import subprocess
+    import sys
+
+    specs = {"paper": compose_spec("case1", ["record=off"])}  # with the fuzzy planner
+    blob = tmp_path / "job.pkl"
+    blob.write_bytes(pickle.dumps((run_pass, specs)))
+    code = (f"import pickle, sys; pickle.loads(open({str(blob)!r}, 'rb').read()); "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('hydra', 'typer')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

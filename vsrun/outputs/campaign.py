@@ -166,9 +166,13 @@ def write_campaign_figures(results: pd.DataFrame, summary: pd.DataFrame, rho2: f
     ran = results[results["status"] != "error"]
     paths = []
 
-    fig, axes = plt.subplots(1, len(controllers), figsize=(3.2 * len(controllers), 3.4), sharey=True,
+    cols = min(3, len(controllers))
+    grid_rows = -(-len(controllers) // cols)
+    fig, axes = plt.subplots(grid_rows, cols, figsize=(3.6 * cols, 3.0 * grid_rows), sharey=True, sharex=True,
                              layout="constrained", squeeze=False)
-    for ax, c in zip(axes[0], controllers, strict=True):
+    for ax in axes.flat[len(controllers):]:
+        ax.set_visible(False)
+    for ax, c in zip(axes.flat, controllers, strict=False):
         mine = ran[ran["controller"] == c]
         for label, marker in (("avoidable", "o"), ("unavoidable", "x"), ("unknown", "s")):
             part = mine[mine["label"] == label]
@@ -177,9 +181,11 @@ def write_campaign_figures(results: pd.DataFrame, summary: pd.DataFrame, rho2: f
         ax.axhline(rho2, color="tab:red", ls="--", label=f"ρ2 = {rho2:g} m")
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_title(c)
-        ax.set_xlabel("obstacle speed [m/s]")
         ax.grid(True, alpha=0.3)
-    axes[0, 0].set_ylabel("min distance [m]")
+    for ax in axes[-1]:
+        ax.set_xlabel("obstacle speed [m/s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("min distance [m]")
     axes[0, 0].legend(fontsize="small")
     paths.append(_save(fig, out / "min_distance_vs_speed.png", True))
 
@@ -191,13 +197,14 @@ def write_campaign_figures(results: pd.DataFrame, summary: pd.DataFrame, rho2: f
         p = np.array([r[k] for k in RATES])
         err = np.array([p - [r[k + "_lo"] for k in RATES], [r[k + "_hi"] for k in RATES] - p])
         ax.bar(x + i * width, 100 * p, width, yerr=100 * np.nan_to_num(err), capsize=2, label=r["controller"])
-    ax.set_xticks(x + 0.4 - width / 2, [k.replace("_", " ") for k in RATES])
+    ax.set_xticks(x + 0.4 - width / 2, [k.replace("_", "\n", 1) for k in RATES])
     ax.set_ylabel("% of passes (95 % Wilson interval)")
-    ax.legend(fontsize="small", ncol=len(every))
+    ax.set_ylim(0, 119)
+    ax.legend(fontsize="small", ncol=len(every), loc="upper center")
     ax.grid(True, axis="y", alpha=0.3)
     paths.append(_save(fig, out / "rates.png", True))
 
-    links = sorted(ran["o1_capsule"].dropna().unique())
+    links = list(ran.sort_values("o1_link")["o1_capsule"].dropna().unique())  # in chain order
     fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
     width = 0.8 / max(len(controllers), 1)
     for i, c in enumerate(controllers):
@@ -207,6 +214,7 @@ def write_campaign_figures(results: pd.DataFrame, summary: pd.DataFrame, rho2: f
         ax.bar(np.arange(len(links)) + i * width, counts, width, label=c)
     ax.set_xticks(np.arange(len(links)) + 0.4 - width / 2, links)
     ax.set_ylabel("ρ2 violations")
+    ax.yaxis.get_major_locator().set_params(integer=True)
     ax.set_xlabel("threatened capsule (first obstacle)")
     ax.legend(fontsize="small", ncol=len(controllers))
     ax.grid(True, axis="y", alpha=0.3)
