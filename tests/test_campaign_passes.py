@@ -52,8 +52,10 @@ def test_obstacles_come_from_and_leave_out_of_the_workspace(plan):
             # when the episode ends the obstacle is past its closest point by leave_distance at least
             travelled = np.linalg.norm(o.spec().position(p.duration_s) - o.closest)
             assert travelled >= 0.5 - 1e-6 or p.duration_s >= 14.0
-            # at t = 0 it is at least the start clearance away along its path
-            assert np.linalg.norm(o.spec().position(0.0) - o.closest) >= 0.4 - 1e-6
+            # at t = 0 it is at least the start clearance away along its path, and clear of the whole robot
+            start = o.spec().position(0.0)
+            assert np.linalg.norm(start - o.closest) >= 0.4 - 1e-6
+            assert np.min(segment_distances(start, plan.dry.capsules[0]) - plan.dry.capsule_radii) - o.radius >= 0.3
 
 
 def test_coverage(plan):

@@ -22,6 +22,7 @@ generator:
   earliest_s: 0.3
   after_window_s: 4.0
   start_clearance_m: 0.4        # at t = 0 the obstacle is at least this far along its path from the closest point
+  start_distance_m: 0.3         # and at least this far from every link (surface distance): it never starts on the robot
   two_obstacle_share: 0.15
   second_offset_s: [-1.0, 1.0]
   camera_share: 0.1             # passes aimed at the camera body

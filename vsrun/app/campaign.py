@@ -227,15 +227,17 @@ def _execute(plan: Plan, out: Path, workers: int, backend: str, address: str | N
 
 
 def _record_worst(plan: Plan, results: pd.DataFrame, out: Path) -> None:
-    """worst/<controller>-pass<i>.rrd: the passes with the smallest minimum distance, rerun with recording."""
+    """worst/<controller>-pass<i>.rrd: the passes with the smallest minimum distance, rerun with recording.
+    Avoidable passes come first: there the controller failed where the reference did not."""
     from vsrun.episode.loop import run_episode
     from vsrun.outputs.record import write_recording
 
     by_index = {p.index: p for p in plan.passes}
     ran = results[results["status"] != "error"].dropna(subset=["min_distance_m"])
+    ran = ran.assign(_unavoidable=ran["label"] != "avoidable")
     for name, spec in plan.specs.items():
-        worst = ran[ran["controller"] == name].nsmallest(int(plan.cfg.worst), "min_distance_m", keep="first")
-        for index in worst["pass"].tolist():
+        mine = ran[ran["controller"] == name].sort_values(["_unavoidable", "min_distance_m", "pass"], kind="stable")
+        for index in mine["pass"].head(int(plan.cfg.worst)).tolist():
             path = out / "worst" / f"{name}-pass{index:06d}.rrd"
             if path.exists():
                 continue

@@ -43,7 +43,8 @@ class GeneratorParams:
     during_share: float = 0.5  # share of passes timed during the convergence, the others after it
     earliest_s: float = 0.3
     after_window_s: float = 4.0  # passes after the convergence fall within this window after it
-    start_clearance_m: float = 0.4  # the obstacle is at least this far along its path from C at t = 0
+    start_clearance_m: float = 0.4  # the obstacle is at least this far along its path from C at t = 0 ...
+    start_distance_m: float = 0.3  # ... and at least this far from every capsule (surface to surface)
     two_obstacle_share: float = 0.15
     second_offset_s: tuple[float, float] = (-1.0, 1.0)  # closest-approach time of the second obstacle
     camera_share: float = 0.1  # share of passes aimed at the camera body
@@ -62,7 +63,7 @@ class GeneratorParams:
         for key in ("during_share", "two_obstacle_share", "camera_share"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"campaign.generator.{key}: must be in [0, 1], got {getattr(self, key)}")
-        for key in ("gap_max_m", "earliest_s", "after_window_s", "start_clearance_m", "extent_m",
+        for key in ("gap_max_m", "earliest_s", "after_window_s", "start_clearance_m", "start_distance_m", "extent_m",
                     "leave_distance_m", "resume_window_s", "max_duration_s"):
             if not getattr(self, key) >= 0.0:
                 raise ConfigError(f"campaign.generator.{key}: must be >= 0, got {getattr(self, key)}")
@@ -199,11 +200,16 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
         C = foot + (radius + R + gap) * n
         u, w = _orthonormal(n)
         phi = rng.uniform(0.0, 2.0 * np.pi)
+        d = np.cos(phi) * u + np.sin(phi) * w
         if hidden or _in_table(S, dry.table, 0.0) or C[2] < radius or _in_table(C, dry.table, radius):
+            continue
+        # where it is at t = 0: clear of the whole robot as it starts (not only of the threatened link)
+        start = C - d * speed * t_close
+        if np.min(segment_distances(start, dry.capsules[0]) - radii) - radius < g.start_distance_m:
             continue
         return ObstaclePass(capsule=c, capsule_name=dry.capsule_names[c], link=int(dry.capsule_links[c]),
                             radius=float(radius), speed=float(speed), gap=float(gap), t_close=t_close,
-                            closest=C, normal=n, direction=np.cos(phi) * u + np.sin(phi) * w, extent=g.extent_m)
+                            closest=C, normal=n, direction=d, extent=g.extent_m)
     raise EpisodeError(f"campaign: no admissible pass geometry in {_MAX_DRAWS} draws (robot inside the table?)")
 
 
