@@ -86,6 +86,7 @@ def test_wilson_known_values():
     assert wilson(81, 263) == pytest.approx((0.2553, 0.3662), abs=1e-4)
     assert wilson(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
     assert all(np.isnan(wilson(0, 0)))
+    assert wilson(0, 172)[0] == 0.0 and wilson(172, 172)[1] == 1.0  # exact ends (error bars never negative)
 
 
 def test_ray_backend_matches_joblib(serial, tmp_path):

@@ -68,7 +68,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z / denom * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # exact ends at k = 0 and k = n (the formula leaves rounding residue of order 1e-18 there)
+    return (0.0 if k == 0 else centre - half), (1.0 if k == n else centre + half)
 
 
 def _flags(rows: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -195,7 +196,7 @@ def write_campaign_figures(results: pd.DataFrame, summary: pd.DataFrame, rho2: f
     x = np.arange(len(RATES))
     for i, (_, r) in enumerate(every.iterrows()):
         p = np.array([r[k] for k in RATES])
-        err = np.array([p - [r[k + "_lo"] for k in RATES], [r[k + "_hi"] for k in RATES] - p])
+        err = np.array([p - [r[k + "_lo"] for k in RATES], [r[k + "_hi"] for k in RATES] - p]).clip(min=0.0)
         ax.bar(x + i * width, 100 * p, width, yerr=100 * np.nan_to_num(err), capsize=2, label=r["controller"])
     ax.set_xticks(x + 0.4 - width / 2, [k.replace("_", "\n", 1) for k in RATES])
     ax.set_ylabel("% of passes (95 % Wilson interval)")
