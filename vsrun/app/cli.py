@@ -85,12 +85,13 @@ def _one_line(e: BaseException) -> str:
 
 
 def config_groups() -> dict[str, list[str]]:
-    """Every config group of ``conf/`` and its options (file names)."""
+    """Every config group of an episode in ``conf/`` and its options (file names); ``campaign/`` is the
+    campaign's own config, composed apart (``vsrun campaign``)."""
     from importlib.resources import files
 
     root = files("vsrun.conf")
     return {d.name: sorted(f.name.removesuffix(".yaml") for f in d.iterdir() if f.name.endswith(".yaml"))
-            for d in root.iterdir() if d.is_dir() and not d.name.startswith("_")}
+            for d in root.iterdir() if d.is_dir() and not d.name.startswith("_") and d.name != "campaign"}
 
 
 def _check_overrides(overrides: list[str]) -> None:
@@ -245,6 +246,7 @@ def campaign_cmd(
                 for o in ctx.args:
                     if o.startswith("-"):
                         _fail(f"unknown option {o!r} (overrides look like key=value)")
+                _check_overrides(list(ctx.args))
                 names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers else None
                 outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
                                        backend=backend, address=address, on_start=where.append)
