@@ -133,7 +133,7 @@ def _servo_state(centers, v):
     return s
 
 
-@pytest.mark.parametrize("kind", ["qp", "safe"])
+@pytest.mark.parametrize("kind", ["qp", "extended"])
 def test_barrier_qp_keeps_every_hard_row(kind):
     centers, v = near_elbow()
     centers = centers + np.array([[0.0, 0.025, 0.0]])  # d = 6.5 cm, 0.5 cm from d_s: the damper binds

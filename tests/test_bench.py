@@ -122,7 +122,8 @@ def test_ratio_to_bare_physics_is_at_least_one(spied_report):
     """The episode does the same physics plus the control step: it cannot be faster than bare stepping."""
     case = spied_report[0]
     assert case["episode_over_bare_physics"] >= 1.0
-    assert case["episode_over_bare_physics"] == pytest.approx(case["episode_wall_s"] / case["bare_physics_s"])
+    assert case["episode_over_bare_physics"] == pytest.approx(case["episode_cpu_s"] / case["bare_physics_cpu_s"])
+    assert case["episode_over_bare_physics_wall"] == pytest.approx(case["episode_wall_s"] / case["bare_physics_s"])
 
 
 def test_control_median_is_the_median_of_the_summed_phases(spied_report):

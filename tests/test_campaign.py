@@ -121,7 +121,7 @@ def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
     ({"workers": 0}, "--workers"),
     ({"backend": "dask"}, "--backend"),
     ({"overrides": ["campaign.reference=nope"]}, "campaign.reference"),
-    ({"overrides": ["controller=safe"]}, "controller=safe"),
+    ({"overrides": ["controller=extended"]}, "controller=extended"),
     ({"overrides": ["campaign.generator.speed_mps=[1.0,0.1]"]}, "campaign.generator.speed_mps"),
     ({"controllers": ["paper", "nope"]}, "--controllers"),
 ])

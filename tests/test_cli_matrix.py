@@ -35,7 +35,7 @@ COMBINATIONS = {
     "depth-plane": ["estimator.depth=plane"],
     "pixel-noise": ["camera.pixel_noise_std=0.5", "seed=3"],
     "obstacle-list": ["scenario.obstacles=[{radius:0.05,waypoints:[[0,0.6,-0.5,0.9],[0.2,0.6,0.5,0.9]]}]"],
-    "ramp": ["task.ramp_s=0.1", "controller=safe"],
+    "ramp": ["task.ramp_s=0.1", "controller=extended"],
 }
 
 

@@ -20,7 +20,7 @@ def test_presets_hold_the_paper_settings(preset):
 
 
 @pytest.mark.parametrize("group", ["controller=ibvs", "controller=abandon", "controller=additive",
-                                   "controller=safe", "features=s", "features=points", "estimator=desired",
+                                   "controller=extended", "features=s", "features=points", "estimator=desired",
                                    "robot=camera", "target=quad", "fuzzy=aggressive", "record=off"])
 def test_every_group_option_composes(group):
     compose_config("case1", [group])

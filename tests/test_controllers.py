@@ -1,4 +1,4 @@
-"""The registered controllers as users run them: `qp`, `evade` and `safe` through the library and the CLI,
+"""The registered controllers as users run them: `qp`, `evade` and `extended` through the library and the CLI,
 and the episode metrics they add (environment contact, first ρ2 violation, QP infeasibility)."""
 
 import json
@@ -47,7 +47,7 @@ def test_environment_of_contacts():
     assert environment_of([("link3", "link5")]) == "self"
 
 
-@pytest.mark.parametrize("controller", ["qp", "evade", "safe"])
+@pytest.mark.parametrize("controller", ["qp", "evade", "extended"])
 def test_cli_runs_the_controller_and_writes_the_qp_columns(tmp_path, controller):
     proc = run_vsrun("case1", f"controller={controller}", *SHORT, cwd=tmp_path)
     assert "Traceback" not in proc.stderr, proc.stderr

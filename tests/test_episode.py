@@ -90,8 +90,8 @@ def fast_pass(speed):
 def test_fast_pass_breaks_the_published_law_not_the_anticipating_one():
     # The limit the feasibility study reported: at 0.7 m/s eq. (24) as published crosses rho2 ...
     assert episode(fast_pass(0.7), preset="case1").metrics["safety_violated"]
-    # ... while the `safe` controller (anticipation 0.4 s, pivot, posture) keeps it and still converges.
-    m = episode(fast_pass(0.7), "controller=safe", preset="case1").metrics
+    # ... while the `extended` controller (anticipation 0.4 s, pivot, posture) keeps it and still converges.
+    m = episode(fast_pass(0.7), "controller=extended", preset="case1").metrics
     assert not m["safety_violated"] and m["status"] == "converged"
 
 
@@ -119,5 +119,5 @@ def test_two_obstacles_published_law_drives_the_wrist_into_the_table():
     m = episode(TWO_PASSES, preset="case1").metrics
     assert m["status"] == "collision" and "link6/table" in m["reason"]
     assert not m["safety_violated"]
-    m = episode(TWO_PASSES, "controller=safe", preset="case1").metrics
+    m = episode(TWO_PASSES, "controller=extended", preset="case1").metrics
     assert m["status"] == "converged" and not m["safety_violated"] and not m["features_left_fov"]

@@ -80,7 +80,7 @@ def test_warm_command_usage():
 
 
 @pytest.mark.skipif(not jit.ENABLED, reason="compares the compiled kernels with VSRUN_JIT=0")
-@pytest.mark.parametrize("controller", ["paper", "safe"])
+@pytest.mark.parametrize("controller", ["paper", "extended"])
 def test_case_studies_with_kernels_agree_with_numpy(controller):
     """Same status; distances within 1 mm, times within two control periods (10 ms each). Case 1 amplifies
     rounding: the closest point switches between links 3 and 4 (almost equidistant) a step earlier or

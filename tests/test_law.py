@@ -269,4 +269,4 @@ def test_far_obstacles_are_not_repelled_and_ibvs_repels_none():
 
 
 def test_every_controller_is_registered():
-    assert {"paper", "ibvs", "abandon", "additive", "safe", "qp", "evade"} <= set(controller_names())
+    assert {"paper", "ibvs", "abandon", "additive", "extended", "qp", "evade"} <= set(controller_names())

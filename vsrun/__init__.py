@@ -10,7 +10,7 @@ figures) and ``app`` (the Hydra application: config, CLI, sweeps, benchmark).
 An episode without Hydra::
 
     import vsrun
-    spec = vsrun.compose_spec("case1", ["controller=safe"])      # or build an EpisodeSpec by hand
+    spec = vsrun.compose_spec("case1", ["controller=extended"])      # or build an EpisodeSpec by hand
     result = vsrun.run_episode(spec)
     result.metrics["min_distance_m"], result.frame()             # dict, pandas DataFrame
 """

@@ -9,7 +9,7 @@ defaults:
 n: 100
 seed: 0
 preset: case1                   # the episode's scene, start and goal (case1 | case2 | none)
-controllers: [paper, ibvs, abandon, additive, safe]
+controllers: [paper, ibvs, abandon, additive, extended]
 reference: evade                # run first on every pass: where it breaks rho2 the pass is `unavoidable`
 dry_run_controller: ibvs        # the obstacle-free run whose configurations the passes aim at
 worst: 2                        # recordings (worst/*.rrd) of the passes with the smallest distance, per controller

@@ -87,18 +87,18 @@ def _median(values: list[float] | np.ndarray) -> float:
     return float(np.median(np.asarray(values, dtype=float)))
 
 
-def _bare_physics_s(ep: Episode, n_steps: int) -> float:
-    """Wall time of ``n_steps`` bare ``mj_step`` calls (one C call) on the episode's own model, from the
-    episode's initial state with a zero velocity command (the arm holds its posture)."""
+def _bare_physics_s(ep: Episode, n_steps: int) -> tuple[float, float]:
+    """Wall and CPU time of ``n_steps`` bare ``mj_step`` calls (one C call) on the episode's own model, from
+    the episode's initial state with a zero velocity command (the arm holds its posture)."""
     world = ep.world
     world.reset(ep.q_init)
     data = mujoco.MjData(world.model)
     mujoco.mj_copyData(data, world.model, world.data)
     data.ctrl[:] = 0.0
     data.qfrc_applied[:] = 0.0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mujoco.mj_step(world.model, data, nstep=max(int(n_steps), 1))
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def _render_cost(ep: Episode, samples: int = RENDER_SAMPLES) -> dict[str, Any]:
@@ -149,17 +149,20 @@ def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
     """Everything measured for one composed config (see the module docstring)."""
     ep = Episode(episode_spec(cfg))
     try:
-        walls, bares, phase_runs = [], [], []
+        walls, cpus, bares, bare_cpus, phase_runs = [], [], [], [], []
         result = ep.run(profile=True)  # warm-up (first-call costs), also profiled
         phase_runs.append(result.phase_seconds)
         sim_time = float(ep.world.time)
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             result = ep.run(profile=False)
             walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
             sim_time = float(ep.world.time)
             n_physics = round(sim_time / ep.world.dt)
-            bares.append(_bare_physics_s(ep, n_physics))
+            bare_wall, bare_cpu = _bare_physics_s(ep, n_physics)
+            bares.append(bare_wall)
+            bare_cpus.append(bare_cpu)
             phase_runs.append(ep.run(profile=True).phase_seconds)
         steps = int(result.timeseries.n)
         phases = np.concatenate([p for p in phase_runs if p is not None and len(p)]) * 1e6  # µs
@@ -168,6 +171,7 @@ def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
         control_cols = [PHASES.index(p) for p in CONTROL_PHASES]
         control = phases[:, control_cols].sum(axis=1)
         wall, bare = _median(walls), _median(bares)
+        cpu, bare_cpu = _median(cpus), _median(bare_cpus)
         report: dict[str, Any] = {
             "status": result.metrics.get("status"),
             "control_step_median_us": _median(control),
@@ -176,7 +180,12 @@ def bench_case(cfg: Any, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
             # the part of a step ViSP's IBVS loop also does (image features, L̂, the control law)
             "features_controller_median_us": _median(phases[:, PHASES.index("features")]
                                                      + phases[:, PHASES.index("controller")]),
-            "episode_over_bare_physics": wall / bare,
+            # CPU time of this process: on a shared machine other processes' preemptions, which wall time
+            # of a millisecond-long bare run picks up at random, stay out of the ratio.
+            "episode_over_bare_physics": cpu / bare_cpu,
+            "episode_over_bare_physics_wall": wall / bare,
+            "episode_cpu_s": cpu,
+            "bare_physics_cpu_s": bare_cpu,
             "real_time_factor": sim_time / wall,
             "episode_wall_s": wall,
             "simulated_s": sim_time,

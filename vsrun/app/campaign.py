@@ -44,7 +44,7 @@ class CampaignConfig:
     n: int = 100
     seed: int = 0
     preset: str = "case1"
-    controllers: list[str] = field(default_factory=lambda: ["paper", "ibvs", "abandon", "additive", "safe"])
+    controllers: list[str] = field(default_factory=lambda: ["paper", "ibvs", "abandon", "additive", "extended"])
     reference: str = "evade"
     dry_run_controller: str = "ibvs"
     worst: int = 2

@@ -215,7 +215,7 @@ def campaign_cmd(
     ctx: typer.Context,
     n: int | None = typer.Option(None, "--n", help="Number of passes (default: campaign.n)."),
     seed: int | None = typer.Option(None, "--seed", help="Seed of the passes (default: campaign.seed)."),
-    controllers: str | None = typer.Option(None, "--controllers", help="Comma list, e.g. paper,ibvs,safe."),
+    controllers: str | None = typer.Option(None, "--controllers", help="Comma list, e.g. paper,ibvs,extended."),
     workers: int = typer.Option(1, "--workers", help="Parallel worker processes (or Ray CPUs)."),
     backend: str = typer.Option("joblib", "--backend", help="joblib (process pool) or ray."),
     address: str | None = typer.Option(None, "--address", help="Ray cluster address (default: a local one)."),
@@ -229,7 +229,7 @@ def campaign_cmd(
 
       vsrun campaign --n 200 --workers 2
 
-      vsrun campaign --n 50 --controllers paper,safe features=points campaign.generator.speed_mps=[0.1,0.4]
+      vsrun campaign --n 50 --controllers paper,extended features=points campaign.generator.speed_mps=[0.1,0.4]
 
       vsrun campaign --resume outputs/campaigns/2026-12-16/03-00-00-000000
     """

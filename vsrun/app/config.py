@@ -56,7 +56,7 @@ class ProximityConfig:
 
 @dataclass
 class BarriersConfig:
-    """vsrun.control.barriers.BarrierParams (qp, evade, safe)."""
+    """vsrun.control.barriers.BarrierParams (qp, evade, extended)."""
 
     detect_m: float = 0.3
     margin_m: float = 0.01
@@ -435,5 +435,9 @@ def validate(cfg: Any) -> None:
     for key, what in (("camera.offset", "m, flange frame"), ("target.center", "m, world")):
         value = OmegaConf.select(cfg, key)
         _check(len(value) == 3 and _numbers(value), key, f"needs 3 numbers ({what}), got {value}")
+    snap = cfg.record.snapshots
+    _check(len(snap.lookat) == 3 and _numbers(snap.lookat), "record.snapshots.lookat",
+           f"needs 3 numbers (m, world), got {snap.lookat}")
+    _check(_numbers(snap.times_s), "record.snapshots.times_s", f"must be a list of times (s), got {snap.times_s}")
     controller_params(cfg)
     snapshot_settings(cfg)

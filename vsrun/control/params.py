@@ -78,7 +78,7 @@ class ControllerParams:
     joint_limit_band: float = 0.35  # rad; the avoidance acts within this distance of a limit
     fov_guard_px: float = 0.0  # px; 0 = off (the paper's law). Below this FOV margin ν2 is scaled down.
     pinv: DampedPinv = field(default_factory=DampedPinv)
-    barriers: BarrierParams = field(default_factory=BarrierParams)  # `qp`, `evade`, `safe`
+    barriers: BarrierParams = field(default_factory=BarrierParams)  # `qp`, `evade`, `extended`
     qp: QpWeights = field(default_factory=QpWeights)
 
     def __post_init__(self) -> None:

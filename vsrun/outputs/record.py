@@ -160,7 +160,7 @@ def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> No
                      names[cols] + [f"{name} desired" for name in names[cols]])
     _send_series(rec, "plots/feature_error", ts.t, ts.feature_error[:, None], ["‖s − s*‖"])
     _send_series(rec, "plots/joint_speeds", ts.t, ts.qd, [f"q̇_{j + 1}" for j in range(ts.qd.shape[1])])
-    # what a barrier QP did (qp, safe, evade; zeros for the other controllers)
+    # what a barrier QP did (qp, extended, evade; zeros for the other controllers)
     _send_series(rec, "plots/qp", ts.t, np.stack([ts.active_barriers, ts.max_slack, ts.qp_infeasible], 1).astype(float),
                  ["active barriers", "max FOV slack [px/s]", "infeasible"])
 

@@ -42,7 +42,7 @@ from vsrun.control.tasks import posture_velocity
 
 
 class BarrierProgram:
-    """The constraint side shared by the barrier QPs (``qp``, ``safe``): x = (q̇, σ), hard obstacle and
+    """The constraint side shared by the barrier QPs (``qp``, ``extended``): x = (q̇, σ), hard obstacle and
     environment barriers, FOV rows relaxed by the slack σ ≥ 0 at weight ``qp.fov``, joint bounds; and
     the fallback to ``evade`` when infeasible. Callers fill ``qp.H[:nq, :nq]`` and ``qp.f[:nq]``."""
 

@@ -1,4 +1,4 @@
-# vsrun's extension of eq. (24), then a barrier filter (vsrun/control/controllers/safe.py): the command
+# vsrun's extension of eq. (24), then a barrier filter (vsrun/control/controllers/extended.py): the command
 # closest to the extended law's that keeps qp's hard obstacle/table/floor barriers and joint bounds.
 # The extended law:
 # - anticipation: nu1 and nu2 see the distance the obstacle will have closed in 0.4 s (the paper,
@@ -10,7 +10,7 @@ defaults:
   - paper
   - _self_
 
-kind: safe
+kind: extended
 anticipation_s: 0.4
 pivot: true
 posture_gain: 1.0

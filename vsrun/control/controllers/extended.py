@@ -1,4 +1,4 @@
-"""``safe``: vsrun's extension of eq. (24) (anticipation, pivot repulsion, posture and joint-limit terms),
+"""``extended``: vsrun's extension of eq. (24) (anticipation, pivot repulsion, posture and joint-limit terms),
 passed through a barrier filter: the command closest to the extended law's that keeps the hard obstacle
 and environment barriers and the joint bounds, with the FOV soft (``qp``'s constraints and feasibility
 policy: an infeasible step falls back to ``evade``):
@@ -21,8 +21,8 @@ from vsrun.robot.limits import scale_to_speed_limits
 
 
 @register
-class SafeController(PaperController):
-    name = "safe"
+class ExtendedController(PaperController):
+    name = "extended"
 
     def __init__(self, params, ctx) -> None:
         super().__init__(params, ctx)
