@@ -39,7 +39,7 @@ lock: $(STAMP)
 # Not in CI: the suite against what the registry serves today, in a throw-away environment, lock ignored.
 test-latest: $(STAMP)
 	rm -rf .venv-latest
-	$(UV) venv --quiet --python $(BIN)/python .venv-latest
+	$(UV) venv --quiet --seed --python $(BIN)/python .venv-latest
 	VIRTUAL_ENV=.venv-latest $(UV) pip install --quiet --upgrade -e '.[dev]'
 	.venv-latest/bin/python -m pytest -q; rc=$$?; rm -rf .venv-latest; exit $$rc
 
