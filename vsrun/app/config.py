@@ -8,9 +8,9 @@ adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) an
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, make_dataclass
 from importlib.resources import files
-from typing import Any
+from typing import Any, get_type_hints
 
 import numpy as np
 import yaml
@@ -54,31 +54,17 @@ class ProximityConfig:
     form: str = "notes"
 
 
-@dataclass
-class BarriersConfig:
-    """vsrun.control.barriers.BarrierParams (qp, evade, extended)."""
-
-    detect_m: float = 0.3
-    margin_m: float = 0.01
-    gamma: float = 10.0
-    env_detect_m: float = 0.15
-    env_margin_m: float = 0.005
-    env_gamma: float = 10.0
-    fov_detect_px: float = 120.0
-    fov_margin_px: float = 10.0
-    fov_gamma: float = 5.0
-    joint_margin_rad: float = 0.02
-    joint_gamma: float = 10.0
+def _schema_of(params: type, name: str) -> type:
+    """A mutable Hydra schema node with the fields, types and defaults of a frozen parameter class, so the
+    defaults live in one place (the parameter class)."""
+    hints = get_type_hints(params)
+    schema = make_dataclass(name, [(f.name, hints[f.name], field(default=f.default)) for f in fields(params)])
+    schema.__module__ = __name__  # pickled by reference (joblib and Ray launchers ship configs to workers)
+    return schema
 
 
-@dataclass
-class QpConfig:
-    """vsrun.control.params.QpWeights (qp)."""
-
-    kept: float = 10.0
-    posture: float = 1e-3
-    damping: float = 1e-4
-    fov: float = 1e4
+BarriersConfig = _schema_of(BarrierParams, "BarriersConfig")  # vsrun.control.barriers.BarrierParams
+QpConfig = _schema_of(QpWeights, "QpConfig")  # vsrun.control.params.QpWeights
 
 
 @dataclass
