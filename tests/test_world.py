@@ -158,10 +158,15 @@ def test_velocity_interface_kernel_equals_the_limits_module():
         qd = rng.normal(scale=rng.choice([0.1, 1.0, 5.0]), size=7)
         q = rng.uniform(-2.05, 2.05, size=7)  # some joints beyond their limits (drift)
         ref = enforce_position_limits(q, scale_to_speed_limits(qd, qd_max), q_min, q_max, 0.01)
-        np.testing.assert_array_equal(kernel(qd, qd_max, q, q_min, q_max, 0.01), ref)
-    free = kernel(np.ones(6), np.full(6, 0.5), np.zeros(6), np.full(6, -np.inf), np.full(6, np.inf), 0.01)
+        out = np.empty(7)
+        assert kernel(qd, np.stack([qd_max, q_min, q_max]), q, 0.01, out)
+        np.testing.assert_array_equal(out, ref)
+    free = np.empty(6)
+    assert kernel(np.ones(6), np.stack([np.full(6, 0.5), np.full(6, -np.inf), np.full(6, np.inf)]), np.zeros(6),
+                  0.01, free)
     np.testing.assert_array_equal(free, np.full(6, 0.5))
-    assert kernel(np.array([0.0, np.nan, 0.0]), np.ones(3), np.zeros(3), -np.ones(3), np.ones(3), 0.01) is None
+    assert not kernel(np.array([0.0, np.nan, 0.0]), np.stack([np.ones(3), -np.ones(3), np.ones(3)]), np.zeros(3),
+                      0.01, np.empty(3))
     w = _world()
     w.reset(Q_INIT)
     with pytest.raises(EpisodeError, match="finite values"):

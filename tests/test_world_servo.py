@@ -14,6 +14,7 @@ import vsrun.sim.scene as scene_module
 from vsrun.robot.model import robot_spec
 from vsrun.sim.obstacles import ObstacleSpec
 from vsrun.sim.scene import SceneSpec
+from vsrun.sim import world as world_mod
 from vsrun.sim.world import POSITION_GAIN, World
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -95,6 +96,11 @@ def test_obstacle_placement_equals_the_waypoint_trajectories():
                  ObstacleSpec(0.05, [[0.0, 0.1, 0.2, 0.3]]),
                  ObstacleSpec(0.05, [[0, 0, 0, 0], [1, 1, 2, 3], [2, 0, 5, 1]])]
     world = World(SceneSpec(obstacles=obstacles))
-    for t in np.linspace(-1.0, 10.0, 1001):
+    tables = world_mod._obstacle_tables(obstacles)
+    reference = np.empty((3, 3))
+    for t in np.concatenate([np.linspace(-1.0, 10.0, 1001), [0.0, 1.0, 2.0, 3.0, 8.0]]):
         world._place_obstacles(float(t))
         np.testing.assert_allclose(world.obstacle_centers(), [o.position(t) for o in obstacles], atol=1e-15)
+        world_mod.place_obstacles(*tables, float(t), reference)  # the numpy reference, bit for bit
+        np.testing.assert_array_equal(world.obstacle_centers(), reference)
+        np.testing.assert_array_equal(world.data.mocap_pos[world._obstacle_mocap], reference)

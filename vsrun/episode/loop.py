@@ -205,14 +205,15 @@ class Episode:
         ctl.reset()
         state = StepState(robot, M, self.control_dt)
         v_obs = np.zeros((M, 3))
-        prev_O: np.ndarray | None = None
+        centres, q_now = world.obstacle_centres_view, world.q_view
+        error = np.empty(n)  # s − s_des of the nominal task, for the divergence check
         early_status, early_reason, contact = None, "", None
         frame_times: list[float] = []
         frames: list[bytes] = []
 
         for step in range(steps):
             t0 = clock()
-            state.update_kinematics(world.time, world.q)
+            state.update_kinematics(world.time, q_now)
             T_wc = robot.camera_pose()
             t1 = clock()
 
@@ -233,12 +234,10 @@ class Episode:
                 early_status, early_reason = "lost_features", lost
             t2 = clock()
 
-            O = world.obstacle_centers()
-            if prev_O is not None:  # obstacle motion from the time variation of its position (V̇_rep)
-                np.subtract(O, prev_O, out=v_obs)
+            if step and M:  # obstacle motion from the time variation of its position (V̇_rep); state.centers: the last
+                np.subtract(centres, state.centers, out=v_obs)
                 v_obs /= self.control_dt
-            prev_O = O
-            state.update_obstacles(O, self.radii, v_obs)
+            state.update_obstacles(centres, self.radii, v_obs)
             interaction = ctl.prepare(state)
             t3 = clock()
 
@@ -253,7 +252,7 @@ class Episode:
                 out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
             t5 = clock()
 
-            self.log(ts, step, state, out, s_des_nominal)
+            self.log(ts, step, state, out, T_wc, s_des_nominal, error)
             depth[step] = mean_depth
             t6 = clock()
 
@@ -262,16 +261,18 @@ class Episode:
                     early_status = "collision"
                     early_reason = (f"robot link {ts.control_link[step]} touched obstacle "
                                     f"{int(state.distances.argmin())} at t = {world.time:.3f} s")
-                elif not np.isfinite(out.qd).all() or (ctl.needs_features and state.features_valid
-                                                       and ts.feature_error[step] > 1e3):
+                elif ctl.needs_features and state.features_valid and ts.feature_error[step] > 1e3:
                     early_status = "diverged"
-                    early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
             if early_status is not None:
+                if early_status == "diverged":
+                    early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
                 break
-            try:
+            try:  # a non-finite command is refused here, before it reaches the simulator
                 world.step(out.qd, self.substeps)
             except VsrunError as e:
-                early_status, early_reason = "diverged", str(e)
+                early_status = "diverged"
+                early_reason = (str(e) if np.isfinite(out.qd).all()
+                                else f"command or feature error diverged at t = {world.time:.3f} s")
                 break
             if world.n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
                 pairs = world.contacts()
@@ -341,15 +342,17 @@ class Episode:
             J_P=state.closest_jacobian(m),
         )
 
-    def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray) -> None:
-        """Row ``step`` of the time series: the state this command was computed from, and the command."""
+    def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, T_wc: np.ndarray,
+            s_nominal: np.ndarray, error: np.ndarray) -> None:
+        """Row ``step`` of the time series: the state this command was computed from (camera pose ``T_wc``),
+        and the command (``error``: scratch for s − s_nominal)."""
         ts.t[step] = state.t
         ts.q[step] = state.q
         ts.qd[step] = out.qd
-        if state.features_valid:
+        if state.s is not None:
             ts.s[step] = state.s
-            e = state.s - s_nominal
-            ts.feature_error[step] = math.sqrt(e @ e)
+            np.subtract(state.s, s_nominal, out=error)
+            ts.feature_error[step] = math.sqrt(error @ error)
         else:
             ts.s[step] = np.nan
             ts.feature_error[step] = np.nan
@@ -358,17 +361,21 @@ class Episode:
         ts.nu2[step] = out.nu2
         if state.n_obstacles:
             m = int(state.distances.argmin())
+            c = state.closest_capsule[m]
             ts.distance[step] = state.distances[m]
-            ts.control_link[step] = self.robot.capsule_link[state.closest_capsule[m]]
-            ts.control_point[step] = state.pairs.point[m, state.closest_capsule[m]]
+            ts.control_link[step] = self.robot.capsule_link[c]
+            ts.control_point[step] = state.pairs.point[m, c]
             ts.obstacle_pos[step] = state.centers
         ts.image_points[step] = state.xy
         ts.fov_margin_px[step] = state.fov_margin_px
-        ts.camera_pose[step] = self.robot.camera_pose()
+        ts.camera_pose[step] = T_wc
         ts.capsules[step] = state.ends
-        ts.active_barriers[step] = out.active_barriers
-        ts.max_slack[step] = out.max_slack
-        ts.qp_infeasible[step] = out.infeasible
+        if out.active_barriers:
+            ts.active_barriers[step] = out.active_barriers
+        if out.max_slack:
+            ts.max_slack[step] = out.max_slack
+        if out.infeasible:
+            ts.qp_infeasible[step] = True
         ts.n = step + 1
 
     def close(self) -> None:

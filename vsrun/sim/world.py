@@ -44,23 +44,65 @@ __all__ = ["POSITION_GAIN", "World", "time_bare_step"]
 POSITION_GAIN = 50.0  # 1/s, k_p of the reference correction: well below the velocity loop's bandwidth
 
 
-@jit.kernel("optional(float64[::1])(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64)")
-def _velocity_interface_kernel(qd_cmd, qd_max, q, q_min, q_max, period):
-    """The velocity interface of :mod:`vsrun.robot.limits` in one pass: ``scale_to_speed_limits`` then
-    ``enforce_position_limits`` over ``period`` (> 0); None when the command is not finite."""
+@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1])")
+def _velocity_interface_kernel(qd_cmd, limits, q, period, out):
+    """The velocity interface of :mod:`vsrun.robot.limits` in one pass into ``out``:
+    ``scale_to_speed_limits`` then ``enforce_position_limits`` over ``period`` (> 0), with ``limits`` the rows
+    (qd_max, q_min, q_max); False when the command is not finite."""
     n = qd_cmd.shape[0]
     ratio = 0.0
     for i in range(n):
         if not math.isfinite(qd_cmd[i]):
-            return None
-        ratio = max(ratio, abs(qd_cmd[i]) / qd_max[i])
+            return False
+        ratio = max(ratio, abs(qd_cmd[i]) / limits[0, i])
     scale = 1.0 / ratio if ratio > 1.0 else 1.0
-    qd = np.empty(n)
     for i in range(n):
-        lower = min((q_min[i] - q[i]) / period, 0.0)
-        upper = max((q_max[i] - q[i]) / period, 0.0)
-        qd[i] = min(max(qd_cmd[i] * scale, lower), upper)
-    return qd
+        lower = min((limits[1, i] - q[i]) / period, 0.0)
+        upper = max((limits[2, i] - q[i]) / period, 0.0)
+        out[i] = min(max(qd_cmd[i] * scale, lower), upper)
+    return True
+
+
+def _obstacle_tables(obstacles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every obstacle's waypoints stacked: times (W,), centres (W, 3) and the row range of obstacle i,
+    ``starts[i]:starts[i + 1]``."""
+    counts = [len(o.waypoints) for o in obstacles]
+    starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    rows = np.concatenate([o.waypoints for o in obstacles]) if obstacles else np.zeros((0, 4))
+    return np.ascontiguousarray(rows[:, 0]), np.ascontiguousarray(rows[:, 1:]), starts
+
+
+def place_obstacles(times: np.ndarray, points: np.ndarray, starts: np.ndarray, t: float, out: np.ndarray) -> None:
+    """Row i of ``out``: obstacle i's centre at ``t``, ObstacleSpec.position (piecewise linear between
+    waypoints, held at both ends) in scalar arithmetic, which the kernel repeats operation for operation."""
+    for i in range(starts.shape[0] - 1):
+        a, b = int(starts[i]), int(starts[i + 1])
+        j = bisect.bisect_right(times[a:b].tolist(), t)
+        if j == 0:
+            out[i] = points[a]
+        elif j == b - a:
+            out[i] = points[b - 1]
+        else:
+            t0, t1 = times[a + j - 1], times[a + j]
+            u = (t - t0) / (t1 - t0)
+            out[i] = points[a + j - 1] + u * (points[a + j] - points[a + j - 1])
+
+
+@jit.kernel("void(float64[::1], float64[:, ::1], int64[::1], float64, float64[:, ::1])")
+def _place_obstacles_kernel(times, points, starts, t, out):
+    for i in range(starts.shape[0] - 1):
+        a, b = starts[i], starts[i + 1]
+        j = a
+        while j < b and times[j] <= t:  # bisect_right over a handful of waypoints
+            j += 1
+        if j == a:
+            out[i, :] = points[a]
+        elif j == b:
+            out[i, :] = points[b - 1]
+        else:
+            u = (t - times[j - 1]) / (times[j] - times[j - 1])
+            for c in range(3):
+                out[i, c] = points[j - 1, c] + u * (points[j, c] - points[j - 1, c])
 
 
 class World:
@@ -92,11 +134,23 @@ class World:
             self._camera_mocap = int(self.model.body_mocapid[self.model.body("camera_free").id])
             self._servo_gain = None
         self.target_corners_world = target_corners(spec)
-        self._obstacle_tables = [(o.waypoints[:, 0].tolist(), o.waypoints[:, 1:].tolist()) for o in spec.obstacles]
+        self._limits = np.ascontiguousarray(np.stack([self.qd_max, self.q_min, self.q_max]))
+        self._waypoints = _obstacle_tables(spec.obstacles)
         # views of MjData's fixed buffers, kept: each attribute access of MjData builds a new array object
         self._ctrl, self._act = self.data.ctrl, self.data.act[: self.nq]
+        ids = self._obstacle_mocap
+        if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)):
+            self._centres = self.data.mocap_pos[ids[0]: ids[0] + ids.size]  # the obstacles' rows, in place
+        else:
+            self._centres = np.zeros((ids.size, 3))
+        self._centres_in_place = np.shares_memory(self._centres, self.data.mocap_pos)
+        self.obstacle_centres_view = self._centres.view()  # read-only, follows every step and reset
+        self.obstacle_centres_view.flags.writeable = False
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
+        # q without a copy, read-only, for the control loop: it follows every step and reset
+        self.q_view = (self.data.qpos[: self.nq] if self._camera_mocap < 0 else self._q_ref).view()
+        self.q_view.flags.writeable = False
         self._renderer: mujoco.Renderer | None = None
         # what the last mj_step left stale: "all" derived data, "dynamics" only (after _refresh_contacts)
         self._stale: str | None = None
@@ -104,7 +158,7 @@ class World:
     # ------------------------------------------------------------------ state
     @property
     def q(self) -> np.ndarray:
-        return self.data.qpos[: self.nq].copy() if self._camera_mocap < 0 else self._q_ref.copy()
+        return self.q_view.copy()
 
     @property
     def qd(self) -> np.ndarray:
@@ -120,9 +174,12 @@ class World:
         """Integral of the applied (limited) commands: what the joints track."""
         return self._q_ref.copy()
 
-    def obstacle_centers(self) -> np.ndarray:
-        """(M, 3) obstacle centres now (world)."""
-        return self.data.mocap_pos[self._obstacle_mocap].copy()
+    def obstacle_centers(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(M, 3) obstacle centres now (world), into ``out`` when given."""
+        if out is None:
+            return self._centres.copy()
+        out[:] = self._centres
+        return out
 
     def obstacle_velocities(self) -> np.ndarray:
         """(M, 3) obstacle centre velocities now (world), from the waypoint trajectories."""
@@ -185,19 +242,13 @@ class World:
         self._stale = None
 
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
-        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
+        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied (a
+        buffer of the world, overwritten by the next step)."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
         period = n_substeps * self.dt
-        qd = None
-        if qd_cmd.shape == (self.nq,):
-            if _velocity_interface_kernel is not None and qd_cmd.flags.c_contiguous and period > 0.0:
-                qd = _velocity_interface_kernel(qd_cmd, self.qd_max, self._q_ref, self.q_min, self.q_max, period)
-            elif np.isfinite(qd_cmd).all():
-                qd = scale_to_speed_limits(qd_cmd, self.qd_max)
-                qd = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, period)
-        if qd is None:
+        qd = self._qd
+        if qd_cmd.shape != (self.nq,) or not self._velocity_interface(qd_cmd, period):
             raise EpisodeError(f"step: the command must be {self.nq} finite values, got {qd_cmd!r}")
-        self._qd[:] = qd
         data = self.data
         self._place_obstacles(data.time + period)
         if self._camera_mocap >= 0:
@@ -218,24 +269,26 @@ class World:
         self._stale = "all"  # derived data at the start of the last substep: refreshed when read
         return qd
 
+    def _velocity_interface(self, qd_cmd: np.ndarray, period: float) -> bool:
+        """The limited command into ``self._qd``; False when ``qd_cmd`` is not finite."""
+        if _velocity_interface_kernel is not None and jit.plain(qd_cmd) and period > 0.0:
+            return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
+        if not np.isfinite(qd_cmd).all():
+            return False
+        qd = scale_to_speed_limits(qd_cmd, self.qd_max)
+        self._qd[:] = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, period)
+        return True
+
     def _place_obstacles(self, t: float) -> None:
-        """Every obstacle centre at time ``t``: ObstacleSpec.position (piecewise linear, held at both ends)
-        evaluated with Python floats, a few times cheaper than its three np.interp calls."""
-        if not self._obstacle_tables:
+        """Every obstacle centre at time ``t`` (:func:`place_obstacles`), written into MjData."""
+        if not self._obstacle_mocap.size:
             return
-        centres = []
-        for times, points in self._obstacle_tables:
-            i = bisect.bisect_right(times, t)
-            if i == 0:
-                centres.append(points[0])
-            elif i == len(times):
-                centres.append(points[-1])
-            else:
-                t0, t1 = times[i - 1], times[i]
-                (x0, y0, z0), (x1, y1, z1) = points[i - 1], points[i]
-                u = (t - t0) / (t1 - t0)
-                centres.append((x0 + u * (x1 - x0), y0 + u * (y1 - y0), z0 + u * (z1 - z0)))
-        self.data.mocap_pos[self._obstacle_mocap] = centres
+        if _place_obstacles_kernel is not None:
+            _place_obstacles_kernel(*self._waypoints, t, self._centres)
+        else:
+            place_obstacles(*self._waypoints, t, self._centres)
+        if not self._centres_in_place:
+            self.data.mocap_pos[self._obstacle_mocap] = self._centres
 
     def _place_camera(self) -> None:
         T = q_to_pose(self._q_ref)
