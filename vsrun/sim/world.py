@@ -242,8 +242,7 @@ class World:
         self._stale = None
 
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
-        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied (a
-        buffer of the world, overwritten by the next step)."""
+        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
         period = n_substeps * self.dt
         qd = self._qd
@@ -267,7 +266,7 @@ class World:
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
                 mujoco.mj_step(self.model, data)
         self._stale = "all"  # derived data at the start of the last substep: refreshed when read
-        return qd
+        return qd.copy()
 
     def _velocity_interface(self, qd_cmd: np.ndarray, period: float) -> bool:
         """The limited command into ``self._qd``; False when ``qd_cmd`` is not finite."""
