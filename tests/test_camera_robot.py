@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -55,3 +56,21 @@ def test_interface_matches_the_arm():
     np.testing.assert_allclose(ROBOT.link_direction(0), [0, 0, 1])
     assert np.isclose(np.linalg.norm(ROBOT.joint_axis(0)), 1.0)
     assert np.all(np.isinf(ROBOT.q_max)) and np.all(ROBOT.qd_max > 0)
+
+
+def test_kernels_equal_numpy():
+    from vsrun import jit
+    from vsrun.robot import camera_robot
+
+    if camera_robot._pose_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q, p = rng.normal(size=6), rng.normal(size=3)
+        ROBOT.update(q)
+        got = (ROBOT.camera_pose(), ROBOT.capsules(), ROBOT.point_jacobian(0, p))
+        with jit.disabled():
+            ROBOT.update(q)
+            ref = (ROBOT.camera_pose(), ROBOT.capsules(), ROBOT.point_jacobian(0, p))
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)

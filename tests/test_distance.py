@@ -59,13 +59,18 @@ def test_J_P_moves_the_control_point(u, center):
     ROBOT.update(q)
     (prox,) = closest_points(ROBOT, np.array([center]), np.array([0.06]))
     body = ROBOT.model.getFrameId(BODIES[prox.capsule], pin.BODY)
-    p_local = ROBOT.data.oMf[body].actInv(prox.P)
+
+    def placement() -> pin.SE3:  # RobotModel itself reads only the joint placements
+        pin.updateFramePlacements(ROBOT.model, ROBOT.data)
+        return ROBOT.data.oMf[body]
+
+    p_local = placement().actInv(prox.P)
     qd = np.random.default_rng(0).normal(size=7)
     h = 1e-6
     ROBOT.update(q + h * qd)
-    p1 = ROBOT.data.oMf[body].act(p_local)
+    p1 = placement().act(p_local)
     ROBOT.update(q - h * qd)
-    p2 = ROBOT.data.oMf[body].act(p_local)
+    p2 = placement().act(p_local)
     np.testing.assert_allclose(prox.J_P @ qd, (p1 - p2) / (2 * h), atol=1e-7)
 
 
@@ -100,7 +105,11 @@ def test_pair_distances_kernel_equals_numpy():
         centers = rng.normal(scale=0.4, size=(M, 3))
         if trial % 10 == 0:  # a centre on capsule 0's axis: the normal is chosen by the numpy path
             centers[0] = ends[0, 0] + 0.3 * (ends[0, 1] - ends[0, 0])
+        if trial % 7 == 0 and K > 1:  # two capsules at the same distance: both paths keep the first
+            ends[1], capsule_radii[1] = ends[0], capsule_radii[0]
         got = pair_distances(ends, capsule_radii, centers, radii, out=PairDistances.allocate(M, K))
         ref = pair_distances_numpy(ends, capsule_radii, centers, radii, PairDistances.allocate(M, K))
-        for name in ("surface", "normal", "point"):
+        for name in ("surface", "normal", "point", "closest_surface", "closest_normal"):
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(got.closest, ref.closest)
+        np.testing.assert_array_equal(got.closest, got.surface.argmin(axis=1))

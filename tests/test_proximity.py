@@ -37,3 +37,29 @@ def test_monotone_decreasing(a, b):
 def test_bad_params(kw):
     with pytest.raises(ConfigError):
         ProximityParams(**kw)
+
+
+@pytest.mark.parametrize("form", ["notes", "printed"])
+def test_proximities_kernel_equals_reference(form):
+    import numpy as np
+
+    from vsrun.safety import proximity
+    from vsrun.safety.proximity import proximities, proximities_numpy
+
+    if proximity._proximities_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    p1, p2 = ProximityParams(form=form), ProximityParams(rho1=0.4, rho2=0.1, alpha=5.0, form=form)
+    rng = np.random.default_rng(2)
+    for M in (0, 1, 2, 5):
+        d = rng.uniform(-0.1, 0.6, M)
+        if M == 5:
+            d[2] = math.inf
+        got_nu1, got_within = np.zeros(M), np.zeros(M, dtype=bool)
+        ref_nu1, ref_within = np.zeros(M), np.zeros(M, dtype=bool)
+        got = proximities(d, p1, p2, 0.35, got_nu1, got_within)
+        ref = proximities_numpy(d, p1, p2, 0.35, ref_nu1, ref_within)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(got_nu1, ref_nu1, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(got_within, ref_within)
+        np.testing.assert_array_equal(ref_nu1, [nu(x, p1) for x in d])
+        assert ref == ((nu(d.min(), p2), max(ref_nu1)) if M else (0.0, 0.0))

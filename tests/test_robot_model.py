@@ -26,6 +26,12 @@ def _q(u) -> np.ndarray:
     return ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)
 
 
+def _placement(frame: int) -> pin.SE3:
+    """A frame's world placement at the last update (RobotModel itself reads only the joint placements)."""
+    pin.updateFramePlacements(ROBOT.model, ROBOT.data)
+    return ROBOT.data.oMf[frame].copy()
+
+
 def _mj(q: np.ndarray) -> mujoco.MjData:
     MJ_DATA.qpos[:] = q
     mujoco.mj_forward(MJ, MJ_DATA)
@@ -45,7 +51,7 @@ def test_tables_of_the_mjcf():
     assert 15.0 < moving < 17.0
     assert np.all(MJ.body_gravcomp[MJ.body("link1").id:] == 1.0)
     ROBOT.update(np.zeros(7))
-    flange = ROBOT.data.oMf[ROBOT.model.getFrameId("flange")].translation
+    flange = _placement(ROBOT.model.getFrameId("flange")).translation
     np.testing.assert_allclose(flange, [0, 0, 1.1785], atol=1e-12)
 
 
@@ -58,7 +64,7 @@ def test_forward_kinematics_and_jacobians_match_mujoco(u):
     jacp, jacr = np.zeros((3, 7)), np.zeros((3, 7))
     for name in [f"link{i}" for i in range(1, 8)] + ["camera_mount"]:
         b = MJ.body(name).id
-        oMf = ROBOT.data.oMf[ROBOT.model.getFrameId(name, pin.BODY)]
+        oMf = _placement(ROBOT.model.getFrameId(name, pin.BODY))
         np.testing.assert_allclose(oMf.translation, d.xpos[b], atol=TOL)
         np.testing.assert_allclose(oMf.rotation, d.xmat[b].reshape(3, 3), atol=TOL)
         mujoco.mj_jacBody(MJ, d, jacp, jacr, b)  # world axes, at the body origin
@@ -130,7 +136,7 @@ def test_point_jacobian_against_finite_differences(u, k, local_offset):
     bodies = [c.body for c in capsule_table(MJ)]
     fid = ROBOT.model.getFrameId(bodies[k], pin.BODY)
     ROBOT.update(q)
-    oMb = ROBOT.data.oMf[fid].copy()
+    oMb = _placement(fid)
     p_local = np.asarray(local_offset)
     J = ROBOT.point_jacobian(k, oMb.act(p_local))
     h = 1e-6
@@ -139,9 +145,9 @@ def test_point_jacobian_against_finite_differences(u, k, local_offset):
         dq = np.zeros(7)
         dq[i] = h
         ROBOT.update(q + dq)
-        pp = ROBOT.data.oMf[fid].act(p_local)
+        pp = _placement(fid).act(p_local)
         ROBOT.update(q - dq)
-        pm = ROBOT.data.oMf[fid].act(p_local)
+        pm = _placement(fid).act(p_local)
         fd[:, i] = (pp - pm) / (2 * h)
     np.testing.assert_allclose(J, fd, atol=1e-7)
     out = np.empty((3, 7))
@@ -161,7 +167,7 @@ def test_camera_offset_is_applied_identically_in_the_scene():
     s = scene.site(CAMERA_SITE).id
     np.testing.assert_allclose(T[:3, 3], d.site_xpos[s], atol=TOL)
     np.testing.assert_allclose(T[:3, :3], d.site_xmat[s].reshape(3, 3), atol=TOL)
-    flange = ROBOT.data.oMf[ROBOT.model.getFrameId("flange")]
+    flange = _placement(ROBOT.model.getFrameId("flange"))
     np.testing.assert_allclose(flange.actInv(T[:3, 3]), OFFSET, atol=1e-12)
     # a different offset moves both the same way; zero offset puts the camera on the flange
     zero = load_robot()
@@ -179,3 +185,45 @@ def test_out_buffers_and_errors():
         load_robot(path="/nonexistent/robot.xml")
     with pytest.raises(ModelError, match="camera offset"):
         load_robot(camera_offset=(0.0, 0.1))
+
+
+def test_kinematics_kernels_equal_numpy():
+    """The compiled kinematics (camera pose, LOCAL camera Jacobian, capsule ends, J_P) against the numpy and
+    Pinocchio reference path of VSRUN_JIT=0."""
+    from vsrun import jit
+    from vsrun.robot import model
+
+    if model._kinematics_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        q, k, p = _q(rng.uniform(size=7)), int(rng.integers(8)), rng.normal(scale=0.5, size=3)
+        ROBOT.update(q)
+        got = (ROBOT.camera_pose(), ROBOT.camera_jacobian(), ROBOT.capsules(), ROBOT.point_jacobian(k, p))
+        with jit.disabled():
+            ROBOT.update(q)
+            ref = (ROBOT.camera_pose(), ROBOT.camera_jacobian(), ROBOT.capsules(), ROBOT.point_jacobian(k, p))
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_placement_views_follow_pinocchio_and_survive_copies():
+    """update() reads Pinocchio's joint placements and Jacobians through views of its data; a copy (pickle,
+    deepcopy: sweep workers) binds its own."""
+    import copy
+    import pickle
+
+    q = _q(np.full(7, 0.3))
+    ROBOT.update(q)
+    for j in range(ROBOT.model.njoints):
+        M = ROBOT.data.oMi[j]
+        np.testing.assert_array_equal(ROBOT._placements[j], np.concatenate([M.rotation.ravel("F"), M.translation]))
+    np.testing.assert_array_equal(ROBOT._J_world_T.T, ROBOT.data.J)
+    for twin in (copy.deepcopy(ROBOT), pickle.loads(pickle.dumps(ROBOT))):
+        np.testing.assert_array_equal(twin.capsules(), ROBOT.capsules())
+        twin.update(np.zeros(7))
+        assert not np.array_equal(twin.capsules(), ROBOT.capsules())  # its own data, not the original's
+        ROBOT.update(np.zeros(7))
+        np.testing.assert_array_equal(twin.capsules(), ROBOT.capsules())
+        np.testing.assert_array_equal(twin.camera_jacobian(), ROBOT.camera_jacobian())
+        ROBOT.update(q)

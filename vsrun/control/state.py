@@ -17,12 +17,20 @@ __all__ = ["Interaction", "StepState"]
 @dataclass(slots=True)
 class Interaction:
     """The proximities of eq. (20) as one controller sees them, once per step (read by the planner, the
-    controller and the log alike)."""
+    controller and the log alike). Allocated once per episode with the step state, filled in place."""
 
-    distances: np.ndarray  # (M,) effective distances ν sees (anticipation shortens them)
+    distances: np.ndarray  # (M,) effective distances ν sees: the measured ones, or `anticipated`
     nu1: np.ndarray  # (M,) repulsion activation per obstacle
     nu2: float  # task relaxation after the FOV guard
     repels: np.ndarray  # (M,) bool: obstacles whose repulsion (and J_P) the law computes
+    nu1_max: float = 0.0  # largest ν1 (0 without obstacles)
+    anticipated: np.ndarray | None = None  # (M,) buffer of the distances shortened by anticipation
+
+    @classmethod
+    def allocate(cls, n_obstacles: int) -> Interaction:
+        M = n_obstacles
+        return cls(distances=np.full(M, np.inf), nu1=np.zeros(M), nu2=0.0, repels=np.zeros(M, dtype=bool),
+                   anticipated=np.full(M, np.inf))
 
 
 @dataclass(slots=True)
@@ -50,13 +58,13 @@ class StepState:
     centers: np.ndarray = field(default=None)  # (M, 3) obstacle centres
     obstacle_velocity: np.ndarray = field(default=None)  # (M, 3)
     pairs: PairDistances = field(default=None)  # (M, K)
+    # views of `pairs`' closest-capsule arrays:
     distances: np.ndarray = field(default=None)  # (M,) closest capsule per obstacle
     closest_capsule: np.ndarray = field(default=None)  # (M,) int
     D: np.ndarray = field(default=None)  # (M, 3) normal at the closest capsule
-    interaction: Interaction | None = None
+    interaction: Interaction = field(default=None)  # filled by the controller's prepare()
     _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
     _J_P_valid: np.ndarray = field(default=None)  # (M, K) bool, cleared every step
-    _rows: np.ndarray = field(default=None)  # (M,)
 
     def __post_init__(self) -> None:
         robot, M = self.robot, self.n_obstacles
@@ -64,10 +72,10 @@ class StepState:
         self.q, self.J, self.ends = np.zeros(nq), np.zeros((6, nq)), np.zeros((K, 2, 3))
         self.centers, self.obstacle_velocity = np.zeros((M, 3)), np.zeros((M, 3))
         self.pairs = PairDistances.allocate(M, K)
-        self.distances, self.D = np.full(M, np.inf), np.zeros((M, 3))
-        self.closest_capsule = np.zeros(M, dtype=np.int64)
+        self.distances, self.D = self.pairs.closest_surface, self.pairs.closest_normal
+        self.closest_capsule = self.pairs.closest
+        self.interaction = Interaction.allocate(M)
         self._J_P, self._J_P_valid = np.zeros((M, K, 3, nq)), np.zeros((M, K), dtype=bool)
-        self._rows = np.arange(M)
 
     def update_kinematics(self, t: float, q: np.ndarray) -> None:
         """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache."""
@@ -83,12 +91,7 @@ class StepState:
         """All obstacle × capsule distances (eqs. 20–21) and the closest capsule per obstacle."""
         self.centers[:] = centers
         self.obstacle_velocity[:] = velocity
-        if self.n_obstacles == 0:
-            return
-        pairs = pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
-        pairs.surface.argmin(axis=1, out=self.closest_capsule)
-        self.distances[:] = pairs.surface[self._rows, self.closest_capsule]
-        self.D[:] = pairs.normal[self._rows, self.closest_capsule]
+        pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
 
     def pair_jacobian(self, m: int, k: int) -> np.ndarray:
         """(3, nq) J_P of eq. (22) at the closest point of capsule ``k`` to obstacle ``m`` (cached)."""

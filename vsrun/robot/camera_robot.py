@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from vsrun import jit
 from vsrun.robot.model import CAMERA_MOUNT, capsule_table, copy_into, robot_spec, skew
 
 __all__ = ["SPEED_LIMITS", "CameraRobot", "pose_to_q", "q_to_pose"]
@@ -36,6 +37,34 @@ def pose_to_q(T: np.ndarray) -> np.ndarray:
     return np.concatenate([T[:3, 3], pin.log3(T[:3, :3])])
 
 
+@jit.kernel("void(float64[::1], float64[:, :], float64[:, ::1], float64[:, ::1], float64[:, :, ::1])")
+def _pose_kernel(q, R, local, pose, ends):
+    """The pose from ``q`` and R = exp3(q[3:]), and the housing's ends ``local`` (2, 3) in the world: the
+    loops of :meth:`CameraRobot.update`'s numpy path (tests/test_camera_robot.py checks them equal)."""
+    for i in range(3):
+        for c in range(3):
+            pose[i, c] = R[i, c]
+        pose[i, 3] = q[i]
+        pose[3, i] = 0.0
+    pose[3, 3] = 1.0
+    for e in range(local.shape[0]):
+        for i in range(3):
+            ends[0, e, i] = R[i, 0] * local[e, 0] + R[i, 1] * local[e, 1] + R[i, 2] * local[e, 2] + q[i]
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], float64[:, ::1])")
+def _camera_point_jacobian_kernel(pose, p, out):
+    """:meth:`CameraRobot.point_jacobian` in loops (tests/test_camera_robot.py checks it equal)."""
+    r0, r1, r2 = p[0] - pose[0, 3], p[1] - pose[1, 3], p[2] - pose[2, 3]
+    for c in range(3):
+        x, y, z = pose[0, c], pose[1, c], pose[2, c]
+        out[0, c], out[1, c], out[2, c] = x, y, z
+        # −[r]x R: column c is (R e_c) × r
+        out[0, 3 + c] = y * r2 - z * r1
+        out[1, 3 + c] = z * r0 - x * r2
+        out[2, 3 + c] = x * r1 - y * r0
+
+
 class CameraRobot:
     """Kinematics of the free camera; its only collision capsule is the camera body of the MJCF."""
 
@@ -48,7 +77,7 @@ class CameraRobot:
         self.qd_max = np.array(SPEED_LIMITS)
         # The housing is the arm MJCF's camera body (zero offset): one geometry source.
         (housing,) = [c for c in capsule_table(robot_spec().compile()) if c.body == CAMERA_MOUNT]
-        self._capsule_local = housing.ends  # end 1 nearer the lens
+        self._capsule_local = np.ascontiguousarray(housing.ends)  # end 1 nearer the lens
         self.capsule_names = [housing.name]
         self.capsule_radii = np.array([housing.radius])
         self.capsule_link = np.array([1], dtype=np.int64)
@@ -65,6 +94,9 @@ class CameraRobot:
 
     def update(self, q: np.ndarray) -> None:
         self.q[:] = q
+        if _pose_kernel is not None:
+            _pose_kernel(self.q, pin.exp3(self.q[3:]), self._capsule_local, self._pose, self._ends)
+            return
         self._pose[:] = q_to_pose(self.q)
         R, p = self._pose[:3, :3], self._pose[:3, 3]
         self._ends[0] = self._capsule_local @ R.T + p
@@ -82,9 +114,12 @@ class CameraRobot:
     def point_jacobian(self, capsule_index: int, p_world: np.ndarray,
                        out: np.ndarray | None = None) -> np.ndarray:
         """(3, 6) J_P of eq. (22): ṗ = R v + (R ω) × (p − c) for a point fixed to the camera."""
-        R, c = self._pose[:3, :3], self._pose[:3, 3]
         if out is None:
             out = np.empty((3, 6))
+        if _camera_point_jacobian_kernel is not None and jit.plain(p_world, out) and out.shape == (3, 6):
+            _camera_point_jacobian_kernel(self._pose, p_world, out)
+            return out
+        R, c = self._pose[:3, :3], self._pose[:3, 3]
         out[:, :3] = R
         out[:, 3:] = -skew(np.asarray(p_world) - c) @ R
         return out

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from vsrun import jit
 from vsrun.errors import ModelError
 
 __all__ = [
@@ -133,12 +134,70 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], boolean[:, ::1], float64[:, :, ::1], "
+            "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1])")
+def _kinematics_kernel(placements, J_world_T, joint_rows, support, local_ends, camera_in_joint, pose, ends, J):
+    """:meth:`RobotModel._kinematics_numpy` in loops (tests/test_robot_model.py checks it equal): from the joint
+    placements (rows of 9 column-major rotation entries, then the translation) and the WORLD joint Jacobian
+    (transposed), the capsule ends, the camera pose and its LOCAL Jacobian. Row K of ``joint_rows`` and
+    ``support`` is the camera's."""
+    K = local_ends.shape[0]
+    for k in range(K):
+        j = joint_rows[k]
+        for e in range(2):
+            x, y, z = local_ends[k, e, 0], local_ends[k, e, 1], local_ends[k, e, 2]
+            for i in range(3):
+                ends[k, e, i] = (placements[j, i] * x + placements[j, 3 + i] * y + placements[j, 6 + i] * z
+                                 + placements[j, 9 + i])
+    j = joint_rows[K]
+    for i in range(3):
+        for c in range(4):
+            pose[i, c] = (placements[j, i] * camera_in_joint[0, c] + placements[j, 3 + i] * camera_in_joint[1, c]
+                          + placements[j, 6 + i] * camera_in_joint[2, c])
+        pose[i, 3] += placements[j, 9 + i]
+    pose[3, 0], pose[3, 1], pose[3, 2], pose[3, 3] = 0.0, 0.0, 0.0, 1.0
+    p0, p1, p2 = pose[0, 3], pose[1, 3], pose[2, 3]
+    for c in range(J.shape[1]):
+        if not support[K, c]:
+            for r in range(6):
+                J[r, c] = 0.0
+            continue
+        w0, w1, w2 = J_world_T[c, 3], J_world_T[c, 4], J_world_T[c, 5]
+        # velocity of the camera origin (v_0 + ω × p), then both parts in camera axes (Rᵀ)
+        v0 = J_world_T[c, 0] + w1 * p2 - w2 * p1
+        v1 = J_world_T[c, 1] + w2 * p0 - w0 * p2
+        v2 = J_world_T[c, 2] + w0 * p1 - w1 * p0
+        for r in range(3):
+            J[r, c] = pose[0, r] * v0 + pose[1, r] * v1 + pose[2, r] * v2
+            J[3 + r, c] = pose[0, r] * w0 + pose[1, r] * w1 + pose[2, r] * w2
+
+
+@jit.kernel("void(float64[:, ::1], boolean[:, ::1], int64, float64[::1], float64[:, ::1])")
+def _point_jacobian_kernel(J_world_T, support, k, p, out):
+    """:meth:`RobotModel.point_jacobian` in loops (tests/test_robot_model.py checks it equal): column c is
+    v_0 + ω × p of the WORLD joint Jacobian's column on capsule ``k``'s support, 0 elsewhere."""
+    p0, p1, p2 = p[0], p[1], p[2]
+    for c in range(out.shape[1]):
+        if support[k, c]:
+            w0, w1, w2 = J_world_T[c, 3], J_world_T[c, 4], J_world_T[c, 5]
+            out[0, c] = J_world_T[c, 0] + w1 * p2 - w2 * p1
+            out[1, c] = J_world_T[c, 1] + w2 * p0 - w0 * p2
+            out[2, c] = J_world_T[c, 2] + w0 * p1 - w1 * p0
+        else:
+            out[0, c], out[1, c], out[2, c] = 0.0, 0.0, 0.0
+
+
 class RobotModel:
     """Pinocchio kinematics of the arm + the capsule geometry of its MuJoCo twin.
 
     Capsule ``k`` belongs to ``capsule_link[k]`` (1..7 = arm links, 8 = camera body); its two end
     points are ordered along the chain (end 1 is nearer the flange), so :meth:`link_direction` points
     towards the tip.
+
+    Per step, :meth:`update` runs Pinocchio's joint Jacobians (forward kinematics included) and reads its
+    results through persistent numpy views of ``data.oMi`` and ``data.J`` (no Python access per joint, no
+    allocation); the camera pose, its Jacobian and the capsule ends follow in one kernel. ``data.oMf`` is
+    not updated (``pin.updateFramePlacements`` for who wants it).
     """
 
     def __init__(self, model: pin.Model, mj_model: mujoco.MjModel) -> None:
@@ -166,6 +225,8 @@ class RobotModel:
         self.q = np.zeros(self.nq)
         self._ends = np.zeros((len(self.capsule_names), 2, 3))
         self._camera_pose = np.eye(4)
+        self._J = np.zeros((6, model.nv))
+        self._bind_views()
         self.update(np.zeros(self.nq))
 
     def _read_capsules(self, mj_model: mujoco.MjModel) -> None:
@@ -191,35 +252,87 @@ class RobotModel:
         in_joint = np.array([self.model.frames[f].placement.homogeneous for f in frames]).reshape(-1, 4, 4)
         ends_h = np.concatenate([self._capsule_local, np.ones((len(frames), 2, 1))], axis=2)
         self._capsule_local_joint_h = np.matmul(ends_h, in_joint.transpose(0, 2, 1))  # (K, 2, 4)
+        self._capsule_local_joint = np.ascontiguousarray(self._capsule_local_joint_h[:, :, :3])
         cam = self.model.frames[self.camera_frame]
         self._camera_joint = int(cam.parentJoint)
         self._camera_in_joint = cam.placement.homogeneous.copy()
-        # the capsules' joints, as rows of the (njoints, 4, 4) placement stack of update()
-        self._capsule_joint_rows = np.array(self._capsule_joint, dtype=np.int64)
+        # the capsules' joints, then the camera's (row K), as rows of the joint placements; and the columns
+        # each one's motion depends on (its joint's support: the joints from the base to it)
+        rows = [*self._capsule_joint, self._camera_joint]
+        self._joint_rows = np.array(rows, dtype=np.int64)
+        self._support = np.zeros((len(rows), self.model.nv), dtype=bool)
+        for r, jid in enumerate(rows):
+            for j in self.model.supports[jid]:
+                if j > 0:
+                    joint = self.model.joints[j]
+                    self._support[r, joint.idx_v: joint.idx_v + joint.nv] = True
+
+    def _bind_views(self) -> None:
+        """Numpy views of Pinocchio's joint placements (njoints, 12) and WORLD joint Jacobian, transposed
+        (nv, 6): valid as long as ``self.data`` lives, since Pinocchio never reallocates them.
+
+        ``data.oMi`` is a std::vector of SE3 (a column-major 3×3 rotation, then the translation: 12
+        contiguous doubles each); the layout is checked, not assumed.
+        """
+        oMi = self.data.oMi
+        first = oMi[0].rotation
+        base = first.__array_interface__["data"][0]
+        stride = 12 * first.itemsize
+        for j in range(self.model.njoints):
+            at = base + j * stride
+            if (oMi[j].rotation.__array_interface__["data"][0] != at or oMi[j].rotation.strides != (8, 24)
+                    or oMi[j].translation.__array_interface__["data"][0] != at + 72):
+                raise ModelError("Pinocchio's joint placements are not laid out as 12 contiguous doubles each")
+        self._placements = np.lib.stride_tricks.as_strided(first, shape=(self.model.njoints, 12),
+                                                           strides=(stride, first.itemsize))
+        self._J_world_T = self.data.J.T
+        if not (self._placements.flags.c_contiguous and self._J_world_T.flags.c_contiguous):
+            raise ModelError("Pinocchio's placements or joint Jacobians are not contiguous")
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["_placements"], state["_J_world_T"]  # views into self.data: rebound on the copy's data
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
+        self.update(self.q)
 
     # ------------------------------------------------------------------ per-step kinematics
     def update(self, q: np.ndarray) -> None:
-        """Forward kinematics, frame placements and joint Jacobians at ``q`` (once per control step)."""
+        """Forward kinematics and joint Jacobians at ``q`` (once per control step), then the camera pose,
+        its Jacobian and the capsule ends."""
         self.q[:] = q
         pin.computeJointJacobians(self.model, self.data, self.q)  # also runs forward kinematics
-        pin.updateFramePlacements(self.model, self.data)
-        # Every joint placement in one (njoints, 4, 4) array (one Python access per joint), then batched
-        # products: the camera pose and all capsule ends without a Python loop over frames.
-        H = np.array([M.homogeneous for M in self.data.oMi.tolist()])
+        if _kinematics_kernel is not None:
+            _kinematics_kernel(self._placements, self._J_world_T, self._joint_rows, self._support,
+                               self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends,
+                               self._J)
+        else:
+            self._kinematics_numpy()
+
+    def _kinematics_numpy(self) -> None:
+        """The reference of :func:`_kinematics_kernel` (and the VSRUN_JIT=0 path): batched products with the
+        joint placements as (njoints, 4, 4) matrices; the camera Jacobian from Pinocchio."""
+        P = self._placements
+        H = np.zeros((P.shape[0], 4, 4))
+        H[:, :3, :3] = P[:, :9].reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major rotations
+        H[:, :3, 3] = P[:, 9:]
+        H[:, 3, 3] = 1.0
         np.matmul(H[self._camera_joint], self._camera_in_joint, out=self._camera_pose)
-        np.matmul(self._capsule_local_joint_h, H[self._capsule_joint_rows, :3].transpose(0, 2, 1), out=self._ends)
+        np.matmul(self._capsule_local_joint_h, H[self._joint_rows[:-1], :3].transpose(0, 2, 1), out=self._ends)
+        # LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes
+        self._J[...] = pin.getFrameJacobian(self.model, self.data, self.camera_frame, pin.LOCAL)
 
     def camera_pose(self) -> np.ndarray:
         """(4, 4) world pose of the vision frame (x right, y down, z optical axis)."""
         return self._camera_pose.copy()
 
     def camera_jacobian(self, out: np.ndarray | None = None) -> np.ndarray:
-        """(6, nq) J with v_c = J q̇, v_c = (v, ω) of the camera expressed in the camera frame (eq. 2).
-
-        This is Pinocchio's LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes.
-        """
-        J = pin.getFrameJacobian(self.model, self.data, self.camera_frame, pin.LOCAL)
-        return copy_into(J, out)
+        """(6, nq) J with v_c = J q̇, v_c = (v, ω) of the camera expressed in the camera frame (eq. 2):
+        Pinocchio's LOCAL frame Jacobian."""
+        return copy_into(self._J, out)
 
     def capsules(self, out: np.ndarray | None = None) -> np.ndarray:
         """(K, 2, 3) world end points of every collision capsule (camera body included)."""
@@ -231,11 +344,14 @@ class RobotModel:
 
         From the body's joint Jacobian in the WORLD frame (the twist at the world origin).
         """
+        if out is None:
+            out = np.empty((3, self.nq))
+        if _point_jacobian_kernel is not None and jit.plain(p_world, out) and out.shape == (3, self.nq):
+            _point_jacobian_kernel(self._J_world_T, self._support, capsule_index, p_world, out)
+            return out
         # WORLD joint Jacobian: twist at the world origin (columns outside the joint's support are 0),
         # so ṗ = v_0 + ω × p = (J_v − [p]x J_ω) q̇.
         J = pin.getJointJacobian(self.model, self.data, self._capsule_joint[capsule_index], pin.WORLD)
-        if out is None:
-            out = np.empty((3, self.nq))
         np.subtract(J[:3], skew(p_world) @ J[3:], out=out)
         return out
 

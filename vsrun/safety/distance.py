@@ -45,22 +45,29 @@ class Proximity:
 
 @dataclass(slots=True)
 class PairDistances:
-    """Every obstacle × capsule pair of one step: M obstacles (rows) × K capsules (columns)."""
+    """Every obstacle × capsule pair of one step: M obstacles (rows) × K capsules (columns), and per obstacle
+    its closest capsule (the first of equals)."""
 
     surface: np.ndarray  # (M, K) m, surface-to-surface distance (negative when they overlap)
     normal: np.ndarray  # (M, K, 3) unit vector from the obstacle centre towards the closest point
     point: np.ndarray  # (M, K, 3) closest point on the capsule surface
+    closest: np.ndarray  # (M,) int, index of the closest capsule
+    closest_surface: np.ndarray  # (M,) its surface distance, ‖D(P, O)‖ of eq. (20)
+    closest_normal: np.ndarray  # (M, 3) its normal, D of eq. (21)
 
     @classmethod
     def allocate(cls, n_obstacles: int, n_capsules: int) -> PairDistances:
-        return cls(surface=np.full((n_obstacles, n_capsules), np.inf), normal=np.zeros((n_obstacles, n_capsules, 3)),
-                   point=np.zeros((n_obstacles, n_capsules, 3)))
+        M, K = n_obstacles, n_capsules
+        return cls(surface=np.full((M, K), np.inf), normal=np.zeros((M, K, 3)), point=np.zeros((M, K, 3)),
+                   closest=np.zeros(M, dtype=np.int64), closest_surface=np.full(M, np.inf),
+                   closest_normal=np.zeros((M, 3)))
 
 
 def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndarray, radii: np.ndarray,
                    out: PairDistances | None = None) -> PairDistances:
     """Distances, normals D (eq. 21) and closest points of every sphere ``centers[m]`` (radius ``radii[m]``)
-    against every capsule (``ends`` (K, 2, 3), ``capsule_radii`` (K,)), vectorised over all pairs.
+    against every capsule (``ends`` (K, 2, 3), ``capsule_radii`` (K,)), vectorised over all pairs, and the
+    closest capsule of every sphere.
 
     ``out`` (from :meth:`PairDistances.allocate`) is filled in place and returned.
     """
@@ -69,9 +76,10 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
         out = PairDistances.allocate(M, K)
     if M == 0:
         return out
-    if _pair_distances_kernel is not None and jit.plain(ends, capsule_radii, centers, radii, out.surface, out.normal,
-                                                          out.point):
-        if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point):
+    # the outputs are allocate()'s own arrays: only the inputs need the kernel's types checked
+    if _pair_distances_kernel is not None and jit.plain(ends, capsule_radii, centers, radii):
+        if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point,
+                                  out.closest, out.closest_surface, out.closest_normal):
             return out
         # a centre on a capsule axis: the numpy path picks the normal
     return pair_distances_numpy(ends, capsule_radii, centers, radii, out)
@@ -103,12 +111,17 @@ def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: n
             out.normal[m, k] = n / np.linalg.norm(n)
     np.multiply(out.normal, capsule_radii[:, None], out=out.point)
     np.subtract(on_axis, out.point, out=out.point)
+    out.surface.argmin(axis=1, out=out.closest)
+    rows = np.arange(centers.shape[0])
+    out.closest_surface[:] = out.surface[rows, out.closest]
+    out.closest_normal[:] = out.normal[rows, out.closest]
     return out
 
 
 @jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], "
-            "float64[:, :, ::1], float64[:, :, ::1])")
-def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal, point):
+            "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1])")
+def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal, point, closest, closest_surface,
+                           closest_normal):
     """:func:`pair_distances` in loops over the pairs (vsrun.jit; tests/test_distance.py checks it equal);
     False, with the outputs partly written, when a centre lies on a capsule axis (left to the numpy path)."""
     for k in range(ends.shape[0]):
@@ -129,6 +142,15 @@ def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal,
             n0, n1, n2 = d0 / axis_dist, d1 / axis_dist, d2 / axis_dist
             normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
             point[m, k, 0], point[m, k, 1], point[m, k, 2] = p0 - n0 * r, p1 - n1 * r, p2 - n2 * r
+    for m in range(centers.shape[0]):
+        best = 0
+        for k in range(1, ends.shape[0]):
+            if surface[m, k] < surface[m, best]:  # strict: the first of equals, as argmin
+                best = k
+        closest[m] = best
+        closest_surface[m] = surface[m, best]
+        for i in range(3):
+            closest_normal[m, i] = normal[m, best, i]
     return True
 
 
@@ -142,7 +164,7 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     pairs = pair_distances(robot.capsules(), robot.capsule_radii, centers, np.asarray(radii, dtype=float))
     result = []
-    for m, k in enumerate(pairs.surface.argmin(axis=1).tolist() if len(centers) else []):
+    for m, k in enumerate(pairs.closest.tolist() if len(centers) else []):
         P = pairs.point[m, k].copy()
         result.append(Proximity(
             distance=float(pairs.surface[m, k]), P=P, O=centers[m].copy(), D=pairs.normal[m, k].copy(),

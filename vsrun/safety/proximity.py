@@ -16,9 +16,12 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
+from vsrun import jit
 from vsrun.errors import ConfigError
 
-__all__ = ["ProximityParams", "nu", "NU_FORMS"]
+__all__ = ["ProximityParams", "nu", "proximities", "proximities_numpy", "NU_FORMS"]
 
 NU_FORMS = ("notes", "printed")
 
@@ -43,12 +46,58 @@ class ProximityParams:
 
 def nu(d: float, p: ProximityParams) -> float:
     """ν(d) of eq. (20), in (0, 1), decreasing in the distance ``d`` (m); ``d = inf`` gives 0."""
-    if p.form == "notes":
-        x = p.alpha * (2.0 * (d - p.rho2) / (p.rho1 - p.rho2) - 1.0)
+    return _nu_of(d, p.rho1, p.rho2, p.alpha, p.form == "printed")
+
+
+def _nu_of(d, rho1, rho2, alpha, printed):
+    """:func:`nu` on the parameters' numbers: the one formula of the Python path and the kernel."""
+    if printed:
+        x = (d - rho2) / ((2.0 / rho1 - 1.0) * alpha)
     else:
-        x = (d - p.rho2) / ((2.0 / p.rho1 - 1.0) * p.alpha)
+        x = alpha * (2.0 * (d - rho2) / (rho1 - rho2) - 1.0)
     # Numerically safe logistic: exp overflows for large positive x.
     if x >= 0.0:
         e = math.exp(-x) if x < 700.0 else 0.0
         return e / (1.0 + e)
     return 1.0 / (1.0 + math.exp(x))
+
+
+_nu = jit.helper(_nu_of)  # compiled for the kernel; nu() keeps calling the Python function
+
+
+def proximities(d: np.ndarray, p1: ProximityParams, p2: ProximityParams, reach: float, nu1: np.ndarray,
+                within: np.ndarray) -> tuple[float, float]:
+    """ν of eq. (20) for all obstacles at once: ``nu1[m]`` = ν(d[m]; p1), ``within[m]`` = d[m] < reach;
+    returns ν(min d; p2) and max ν1 (both 0 without obstacles). ``d``, ``nu1`` (float64) and ``within``
+    (bool) are C-contiguous buffers of the same length, as :class:`vsrun.control.state.Interaction` holds."""
+    if _proximities_kernel is not None:
+        return _proximities_kernel(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2, p2.alpha,
+                                   p2.form == "printed", reach, nu1, within)
+    return proximities_numpy(d, p1, p2, reach, nu1, within)
+
+
+def proximities_numpy(d: np.ndarray, p1: ProximityParams, p2: ProximityParams, reach: float, nu1: np.ndarray,
+                      within: np.ndarray) -> tuple[float, float]:
+    """:func:`proximities` in Python (the reference of its kernel, and the VSRUN_JIT=0 path)."""
+    for m, x in enumerate(d.tolist()):
+        nu1[m] = nu(x, p1)
+    np.less(d, reach, out=within)
+    if not d.size:
+        return 0.0, 0.0
+    return nu(float(d.min()), p2), float(nu1.max())
+
+
+@jit.kernel("UniTuple(float64, 2)(float64[::1], float64, float64, float64, boolean, float64, float64, float64, "
+            "boolean, float64, float64[::1], boolean[::1])")
+def _proximities_kernel(d, rho1_1, rho2_1, alpha_1, printed_1, rho1_2, rho2_2, alpha_2, printed_2, reach, nu1,
+                        within):
+    """:func:`proximities` in one loop (tests/test_proximity.py checks it equal to the reference)."""
+    if d.shape[0] == 0:
+        return 0.0, 0.0
+    d_min, nu1_max = np.inf, 0.0
+    for m in range(d.shape[0]):
+        nu1[m] = _nu(d[m], rho1_1, rho2_1, alpha_1, printed_1)
+        within[m] = d[m] < reach
+        d_min = min(d_min, d[m])
+        nu1_max = max(nu1_max, nu1[m])
+    return _nu(d_min, rho1_2, rho2_2, alpha_2, printed_2), nu1_max

@@ -15,7 +15,7 @@ from vsrun.control.params import ControllerParams, negligible_beyond
 from vsrun.control.state import Interaction, StepState
 from vsrun.control.tasks import feature_command, joint_limit_velocity, posture_velocity
 from vsrun.safety.environment import Box
-from vsrun.safety.proximity import nu
+from vsrun.safety.proximity import proximities
 from vsrun.safety.repulsion import joint_repulsion, repulsive_velocity
 from vsrun.vision.camera import PinholeCamera
 
@@ -91,23 +91,25 @@ class Controller(ABC):
         tau = self.params.anticipation_s
         if tau <= 0.0 or state.n_obstacles == 0:
             return state.distances
-        closing = np.maximum(np.einsum("ij,ij->i", state.D, state.obstacle_velocity), 0.0)  # D: obstacle → robot
-        return state.distances - tau * closing
+        d = state.interaction.anticipated
+        np.einsum("ij,ij->i", state.D, state.obstacle_velocity, out=d)  # closing speed, D: obstacle → robot
+        np.maximum(d, 0.0, out=d)
+        d *= -tau
+        d += state.distances
+        return d
 
     def prepare(self, state: StepState) -> Interaction:
         """ν1 per obstacle, ν2 (closest obstacle, eq. 20, then the FOV guard) and the repelling obstacles:
-        stored in ``state.interaction`` for the planner, the controller and the log."""
-        p = self.params
-        d = self.effective_distances(state)
-        nu1 = np.array([nu(float(x), p.nu1) for x in d.tolist()])
-        nu2 = nu(float(d.min()), p.nu2) if d.size else 0.0
+        filled into ``state.interaction`` for the planner, the controller and the log."""
+        p, it = self.params, state.interaction
+        it.distances = self.effective_distances(state)
+        it.nu2, it.nu1_max = proximities(it.distances, p.nu1, p.nu2, self._repulsion_reach, it.nu1, it.repels)
         if p.fov_guard_px > 0.0:
             # The kept centroid/area task does not bound the corners when rotation and tilt are released
             # (a rotated rectangle keeps μ20 + μ02): near the image border the released features return,
             # in proportion to the lost margin, before the target can leave the view.
-            nu2 *= min(max(state.fov_margin_px / p.fov_guard_px, 0.0), 1.0)
-        state.interaction = Interaction(distances=d, nu1=nu1, nu2=nu2, repels=d < self._repulsion_reach)
-        return state.interaction
+            it.nu2 *= min(max(state.fov_margin_px / p.fov_guard_px, 0.0), 1.0)
+        return it
 
     # ------------------------------------------------------------------ shared terms
     def joint_repulsion(self, state: StepState) -> np.ndarray:

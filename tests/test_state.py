@@ -1,0 +1,81 @@
+"""StepState: the per-step kinematics and obstacle distances, filled in place, and the Interaction that the
+controller's prepare() fills in place once per step (eq. 20)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vsrun.control.controllers.base import ControllerContext, make_controller
+from vsrun.control.params import ControllerParams
+from vsrun.control.state import StepState
+from vsrun.robot.model import load_robot
+from vsrun.safety.distance import closest_points
+from vsrun.safety.proximity import nu
+from vsrun.vision.camera import PinholeCamera
+
+ROBOT = load_robot((0.0, 0.0, 0.06))
+RADII = np.array([0.06, 0.04])
+
+
+def _controller(**kw):
+    nq = ROBOT.nq
+    return make_controller(ControllerParams(**kw), ControllerContext(
+        n_features=6, n_kept=3, partitioned=True, q_posture=np.zeros(nq), q_min=ROBOT.q_min, q_max=ROBOT.q_max,
+        qd_max=ROBOT.qd_max, dt=0.01, camera=PinholeCamera.from_fovy(45.0, 640, 480), n_obstacles=2,
+        n_capsules=len(ROBOT.capsule_radii)))
+
+
+def test_step_state_matches_closest_points_and_keeps_its_buffers():
+    state = StepState(ROBOT, 2, 0.01)
+    buffers = [state.q, state.J, state.ends, state.centers, state.distances, state.D, state.closest_capsule]
+    rng = np.random.default_rng(7)
+    for step in range(5):
+        q = ROBOT.q_min + rng.uniform(size=7) * (ROBOT.q_max - ROBOT.q_min)
+        centers = rng.uniform([-0.6, -0.6, 0.2], [0.6, 0.6, 1.2], size=(2, 3))
+        state.update_kinematics(0.01 * step, q)
+        state.update_obstacles(centers, RADII, np.zeros((2, 3)))
+        assert all(a is b for a, b in zip(buffers, [state.q, state.J, state.ends, state.centers, state.distances,
+                                                    state.D, state.closest_capsule], strict=True))
+        np.testing.assert_array_equal(state.J, ROBOT.camera_jacobian())
+        for m, prox in enumerate(closest_points(ROBOT, centers, RADII)):
+            assert state.closest_capsule[m] == prox.capsule
+            assert state.distances[m] == prox.distance
+            np.testing.assert_array_equal(state.D[m], prox.D)
+            J = state.closest_jacobian(m)
+            np.testing.assert_array_equal(J, prox.J_P)
+            assert np.shares_memory(state.closest_jacobian(m), J)  # cached for the step
+
+
+def test_prepare_fills_the_interaction_in_place():
+    state = StepState(ROBOT, 2, 0.01)
+    it = state.interaction
+    arrays = (it.nu1, it.repels, it.anticipated)
+    state.distances[:] = [0.12, 0.5]
+    state.D[:] = [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    state.obstacle_velocity[:] = [[0.2, 0.0, 0.0], [0.0, 0.0, 0.0]]  # the first closes in at 0.2 m/s
+    paper, anticipating = _controller(), _controller(anticipation_s=0.25)
+    for ctl, d in ((paper, [0.12, 0.5]), (anticipating, [0.07, 0.5]), (paper, [0.12, 0.5])):
+        p = ctl.params
+        assert ctl.prepare(state) is it
+        assert all(a is b for a, b in zip((it.nu1, it.repels, it.anticipated), arrays, strict=True))
+        np.testing.assert_allclose(it.distances, d, rtol=1e-15)
+        np.testing.assert_array_equal(it.nu1, [nu(x, p.nu1) for x in it.distances])
+        assert it.nu2 == nu(min(it.distances), p.nu2)
+        assert it.nu1_max == it.nu1.max()
+        np.testing.assert_array_equal(it.repels, it.distances < ctl._repulsion_reach)
+        np.testing.assert_array_equal(state.distances, [0.12, 0.5])  # anticipation never writes the measured ones
+
+
+def test_prepare_without_obstacles():
+    it = _controller().prepare(StepState(ROBOT, 0, 0.01))
+    assert it.nu2 == 0.0 and it.nu1_max == 0.0 and it.nu1.shape == (0,)
+
+
+@pytest.mark.parametrize("margin,factor", [(100.0, 1.0), (10.0, 0.5), (-3.0, 0.0)])
+def test_fov_guard_scales_nu2(margin, factor):
+    state = StepState(ROBOT, 2, 0.01)
+    state.distances[:] = [0.1, 0.4]
+    state.fov_margin_px = margin
+    ctl = _controller(fov_guard_px=20.0)
+    assert ctl.prepare(state).nu2 == nu(0.1, ctl.params.nu2) * factor
