@@ -64,7 +64,7 @@ class StepState:
     D: np.ndarray = field(default=None)  # (M, 3) normal at the closest capsule
     interaction: Interaction = field(default=None)  # filled by the controller's prepare()
     _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
-    _J_P_valid: np.ndarray = field(default=None)  # (M, K) bool, cleared every step
+    _J_P_valid: set[tuple[int, int]] = field(default_factory=set)  # the (m, k) cached this step
 
     def __post_init__(self) -> None:
         robot, M = self.robot, self.n_obstacles
@@ -75,17 +75,14 @@ class StepState:
         self.distances, self.D = self.pairs.closest_surface, self.pairs.closest_normal
         self.closest_capsule = self.pairs.closest
         self.interaction = Interaction.allocate(M)
-        self._J_P, self._J_P_valid = np.zeros((M, K, 3, nq)), np.zeros((M, K), dtype=bool)
+        self._J_P = np.zeros((M, K, 3, nq))
 
     def update_kinematics(self, t: float, q: np.ndarray) -> None:
         """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache."""
         self.t = t
         self.q[:] = q
-        robot = self.robot
-        robot.update(q)
-        robot.camera_jacobian(out=self.J)
-        robot.capsules(out=self.ends)
-        self._J_P_valid[:] = False
+        self.robot.update(q, self.J, self.ends)
+        self._J_P_valid.clear()
 
     def update_obstacles(self, centers: np.ndarray, radii: np.ndarray, velocity: np.ndarray) -> None:
         """All obstacle × capsule distances (eqs. 20–21) and the closest capsule per obstacle."""
@@ -95,10 +92,11 @@ class StepState:
 
     def pair_jacobian(self, m: int, k: int) -> np.ndarray:
         """(3, nq) J_P of eq. (22) at the closest point of capsule ``k`` to obstacle ``m`` (cached)."""
-        if not self._J_P_valid[m, k]:
-            self.robot.point_jacobian(k, self.pairs.point[m, k], out=self._J_P[m, k])
-            self._J_P_valid[m, k] = True
-        return self._J_P[m, k]
+        J_P = self._J_P[m, k]
+        if (m, k) not in self._J_P_valid:
+            self.robot.point_jacobian(k, self.pairs.point[m, k], out=J_P)
+            self._J_P_valid.add((m, k))
+        return J_P
 
     def closest_jacobian(self, m: int) -> np.ndarray:
         """J_P of obstacle ``m``'s closest robot point (the control point of eqs. 21–22)."""

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from vsrun import jit
-from vsrun.robot.model import CAMERA_MOUNT, capsule_table, copy_into, robot_spec, skew
+from vsrun.robot.model import CAMERA_MOUNT, capsule_table, copy_into, copy_target, robot_spec, skew
 
 __all__ = ["SPEED_LIMITS", "CameraRobot", "pose_to_q", "q_to_pose"]
 
@@ -83,7 +83,8 @@ class CameraRobot:
         self.capsule_link = np.array([1], dtype=np.int64)
         self.q = np.zeros(6)
         self._pose = np.eye(4)
-        self._ends = np.zeros((1, 2, 3))
+        self._own_ends = np.zeros((1, 2, 3))
+        self._ends = self._own_ends  # the last update's, as RobotModel's
         self.update(self.q)
 
     @staticmethod
@@ -92,8 +93,14 @@ class CameraRobot:
         T = pin.SE3(q_to_pose(q)) * pin.exp6(pin.Motion(np.asarray(twist, dtype=float) * dt))
         return pose_to_q(T.homogeneous)
 
-    def update(self, q: np.ndarray) -> None:
+    def update(self, q: np.ndarray, J: np.ndarray | None = None, ends: np.ndarray | None = None) -> None:
+        """The pose at ``q``; ``J`` and ``ends`` as for :meth:`RobotModel.update` (J is the identity)."""
         self.q[:] = q
+        ends = self._own_ends if ends is None else ends
+        if ends is not self._ends:
+            self._ends = copy_target(ends, self._own_ends)
+        if J is not None:
+            J[...] = _IDENTITY6
         if _pose_kernel is not None:
             _pose_kernel(self.q, pin.exp3(self.q[3:]), self._capsule_local, self._pose, self._ends)
             return

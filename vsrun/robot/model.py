@@ -27,7 +27,7 @@ from vsrun.errors import ModelError
 
 __all__ = [
     "DEFAULT_MJCF", "CAMERA_SITE", "CAMERA_MOUNT", "Capsule", "capsule_table", "robot_spec", "load_robot",
-    "skew", "copy_into", "RobotModel",
+    "skew", "copy_into", "copy_target", "RobotModel",
 ]
 
 DEFAULT_MJCF = Path(str(files("vsrun.robot") / "assets" / "lwr4.xml"))
@@ -128,6 +128,13 @@ def copy_into(value: np.ndarray, out: np.ndarray | None) -> np.ndarray:
     return out
 
 
+def copy_target(buffer: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """``buffer``, checked to be a C-contiguous float64 array shaped like ``like`` (kernels write into it)."""
+    if not (jit.plain(buffer) and buffer.shape == like.shape):
+        raise ValueError(f"need a C-contiguous float64 buffer of shape {like.shape}")
+    return buffer
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """[v]x, the matrix of the cross product v × ·."""
     x, y, z = np.asarray(v, dtype=float).tolist()  # Python floats: building from numpy scalars costs 3x
@@ -223,9 +230,10 @@ class RobotModel:
             raise ModelError(f"Pinocchio model has no frame {CAMERA_SITE!r}")
         self._read_capsules(mj_model)
         self.q = np.zeros(self.nq)
-        self._ends = np.zeros((len(self.capsule_names), 2, 3))
         self._camera_pose = np.eye(4)
-        self._J = np.zeros((6, model.nv))
+        # the results of the last update: the robot's own buffers, or the caller's (see update)
+        self._own_J, self._own_ends = np.zeros((6, model.nv)), np.zeros((len(self.capsule_names), 2, 3))
+        self._J, self._ends = self._own_J, self._own_ends
         self._bind_views()
         self.update(np.zeros(self.nq))
 
@@ -300,11 +308,19 @@ class RobotModel:
         self.update(self.q)
 
     # ------------------------------------------------------------------ per-step kinematics
-    def update(self, q: np.ndarray) -> None:
+    def update(self, q: np.ndarray, J: np.ndarray | None = None, ends: np.ndarray | None = None) -> None:
         """Forward kinematics and joint Jacobians at ``q`` (once per control step), then the camera pose,
-        its Jacobian and the capsule ends."""
+        its Jacobian and the capsule ends.
+
+        ``J`` (6, nq) and ``ends`` (K, 2, 3), C-contiguous float64 buffers of the caller (the step state's),
+        receive the camera Jacobian and the capsule ends directly, without a copy; the accessors read them
+        there until the next update."""
         self.q[:] = q
         pin.computeJointJacobians(self.model, self.data, self.q)  # also runs forward kinematics
+        J = self._own_J if J is None else J
+        ends = self._own_ends if ends is None else ends
+        if J is not self._J or ends is not self._ends:  # other buffers than last time: checked once
+            self._J, self._ends = copy_target(J, self._own_J), copy_target(ends, self._own_ends)
         if _kinematics_kernel is not None:
             _kinematics_kernel(self._placements, self._J_world_T, self._joint_rows, self._support,
                                self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends,
