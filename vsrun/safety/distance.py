@@ -76,12 +76,16 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
         out = PairDistances.allocate(M, K)
     if M == 0:
         return out
-    # the outputs are allocate()'s own arrays: only the inputs need the kernel's types checked
-    if _pair_distances_kernel is not None and jit.plain(ends, capsule_radii, centers, radii):
-        if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point,
-                                  out.closest, out.closest_surface, out.closest_normal):
-            return out
-        # a centre on a capsule axis: the numpy path picks the normal
+    if _pair_distances_kernel is not None:
+        try:
+            if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point,
+                                      out.closest, out.closest_surface, out.closest_normal):
+                return out
+            # a centre on a capsule axis: the numpy path picks the normal
+        except TypeError:
+            # not the kernel's C-contiguous float64 arrays (numba's signature check, before the call, at no
+            # cost per step where jit.plain would check ten arrays): the numpy path takes anything
+            pass
     return pair_distances_numpy(ends, capsule_radii, centers, radii, out)
 
 
