@@ -229,7 +229,6 @@ class RobotModel:
         if self.camera_frame >= model.nframes:
             raise ModelError(f"Pinocchio model has no frame {CAMERA_SITE!r}")
         self._read_capsules(mj_model)
-        self.q = np.zeros(self.nq)
         self._camera_pose = np.eye(4)
         # the results of the last update: the robot's own buffers, or the caller's (see update)
         self._own_J, self._own_ends = np.zeros((6, model.nv)), np.zeros((len(self.capsule_names), 2, 3))
@@ -303,9 +302,8 @@ class RobotModel:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
+        self.__dict__.update(state)  # the copied data holds the placements and Jacobians of the last update
         self._bind_views()
-        self.update(self.q)
 
     # ------------------------------------------------------------------ per-step kinematics
     def update(self, q: np.ndarray, J: np.ndarray | None = None, ends: np.ndarray | None = None) -> None:
@@ -315,8 +313,7 @@ class RobotModel:
         ``J`` (6, nq) and ``ends`` (K, 2, 3), C-contiguous float64 buffers of the caller (the step state's),
         receive the camera Jacobian and the capsule ends directly, without a copy; the accessors read them
         there until the next update."""
-        self.q[:] = q
-        pin.computeJointJacobians(self.model, self.data, self.q)  # also runs forward kinematics
+        pin.computeJointJacobians(self.model, self.data, q)  # also runs forward kinematics
         J = self._own_J if J is None else J
         ends = self._own_ends if ends is None else ends
         if J is not self._J or ends is not self._ends:  # other buffers than last time: checked once
