@@ -360,7 +360,7 @@ class Episode:
         ts.nu1[step] = out.nu1
         ts.nu2[step] = out.nu2
         if state.n_obstacles:
-            m = int(state.distances.argmin())
+            m = int(state.distances.argmin()) if state.n_obstacles > 1 else 0
             c = state.closest_capsule[m]
             ts.distance[step] = state.distances[m]
             ts.control_link[step] = self.robot.capsule_link[c]
