@@ -215,3 +215,33 @@ def test_view_and_fov_margin_kernels_equal_numpy():
         cam.view(np.eye(4), behind)
     with pytest.raises(FeatureError, match="behind the camera"):
         cam.project(behind)
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["jit", "numpy"])
+def test_view_into_is_view_and_fov_margin_in_the_callers_arrays(compiled):
+    """The control loop's observation: the points and depths of view() written into reused arrays, and the FOV
+    margin of those points; −∞ when a point is at or behind the camera. Kernel and numpy agree to 1e-12."""
+    from contextlib import nullcontext
+
+    from vsrun import jit
+
+    cam = PinholeCamera.from_fovy(60.0, 320, 240)
+    rng = np.random.default_rng(4)
+    xy, Z = np.empty((5, 2)), np.empty(5)
+    with nullcontext() if compiled else jit.disabled():
+        for _ in range(30):
+            R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            T = np.eye(4)
+            T[:3, :3] = R * np.sign(np.linalg.det(R))
+            T[:3, 3] = rng.normal(size=3)
+            P = (T[:3, 3] + (rng.normal(size=(5, 3)) * 0.3 + [0.0, 0.0, 1.0]) @ T[:3, :3].T).copy()
+            margin = cam.view_into(T, P, xy, Z)
+            with jit.disabled():
+                xy_ref, Z_ref = cam.project((P - T[:3, 3]) @ T[:3, :3])
+                margin_ref = cam.fov_margin_px(xy_ref)
+            np.testing.assert_allclose(xy, xy_ref, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(Z, Z_ref, rtol=1e-12)
+            assert margin == pytest.approx(margin_ref, rel=1e-12, abs=1e-12)
+            assert margin == pytest.approx(cam.fov_margin_px(xy), rel=1e-12, abs=1e-12)
+        behind = np.array([[0.1, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.1, 1.0], [0.1, 0.1, 1.0], [0.0, 0.2, 0.0]])
+        assert cam.view_into(np.eye(4), behind, xy, Z) == -np.inf

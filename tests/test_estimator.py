@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vsrun.errors import ConfigError
+from vsrun.errors import ConfigError, FeatureError
 from vsrun.vision.estimator import DEPTH_SOURCES, ESTIMATOR_MODES, InteractionEstimator
 from vsrun.vision.features import FEATURE_SET_NAMES, get_feature_set
 
@@ -64,3 +64,33 @@ def test_bad_configuration_names_the_value_and_the_choices():
     with pytest.raises(ConfigError, match="z_des"):
         InteractionEstimator(fs, "mean", "true", desired, -1.0)
     assert ESTIMATOR_MODES == ("desired", "current", "mean") and DEPTH_SOURCES == ("true", "desired", "plane")
+
+
+@pytest.mark.parametrize("name", FEATURE_SET_NAMES)
+@pytest.mark.parametrize("depth", ["true", "desired"])
+def test_mean_reuses_its_arrays_and_follows_the_current_features(name, depth):
+    """The estimator writes L̂ (and L̂1) into the same arrays every step, the bits of ½ (L_des + L(t))."""
+    fs, desired, _, est = _setup(name, "mean", depth)
+    first = None
+    for shift in (0.0, 0.01, -0.02):
+        points = POINTS + shift
+        current = fs.evaluate(points=points, depths=DEPTHS)
+        L, L1 = est.estimate(current, points, DEPTHS)
+        now = current if depth == "true" else fs.evaluate(points=points, depths=np.full(4, Z_DES))
+        assert np.array_equal(L, 0.5 * (desired.L + now.L)) and np.array_equal(L1, 0.5 * (desired.L1 + now.L1))
+        if first is None:
+            first = L, L1
+        assert L is first[0] and L1 is first[1]
+
+
+@pytest.mark.parametrize("name", FEATURE_SET_NAMES)
+def test_plane_depths_reuse_the_arrays_of_the_plane_evaluation(name):
+    fs, _, current, est = _setup(name, "current", "plane")
+    L, L1 = est.estimate(current, POINTS, DEPTHS, plane=PLANE)
+    on_plane = fs.evaluate(points=POINTS, plane=PLANE)
+    np.testing.assert_allclose(L, on_plane.L, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(L1, on_plane.L1, rtol=1e-12, atol=1e-12)
+    L_next, _ = est.estimate(current, POINTS + 0.01, DEPTHS, plane=PLANE)
+    assert L_next is L
+    with pytest.raises(FeatureError, match="1/Z <= 0"):
+        est.estimate(current, POINTS, DEPTHS, plane=np.array([0.0, 0.0, -1.0]))

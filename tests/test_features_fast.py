@@ -97,7 +97,12 @@ def _kernel_vs_numpy(name, xy, Z):
         v = get_feature_set(name)._evaluate_points(xy, Z, None)
         return v.s, v.L
 
-    return _results_or_errors(lambda: kernel(xy, Z, _KERNEL_SETS[name]), numpy_path)
+    def compiled():
+        s, L = np.empty(6), np.empty((6, 6))
+        kernel(xy, Z, _KERNEL_SETS[name], s, L)
+        return s, L
+
+    return _results_or_errors(compiled, numpy_path)
 
 
 @settings(max_examples=80, deadline=None)
@@ -142,3 +147,77 @@ def test_evaluate_dispatches_to_the_kernel_only_for_plain_arrays():
     for points, depths in ((corners.tolist(), Z.tolist()), (wide[:, ::2], Z)):
         other = fs.evaluate(points=points, depths=depths)
         np.testing.assert_allclose(other.L, direct.L, rtol=1e-12, atol=1e-14)
+
+
+def _point_kernel_vs_numpy(xy, Z):
+    """(kernel, numpy) (s, L, s1, L1) of set ``points``, or their two FeatureError messages."""
+    from vsrun.vision import features
+
+    if features._point_features_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    fs = get_feature_set("points")
+
+    def compiled():
+        out = fs.allocate(xy.shape[0])
+        features._point_features_kernel(xy, Z, out.s, out.L, out.s1, out.L1)
+        return out.s, out.L, out.s1, out.L1
+
+    def numpy_path():
+        v = fs._evaluate_numpy(xy, Z, None)
+        return v.s, v.L, v.s1, v.L1
+
+    return _results_or_errors(compiled, numpy_path)
+
+
+@settings(max_examples=80, deadline=None)
+@given(point_clouds(min_n=3, max_n=9))
+def test_point_kernel_equals_numpy(P):
+    xy, Z = project(P)
+    compiled, reference = _point_kernel_vs_numpy(np.ascontiguousarray(xy), np.ascontiguousarray(Z))
+    if isinstance(reference, str) or isinstance(compiled, str):
+        assert compiled == reference
+        return
+    for a, b in zip(compiled, reference, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.abs(b).max()))
+
+
+def test_point_kernel_raises_the_numpy_errors():
+    corners = np.array([[0.08, 0.05], [-0.08, 0.05], [-0.08, -0.04], [0.08, -0.05]])
+    for xy, Z in ((np.array([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.3]]), np.ones(4)),  # collinear
+                  (np.array([[0.1, 0.1], [0.1, 0.1], [0.1, 0.1]]), np.ones(3)),  # coincident
+                  (corners, np.array([1.0, -1.0, 1.0, 1.0])),
+                  (corners, np.array([1.0, np.nan, 1.0, 1.0])),
+                  (np.where(np.eye(4, 2, dtype=bool), np.inf, corners), np.ones(4))):
+        compiled, reference = _point_kernel_vs_numpy(xy, Z)
+        assert isinstance(reference, str) and compiled == reference
+
+
+@pytest.mark.parametrize("name", ["s", "s_prime", "points"])
+@pytest.mark.parametrize("compiled", [True, False], ids=["jit", "numpy"])
+def test_evaluate_into_fills_the_buffers_with_evaluate(name, compiled):
+    """The control loop's call: the values of evaluate, written into one set of arrays reused step after step
+    (s1, L1 stay views of s, L for the moment sets); the same errors."""
+    from contextlib import nullcontext
+
+    from vsrun import jit
+
+    fs = get_feature_set(name)
+    out = fs.allocate(4)
+    arrays = (out.s, out.L, out.s1, out.L1)
+    rng = np.random.default_rng(5)
+    corners = np.array([[0.08, 0.05], [-0.07, 0.05], [-0.08, -0.04], [0.08, -0.05]]) / 0.25
+    with nullcontext() if compiled else jit.disabled():
+        for _ in range(5):
+            xy = corners + rng.normal(scale=0.02, size=(4, 2))
+            Z = 0.25 + rng.normal(scale=0.01, size=4)
+            assert fs.evaluate_into(xy, Z, out) is out
+            assert all(a is b for a, b in zip((out.s, out.L, out.s1, out.L1), arrays, strict=True))
+            _same(out, fs.evaluate(points=xy, depths=Z))
+        if name != "points":
+            assert out.s1.base is out.s and out.L1.base is out.L
+        with pytest.raises(FeatureError, match="collinear"):
+            fs.evaluate_into(np.array([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.3]]), np.ones(4), out)
+        with pytest.raises(FeatureError, match="strictly positive"):
+            fs.evaluate_into(corners, np.array([1.0, -1.0, 1.0, 1.0]), out)
+    with pytest.raises(FeatureError, match="at least 3"):
+        fs.allocate(2)

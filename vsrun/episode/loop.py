@@ -136,6 +136,10 @@ class Episode:
         est = spec.estimator
         self.estimator = InteractionEstimator(self.feature_set, est.mode, est.depth, desired=self.desired,
                                               z_des=est.z_des)
+        # the features block's arrays, filled in place every step (observe, run): no allocation per step
+        n_points = self.corners.shape[0]
+        self.xy, self.Z = np.empty((n_points, 2)), np.empty(n_points)
+        self.current = self.feature_set.allocate(n_points)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
         self.planner = spec.planner
@@ -218,12 +222,12 @@ class Episode:
             t1 = clock()
 
             xy, Z, margin, lost = self.observe(T_wc, step, frame_times, frames)
-            mean_depth = Z.sum() / Z.shape[0]
+            mean_depth = sum(Z.tolist()) / Z.shape[0]  # the bits of Z.sum() for N < 8, at a third of its cost
             state.xy, state.Z, state.fov_margin_px = xy, Z, margin
             try:
                 if margin == -np.inf:
                     raise FeatureError("the target is behind the camera")
-                fv = self.feature_set.evaluate(points=xy, depths=Z)
+                fv = self.feature_set.evaluate_into(xy, Z, self.current)
                 plane = target_plane(T_wc, self.corners) if self.plane_depth else None
                 state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
                 state.s, state.s1 = fv.s, fv.s1
@@ -300,14 +304,15 @@ class Episode:
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, str]:
         """Image points, depths, FOV margin (px) of this step, and why the target is not seen ("" if it is).
 
-        A corner behind the camera gives NaN points and a margin of −∞ (only a controller without vision,
+        The points and depths are the episode's arrays ``self.xy``, ``self.Z``, overwritten every step. A
+        corner behind the camera gives NaN points and a margin of −∞ (only a controller without vision,
         ``evade``, goes on from there)."""
-        camera, t = self.camera, self.world.time
-        try:
-            xy, Z = camera_view(T_wc, self.corners, camera)
-        except FeatureError as e:
-            n = self.corners.shape[0]
-            return np.full((n, 2), np.nan), np.full(n, np.nan), -np.inf, f"t = {t:.3f} s: {e}"
+        camera, xy, Z = self.camera, self.xy, self.Z
+        margin = camera.view_into(T_wc, self.corners, xy, Z)
+        if margin == -np.inf:
+            xy.fill(np.nan)
+            Z.fill(np.nan)
+            return xy, Z, margin, f"t = {self.world.time:.3f} s: cannot project points at or behind the camera (Z <= 0)"
         lost = ""
         if self.from_image:
             # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
@@ -315,16 +320,19 @@ class Episode:
             try:
                 image = self.world.render()
                 if step % self.frame_stride == 0:
-                    frame_times.append(t)
+                    frame_times.append(self.world.time)
                     frames.append(encode_jpeg(image))
-                xy = camera.to_normalized(detect_markers(image, len(xy)))
+                xy[...] = camera.to_normalized(detect_markers(image, len(xy)))
             except FeatureError as e:
-                lost = f"t = {t:.3f} s: {e}"
+                lost = f"t = {self.world.time:.3f} s: {e}"
         if self.pixel_noise > 0.0:
-            xy = xy + self.rng.normal(scale=self.pixel_noise, size=xy.shape) / np.array([camera.fx, camera.fy])
-        margin = camera.fov_margin_px(xy)
-        if (Z <= 0.0).any() or margin < 0.0:
-            lost = f"a target corner left the field of view at t = {t:.3f} s"
+            noise = self.rng.normal(scale=self.pixel_noise, size=xy.shape)
+            noise /= camera.intrinsics[:2]  # pixels → normalised coordinates
+            xy += noise
+        if self.from_image or self.pixel_noise > 0.0:
+            margin = camera.fov_margin_px(xy)  # of the measured points
+        if margin < 0.0:
+            lost = f"a target corner left the field of view at t = {self.world.time:.3f} s"
         return xy, Z, margin, lost
 
     def planning_context(self, state: StepState, camera_depth: float, s1_des: np.ndarray) -> PlanningContext:

@@ -8,7 +8,7 @@ centre is at ``i + 0.5``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,32 +21,38 @@ __all__ = ["PinholeCamera", "point_interaction_matrix"]
 # Compiled (vsrun.jit) beside their numpy references in PinholeCamera (tests/test_camera.py checks them equal).
 
 
-@jit.kernel("Tuple((float64[:, ::1], float64[::1]))(float64[:, ::1], float64[:, ::1])")
-def _view_kernel(T_wc, P):
-    """:meth:`PinholeCamera.view` in loops: x = X_c/Z, y = Y_c/Z with X_c = R_wcᵀ (X − p)."""
-    n = P.shape[0]
-    xy = np.empty((n, 2))
-    Z = np.empty(n)
-    for k in range(n):
-        d0, d1, d2 = P[k, 0] - T_wc[0, 3], P[k, 1] - T_wc[1, 3], P[k, 2] - T_wc[2, 3]
-        z = d0 * T_wc[0, 2] + d1 * T_wc[1, 2] + d2 * T_wc[2, 2]
-        if not z > 0.0:
-            raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
-        xy[k, 0] = (d0 * T_wc[0, 0] + d1 * T_wc[1, 0] + d2 * T_wc[2, 0]) / z
-        xy[k, 1] = (d0 * T_wc[0, 1] + d1 * T_wc[1, 1] + d2 * T_wc[2, 1]) / z
-        Z[k] = z
-    return xy, Z
-
-
-@jit.kernel("float64(float64[:, ::1], float64, float64, float64, float64, float64, float64)")
-def _fov_margin_kernel(xy, fx, fy, cx, cy, width, height):
-    """:meth:`PinholeCamera.fov_margin_px` in one pass over the points."""
+@jit.helper
+def _margin(xy, intrinsics):
+    """:meth:`PinholeCamera.fov_margin_px` in one pass over the points; ``intrinsics`` = (fx, fy, cx, cy, w, h)."""
+    fx, fy, cx, cy, width, height = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3], intrinsics[4], \
+        intrinsics[5]
     x_lo = x_hi = xy[0, 0]
     y_lo = y_hi = xy[0, 1]
     for k in range(1, xy.shape[0]):
         x_lo, x_hi = min(x_lo, xy[k, 0]), max(x_hi, xy[k, 0])
         y_lo, y_hi = min(y_lo, xy[k, 1]), max(y_hi, xy[k, 1])
     return min(fx * x_lo + cx, width - (fx * x_hi + cx), fy * y_lo + cy, height - (fy * y_hi + cy))
+
+
+@jit.kernel("float64(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])")
+def _view_kernel(T_wc, P, intrinsics, xy, Z):
+    """:meth:`PinholeCamera.view_into` in loops: x = X_c/Z, y = Y_c/Z with X_c = R_wcᵀ (X − p), then the FOV
+    margin of the same points (one call per control step instead of two)."""
+    for k in range(P.shape[0]):
+        d0, d1, d2 = P[k, 0] - T_wc[0, 3], P[k, 1] - T_wc[1, 3], P[k, 2] - T_wc[2, 3]
+        z = d0 * T_wc[0, 2] + d1 * T_wc[1, 2] + d2 * T_wc[2, 2]
+        if not z > 0.0:
+            return -np.inf
+        xy[k, 0] = (d0 * T_wc[0, 0] + d1 * T_wc[1, 0] + d2 * T_wc[2, 0]) / z
+        xy[k, 1] = (d0 * T_wc[0, 1] + d1 * T_wc[1, 1] + d2 * T_wc[2, 1]) / z
+        Z[k] = z
+    return _margin(xy, intrinsics)
+
+
+@jit.kernel("float64(float64[:, ::1], float64[::1])")
+def _fov_margin_kernel(xy, intrinsics):
+    """:meth:`PinholeCamera.fov_margin_px` compiled."""
+    return _margin(xy, intrinsics)
 
 
 @dataclass(frozen=True)
@@ -59,6 +65,12 @@ class PinholeCamera:
     cy: float
     width: int
     height: int
+    # (fx, fy, cx, cy, width, height) as one float64 array: what the kernels take (one argument, not six)
+    intrinsics: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "intrinsics", np.array([self.fx, self.fy, self.cx, self.cy, self.width, self.height],
+                                                        dtype=float))
 
     @classmethod
     def from_fovy(cls, fovy_deg: float, width: int, height: int) -> PinholeCamera:
@@ -83,10 +95,28 @@ class PinholeCamera:
         """World points (N, 3) seen from the camera pose ``T_wc`` (4, 4): normalised coordinates (N, 2)
         and depths (N,), i.e. :meth:`project` of the camera-frame points R_wcᵀ (X − p)."""
         if _view_kernel is not None and jit.plain(T_wc, points_world) and T_wc.shape == (4, 4) \
-                and points_world.ndim == 2 and points_world.shape[1] == 3:
-            return _view_kernel(T_wc, points_world)
+                and points_world.ndim == 2 and points_world.shape[1] == 3 and len(points_world):
+            n = points_world.shape[0]
+            xy, Z = np.empty((n, 2)), np.empty(n)
+            if _view_kernel(T_wc, points_world, self.intrinsics, xy, Z) == -np.inf:
+                raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
+            return xy, Z
         # camera-frame points R_wcᵀ (X − p), written as a row-vector product
         return self.project((np.asarray(points_world, dtype=float) - T_wc[:3, 3]) @ T_wc[:3, :3])
+
+    def view_into(self, T_wc: np.ndarray, points_world: np.ndarray, xy: np.ndarray, Z: np.ndarray) -> float:
+        """:meth:`view` into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (C-contiguous float64, as
+        ``T_wc`` and ``points_world``), and the FOV margin of the points (:meth:`fov_margin_px`): the control
+        loop's observation in one call. −∞ when a point is at or behind the camera (``xy``, ``Z`` then partly
+        written)."""
+        if _view_kernel is not None:
+            return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
+        p = (points_world - T_wc[:3, 3]) @ T_wc[:3, :3]
+        Z[:] = p[:, 2]
+        if not (Z > 0.0).all():
+            return -np.inf
+        np.divide(p[:, :2], p[:, 2:], out=xy)
+        return self.fov_margin_px(xy)
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """Normalised coordinates (N, 2) → continuous pixel coordinates (u, v) (N, 2)."""
@@ -102,7 +132,7 @@ class PinholeCamera:
         """Smallest signed distance (pixels) of any point to the image border; negative when a point
         is outside the image."""
         if _fov_margin_kernel is not None and jit.plain(xy) and xy.ndim == 2 and xy.shape[1] == 2 and len(xy):
-            return _fov_margin_kernel(xy, self.fx, self.fy, self.cx, self.cy, float(self.width), float(self.height))
+            return _fov_margin_kernel(xy, self.intrinsics)
         xy = np.asarray(xy, dtype=float)
         # extremes in normalised coordinates first (fx, fy > 0 keep the order): 2 reductions, no (N, 2) copy
         (x_lo, y_lo), (x_hi, y_hi) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()

@@ -14,6 +14,7 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 from vsrun.vision.features import FeatureSet, FeatureValue
+from vsrun.vision.moments import check_plane, check_points, plane_depths
 
 __all__ = ["InteractionEstimator", "ESTIMATOR_MODES", "DEPTH_SOURCES"]
 
@@ -41,6 +42,11 @@ class InteractionEstimator:
         self.desired = desired
         self.z_des = float(z_des)
         self._kept_rows_lead = desired.L1.base is desired.L
+        # the mean's output, reused every step; L̂1 is a view of L̂ when L1 = L[:k] (the moment sets)
+        self._L = np.empty_like(desired.L)
+        self._L1 = self._L[: desired.L1.shape[0]] if self._kept_rows_lead else np.empty_like(desired.L1)
+        self._now: FeatureValue | None = None  # L(t) at the configured depths ("desired", "plane"), reused
+        self._z_des = np.empty(0)
 
     def _current(
         self, current: FeatureValue, points: np.ndarray, depths: np.ndarray, plane: np.ndarray | None
@@ -48,11 +54,19 @@ class InteractionEstimator:
         """L(t) with the configured depths; ``current`` is assumed computed with the true depths."""
         if self.depth == "true":
             return current
+        points = np.ascontiguousarray(check_points(points))  # what evaluate_into takes
+        n = points.shape[0]
         if self.depth == "desired":
-            return self.feature_set.evaluate(points=points, depths=np.full(len(points), self.z_des))
-        if plane is None:
-            raise ConfigError("depth source 'plane' needs a plane estimate (A, B, C)")
-        return self.feature_set.evaluate(points=points, plane=plane)
+            if self._z_des.shape[0] != n:
+                self._z_des = np.full(n, self.z_des)
+            depths = self._z_des
+        else:
+            if plane is None:
+                raise ConfigError("depth source 'plane' needs a plane estimate (A, B, C)")
+            depths = plane_depths(points, check_plane(plane))
+        if self._now is None or self._now.L.shape != current.L.shape:
+            self._now = self.feature_set.allocate(n)
+        return self.feature_set.evaluate_into(points, depths, self._now)
 
     def estimate(
         self,
@@ -64,16 +78,19 @@ class InteractionEstimator:
         """(L̂ (n, 6), L̂1 (k, 6)) at the current image ``points`` (N, 2).
 
         ``current`` must have been evaluated at ``points`` with the true ``depths`` (N,) — the control
-        loop's own evaluation — so depth source "true" reuses it instead of evaluating twice.
+        loop's own evaluation — so depth source "true" reuses it instead of evaluating twice. The arrays
+        returned may be this estimator's (or ``current``'s) buffers, overwritten by the next call: the loop
+        reads them within the step.
         """
         if self.mode == "desired":
             return self.desired.L, self.desired.L1
         now = self._current(current, points, depths, plane)
         if self.mode == "current":
             return now.L, now.L1
-        L = self.desired.L + now.L
+        L = np.add(self.desired.L, now.L, out=self._L)
         L *= 0.5
-        k = now.L1.shape[0]
-        if self._kept_rows_lead and now.L1.base is now.L:  # L1 = L[:k] (moment sets): one sum, the same bits
-            return L, L[:k]
-        return L, 0.5 * (self.desired.L1 + now.L1)
+        if self._kept_rows_lead:  # L1 = L[:k] (moment sets): one sum, the same bits
+            return L, self._L1
+        L1 = np.add(self.desired.L1, now.L1, out=self._L1)
+        L1 *= 0.5
+        return L, L1

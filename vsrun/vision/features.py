@@ -359,13 +359,12 @@ _orientation_compiled = jit.helper(_orientation_of)
 
 # The same path compiled (vsrun.jit): one call from (points, depths) to (s, L), tested equal to the numpy
 # path above (tests/test_features_fast.py). The feature gradients are the functions above, compiled.
-_KERNEL_SETS = {"s": 0, "s_prime": 1}
+_KERNEL_SETS = {"s": 0, "s_prime": 1}  # ``which`` of _moment_features_kernel
 
 
-@jit.kernel("Tuple((float64[::1], float64[:, ::1]))(float64[:, ::1], float64[::1], int64)")
-def _moment_features_kernel(xy, Z, which):
-    """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths: :func:`_point_basis` then
-    :func:`_fast_s` / :func:`_fast_s_prime` and ``L = G @ rows``, in loops, with the same FeatureErrors."""
+@jit.helper
+def _check_points_depths(xy, Z):
+    """The FeatureErrors of :func:`check_points` and :func:`check_depths` on shapes already known right."""
     n = xy.shape[0]
     for k in range(n):
         if not (math.isfinite(xy[k, 0]) and math.isfinite(xy[k, 1])):
@@ -376,6 +375,15 @@ def _moment_features_kernel(xy, Z, which):
     for k in range(n):
         if not Z[k] > 0.0:
             raise FeatureError("depths must be strictly positive (object in front of the camera)")
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], int64, float64[::1], float64[:, ::1])")
+def _moment_features_kernel(xy, Z, which, s, L):
+    """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths into ``s`` (6,) and ``L`` (6, 6):
+    :func:`_point_basis` then :func:`_fast_s` / :func:`_fast_s_prime` and ``L = G @ rows``, in loops, with the
+    same FeatureErrors."""
+    _check_points_depths(xy, Z)
+    n = xy.shape[0]
     xm = 0.0
     ym = 0.0
     for k in range(n):
@@ -414,7 +422,6 @@ def _moment_features_kernel(xy, Z, which):
                 R[r, c] += wx[r] * Lx[c] + wy[r] * Ly[c]
     c1, s1, c2, s2, I3 = mu20 - mu02, 2.0 * mu11, mu03 - 3.0 * mu21, mu30 - 3.0 * mu12, mu20 + mu02
     q = (c1, s1, c2, s2, I3, I3)
-    s = np.empty(6)
     G = np.zeros((6, 7))  # ∂features/∂basis
     s[0], s[1] = xm, ym
     G[0, 0] = G[1, 1] = 1.0
@@ -435,14 +442,13 @@ def _moment_features_kernel(xy, Z, which):
     for i in range(4):  # _on_basis: the normaliser a of discrete points is I3
         G[o, 2 + i], G[o + 1, 2 + i] = ga[i], gb[i]
     G[o, 6], G[o + 1, 6] = ga[4] + ga[5], gb[4] + gb[5]
-    L = np.zeros((6, 6))
+    L[:, :] = 0.0
     for i in range(6):
         for r in range(7):
             g = G[i, r]
             if g != 0.0:
                 for c in range(6):
                     L[i, c] += g * R[r, c]
-    return s, L
 
 
 def _kernel_input(points: object, depths: object) -> bool:
@@ -450,6 +456,51 @@ def _kernel_input(points: object, depths: object) -> bool:
     (N,) arrays. Anything else goes through the numpy path, which also words the errors."""
     return (jit.plain(points, depths) and points.ndim == 2 and points.shape[1] == 2 and points.shape[0] >= 3
             and depths.shape == (points.shape[0],))
+
+
+_POINTS_COLLINEAR = "points are collinear or coincident (J_v of eq. 15 singular)"
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1])")
+def _point_features_kernel(xy, Z, s, L, s1, L1):
+    """Set ``points`` of N ≥ 3 points with depths into ``s`` (2N,), ``L`` (2N, 6), ``s1`` (4,), ``L1`` (4, 6):
+    :meth:`_PointSet.evaluate` in loops. L is eq. (3); s1 = (x_m, y_m, σ²_x, σ²_y) of eqs. (11), (14) and
+    L1 = J_mv L (eqs. 13, 15, 17) summed per point, without forming J_mv; the same FeatureErrors."""
+    _check_points_depths(xy, Z)
+    n = xy.shape[0]
+    xm = 0.0
+    ym = 0.0
+    for k in range(n):
+        xm += xy[k, 0]
+        ym += xy[k, 1]
+    xm /= n
+    ym /= n
+    sxx = sxy = syy = 0.0
+    for k in range(n):
+        dx, dy = xy[k, 0] - xm, xy[k, 1] - ym
+        sxx += dx * dx
+        sxy += dx * dy
+        syy += dy * dy
+    spread = sxx + syy
+    if sxx * syy - sxy * sxy <= _COLLINEAR_TOL * spread * spread:
+        raise FeatureError(_POINTS_COLLINEAR)
+    s1[0], s1[1], s1[2], s1[3] = xm, ym, sxx / n, syy / n
+    L1[:, :] = 0.0
+    inv_n = 1.0 / n
+    for k in range(n):
+        x, y = xy[k, 0], xy[k, 1]
+        iz = 1.0 / Z[k]
+        s[2 * k], s[2 * k + 1] = x, y
+        Lx = (-iz, 0.0, x * iz, x * y, -1.0 - x * x, y)  # eq. (3)
+        Ly = (0.0, -iz, y * iz, 1.0 + y * y, -(x * y), -x)
+        wx, wy = 2.0 * inv_n * (x - xm), 2.0 * inv_n * (y - ym)  # eq. (15): J_v's entries
+        for c in range(6):
+            L[2 * k, c] = Lx[c]
+            L[2 * k + 1, c] = Ly[c]
+            L1[0, c] += inv_n * Lx[c]
+            L1[1, c] += inv_n * Ly[c]
+            L1[2, c] += wx * Lx[c]
+            L1[3, c] += wy * Ly[c]
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -537,6 +588,25 @@ class FeatureSet(ABC):
     ) -> FeatureValue:
         """Features and interaction matrices; arguments as for :func:`evaluate`."""
 
+    @abstractmethod
+    def allocate(self, n_points: int) -> FeatureValue:
+        """Arrays for :meth:`evaluate_into` of ``n_points`` (≥ 3) discrete points (values undefined)."""
+
+    def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
+        """The features of discrete ``points`` (N, 2) with ``depths`` (N,) written into ``out`` (from
+        :meth:`allocate` with the same N) and returned: the control loop's evaluation, one compiled call
+        and no allocation per step. ``points`` and ``depths`` must be C-contiguous float64 arrays. Equal to
+        :meth:`evaluate` (which this numpy reference calls and copies from); the same FeatureErrors."""
+        value = self.evaluate(points=points, depths=depths)
+        for dst, src in ((out.s, value.s), (out.L, value.L), (out.s1, value.s1), (out.L1, value.L1)):
+            dst[...] = src
+        return out
+
+
+def _too_few(n_points: int) -> None:
+    if n_points < 3:
+        raise FeatureError(f"points: need at least 3, got {n_points}")
+
 
 class _MomentSet(FeatureSet):
     """Six moment features built from blocks; the first ``n_kept`` are s1 (eq. 23)."""
@@ -563,11 +633,20 @@ class _MomentSet(FeatureSet):
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if self._points_path is not None and points is not None and polygon is None:
             if _moment_features_kernel is not None and plane is None and _kernel_input(points, depths):
-                s, L = _moment_features_kernel(points, depths, _KERNEL_SETS[self.name])
-                k = self._n_kept
-                return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)
+                return self.evaluate_into(points, depths, self.allocate(points.shape[0]))
             return self._evaluate_points(points, depths, plane)
         return self.evaluate_general(points, depths, polygon, plane)
+
+    def allocate(self, n_points: int) -> FeatureValue:
+        _too_few(n_points)
+        s, L, k = np.empty(6), np.empty((6, 6)), self._n_kept
+        return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)  # s1, L1: views of s, L
+
+    def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
+        if _moment_features_kernel is None:
+            return super().evaluate_into(points, depths, out)
+        _moment_features_kernel(points, depths, _KERNEL_SETS[self.name], out.s, out.L)
+        return out
 
     def _evaluate_points(self, points, depths, plane) -> FeatureValue:
         """Discrete points: the dedicated order-≤3 path (tested equal to :meth:`evaluate_general`)."""
@@ -609,17 +688,34 @@ class _PointSet(FeatureSet):
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if polygon is not None or points is None:
             raise FeatureError("feature set 'points' needs discrete points, not a polygon")
+        if _point_features_kernel is not None and plane is None and _kernel_input(points, depths):
+            return self.evaluate_into(points, depths, self.allocate(points.shape[0]))
+        return self._evaluate_numpy(points, depths, plane)
+
+    def _evaluate_numpy(self, points, depths, plane) -> FeatureValue:
+        """The numpy reference of :func:`_point_features_kernel` (and the path for planes and lists)."""
         _check_depth_source(depths, plane)
         xy = check_points(points)
         n = xy.shape[0]
         Z = check_depths(depths, n) if plane is None else plane_depths(xy, check_plane(plane))
         d = xy - xy.mean(axis=0)
         if np.linalg.det(d.T @ d) <= _COLLINEAR_TOL * float((d * d).sum()) ** 2:
-            raise FeatureError("points are collinear or coincident (J_v of eq. 15 singular)")
+            raise FeatureError(_POINTS_COLLINEAR)
         L = point_interaction_matrix(xy, Z)
         J_mv = np.vstack((centroid_jacobian(n), variance_jacobian(xy)))  # eq. (17)
         s1 = np.concatenate((xy.mean(axis=0), variance_task(xy)))
         return FeatureValue(xy.ravel(), L, _point_names(n), s1, J_mv @ L, self.kept_names)
+
+    def allocate(self, n_points: int) -> FeatureValue:
+        _too_few(n_points)
+        return FeatureValue(np.empty(2 * n_points), np.empty((2 * n_points, 6)), _point_names(n_points),
+                            np.empty(4), np.empty((4, 6)), self.kept_names)
+
+    def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
+        if _point_features_kernel is None:
+            return super().evaluate_into(points, depths, out)
+        _point_features_kernel(points, depths, out.s, out.L, out.s1, out.L1)
+        return out
 
 
 _SETS: dict[str, FeatureSet] = {
