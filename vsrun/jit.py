@@ -29,8 +29,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 ENABLED: bool = os.environ.get("VSRUN_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
 
 # Modules defining kernels: importing them compiles (or loads from the cache) every kernel.
-KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.control.pinv", "vsrun.safety.distance",
-                  "vsrun.safety.proximity", "vsrun.robot.model", "vsrun.robot.camera_robot", "vsrun.sim.world")
+KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.vision.estimator", "vsrun.control.pinv",
+                  "vsrun.safety.distance", "vsrun.safety.proximity", "vsrun.robot.model", "vsrun.robot.camera_robot",
+                  "vsrun.sim.world")
 
 _KERNELS: list[Any] = []
 

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.errors import ConfigError
 from vsrun.vision.features import FeatureSet, FeatureValue
 from vsrun.vision.moments import check_plane, check_points, plane_depths
@@ -20,6 +21,25 @@ __all__ = ["InteractionEstimator", "ESTIMATOR_MODES", "DEPTH_SOURCES"]
 
 ESTIMATOR_MODES: tuple[str, ...] = ("desired", "current", "mean")
 DEPTH_SOURCES: tuple[str, ...] = ("true", "desired", "plane")
+
+
+def _mean(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """½ (a + b) into ``out``: the "mean" of eq. (29) (compiled: one call where numpy takes two, 0.3 against
+    0.7 µs for 6 × 6)."""
+    if _mean_kernel is not None:
+        _mean_kernel(a, b, out)
+        return out
+    np.add(a, b, out=out)
+    out *= 0.5
+    return out
+
+
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], float64[:, ::1])")
+def _mean_kernel(a, b, out):
+    """:func:`_mean` in loops (the same bits: ½ (a + b) and (a + b) · ½ round alike)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = (a[i, j] + b[i, j]) * 0.5
 
 
 def _choice(kind: str, value: object, valid: tuple[str, ...]) -> str:
@@ -87,10 +107,7 @@ class InteractionEstimator:
         now = self._current(current, points, depths, plane)
         if self.mode == "current":
             return now.L, now.L1
-        L = np.add(self.desired.L, now.L, out=self._L)
-        L *= 0.5
-        if self._kept_rows_lead:  # L1 = L[:k] (moment sets): one sum, the same bits
+        L = _mean(self.desired.L, now.L, self._L)
+        if self._kept_rows_lead:  # L1 = L[:k] (moment sets): one mean, the same bits
             return L, self._L1
-        L1 = np.add(self.desired.L1, now.L1, out=self._L1)
-        L1 *= 0.5
-        return L, L1
+        return L, _mean(self.desired.L1, now.L1, self._L1)
