@@ -190,6 +190,15 @@ def test_point_interaction_matrix_fills_out():
 # --- compiled kernels (vsrun.jit) against the numpy code of PinholeCamera
 
 
+def _pose_and_points(rng, spread: float) -> tuple[np.ndarray, np.ndarray]:
+    """A random camera pose (4, 4) and 5 world points about 1 m ahead of it, ``spread`` m apart."""
+    R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    T = np.eye(4)
+    T[:3, :3] = R * np.sign(np.linalg.det(R))
+    T[:3, 3] = rng.normal(size=3)
+    return T, (T[:3, 3] + (rng.normal(size=(5, 3)) * spread + [0.0, 0.0, 1.0]) @ T[:3, :3].T).copy()
+
+
 def test_view_and_fov_margin_kernels_equal_numpy():
     from vsrun.vision import camera as cam_mod
 
@@ -198,11 +207,7 @@ def test_view_and_fov_margin_kernels_equal_numpy():
     cam = PinholeCamera.from_fovy(60.0, 320, 240)
     rng = np.random.default_rng(3)
     for _ in range(50):
-        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        T = np.eye(4)
-        T[:3, :3] = R * np.sign(np.linalg.det(R))
-        T[:3, 3] = rng.normal(size=3)
-        P = (T[:3, 3] + (rng.normal(size=(5, 3)) * 0.1 + [0.0, 0.0, 1.0]) @ T[:3, :3].T).copy()
+        T, P = _pose_and_points(rng, 0.1)
         xy, Z = cam.view(T, P)
         xy_ref, Z_ref = cam.project((P - T[:3, 3]) @ T[:3, :3])
         np.testing.assert_allclose(xy, xy_ref, rtol=1e-12, atol=1e-15)
@@ -230,11 +235,7 @@ def test_view_into_is_view_and_fov_margin_in_the_callers_arrays(compiled):
     xy, Z = np.empty((5, 2)), np.empty(5)
     with nullcontext() if compiled else jit.disabled():
         for _ in range(30):
-            R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-            T = np.eye(4)
-            T[:3, :3] = R * np.sign(np.linalg.det(R))
-            T[:3, 3] = rng.normal(size=3)
-            P = (T[:3, 3] + (rng.normal(size=(5, 3)) * 0.3 + [0.0, 0.0, 1.0]) @ T[:3, :3].T).copy()
+            T, P = _pose_and_points(rng, 0.3)
             margin = cam.view_into(T, P, xy, Z)
             with jit.disabled():
                 xy_ref, Z_ref = cam.project((P - T[:3, 3]) @ T[:3, :3])

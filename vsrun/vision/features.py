@@ -363,8 +363,9 @@ _KERNEL_SETS = {"s": 0, "s_prime": 1}  # ``which`` of _moment_features_kernel
 
 
 @jit.helper
-def _check_points_depths(xy, Z):
-    """The FeatureErrors of :func:`check_points` and :func:`check_depths` on shapes already known right."""
+def _valid_centroid(xy, Z):
+    """The FeatureErrors of :func:`check_points` and :func:`check_depths` (shapes already known right), then
+    the centroid (x_m, y_m) of eq. (11)."""
     n = xy.shape[0]
     for k in range(n):
         if not (math.isfinite(xy[k, 0]) and math.isfinite(xy[k, 1])):
@@ -375,6 +376,12 @@ def _check_points_depths(xy, Z):
     for k in range(n):
         if not Z[k] > 0.0:
             raise FeatureError("depths must be strictly positive (object in front of the camera)")
+    xm = 0.0
+    ym = 0.0
+    for k in range(n):
+        xm += xy[k, 0]
+        ym += xy[k, 1]
+    return xm / n, ym / n
 
 
 @jit.kernel("void(float64[:, ::1], float64[::1], int64, float64[::1], float64[:, ::1])")
@@ -382,15 +389,8 @@ def _moment_features_kernel(xy, Z, which, s, L):
     """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths into ``s`` (6,) and ``L`` (6, 6):
     :func:`_point_basis` then :func:`_fast_s` / :func:`_fast_s_prime` and ``L = G @ rows``, in loops, with the
     same FeatureErrors."""
-    _check_points_depths(xy, Z)
+    xm, ym = _valid_centroid(xy, Z)
     n = xy.shape[0]
-    xm = 0.0
-    ym = 0.0
-    for k in range(n):
-        xm += xy[k, 0]
-        ym += xy[k, 1]
-    xm /= n
-    ym /= n
     mu20 = mu11 = mu02 = mu30 = mu21 = mu12 = mu03 = 0.0
     for k in range(n):
         dx, dy = xy[k, 0] - xm, xy[k, 1] - ym
@@ -466,15 +466,8 @@ def _point_features_kernel(xy, Z, s, L, s1, L1):
     """Set ``points`` of N ≥ 3 points with depths into ``s`` (2N,), ``L`` (2N, 6), ``s1`` (4,), ``L1`` (4, 6):
     :meth:`_PointSet.evaluate` in loops. L is eq. (3); s1 = (x_m, y_m, σ²_x, σ²_y) of eqs. (11), (14) and
     L1 = J_mv L (eqs. 13, 15, 17) summed per point, without forming J_mv; the same FeatureErrors."""
-    _check_points_depths(xy, Z)
+    xm, ym = _valid_centroid(xy, Z)
     n = xy.shape[0]
-    xm = 0.0
-    ym = 0.0
-    for k in range(n):
-        xm += xy[k, 0]
-        ym += xy[k, 1]
-    xm /= n
-    ym /= n
     sxx = sxy = syy = 0.0
     for k in range(n):
         dx, dy = xy[k, 0] - xm, xy[k, 1] - ym
