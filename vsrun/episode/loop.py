@@ -138,8 +138,8 @@ class Episode:
                                               z_des=est.z_des)
         # the features block's arrays, filled in place every step (observe, run): no allocation per step
         n_points = self.corners.shape[0]
-        self.xy, self.Z = np.empty((n_points, 2)), np.empty(n_points)
-        self.current = self.feature_set.allocate(n_points)
+        self.image_xy, self.image_Z = np.empty((n_points, 2)), np.empty(n_points)
+        self.current_features = self.feature_set.allocate(n_points)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
         self.planner = spec.planner
@@ -227,7 +227,7 @@ class Episode:
             try:
                 if margin == -np.inf:
                     raise FeatureError("the target is behind the camera")
-                fv = self.feature_set.evaluate_into(xy, Z, self.current)
+                fv = self.feature_set.evaluate_into(xy, Z, self.current_features)
                 plane = target_plane(T_wc, self.corners) if self.plane_depth else None
                 state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
                 state.s, state.s1 = fv.s, fv.s1
@@ -304,10 +304,10 @@ class Episode:
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, str]:
         """Image points, depths, FOV margin (px) of this step, and why the target is not seen ("" if it is).
 
-        The points and depths are the episode's arrays ``self.xy``, ``self.Z``, overwritten every step. A
+        The points and depths are the episode's arrays ``image_xy``, ``image_Z``, overwritten every step. A
         corner behind the camera gives NaN points and a margin of −∞ (only a controller without vision,
         ``evade``, goes on from there)."""
-        camera, xy, Z = self.camera, self.xy, self.Z
+        camera, xy, Z = self.camera, self.image_xy, self.image_Z
         margin = camera.view_into(T_wc, self.corners, xy, Z)
         if margin == -np.inf:
             xy.fill(np.nan)
