@@ -357,7 +357,7 @@ _sx_sy_compiled = jit.helper(_sx_sy_of)
 _orientation_compiled = jit.helper(_orientation_of)
 
 
-# The same path compiled (vsrun.jit): one call from (points, depths) to (s, L), tested equal to the numpy
+# The same path compiled (vsrun.jit): one call from (points, depths) into (s, L), tested equal to the numpy
 # path above (tests/test_features_fast.py). The feature gradients are the functions above, compiled.
 _KERNEL_SETS = {"s": 0, "s_prime": 1}  # ``which`` of _moment_features_kernel
 
@@ -464,7 +464,7 @@ _POINTS_COLLINEAR = "points are collinear or coincident (J_v of eq. 15 singular)
 @jit.kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1])")
 def _point_features_kernel(xy, Z, s, L, s1, L1):
     """Set ``points`` of N ≥ 3 points with depths into ``s`` (2N,), ``L`` (2N, 6), ``s1`` (4,), ``L1`` (4, 6):
-    :meth:`_PointSet.evaluate` in loops. L is eq. (3); s1 = (x_m, y_m, σ²_x, σ²_y) of eqs. (11), (14) and
+    :meth:`_PointSet._evaluate_numpy` in loops. L is eq. (3); s1 = (x_m, y_m, σ²_x, σ²_y) of eqs. (11), (14) and
     L1 = J_mv L (eqs. 13, 15, 17) summed per point, without forming J_mv; the same FeatureErrors."""
     xm, ym = _valid_centroid(xy, Z)
     n = xy.shape[0]
