@@ -236,7 +236,7 @@ def test_view_into_is_view_and_fov_margin_in_the_callers_arrays(compiled):
     with nullcontext() if compiled else jit.disabled():
         for _ in range(30):
             T, P = _pose_and_points(rng, 0.3)
-            margin = cam.view_into(T, P, xy, Z)
+            margin, mean_depth = cam.view_into(T, P, xy, Z)
             with jit.disabled():
                 xy_ref, Z_ref = cam.project((P - T[:3, 3]) @ T[:3, :3])
                 margin_ref = cam.fov_margin_px(xy_ref)
@@ -244,5 +244,7 @@ def test_view_into_is_view_and_fov_margin_in_the_callers_arrays(compiled):
             np.testing.assert_allclose(Z, Z_ref, rtol=1e-12)
             assert margin == pytest.approx(margin_ref, rel=1e-12, abs=1e-12)
             assert margin == pytest.approx(cam.fov_margin_px(xy), rel=1e-12, abs=1e-12)
+            assert mean_depth == Z.sum() / 5  # below 8 points numpy sums in order, as the kernel
         behind = np.array([[0.1, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.1, 1.0], [0.1, 0.1, 1.0], [0.0, 0.2, 0.0]])
-        assert cam.view_into(np.eye(4), behind, xy, Z) == -np.inf
+        margin, mean_depth = cam.view_into(np.eye(4), behind, xy, Z)
+        assert margin == -np.inf and np.isnan(mean_depth)

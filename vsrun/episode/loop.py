@@ -221,8 +221,7 @@ class Episode:
             T_wc = robot.camera_pose()
             t1 = clock()
 
-            xy, Z, margin, lost = self.observe(T_wc, step, frame_times, frames)
-            mean_depth = sum(Z.tolist()) / Z.shape[0]  # the bits of Z.sum() for N < 8, at a third of its cost
+            xy, Z, margin, mean_depth, lost = self.observe(T_wc, step, frame_times, frames)
             state.xy, state.Z, state.fov_margin_px = xy, Z, margin
             try:
                 if margin == -np.inf:
@@ -301,18 +300,20 @@ class Episode:
                              frames=(np.array(frame_times), frames) if frames else None, spec=self.spec)
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
-                frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, str]:
-        """Image points, depths, FOV margin (px) of this step, and why the target is not seen ("" if it is).
+                frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, float, str]:
+        """Image points, depths, FOV margin (px), mean depth of this step, and why the target is not seen ("" if
+        it is).
 
         The points and depths are the episode's arrays ``image_xy``, ``image_Z``, overwritten every step. A
         corner behind the camera gives NaN points and a margin of −∞ (only a controller without vision,
         ``evade``, goes on from there)."""
         camera, xy, Z = self.camera, self.image_xy, self.image_Z
-        margin = camera.view_into(T_wc, self.corners, xy, Z)
+        margin, mean_depth = camera.view_into(T_wc, self.corners, xy, Z)
         if margin == -np.inf:
             xy.fill(np.nan)
             Z.fill(np.nan)
-            return xy, Z, margin, f"t = {self.world.time:.3f} s: cannot project points at or behind the camera (Z <= 0)"
+            why = f"t = {self.world.time:.3f} s: cannot project points at or behind the camera (Z <= 0)"
+            return xy, Z, margin, mean_depth, why
         lost = ""
         if self.from_image:
             # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
@@ -333,7 +334,7 @@ class Episode:
             margin = camera.fov_margin_px(xy)  # of the measured points
         if margin < 0.0:
             lost = f"a target corner left the field of view at t = {self.world.time:.3f} s"
-        return xy, Z, margin, lost
+        return xy, Z, margin, mean_depth, lost
 
     def planning_context(self, state: StepState, camera_depth: float, s1_des: np.ndarray) -> PlanningContext:
         """What the planner sees of the closest obstacle's interaction (its control point P, eq. 21–22)."""

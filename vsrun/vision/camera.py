@@ -34,19 +34,21 @@ def _margin(xy, intrinsics):
     return min(fx * x_lo + cx, width - (fx * x_hi + cx), fy * y_lo + cy, height - (fy * y_hi + cy))
 
 
-@jit.kernel("float64(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])")
+@jit.kernel("UniTuple(float64, 2)(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])")
 def _view_kernel(T_wc, P, intrinsics, xy, Z):
     """:meth:`PinholeCamera.view_into` in loops: x = X_c/Z, y = Y_c/Z with X_c = R_wcᵀ (X − p), then the FOV
-    margin of the same points (one call per control step instead of two)."""
+    margin and the mean depth of the same points (one call per control step instead of three)."""
+    z_sum = 0.0
     for k in range(P.shape[0]):
         d0, d1, d2 = P[k, 0] - T_wc[0, 3], P[k, 1] - T_wc[1, 3], P[k, 2] - T_wc[2, 3]
         z = d0 * T_wc[0, 2] + d1 * T_wc[1, 2] + d2 * T_wc[2, 2]
         if not z > 0.0:
-            return -np.inf
+            return -np.inf, np.nan
         xy[k, 0] = (d0 * T_wc[0, 0] + d1 * T_wc[1, 0] + d2 * T_wc[2, 0]) / z
         xy[k, 1] = (d0 * T_wc[0, 1] + d1 * T_wc[1, 1] + d2 * T_wc[2, 1]) / z
         Z[k] = z
-    return _margin(xy, intrinsics)
+        z_sum += z  # in order: numpy's pairwise sum adds the same way below 8 points
+    return _margin(xy, intrinsics), z_sum / P.shape[0]
 
 
 @jit.kernel("float64(float64[:, ::1], float64[::1])")
@@ -98,25 +100,26 @@ class PinholeCamera:
                 and points_world.ndim == 2 and points_world.shape[1] == 3 and len(points_world):
             n = points_world.shape[0]
             xy, Z = np.empty((n, 2)), np.empty(n)
-            if _view_kernel(T_wc, points_world, self.intrinsics, xy, Z) == -np.inf:
+            if _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)[0] == -np.inf:
                 raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
             return xy, Z
         # camera-frame points R_wcᵀ (X − p), written as a row-vector product
         return self.project((np.asarray(points_world, dtype=float) - T_wc[:3, 3]) @ T_wc[:3, :3])
 
-    def view_into(self, T_wc: np.ndarray, points_world: np.ndarray, xy: np.ndarray, Z: np.ndarray) -> float:
-        """:meth:`view` into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (C-contiguous float64, as
-        ``T_wc`` and ``points_world``), and the FOV margin of the points (:meth:`fov_margin_px`): the control
-        loop's observation in one call. −∞ when a point is at or behind the camera (``xy``, ``Z`` then partly
-        written)."""
+    def view_into(self, T_wc: np.ndarray, points_world: np.ndarray, xy: np.ndarray,
+                  Z: np.ndarray) -> tuple[float, float]:
+        """:meth:`view` of N ≥ 1 points into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (C-contiguous
+        float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
+        (:meth:`fov_margin_px`) and their mean depth: the control loop's observation in one call.
+        (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then partly written)."""
         if _view_kernel is not None:
             return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
         p = (points_world - T_wc[:3, 3]) @ T_wc[:3, :3]
         Z[:] = p[:, 2]
         if not (Z > 0.0).all():
-            return -np.inf
+            return -np.inf, np.nan
         np.divide(p[:, :2], p[:, 2:], out=xy)
-        return self.fov_margin_px(xy)
+        return self.fov_margin_px(xy), Z.sum() / Z.shape[0]
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """Normalised coordinates (N, 2) → continuous pixel coordinates (u, v) (N, 2)."""
