@@ -12,9 +12,9 @@ import yaml
 
 import vsrun.sim.scene as scene_module
 from vsrun.robot.model import robot_spec
+from vsrun.sim import world as world_mod
 from vsrun.sim.obstacles import ObstacleSpec
 from vsrun.sim.scene import SceneSpec
-from vsrun.sim import world as world_mod
 from vsrun.sim.world import POSITION_GAIN, World
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
