@@ -13,11 +13,15 @@ export MUJOCO_GL ?= egl
 .PHONY: install test test-latest lock case1 case2 lint bench clean
 
 # Bootstrap from a bare python3: a venv holding the pinned uv, then uv installs the locked set into it
-# (--inexact keeps pip and uv themselves).
+# (--inexact keeps pip and uv themselves). Bytecode is compiled at install, for the libraries and vsrun's
+# own (editable) sources: where Python may not write __pycache__ (PYTHONDONTWRITEBYTECODE, a read-only
+# tree) every process, each sweep or campaign worker included, would otherwise recompile numba, pandas,
+# matplotlib... from source: 7 s of CPU per process, 3 s with the bytecode (issue 13).
 $(STAMP): pyproject.toml uv.lock Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
-	$(UV) sync --frozen --inexact --extra dev --quiet
+	$(UV) sync --frozen --inexact --extra dev --quiet --compile-bytecode
+	$(BIN)/python -m compileall -q vsrun > /dev/null
 	$(BIN)/python -m vsrun.jit --warm
 	touch $(STAMP)
 

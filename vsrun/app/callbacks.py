@@ -18,8 +18,6 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import OmegaConf, read_write
 
-from vsrun.outputs.summarize import failed_rows, format_table, summarize
-
 __all__ = ["SummaryCallback", "LAST_SWEEP"]
 
 # The sweep that ran last in this process: {"dir", "rows", "failed", "summary"} (``summary`` is False
@@ -102,6 +100,9 @@ class SummaryCallback(Callback):
             atomic_write_json(out / "metrics.json", {"status": "error", "reason": f"{type(e).__name__}: {e}"})
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        # imported here: the summary runs in the parent only, and workers unpickle this callback
+        from vsrun.outputs.summarize import failed_rows, format_table, summarize
+
         sweep_dir = Path(str(config.hydra.sweep.dir))
         LAST_SWEEP["dir"] = str(sweep_dir)
         table, csv, parquet = summarize(sweep_dir)

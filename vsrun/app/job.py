@@ -29,10 +29,11 @@ LAST_RESULT: dict[str, Any] = {}
 
 def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     """config.yaml, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too); not metrics.json,
-    the commit mark, which the caller writes once everything else is in place. Returns timings (s)."""
-    from vsrun.app.config import snapshot_settings
-    from vsrun.outputs.figures import write_figures
-    from vsrun.outputs.record import write_recording
+    the commit mark, which the caller writes once everything else is in place. Returns timings (s).
+
+    Each writer is imported only when it runs: a sweep worker with ``record=off`` and no figures never
+    loads rerun or matplotlib (about a second of start-up per worker, issue 13).
+    """
     from vsrun.outputs.tables import write_timeseries
 
     out.mkdir(parents=True, exist_ok=True)
@@ -42,11 +43,16 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
     write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet")
     timings["parquet_s"] = time.perf_counter() - t0
     if cfg.record.mode != "off":
+        from vsrun.outputs.record import write_recording
+
         t0 = time.perf_counter()
         write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=cfg.record.decimate,
                         mode=cfg.record.mode, url=cfg.record.url, frames=result.frames)
         timings["recording_s"] = time.perf_counter() - t0
     if cfg.record.figures:
+        from vsrun.app.config import snapshot_settings
+        from vsrun.outputs.figures import write_figures
+
         t0 = time.perf_counter()
         write_figures(result.timeseries, result.scene, out / "figures", spec=result.spec,
                       snapshots=snapshot_settings(cfg))
