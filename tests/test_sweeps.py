@@ -59,6 +59,35 @@ def test_joblib_grid_lands_in_one_sweep_dir(joblib_sweep):
     assert "gains.gamma1" in proc.stdout and f"summary: {sweep.relative_to(cwd)}/summary.csv" in proc.stdout
 
 
+def test_sweep_draws_one_figure_after_its_jobs_unless_asked_per_job(tmp_path):
+    """record.figures unset: no figures per job (they cost several episodes each), one sweep.png after
+    the jobs, and the CLI says so; record.figures=true still draws them in every job."""
+    short = ["scenario.duration_s=0.3", "record=off"]
+    proc = run_vsrun("case1", "-m", "gains.gamma1=1,3", *short, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    [sweep] = _sweep_dirs(tmp_path)
+    assert (sweep / "figures" / "sweep.png").stat().st_size > 0
+    assert not any((j / "figures").exists() for j in _job_dirs(sweep))
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("figures:"))
+    assert "sweep.png" in line and "record.figures=true" in line
+    (tmp_path / "per-job").mkdir()
+    proc = run_vsrun("case1", "-m", "gains.gamma1=1", *short, "record.figures=true", cwd=tmp_path / "per-job")
+    assert proc.returncode == 0, proc.stderr
+    [sweep] = _sweep_dirs(tmp_path / "per-job")
+    [job] = _job_dirs(sweep)
+    assert {"distance_nu.png", "paths.png"} <= {p.name for p in (job / "figures").glob("*.png")}
+    assert not (sweep / "figures").exists() and "figures:" not in proc.stdout
+
+
+def test_a_value_that_cannot_be_composed_stops_the_sweep_before_any_job(tmp_path):
+    """The sweep composes the covering jobs (every value of every swept key once) before launching: a
+    bad value in the last grid point still stops it with exit 2 and nothing written."""
+    proc = run_vsrun("case1", "-m", "gains.gamma1=1,3", "camera.fovy_deg=60,abc", *SHORT, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert "camera.fovy_deg" in proc.stderr
+    assert not list(tmp_path.glob("outputs/multirun/*/*/0"))
+
+
 @pytest.fixture(scope="module")
 def failing_sweep(joblib_sweep):
     """In the same working directory as the joblib sweep: one impossible value (rho2 > rho1) and one

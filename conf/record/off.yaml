@@ -1,2 +1,2 @@
 mode: "off"
-figures: true
+figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)

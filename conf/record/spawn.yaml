@@ -1,3 +1,3 @@
 mode: spawn
 decimate: 10
-figures: true
+figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)

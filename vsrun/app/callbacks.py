@@ -112,3 +112,18 @@ class SummaryCallback(Callback):
         for _, row in failed.iterrows():
             print(f"failed: {row['run']}: {row['status']}: {json.dumps(str(row.get('reason', '')))}")
         print(f"summary: {csv} {parquet}", flush=True)
+        if config.record.figures is None:
+            _sweep_figure(sweep_dir, table)
+
+
+def _sweep_figure(sweep_dir: Path, table: Any) -> None:
+    """``figures/sweep.png`` of the sweep directory, and a line saying where the per-job figures went
+    (record.figures unset: not drawn per job, see docs/sweeps.md)."""
+    from vsrun.outputs.figures import write_sweep_figure
+
+    swept = [c for c in table.columns if c.startswith("override.") and table[c].nunique(dropna=False) > 1]
+    runs = [(" ".join([row["run"] + ":"] + [f"{c.removeprefix('override.')}={row[c]}" for c in swept]),
+             sweep_dir / row["run"] / "timeseries.parquet") for _, row in table.iterrows()]
+    path = write_sweep_figure(runs, sweep_dir / "figures" / "sweep.png")
+    drawn = f"{path} (every job); " if path is not None else ""
+    print(f"figures: {drawn}per-job figures are not drawn in a sweep unless record.figures=true", flush=True)

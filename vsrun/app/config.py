@@ -165,7 +165,9 @@ class RecordConfig:
     mode: str = "save"
     decimate: int = 10  # 3-D entities every `decimate` control steps; scalars at full rate
     url: str = "rerun+http://127.0.0.1:9876/proxy"
-    figures: bool = True
+    # None: a single run draws its figures, the jobs of a sweep do not (the sweep draws one comparison
+    # figure after its jobs instead, docs/sweeps.md); true / false: every job draws them / none does.
+    figures: bool | None = None
     snapshots: SnapshotsConfig = field(default_factory=SnapshotsConfig)
 
 

@@ -27,9 +27,10 @@ __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 LAST_RESULT: dict[str, Any] = {}
 
 
-def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
-    """config.yaml, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too); not metrics.json,
-    the commit mark, which the caller writes once everything else is in place. Returns timings (s).
+def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dict[str, float]:
+    """config.yaml, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too) when ``figures``;
+    not metrics.json, the commit mark, which the caller writes once everything else is in place. Returns
+    timings (s).
 
     Each writer is imported only when it runs: a sweep worker with ``record=off`` and no figures never
     loads rerun or matplotlib (about a second of start-up per worker, issue 13).
@@ -49,7 +50,7 @@ def write_outputs(result: Any, cfg: Any, out: Path) -> dict[str, float]:
         write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=cfg.record.decimate,
                         mode=cfg.record.mode, url=cfg.record.url, frames=result.frames)
         timings["recording_s"] = time.perf_counter() - t0
-    if cfg.record.figures:
+    if figures:
         from vsrun.app.config import snapshot_settings
         from vsrun.outputs.figures import write_figures
 
@@ -75,7 +76,10 @@ def run_job(cfg: Any) -> dict[str, Any]:
         with progress(float(cfg.scenario.duration_s), label) as tick:
             result = run_episode(episode_spec(cfg), on_progress=tick)
         wall = time.perf_counter() - t0
-        timings = write_outputs(result, cfg, out)
+        # record.figures unset (None): drawn for a single run, not per job of a sweep, where they cost
+        # several times the episode (3.1 s against 0.62 s for case 1); the sweep draws one figure after.
+        figures = cfg.record.figures if cfg.record.figures is not None else not sweeping
+        timings = write_outputs(result, cfg, out, figures=figures)
         timings["episode_s"] = wall
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
         atomic_write_json(out / "timing.json", timings)

@@ -5,7 +5,9 @@
 - ``paths.png``: camera (end-effector) 3-D path and image-plane corner trajectories (Figs. 12/16);
 - ``features.png``: every feature with its desired value, and the feature error;
 - ``snapshots.png``: the arm, the obstacle and the target rendered at the interaction's instants (Figs. 9/13,
-  :mod:`vsrun.outputs.snapshots`), when the episode's scene is given.
+  :mod:`vsrun.outputs.snapshots`), when the episode's scene is given;
+- ``sweep.png`` (:func:`write_sweep_figure`): the jobs of a sweep side by side, drawn once after the sweep
+  from their Parquet files: distance, ν2 and feature error of every job.
 
 Lines are decimated to at most :data:`MAX_PLOT_POINTS` points (a 1 kHz episode has far more samples
 than a figure has pixels), which keeps a 15 000-step episode to about a second.
@@ -37,7 +39,7 @@ from vsrun.outputs.snapshots import (  # noqa: E402
 )
 from vsrun.outputs.tables import image_points_px, kept_features, step_rows  # noqa: E402
 
-__all__ = ["MAX_PLOT_POINTS", "write_figures"]
+__all__ = ["MAX_PLOT_POINTS", "write_figures", "write_sweep_figure"]
 
 MAX_PLOT_POINTS = 2000
 _DPI = 120
@@ -176,3 +178,35 @@ def write_figures(ts: Timeseries, scene: SceneInfo, outdir: str | os.PathLike[st
     if spec is not None:
         paths.append(_save(_snapshots(full, spec, snapshots), outdir / "snapshots.png", overwrite))
     return paths
+
+
+_SWEEP_COLUMNS = ("time_s", "distance_m", "nu2", "feature_error")
+_SWEEP_LEGEND_MAX = 16  # more lines than this make a legend no one can read
+
+
+def write_sweep_figure(runs: list[tuple[str, Path]], path: str | os.PathLike[str], *,
+                       overwrite: bool = False) -> Path | None:
+    """One figure comparing the jobs of a sweep: distance to the obstacle, ν2 and the feature error
+    against time, one line per ``(label, timeseries.parquet)``; jobs without a table are left out.
+    Returns ``path``, or None when no job has a table."""
+    import pyarrow.parquet as pq
+
+    tables = [(label, pq.read_table(f, columns=list(_SWEEP_COLUMNS))) for label, f in runs if Path(f).is_file()]
+    if not tables:
+        return None
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7), gridspec_kw=_grid(0.07, 0.1, 0.95, 0.98, 0.1))
+    for label, table in tables:
+        t, d, nu2, err = (table.column(c).to_numpy() for c in _SWEEP_COLUMNS)
+        d = np.where(np.isfinite(d), d, np.nan)  # no obstacle: infinite distance, no line
+        rows = step_rows(len(t), max(1, math.ceil(len(t) / MAX_PLOT_POINTS)))
+        (line,) = axes[0].plot(t[rows], d[rows], lw=1, label=label)
+        axes[1].plot(t[rows], nu2[rows], lw=1, color=line.get_color())
+        axes[2].semilogy(t[rows], err[rows], lw=1, color=line.get_color())
+    axes[0].set(ylabel="distance [m]", title=f"{len(tables)} jobs of the sweep")
+    axes[1].set(ylabel="ν2", ylim=(-0.05, 1.05))
+    axes[2].set(ylabel="‖s − s*‖", xlabel="time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    if len(tables) <= _SWEEP_LEGEND_MAX:
+        axes[0].legend(fontsize="x-small", ncol=2)
+    return _save(fig, Path(path), overwrite)
