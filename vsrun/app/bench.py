@@ -224,8 +224,18 @@ _SWEEP_OWN_KEYS = ("record", "record.mode", "record.figures", "scenario.duration
                    "hydra/launcher", "hydra.launcher.n_jobs")
 
 
-def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None) -> dict[str, Any]:
-    """Episodes per minute of a 16-episode joblib multirun on 2 workers (a subprocess in a temporary cwd)."""
+def _children_cpu_s() -> float:
+    """CPU time (user + system) of this process's finished children and theirs: the sweep's parent and
+    its workers, which it reaps before exiting."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None,
+                episode_cpu_s: float | None = None) -> dict[str, Any]:
+    """Episodes per minute of a 16-episode joblib multirun on 2 workers (a subprocess in a temporary cwd),
+    and its CPU time per job over one episode's CPU time here: the ratio other processes on a shared
+    machine do not move (wall time on 2 busy cores does, by several times)."""
     extra = [o for o in overrides if _key(o) not in _SWEEP_OWN_KEYS]
     cmd = _vsrun_command() + [
         "case1", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "record=off", "record.figures=false",
@@ -234,14 +244,15 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
     with tempfile.TemporaryDirectory(prefix="vsrun-bench-sweep-") as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _children_cpu_s()
         proc = subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, text=True, timeout=_SWEEP_TIMEOUT_S)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, _children_cpu_s() - c0
         finished = sorted(f.stat().st_mtime for f in Path(tmp).glob("outputs/multirun/**/metrics.json"))
         done = len(finished)
     report: dict[str, Any] = {
         "episodes": SWEEP_EPISODES, "workers": 2, "scenario_duration_s": duration_s, "wall_s": wall,
-        "episodes_per_min": 60.0 * SWEEP_EPISODES / wall, "episodes_written": done, "returncode": proc.returncode,
+        "episodes_per_min": 60.0 * SWEEP_EPISODES / wall, "cpu_s": cpu, "episodes_written": done,
+        "returncode": proc.returncode,
         "command": " ".join(cmd[-11:]),
     }
     if episodes_ref_s:
@@ -255,6 +266,9 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
             report["steady_job_over_episode"] = 2 * span / (done - 2) / episodes_ref_s
             report["steady_episodes_per_min"] = 60.0 * (done - 2) / span
             report["start_up_s"] = wall - span * done / (done - 2)  # what the sweep costs beyond steady jobs
+    if episode_cpu_s:
+        # everything the sweep's processes computed (start-up, composition, outputs, summary) per job
+        report["job_over_episode_cpu"] = cpu / SWEEP_EPISODES / episode_cpu_s
     if proc.returncode != 0:
         report["stderr_tail"] = proc.stderr.strip().splitlines()[-5:]
     return report
@@ -322,7 +336,8 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
     report["cases"] = cases
     if sweep:
         duration = float(configs["case1"].scenario.duration_s)
-        report["sweep"] = bench_sweep(overrides, duration, episodes_ref_s=c1["episode_wall_s"])
+        report["sweep"] = bench_sweep(overrides, duration, episodes_ref_s=c1["episode_wall_s"],
+                                      episode_cpu_s=c1["episode_cpu_s"])
         mem_duration = min(duration, MEMORY_EPISODE_S)
         report["memory"] = bench_memory([*composed, f"scenario.duration_s={mem_duration:g}"])
         report["jit_load"] = bench_jit_load()
@@ -384,6 +399,9 @@ def format_report(report: dict[str, Any]) -> str:
         if "job_over_episode" in sw:
             lines.append(f"  a job costs {sw['job_over_episode']:.2f} x its episode in this process "
                          f"(in-process serial: {sw['in_process_serial_episodes_per_min']:.1f} episodes/min)")
+        if "job_over_episode_cpu" in sw:
+            lines.append(f"  in CPU time: {sw['job_over_episode_cpu']:.2f} x ({sw['cpu_s']:.1f} s for the sweep's "
+                         "processes)")
         if "steady_job_over_episode" in sw:
             lines.append(f"  once the workers run: {sw['steady_job_over_episode']:.2f} x "
                          f"({sw['steady_episodes_per_min']:.1f} episodes/min); start-up {sw['start_up_s']:.1f} s")

@@ -208,8 +208,13 @@ class VsrunConfig:
     fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
 
 
+@functools.cache  # once per process: storing the schema builds it (about 0.1 s), every composition called it
 def register_configs() -> None:
+    """The schema in Hydra's config store, and the cached reading of conf/ (:mod:`vsrun.app.config_cache`)."""
+    from vsrun.app.config_cache import install
+
     ConfigStore.instance().store(name="vsrun_schema", node=VsrunConfig)
+    install()
 
 
 def _proximity(cfg: Any, key: str) -> ProximityParams:
