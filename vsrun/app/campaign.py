@@ -26,7 +26,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from vsrun.app.campaign_passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
-from vsrun.app.campaign_worker import PassTask, episode_of, run_pass
+from vsrun.app.campaign_worker import PassTask, episode_of, run_pass, warm_worker
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
@@ -190,6 +190,17 @@ def _results(tasks: list[PassTask], specs: dict[str, EpisodeSpec], reference: st
             ray.shutdown()
 
 
+def _start_workers(workers: int, backend: str):
+    """Start the joblib worker processes now, with their imports and kernels (about 3 s of CPU each),
+    while the parent composes the configs and runs the dry run; the campaign's ``Parallel`` then reuses
+    them (joblib keeps one process pool for calls with the same settings). Returns what to wait on."""
+    if backend != "joblib" or workers < 2:
+        return ()
+    from joblib import Parallel, delayed
+
+    return Parallel(n_jobs=workers, return_as="generator_unordered")(delayed(warm_worker)() for _ in range(workers))
+
+
 def _json_ready(rows: list[dict]) -> list[dict]:
     """Non-finite floats (a diverged episode) as None: JSON has no NaN."""
     return [{k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in r.items()} for r in rows]
@@ -286,6 +297,7 @@ def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int |
     for key, value in (("n", n), ("seed", seed), ("controllers", controllers)):
         if value is not None:
             cfg[key] = value
+    warming = _start_workers(workers, backend)
     plan = make_plan(cfg, episode)
     out = new_directory(Path(root))
     atomic_write_text(out / "campaign.yaml", yaml.safe_dump({
@@ -295,6 +307,7 @@ def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int |
         passes_frame(plan.passes).to_parquet(tmp, index=False)
     if on_start is not None:
         on_start(out)
+    list(warming)
     episodes, wall = _execute(plan, out, workers, backend, address)
     return _finish(plan, out, episodes, wall, workers, backend)
 
@@ -310,12 +323,14 @@ def resume_campaign(directory: str | Path, *, workers: int = 1, backend: str = "
         overrides = list(stored["overrides"])
     except (OSError, yaml.YAMLError, KeyError, TypeError) as e:
         raise EpisodeError(f"--resume {out}: not a campaign directory ({type(e).__name__}: {e})") from None
+    warming = _start_workers(workers, backend)
     plan = make_plan(cfg, overrides)
     try:
         pd.testing.assert_frame_equal(passes_frame(plan.passes), pd.read_parquet(out / "passes.parquet"))
     except (AssertionError, OSError) as e:
         raise EpisodeError(f"--resume {out}: the passes drawn now differ from passes.parquet (code or "
                            f"environment changed?): {str(e).splitlines()[0]}") from None
+    list(warming)
     episodes, wall = _execute(plan, out, workers, backend, address)
     return _finish(plan, out, episodes, wall, workers, backend)
 

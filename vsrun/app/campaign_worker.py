@@ -16,7 +16,7 @@ from vsrun.episode.loop import run_episode
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.sim.obstacles import ObstacleSpec
 
-__all__ = ["PassTask", "run_pass", "episode_of", "outcome_row", "environment_contact"]
+__all__ = ["PassTask", "run_pass", "episode_of", "outcome_row", "environment_contact", "warm_worker"]
 
 _ENVIRONMENT = ("table", "floor")
 
@@ -75,3 +75,12 @@ def run_pass(task: PassTask, specs: dict[str, EpisodeSpec], reference: str) -> l
     for row in rows:
         row["label"] = label
     return rows
+
+
+def warm_worker() -> None:
+    """What a worker's first pass would pay before its first step: this module's imports (done by
+    unpickling this function) and loading the compiled kernels."""
+    from vsrun import jit
+
+    if jit.ENABLED:
+        jit.warm()
