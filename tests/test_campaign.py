@@ -14,7 +14,7 @@ from cli_helpers import run_vsrun, stderr_lines
 
 from vsrun import compose_spec
 from vsrun.app.campaign import resume_campaign, run_campaign
-from vsrun.app.campaign_worker import PassTask, environment_contact, run_pass
+from vsrun.app.campaign_worker import PassTask, environment_contact, run_pass, warm_worker
 from vsrun.errors import ConfigError
 from vsrun.outputs.campaign import finished_passes, part_path, wilson
 from vsrun.outputs.summarize import format_table, summarize
@@ -143,7 +143,7 @@ def test_cli_bad_input_is_one_line(tmp_path):
 
 
 def test_workers_import_no_hydra(tmp_path):
-    """What a worker unpickles (the task function, the specs) pulls in no Hydra (OmegaConf is still
+    """What a worker unpickles (the task functions, the specs) pulls in no Hydra (OmegaConf is still
     imported by vsrun.planning.fuzzy, for its config loader)."""
     import pickle
     import subprocess
@@ -151,7 +151,7 @@ def test_workers_import_no_hydra(tmp_path):
 
     specs = {"paper": compose_spec("case1", ["record=off"])}  # with the fuzzy planner
     blob = tmp_path / "job.pkl"
-    blob.write_bytes(pickle.dumps((run_pass, specs)))
+    blob.write_bytes(pickle.dumps((run_pass, warm_worker, specs)))
     code = (f"import pickle, sys; pickle.loads(open({str(blob)!r}, 'rb').read()); "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('hydra', 'typer')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
