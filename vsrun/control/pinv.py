@@ -15,7 +15,7 @@ import numpy as np
 
 from vsrun import jit
 
-__all__ = ["DampedPinv"]
+__all__ = ["DampedPinv", "fixed_damped_solve"]
 
 try:
     # The gufuncs behind np.linalg.eigvalsh / np.linalg.solve, without their Python wrappers (type and
@@ -114,6 +114,15 @@ def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
                 v -= G[k, i] * Y[k, c]
             Y[i, c] = v / G[i, i]
     return (Y if left else _matmul_tn(A, Y)), lam_sq
+
+
+def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarray:
+    """Aᵀ (A Aᵀ + λ² I)⁻¹ b for a wide A, b of shape (m,) and a fixed damping λ² > 0 (the planners' lever)."""
+    if _damped_solve_kernel is not None:
+        return _damped_solve_kernel(A, b.reshape(b.shape[0], 1), False, 0.0, lam_sq)[0][:, 0]
+    gram = A @ A.T
+    gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal (np.diag_indices_from costs ~10 µs)
+    return A.T @ _spd_solve(gram, b)
 
 
 @dataclass(frozen=True, slots=True)

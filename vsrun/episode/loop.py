@@ -24,7 +24,7 @@ from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, FeatureError, VsrunError
 from vsrun.planning.base import Planner, PlanningContext
-from vsrun.planning.reference import FeatureReference
+from vsrun.planning.reference import FeatureReference, return_to_nominal
 from vsrun.robot.model import load_robot
 from vsrun.safety.environment import environment_boxes
 from vsrun.sim.world import World
@@ -80,7 +80,10 @@ def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
 class DesiredFeatures:
     """The desired features of every step (eq. 25): the nominal references, and during interaction the
     kept partition from the planner; after it, the kept values converge back to the nominal reference
-    exponentially (gain γ1) from wherever the planner left them. Writes them into the step state."""
+    exponentially (gain γ1) from wherever the planner left them. Writes them into the step state.
+
+    The buffers are allocated once and updated in place; once both references have reached their goal,
+    they are not evaluated again (their buffers hold it)."""
 
     def __init__(self, full: FeatureReference, kept: FeatureReference, gamma1: float, dt: float,
                  partitioned: bool) -> None:
@@ -92,23 +95,25 @@ class DesiredFeatures:
         self.s1_des = self.s1_nom.copy()
         self.s1_des_dot = np.zeros(k)
         self.planning = False
+        self.settled = False
 
     def update(self, state: StepState, planner: Planner,
                context: Callable[[np.ndarray], PlanningContext] | None) -> None:
         """Advance to ``state.t``; ``context`` (given while interacting) builds the planner's input."""
-        self.full.at(state.t, self.s_des, self.s_des_dot)
-        self.kept.at(state.t, self.s1_nom, self.s1_nom_dot)
+        if not self.settled:
+            self.full.at(state.t, self.s_des, self.s_des_dot)
+            self.kept.at(state.t, self.s1_nom, self.s1_nom_dot)
+            self.settled = self.full.settled(state.t) and self.kept.settled(state.t)
         if context is not None:
             if not self.planning:
                 planner.reset(self.s1_des)
                 self.planning = True
             plan = planner.update(context(self.s1_des))
-            self.s1_des_dot = plan.s1_des_dot
-            self.s1_des = plan.s1_des
+            self.s1_des_dot[:] = plan.s1_des_dot
+            self.s1_des[:] = plan.s1_des
         else:
             self.planning = False
-            self.s1_des_dot = self.s1_nom_dot - self.gamma1 * (self.s1_des - self.s1_nom)
-            self.s1_des = self.s1_des + self.s1_des_dot * self.dt
+            return_to_nominal(self.s1_des, self.s1_des_dot, self.s1_nom, self.s1_nom_dot, self.gamma1, self.dt)
         if self.partitioned:
             k = self.s1_des.shape[0]
             self.s_des[:k] = self.s1_des
@@ -142,6 +147,7 @@ class Episode:
         self.current_features = self.feature_set.allocate(n_points)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
+        self.variance_index = tuple(self.feature_set.variance_index)
         self.planner = spec.planner
         self.control_dt = 1.0 / spec.control_rate_hz
         self.controller = make_controller(self.params, ControllerContext(
@@ -343,11 +349,11 @@ class Episode:
         c = int(state.closest_capsule[m])
         return PlanningContext(
             t=state.t, dt=self.control_dt, nu2=state.interaction.nu2, s1=state.s1, s1_des=s1_des,
-            variance_index=tuple(self.feature_set.variance_index), distance=float(state.distances[m]),
-            P=state.pairs.point[m, c].copy(), O=state.centers[m].copy(), D=state.D[m].copy(),
+            variance_index=self.variance_index, distance=float(state.distances[m]),
+            P=state.pairs.point[m, c], O=state.centers[m], D=state.D[m],
             obstacle_velocity=state.obstacle_velocity[m], link=int(robot.capsule_link[c]),
             link_direction=robot.link_direction(c), joint_axis=robot.joint_axis(c), q=state.q,
-            camera_depth=camera_depth, fov_margin_px=state.fov_margin_px, L1J=state.L1_hat @ state.J,
+            camera_depth=float(camera_depth), fov_margin_px=state.fov_margin_px, L1J=state.L1_hat @ state.J,
             J_P=state.closest_jacobian(m),
         )
 

@@ -22,7 +22,8 @@ convention names terms, it does not change what the planner does.
 Output: the relative rate of the desired variance, d ln(var_des)/dt = ν2 · gain · y, y the Mamdani output
 (terms VN ... VP, Fig. 8): min implication, max aggregation, centroid defuzzification, evaluated exactly
 (vectorised over rules and output samples, no decision-surface interpolation), so it matches
-``skfuzzy.control`` with the same membership functions and rules (tests/test_fuzzy.py).
+``skfuzzy.control`` with the same membership functions and rules (tests/test_fuzzy.py). The control
+loop's one input row goes through a compiled kernel over the same precomputed tables (vsrun.jit).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from omegaconf import DictConfig, OmegaConf
 
+from vsrun import jit
 from vsrun.errors import PlannerError
 from vsrun.planning.base import PlanningContext, PlanResult
 from vsrun.planning.rules import RuleBase, check_keys, number, parse_rule_base, positive
@@ -114,6 +116,16 @@ class MamdaniEvaluator:
         self._weights[:-1] += np.stack([step / 2, step / 6 * (2 * y0 + y1)], axis=1)
         self._weights[1:] += np.stack([step / 2, step / 6 * (y0 + 2 * y1)], axis=1)
 
+        # The same tables for _mamdani_kernel, packed into three contiguous arrays (fewer arguments, cheaper
+        # dispatch): per term its input, the input's universe, both ramps and the Gaussian; per rule its
+        # antecedent columns and consequent; the output memberships with the centroid weights below them.
+        self._term_table = np.ascontiguousarray(np.column_stack([
+            self._input_of_term, self._lo[self._input_of_term], self._hi[self._input_of_term], *self._knots,
+            *self._slopes, *self._offsets, self._gauss, self._mean, self._inv_sigma]), dtype=np.float64)
+        self._rule_table = np.ascontiguousarray(
+            np.column_stack([self._antecedents, self._consequent.argmax(axis=1)]), dtype=np.int64)
+        self._output_table = np.ascontiguousarray(np.vstack([self._out_mf, self._weights.T]), dtype=np.float64)
+
     def memberships(self, x: np.ndarray) -> np.ndarray:
         """(n, terms) memberships of the inputs x (n, 4), clamped to their universes."""
         # np.minimum/np.maximum rather than np.clip: a third of the cost on one input row.
@@ -135,10 +147,50 @@ class MamdaniEvaluator:
         """Crisp output for inputs ``x`` (..., 4) (order: distance, side, link, config); a float for (4,)."""
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:  # the control loop's case, kept free of reshaping
+            if _mamdani_kernel is not None and x.flags.c_contiguous:
+                return _mamdani_kernel(x, self._term_table, self._rule_table, self._output_table)
             return self._evaluate(x[None])[0]
         flat = x.reshape(-1, x.shape[-1])
         out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])
         return out.reshape(x.shape[:-1])
+
+
+@jit.kernel("float64(float64[::1], float64[:, ::1], int64[:, ::1], float64[:, ::1])")
+def _mamdani_kernel(x, terms, rules, output):
+    """MamdaniEvaluator._evaluate of one input row x (4,) over the evaluator's packed tables, in loops:
+    the same operations in the same order, except the centroid sums (sequential here, BLAS there)."""
+    n_terms = terms.shape[0]
+    mu = np.empty(n_terms)
+    for j in range(n_terms):
+        xt = min(max(x[int(terms[j, 0])], terms[j, 1]), terms[j, 2])
+        if terms[j, 9] != 0.0:  # gaussmf
+            z = (xt - terms[j, 10]) * terms[j, 11]
+            mu[j] = np.exp(-0.5 * (z * z))
+        else:  # min(left ramp, right ramp) clipped to [0, 1]
+            left = (xt - terms[j, 3]) * terms[j, 5] + terms[j, 7]
+            right = (xt - terms[j, 4]) * terms[j, 6] + terms[j, 8]
+            mu[j] = min(max(min(left, right), 0.0), 1.0)
+    n_out = output.shape[0] - 2
+    cut = np.zeros(n_out)  # OR = max over the rules of each output term
+    width = rules.shape[1] - 1
+    for r in range(rules.shape[0]):
+        strength = mu[rules[r, 0]]
+        for a in range(1, width):  # AND = min
+            strength = min(strength, mu[rules[r, a]])
+        t = rules[r, width]
+        cut[t] = max(cut[t], strength)
+    n_samples = output.shape[1]
+    aggregate = np.zeros(n_samples)  # min implication, max aggregation (branch-free inner loops)
+    for t in range(n_out):
+        c = cut[t]
+        if c > 0.0:
+            for i in range(n_samples):
+                aggregate[i] = max(aggregate[i], min(c, output[t, i]))
+    area, moment = 0.0, 0.0
+    for i in range(n_samples):
+        area += aggregate[i] * output[n_out, i]
+        moment += aggregate[i] * output[n_out + 1, i]
+    return moment / max(area, _TINY)
 
 
 @dataclass(frozen=True, slots=True)

@@ -5,6 +5,10 @@ initial features to the goal along a smoothstep, s_des(t) = s0 + σ(t/T)(s* − 
 the command starts at zero error and zero reference speed: the speed peak of a plain step response
 (and the risk of losing the target in the first instants) goes away, while the exponential decrease
 of eq. (4) holds around the moving reference.
+
+After an interaction the kept desired values return to the nominal reference exponentially (gain γ1 of
+eq. 25), one Euler step per control step: :func:`return_to_nominal`, compiled (vsrun.jit) because it runs
+on every step without interaction.
 """
 
 from __future__ import annotations
@@ -13,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.errors import ConfigError
 
-__all__ = ["FeatureReference"]
+__all__ = ["FeatureReference", "return_to_nominal"]
 
 
 @dataclass(slots=True)
@@ -30,6 +35,10 @@ class FeatureReference:
         self.start = np.array(self.start, dtype=float)
         self.goal = np.array(self.goal, dtype=float)
 
+    def settled(self, t: float) -> bool:
+        """True once s_des(t) is the goal for good (``at`` writes the same values from then on)."""
+        return self.duration == 0.0 or t >= self.duration
+
     def at(self, t: float, s: np.ndarray, s_dot: np.ndarray) -> None:
         """Write s_des(t) into ``s`` and ṡ_des(t) into ``s_dot``."""
         T = self.duration
@@ -43,3 +52,24 @@ class FeatureReference:
         np.multiply(s_dot, sigma, out=s)
         s += self.start
         s_dot *= sigma_dot
+
+
+@jit.kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64, float64)")
+def _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt):
+    """:func:`return_to_nominal` in loops: one dispatch instead of five numpy calls."""
+    for i in range(s1_des.shape[0]):
+        rate = s1_nom_dot[i] - gamma * (s1_des[i] - s1_nom[i])
+        s1_des_dot[i] = rate
+        s1_des[i] += rate * dt
+
+
+def return_to_nominal(s1_des: np.ndarray, s1_des_dot: np.ndarray, s1_nom: np.ndarray, s1_nom_dot: np.ndarray,
+                      gamma: float, dt: float) -> None:
+    """In place: ṡ1_des = ṡ1_nom − γ1 (s1_des − s1_nom), then s1_des += ṡ1_des dt (C-contiguous float64)."""
+    if _return_kernel is not None:
+        _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt)
+        return
+    np.subtract(s1_des, s1_nom, out=s1_des_dot)
+    s1_des_dot *= gamma
+    np.subtract(s1_nom_dot, s1_des_dot, out=s1_des_dot)
+    s1_des += s1_des_dot * dt

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun.control.pinv import fixed_damped_solve
 from vsrun.errors import PlannerError
 from vsrun.planning.base import PlanningContext, PlanResult
 from vsrun.planning.rules import check_keys, number
@@ -61,9 +62,9 @@ class VarianceBounds:
 
 def variance_direction(ctx: PlanningContext) -> np.ndarray:
     """Change of s1 per unit relative increase of the desired variance: s1_des on the variance entries."""
-    e = np.zeros_like(ctx.s1_des, dtype=float)
-    idx = list(ctx.variance_index)
-    e[idx] = ctx.s1_des[idx]
+    e = np.zeros(ctx.s1_des.shape[0])
+    for i in ctx.variance_index:  # one or two entries: cheaper than fancy indexing
+        e[i] = ctx.s1_des[i]
     return e
 
 
@@ -73,10 +74,7 @@ def kept_task_motion(ctx: PlanningContext, ds1: np.ndarray, damping: float) -> n
     The damped minimum-norm inverse is a (k × k) solve, L1Jᵀ (L1J L1Jᵀ + λ² I)⁻¹ ds1: k ≤ 4, so this is
     a few µs where a general pinv (an SVD of k × nq) would dominate the planner's cost.
     """
-    A = ctx.L1J
-    G = A @ A.T
-    G.flat[:: len(G) + 1] += damping * damping  # the diagonal (np.diag_indices_from costs ~10 µs)
-    return ctx.J_P @ (A.T @ np.linalg.solve(G, ds1))
+    return ctx.J_P @ fixed_damped_solve(ctx.L1J, ds1, damping * damping)
 
 
 def integrate_variance(ctx: PlanningContext, rate: float, bounds: VarianceBounds) -> PlanResult:
@@ -89,9 +87,15 @@ def integrate_variance(ctx: PlanningContext, rate: float, bounds: VarianceBounds
     """
     if ctx.dt <= 0.0:
         raise PlannerError(f"planning context: dt must be > 0, got {ctx.dt:g}")
-    idx = list(ctx.variance_index)
+    idx = ctx.variance_index
     s1_des = np.array(ctx.s1_des, dtype=float)
-    var, var_des = float(ctx.s1[idx].sum()), float(s1_des[idx].sum())
+    s1_des_dot = np.zeros(s1_des.shape[0])
+    # Python floats over the one or two variance entries (numpy calls on them cost more than the arithmetic).
+    s1, des = ctx.s1.tolist(), s1_des.tolist()
+    var, var_des = 0.0, 0.0
+    for i in idx:
+        var += s1[i]
+        var_des += des[i]
     z = ctx.camera_depth
     z_des = z * math.sqrt(var / var_des) if var > 0.0 and var_des > 0.0 else z
     # A step r·dt of ln(var_des) moves ln(Z_des) by -r·dt/2.
@@ -100,8 +104,9 @@ def integrate_variance(ctx: PlanningContext, rate: float, bounds: VarianceBounds
     if ctx.fov_margin_px < bounds.fov_min_px:
         rate_hi = 0.0
     rate = min(max(rate, rate_lo), rate_hi)
-    s1_des_dot = np.zeros_like(s1_des)
     if rate != 0.0:
-        s1_des[idx] *= math.exp(rate * ctx.dt)
-        s1_des_dot[idx] = rate * s1_des[idx]
+        scale = math.exp(rate * ctx.dt)
+        for i in idx:
+            s1_des[i] = des[i] * scale
+            s1_des_dot[i] = rate * s1_des[i]
     return PlanResult(s1_des=s1_des, s1_des_dot=s1_des_dot)
