@@ -77,8 +77,8 @@ def _matmul_tn(A, B):
     return out
 
 
-@jit.kernel("Tuple((float64[:, ::1], float64))(float64[:, :], float64[:, :], boolean, float64, float64)")
-def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
+@jit.helper
+def _gram_solve(A, B, left, eps_sq, lam_sq):
     """(A⁺ B, λ²) for B (m, r): ``solve`` (``left`` False) or ``solve_left`` (True) of :class:`DampedPinv`.
     With ``lam_sq`` < 0 the damping is 0 if gram − eps² I is positive definite, else the result is
     (empty, −1) and the caller computes λ² from the eigenvalues and calls again with it."""
@@ -114,6 +114,44 @@ def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
                 v -= G[k, i] * Y[k, c]
             Y[i, c] = v / G[i, i]
     return (Y if left else _matmul_tn(A, Y)), lam_sq
+
+
+@jit.kernel("Tuple((float64[:, ::1], float64))(float64[:, :], float64[:, :], boolean, float64, float64)")
+def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
+    """:meth:`DampedPinv.solve` / :meth:`DampedPinv.solve_left` (see :func:`_gram_solve`)."""
+    return _gram_solve(A, B, left, eps_sq, lam_sq)
+
+
+@jit.kernel("float64(float64[:, :], float64[:, :], float64[::1], float64[::1], float64[::1], float64, float64)")
+def _task_kernel(L, J, b, q, out, eps_sq, lam_sq):
+    """:meth:`DampedPinv.solve_task` (``q`` empty) or :meth:`DampedPinv.solve_task_null` of a wide L J into
+    ``out``, without forming L J in numpy: one dispatch for the product, the solve and the null-space
+    projection. Returns λ², or −1 (``out`` untouched) inside the damping band, as :func:`_gram_solve`."""
+    m, nq = L.shape[0], J.shape[1]
+    A = np.zeros((m, nq))
+    for i in range(m):
+        for k in range(J.shape[0]):
+            a = L[i, k]
+            for j in range(nq):
+                A[i, j] += a * J[k, j]
+    null = q.shape[0] > 0
+    B = np.empty((m, 2 if null else 1))
+    for i in range(m):
+        B[i, 0] = b[i]
+        if null:  # second right-hand side A q: its solution is q's component in the row space of A
+            v = 0.0
+            for j in range(nq):
+                v += A[i, j] * q[j]
+            B[i, 1] = v
+    X, lam_sq = _gram_solve(A, B, False, eps_sq, lam_sq)
+    if lam_sq < 0.0:
+        return lam_sq
+    for j in range(nq):
+        out[j] = X[j, 0] + (q[j] - X[j, 1]) if null else X[j, 0]
+    return lam_sq
+
+
+_NO_NULL = np.empty(0)  # the q of a plain task solve
 
 
 def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarray:
@@ -177,13 +215,42 @@ class DampedPinv:
             X, _ = _damped_solve_kernel(A, B, left, eps_sq, self.damping(A.T @ A if left else A @ A.T))
         return X[:, 0] if b.ndim == 1 else X
 
-    def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq).
+    def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq), into ``out`` if given.
 
         With more features than camera DOF (stacked points), L J is tall and rank-deficient; then
         (L J)⁺ = J⁺ L⁺ (L of full column rank, J of full row rank): the camera velocity of eq. (4) by
         least squares, mapped to the joints. Otherwise the one small solve of :meth:`solve`.
         """
         if L.shape[0] > L.shape[1]:
-            return self.solve(J, self.solve_left(L, b))
-        return self.solve(L @ J, b)
+            x = self.solve(J, self.solve_left(L, b))
+        elif _task_kernel is not None:
+            return self._task_compiled(L, J, b, _NO_NULL, out)
+        else:
+            x = self.solve(L @ J, b)
+        if out is None:
+            return x
+        out[:] = x
+        return out
+
+    def solve_task_null(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """(L J)⁺ b + (I − (L J)⁺ (L J)) q for a wide L J: the task and ``q`` projected onto its null space
+        (N of eq. 26, not formed), with one solve for both right-hand sides."""
+        if _task_kernel is not None:
+            return self._task_compiled(L, J, b, q, None)
+        A = L @ J
+        rhs = np.empty((A.shape[0], 2))
+        rhs[:, 0] = b
+        rhs[:, 1] = A @ q
+        sol = self.solve(A, rhs)
+        return sol[:, 0] + (q - sol[:, 1])
+
+    def _task_compiled(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray,
+                       out: np.ndarray | None) -> np.ndarray:
+        if out is None:
+            out = np.empty(J.shape[1])
+        eps_sq = self.eps * self.eps
+        if _task_kernel(L, J, b, q, out, eps_sq, -1.0) < 0.0:  # inside the damping band: λ² from the eigenvalues
+            A = L @ J
+            _task_kernel(L, J, b, q, out, eps_sq, self.damping(A @ A.T))
+        return out

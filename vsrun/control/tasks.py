@@ -13,9 +13,15 @@ import numpy as np
 __all__ = ["feature_command", "posture_velocity", "joint_limit_velocity"]
 
 
-def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gain: np.ndarray | float) -> np.ndarray:
-    """ṡ_com = ṡ* + γ (s* − s), eq. (25); ``gain`` per row or scalar."""
-    return s_des_dot + gain * (s_des - s)
+def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gain: np.ndarray | float,
+                    out: np.ndarray | None = None) -> np.ndarray:
+    """ṡ_com = ṡ* + γ (s* − s), eq. (25); ``gain`` per row or scalar; into ``out`` if given."""
+    if out is None:
+        return s_des_dot + gain * (s_des - s)
+    np.subtract(s_des, s, out=out)
+    out *= gain
+    out += s_des_dot
+    return out
 
 
 def posture_velocity(q: np.ndarray, q_posture: np.ndarray, gain: float) -> np.ndarray:

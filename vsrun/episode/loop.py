@@ -82,18 +82,27 @@ class DesiredFeatures:
     kept partition from the planner; after it, the kept values converge back to the nominal reference
     exponentially (gain γ1) from wherever the planner left them. Writes them into the step state.
 
-    The buffers are allocated once and updated in place; once both references have reached their goal,
-    they are not evaluated again (their buffers hold it)."""
+    Buffers are allocated once and updated in place. When the kept features are the first rows of the
+    full vector (``partitioned``), the kept desired values are those rows (views) and the full reference
+    writes only the released rows. Once the references have reached their goal they are not evaluated
+    again: their buffers hold it."""
 
     def __init__(self, full: FeatureReference, kept: FeatureReference, gamma1: float, dt: float,
                  partitioned: bool) -> None:
-        self.full, self.kept, self.gamma1, self.dt, self.partitioned = full, kept, gamma1, dt, partitioned
+        self.kept, self.gamma1, self.dt = kept, gamma1, dt
         n, k = full.goal.shape[0], kept.goal.shape[0]
         self.s_des, self.s_des_dot = np.empty(n), np.empty(n)
         self.s1_nom, self.s1_nom_dot = np.empty(k), np.empty(k)
         kept.at(0.0, self.s1_nom, self.s1_nom_dot)
-        self.s1_des = self.s1_nom.copy()
-        self.s1_des_dot = np.zeros(k)
+        if partitioned:
+            self.full = FeatureReference(full.start[k:], full.goal[k:], full.duration)
+            self.full_rows = slice(k, n)
+            self.s1_des, self.s1_des_dot = self.s_des[:k], self.s_des_dot[:k]
+        else:
+            self.full, self.full_rows = full, slice(0, n)
+            self.s1_des, self.s1_des_dot = np.empty(k), np.empty(k)
+        self.s1_des[:] = self.s1_nom
+        self.s1_des_dot[:] = 0.0
         self.planning = False
         self.settled = False
 
@@ -101,7 +110,8 @@ class DesiredFeatures:
                context: Callable[[np.ndarray], PlanningContext] | None) -> None:
         """Advance to ``state.t``; ``context`` (given while interacting) builds the planner's input."""
         if not self.settled:
-            self.full.at(state.t, self.s_des, self.s_des_dot)
+            rows = self.full_rows
+            self.full.at(state.t, self.s_des[rows], self.s_des_dot[rows])
             self.kept.at(state.t, self.s1_nom, self.s1_nom_dot)
             self.settled = self.full.settled(state.t) and self.kept.settled(state.t)
         if context is not None:
@@ -114,10 +124,6 @@ class DesiredFeatures:
         else:
             self.planning = False
             return_to_nominal(self.s1_des, self.s1_des_dot, self.s1_nom, self.s1_nom_dot, self.gamma1, self.dt)
-        if self.partitioned:
-            k = self.s1_des.shape[0]
-            self.s_des[:k] = self.s1_des
-            self.s_des_dot[:k] = self.s1_des_dot
         state.s_des, state.s_des_dot = self.s_des, self.s_des_dot
         state.s1_des, state.s1_des_dot = self.s1_des, self.s1_des_dot
 

@@ -12,9 +12,10 @@ class AdditiveController(Controller):
     name = "additive"
 
     def compute(self, state: StepState) -> ControlOutput:
-        it = state.interaction
-        qd = self.full_task(state, self.full_command(state)) + self.joint_repulsion(state)
+        out = self.output(state)
+        self.full_task(state, self.full_command(state), out=out.qd)
+        out.qd += self.joint_repulsion(state)
         q_sec = self.secondary(state, self.joint_limit_term(state))
         if q_sec is not None:
-            qd = qd + q_sec
-        return ControlOutput(qd=qd, nu1=float(it.nu1.max(initial=0.0)), nu2=it.nu2, visual_task_active=True)
+            out.qd += q_sec
+        return out

@@ -49,6 +49,9 @@ class ControllerContext:
 
 @dataclass(slots=True)
 class ControlOutput:
+    """A step's command. The controllers of eq. (24) and its baselines return one buffer, refilled by every
+    ``compute`` (no per-step allocation): read it, or copy it, before the next step."""
+
     qd: np.ndarray  # (nq,) command before the robot's limits
     nu1: float  # largest repulsion activation over the obstacles
     nu2: float  # task relaxation (governed by the closest obstacle)
@@ -75,6 +78,14 @@ class Controller(ABC):
         if ctx.partitioned:
             self.gamma_full[: ctx.n_kept] = g.gamma1
         self.gamma1 = g.gamma1
+        nq = ctx.q_min.shape[0]
+        # The step's buffers, allocated once: the commands of eq. (25), the full-task solution, the
+        # repulsion, the output; and the joint-limit term when it is off (read-only: it is shared).
+        self._b, self._b1 = np.empty(ctx.n_features), np.empty(ctx.n_kept)
+        self._full_qd, self._q_rep = np.empty(nq), np.empty(nq)
+        self._no_push = np.zeros(nq)
+        self._no_push.flags.writeable = False
+        self._out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=0.0, visual_task_active=True)
         # Beyond this effective distance ν1 < NEGLIGIBLE_NU: the obstacle's repulsion (and its J_P) is skipped.
         self._repulsion_reach = negligible_beyond(params.nu1) if self.repulsion else -np.inf
 
@@ -112,29 +123,40 @@ class Controller(ABC):
         return it
 
     # ------------------------------------------------------------------ shared terms
+    def output(self, state: StepState, visual_task_active: bool = True) -> ControlOutput:
+        """The output buffer with this step's proximities; the caller fills its ``qd``."""
+        it, out = state.interaction, self._out
+        out.nu1 = max(it.nu1.tolist(), default=0.0)  # a Python max: ndarray.max costs µs on a few values
+        out.nu2 = it.nu2
+        out.visual_task_active = visual_task_active
+        return out
+
     def joint_repulsion(self, state: StepState) -> np.ndarray:
-        """Σ_i J_Pᵢᵀ V_rep,i over the repelling obstacles (eqs. 21–22)."""
+        """Σ_i J_Pᵢᵀ V_rep,i over the repelling obstacles (eqs. 21–22), in a buffer reused every step."""
         it = state.interaction
-        q_rep = np.zeros(state.q.shape[0])
+        q_rep = self._q_rep
+        q_rep[:] = 0.0
         for i in it.repels.nonzero()[0].tolist():
             q_rep += joint_repulsion(state.closest_jacobian(i), repulsive_velocity(
                 float(it.nu1[i]), state.D[i], self.params.repulsion, state.obstacle_velocity[i]))
         return q_rep
 
     def full_command(self, state: StepState) -> np.ndarray:
-        """ṡ_com of eq. (25), both partitions."""
-        return feature_command(state.s, state.s_des, state.s_des_dot, self.gamma_full)
+        """ṡ_com of eq. (25), both partitions (a buffer reused every step)."""
+        return feature_command(state.s, state.s_des, state.s_des_dot, self.gamma_full, out=self._b)
 
     def kept_command(self, state: StepState) -> np.ndarray:
-        """ṡ_com-1 of eq. (25), kept partition."""
-        return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma1)
+        """ṡ_com-1 of eq. (25), kept partition (a buffer reused every step)."""
+        return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma1, out=self._b1)
 
-    def full_task(self, state: StepState, b: np.ndarray) -> np.ndarray:
-        """(L̂J)⁺ b (eq. 27 for b = ṡ_com)."""
-        return self.params.pinv.solve_task(state.L_hat, state.J, b)
+    def full_task(self, state: StepState, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(L̂J)⁺ b (eq. 27 for b = ṡ_com), into ``out`` if given."""
+        return self.params.pinv.solve_task(state.L_hat, state.J, b, out=out)
 
     def joint_limit_term(self, state: StepState) -> np.ndarray:
         p = self.params
+        if p.joint_limit_gain <= 0.0:
+            return self._no_push
         return joint_limit_velocity(state.q, self.ctx.q_min, self.ctx.q_max, p.joint_limit_gain, p.joint_limit_band)
 
     def secondary(self, state: StepState, q_jl: np.ndarray) -> np.ndarray | None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
 from vsrun.control.params import NEGLIGIBLE_NU
@@ -22,19 +24,19 @@ class PaperController(Controller):
     uses_planner = True
 
     def blended(self, state: StepState) -> ControlOutput:
-        it = state.interaction
-        nu2 = it.nu2
+        nu2 = state.interaction.nu2
         q_jl = self.joint_limit_term(state)
-        full_qd = self.full_task(state, self.full_command(state))
+        out = self.output(state)
+        full_qd = self.full_task(state, self.full_command(state), out=self._full_qd)
         if nu2 >= NEGLIGIBLE_NU:  # below, the kept-task term (weight ν2) is rounding level: skipped
-            qd = blended_eq24(full_qd, state.L1_hat @ state.J, self.kept_command(state),
-                              self.joint_repulsion(state) + q_jl, nu2, self.params.pinv)
+            blended_eq24(full_qd, state.L1_hat, state.J, self.kept_command(state), self.joint_repulsion(state) + q_jl,
+                         nu2, self.params.pinv, out=out.qd)
         else:
-            qd = (1.0 - nu2) * full_qd
+            np.multiply(full_qd, 1.0 - nu2, out=out.qd)
         q_sec = self.secondary(state, q_jl)
         if q_sec is not None:
-            qd = qd + (1.0 - nu2) * q_sec
-        return ControlOutput(qd=qd, nu1=float(it.nu1.max(initial=0.0)), nu2=nu2, visual_task_active=True)
+            out.qd += (1.0 - nu2) * q_sec
+        return out
 
     def compute(self, state: StepState) -> ControlOutput:
         return self.blended(state)

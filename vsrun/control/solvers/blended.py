@@ -18,18 +18,13 @@ from vsrun.control.pinv import DampedPinv
 __all__ = ["blended_eq24", "null_space_projector"]
 
 
-def blended_eq24(full_qd: np.ndarray, A1: np.ndarray, s1_com: np.ndarray, q_free: np.ndarray, nu2: float,
-                 pinv: DampedPinv) -> np.ndarray:
-    """(1 − ν2) ``full_qd`` + ν2 [(A1)⁺ s1_com + (I − A1⁺A1) q_free], with ``full_qd`` = (L̂J)⁺ ṡ_com."""
-    qd = (1.0 - nu2) * full_qd
+def blended_eq24(full_qd: np.ndarray, L1: np.ndarray, J: np.ndarray, s1_com: np.ndarray, q_free: np.ndarray,
+                 nu2: float, pinv: DampedPinv, out: np.ndarray | None = None) -> np.ndarray:
+    """(1 − ν2) ``full_qd`` + ν2 [(A1)⁺ s1_com + (I − A1⁺A1) q_free], A1 = L̂1J, with ``full_qd`` = (L̂J)⁺ ṡ_com;
+    into ``out`` if given."""
+    qd = np.multiply(full_qd, 1.0 - nu2, out=out)
     # One solve for both (L̂1J)⁺ ṡ_com-1 and (L̂1J)⁺ (L̂1J) q_free, i.e. N q_free of eq. (26).
-    rhs = np.empty((A1.shape[0], 2))
-    rhs[:, 0] = s1_com
-    rhs[:, 1] = A1 @ q_free
-    sol = pinv.solve(A1, rhs)
-    q_kept = sol[:, 0]
-    q_null = q_free - sol[:, 1]
-    qd += nu2 * (q_kept + q_null)
+    qd += nu2 * pinv.solve_task_null(L1, J, s1_com, q_free)
     return qd
 
 
