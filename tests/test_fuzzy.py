@@ -295,6 +295,26 @@ def test_batch_equals_single(planner):
     assert planner.evaluator(x.reshape(3, 100, 4)).shape == (3, 100)
 
 
+@pytest.mark.parametrize("cfg", [load("on"), load("aggressive"), with_gaussians()], ids=["on", "aggressive", "gauss"])
+def test_compiled_kernel_equals_numpy(cfg):
+    """One input row (the control loop's case) goes through _mamdani_kernel: equal to the vectorised numpy
+    evaluation to 1e-12 of the output range; the centroid sums differ only in summation order. Inputs
+    beyond the universes (clamped) included."""
+    from vsrun import jit
+    from vsrun.planning import fuzzy
+
+    if fuzzy._mamdani_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    planner = fuzzy_planner_from_config(cfg)
+    x = random_inputs(planner.rule_base, 400, seed=3)
+    x[::7] *= 1.3  # some rows outside the universes
+    compiled = np.array([planner.evaluator(row) for row in x])
+    with jit.disabled():
+        reference = np.array([planner.evaluator(row) for row in x])
+    np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=2e-12)
+    assert np.ptp(reference) > 1.0
+
+
 # --- validation ------------------------------------------------------------------------------------------
 
 

@@ -83,3 +83,60 @@ def test_kernel_equals_numpy_inside_and_outside_the_damping_band():
             bt = rng.normal(size=n)
             x, ref = p.solve_left(tall, bt), p.reference_solve_left(tall, bt)
             np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_task_kernel_equals_numpy_inside_and_outside_the_damping_band():
+    """solve_task and solve_task_null (eqs. 27 and 24-26) through pinv._task_kernel against numpy: 1e-12."""
+    import pytest
+
+    from vsrun import jit
+    from vsrun.control import pinv as pinv_mod
+
+    if pinv_mod._task_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    p = DampedPinv()
+    rng = np.random.default_rng(11)
+    for m, n in ((3, 7), (4, 7), (6, 7), (6, 6)):
+        for sigma_min in (None, 0.004, 0.0025, 0.0):
+            A = _random_task(rng, m, n, sigma_min)  # = L J with J = [I 0] ...
+            J = np.linalg.qr(rng.normal(size=(n, n)))[0][:6] if n > 6 else np.eye(6)
+            L = A @ np.linalg.pinv(J)  # ... and a random orthonormal J: L J = A
+            b, q = rng.normal(size=m), rng.normal(size=n)
+            x, xn = p.solve_task(L, J, b), p.solve_task_null(L, J, b, q)
+            out = np.empty(n)
+            assert p.solve_task(L, J, b, out=out) is out
+            with jit.disabled():
+                ref, refn = p.solve_task(L, J, b), p.solve_task_null(L, J, b, q)
+            np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+            np.testing.assert_array_equal(out, x)
+            np.testing.assert_allclose(xn, refn, rtol=1e-12, atol=1e-12 * np.abs(refn).max())
+
+
+def test_null_space_part_is_the_projection():
+    rng = np.random.default_rng(12)
+    L, J = rng.normal(size=(3, 6)), rng.normal(size=(6, 7))
+    b, q = rng.normal(size=3), rng.normal(size=7)
+    A = L @ J
+    Ap = np.linalg.pinv(A)
+    np.testing.assert_allclose(DampedPinv().solve_task_null(L, J, b, q), Ap @ b + (np.eye(7) - Ap @ A) @ q, atol=1e-10)
+
+
+def test_fixed_damped_solve_kernel_equals_numpy():
+    """The planners' lever solve (λ² = 1e-6, damping 1e-3) against numpy, for well-conditioned kept tasks
+    (case 1's L̂1J: σ between 2 and 4). Nearer singular the tiny damping leaves the Gram ill-conditioned
+    (σ_min 0.01: 1e5) and Cholesky and LU part at its condition times the rounding (~3e-12)."""
+    import pytest
+
+    from vsrun import jit
+    from vsrun.control import pinv as pinv_mod
+
+    if pinv_mod._damped_solve_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(13)
+    for m in (3, 4):
+        for sigma_min in (None, 0.2, 0.05):
+            A, b = _random_task(rng, m, 7, sigma_min), rng.normal(size=m)
+            x = pinv_mod.fixed_damped_solve(A, b, 1e-6)
+            with jit.disabled():
+                ref = pinv_mod.fixed_damped_solve(A, b, 1e-6)
+            np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())

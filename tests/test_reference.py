@@ -33,3 +33,25 @@ def test_end_points_and_step():
     np.testing.assert_allclose(sample(step, 0.0)[0], GOAL)
     with pytest.raises(ConfigError, match="task.ramp_s"):
         FeatureReference(START, GOAL, -1.0)
+
+
+def test_return_to_nominal_kernel_equals_numpy():
+    """The compiled Euler step of the return to the nominal kept features (vsrun.jit) against numpy."""
+    from vsrun import jit
+    from vsrun.planning import reference
+
+    if reference._return_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(5)
+    for k in (3, 4):
+        s1_nom, s1_nom_dot = rng.normal(size=k), rng.normal(size=k)
+        a = rng.normal(size=k)
+        b = a.copy()
+        a_dot, b_dot = np.empty(k), np.empty(k)
+        for _ in range(50):
+            reference.return_to_nominal(a, a_dot, s1_nom, s1_nom_dot, 3.0, 0.01)
+            with jit.disabled():
+                reference.return_to_nominal(b, b_dot, s1_nom, s1_nom_dot, 3.0, 0.01)
+            np.testing.assert_allclose(a, b, rtol=1e-12)
+            np.testing.assert_allclose(a_dot, b_dot, rtol=1e-12, atol=1e-15)
+            b[:], b_dot[:] = a, a_dot  # both continue from the same state
