@@ -10,7 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from vsrun import jit
+
 __all__ = ["feature_command", "posture_velocity", "joint_limit_velocity"]
+
+
+@jit.kernel("void(float64[:], float64[:], float64[:], float64[:], float64[::1])")
+def _command_kernel(s, s_des, s_des_dot, gain, out):
+    """:func:`feature_command` into ``out`` in one loop (numpy needs three calls)."""
+    for i in range(out.shape[0]):
+        out[i] = s_des_dot[i] + gain[i] * (s_des[i] - s[i])
 
 
 def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gain: np.ndarray | float,
@@ -18,6 +27,9 @@ def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gai
     """ṡ_com = ṡ* + γ (s* − s), eq. (25); ``gain`` per row or scalar; into ``out`` if given."""
     if out is None:
         return s_des_dot + gain * (s_des - s)
+    if _command_kernel is not None and type(gain) is np.ndarray:
+        _command_kernel(s, s_des, s_des_dot, gain, out)
+        return out
     np.subtract(s_des, s, out=out)
     out *= gain
     out += s_des_dot

@@ -77,7 +77,7 @@ class Controller(ABC):
         self.gamma_full = np.full(ctx.n_features, g.gamma2)
         if ctx.partitioned:
             self.gamma_full[: ctx.n_kept] = g.gamma1
-        self.gamma1 = g.gamma1
+        self.gamma_kept = np.full(ctx.n_kept, g.gamma1)  # γ1 per kept row: the compiled command takes a vector
         nq = ctx.q_min.shape[0]
         # The step's buffers, allocated once: the commands of eq. (25), the full-task solution, the
         # repulsion, the output; and the joint-limit term when it is off (read-only: it is shared).
@@ -147,7 +147,7 @@ class Controller(ABC):
 
     def kept_command(self, state: StepState) -> np.ndarray:
         """ṡ_com-1 of eq. (25), kept partition (a buffer reused every step)."""
-        return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma1, out=self._b1)
+        return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma_kept, out=self._b1)
 
     def full_task(self, state: StepState, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """(L̂J)⁺ b (eq. 27 for b = ṡ_com), into ``out`` if given."""
