@@ -153,7 +153,6 @@ class Episode:
         self.current_features = self.feature_set.allocate(n_points)
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
-        self.variance_index = tuple(self.feature_set.variance_index)
         self.planner = spec.planner
         self.control_dt = 1.0 / spec.control_rate_hz
         self.controller = make_controller(self.params, ControllerContext(
@@ -355,7 +354,7 @@ class Episode:
         c = int(state.closest_capsule[m])
         return PlanningContext(
             t=state.t, dt=self.control_dt, nu2=state.interaction.nu2, s1=state.s1, s1_des=s1_des,
-            variance_index=self.variance_index, distance=float(state.distances[m]),
+            variance_index=self.feature_set.variance_index, distance=float(state.distances[m]),
             P=state.pairs.point[m, c], O=state.centers[m], D=state.D[m],
             obstacle_velocity=state.obstacle_velocity[m], link=int(robot.capsule_link[c]),
             link_direction=robot.link_direction(c), joint_axis=robot.joint_axis(c), q=state.q,
