@@ -158,7 +158,11 @@ class MamdaniEvaluator:
 @jit.kernel("float64(float64[::1], float64[:, ::1], int64[:, ::1], float64[:, ::1])")
 def _mamdani_kernel(x, terms, rules, output):
     """MamdaniEvaluator._evaluate of one input row x (4,) over the evaluator's packed tables, in loops:
-    the same operations in the same order, except the centroid sums (sequential here, BLAS there)."""
+    the same operations in the same order, except the centroid sums (sequential here, BLAS there).
+
+    Columns of ``terms``: 0 input index, 1-2 its universe, 3-4 knots a, d, 5-6 slopes, 7-8 offsets of the
+    left and right ramps, 9 gaussmf flag, 10 mean, 11 1/σ. ``rules``: antecedent columns, then the
+    consequent. ``output``: one row per output term, then the area and moment weights."""
     n_terms = terms.shape[0]
     mu = np.empty(n_terms)
     for j in range(n_terms):
