@@ -169,3 +169,88 @@ def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
     far = _servo_state(centers + 5.0, np.zeros((1, 3)))
     ctl.prepare(far)
     assert not ctl.compute(far).qd.any()  # nothing within reach: hold still
+
+
+# --- compiled kernels (vsrun.jit) against the numpy path, on the same states
+
+def _filled(state, params):
+    rows = barrier_set(params).fill(state)
+    n = rows.n
+    return n, {name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "kind")}
+
+
+def _kernel_states():
+    rng = np.random.default_rng(11)
+    centers, v = near_elbow()
+    for _ in range(6):
+        q = Q + rng.normal(scale=0.05, size=ROBOT.nq)
+        yield state_at(q, centers + rng.normal(scale=0.03, size=(1, 3)), v + rng.normal(scale=0.1, size=(1, 3)))
+
+
+@pytest.mark.parametrize("params", [BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), BarrierParams()])
+def test_barrier_row_kernels_equal_numpy(params):
+    from vsrun import jit
+    from vsrun.control import barriers
+
+    if barriers._fov_rows_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    for state in _kernel_states():
+        n, got = _filled(state, params)
+        with jit.disabled():
+            n_ref, ref = _filled(state, params)
+        assert n == n_ref
+        for name, value in ref.items():
+            np.testing.assert_allclose(got[name], value, rtol=1e-12, atol=1e-12 * np.abs(value).max(initial=1.0))
+        G, h = np.zeros((n, ROBOT.nq + 1)), np.zeros(n)
+        G_ref, h_ref = np.zeros((n, ROBOT.nq + 1)), np.zeros(n)
+        rows = barrier_set(params).fill(state)
+        rows.constraint(G, h, slack=-1.0)
+        with jit.disabled():
+            rows.constraint(G_ref, h_ref, slack=-1.0)
+        np.testing.assert_array_equal(G, G_ref)
+        np.testing.assert_array_equal(h, h_ref)
+
+
+def test_joint_bounds_and_relax_kernels_equal_numpy():
+    from vsrun import jit
+    from vsrun.control.controllers import qp as qp_module
+    from vsrun.control.controllers.qp import relax_unkeepable
+
+    if qp_module._relax_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(3)
+    p = BarrierParams()
+    for _ in range(50):
+        q = rng.uniform(ROBOT.q_min - 0.1, ROBOT.q_max + 0.1)
+        bounds, bounds_ref = np.zeros((2, ROBOT.nq)), np.zeros((2, ROBOT.nq))
+        joint_bounds(q, ROBOT.q_min, ROBOT.q_max, ROBOT.qd_max, p, bounds[0], bounds[1])
+        with jit.disabled():
+            joint_bounds(q, ROBOT.q_min, ROBOT.q_max, ROBOT.qd_max, p, bounds_ref[0], bounds_ref[1])
+        np.testing.assert_array_equal(bounds, bounds_ref)
+        G = rng.normal(size=(6, ROBOT.nq + 1))[:, : ROBOT.nq]  # a column slice, as the QP passes it
+        h = rng.normal(scale=3.0, size=6)
+        hard = rng.random(6) < 0.7
+        h_ref = h.copy()
+        relaxed = relax_unkeepable(G, h, bounds[0], bounds[1], hard)
+        with jit.disabled():
+            assert relax_unkeepable(G, h_ref, bounds[0], bounds[1], hard) == relaxed
+        np.testing.assert_allclose(h, h_ref, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("nu2", [0.0, 0.4, 1.0])
+def test_qp_objective_kernel_equals_numpy(nu2):
+    from vsrun import jit
+    from vsrun.control.controllers import qp as qp_module
+
+    if qp_module._objective_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    centers, v = near_elbow()
+    ctl = _controller("qp")
+    s = _servo_state(centers, v)
+    qp = ctl.program.qp
+    ctl.objective(s, nu2)
+    H, f = qp.H.copy(), qp.f.copy()
+    with jit.disabled():
+        ctl.objective(s, nu2)
+    np.testing.assert_allclose(H, qp.H, rtol=1e-12, atol=1e-12 * np.abs(qp.H).max())
+    np.testing.assert_allclose(f, qp.f, rtol=1e-12, atol=1e-12 * np.abs(qp.f).max())

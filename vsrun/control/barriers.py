@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.control.state import StepState
 from vsrun.errors import ConfigError
-from vsrun.safety.environment import Box, capsule_box_distances
+from vsrun.safety.environment import Box, BoxDistances
 from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
 
 __all__ = ["OBSTACLE", "ENVIRONMENT", "FOV", "BarrierParams", "BarrierRows", "obstacle_barriers",
@@ -72,12 +73,14 @@ class BarrierRows:
     rate: np.ndarray
     gain: np.ndarray
     kind: np.ndarray
+    scalars: np.ndarray  # (3, max_rows): value, rate and gain are its rows (one argument for the kernels)
     n: int = 0
 
     @classmethod
     def allocate(cls, max_rows: int, nq: int) -> BarrierRows:
-        return cls(value=np.zeros(max_rows), jacobian=np.zeros((max_rows, nq)), rate=np.zeros(max_rows),
-                   gain=np.zeros(max_rows), kind=np.zeros(max_rows, dtype=np.int64))
+        scalars = np.zeros((3, max_rows))
+        return cls(value=scalars[0], jacobian=np.zeros((max_rows, nq)), rate=scalars[1], gain=scalars[2],
+                   kind=np.zeros(max_rows, dtype=np.int64), scalars=scalars)
 
     def clear(self) -> None:
         self.n = 0
@@ -88,17 +91,38 @@ class BarrierRows:
         self.n = i + 1
         return self.jacobian[i]
 
-    def constraint(self, G: np.ndarray, h: np.ndarray) -> None:
-        """Fill ``G q̇ ≤ h`` (first ``n`` rows): G = −∂h/∂q, h = γ h + ∂h/∂t."""
+    def constraint(self, G: np.ndarray, h: np.ndarray, slack: float | None = None) -> None:
+        """Fill ``G x ≤ h`` (first ``n`` rows): G = −∂h/∂q, h = γ h + ∂h/∂t. With ``slack``, G has one column
+        more, for a slack variable: ``slack`` on the FOV rows, 0 on the others."""
         n = self.n
-        np.negative(self.jacobian[:n], out=G[:n])
+        if n == 0:
+            return
+        if _constraint_kernel is not None and jit.plain(G, h):
+            _constraint_kernel(self.scalars, self.jacobian, self.kind, n, 0.0 if slack is None else slack, G, h)
+            return
+        nq = self.jacobian.shape[1]
+        np.negative(self.jacobian[:n], out=G[:n, :nq])
         np.multiply(self.gain[:n], self.value[:n], out=h[:n])
         h[:n] += self.rate[:n]
+        if slack is not None:
+            G[:n, nq] = np.where(self.kind[:n] == FOV, slack, 0.0)
+
+
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], int64, float64, float64[:, ::1], float64[::1])")
+def _constraint_kernel(scalars, jacobian, kind, n, slack, G, h):
+    """:meth:`BarrierRows.constraint` in one pass over the rows (a slack column when G has one more)."""
+    nq = jacobian.shape[1]
+    for i in range(n):
+        for j in range(nq):
+            G[i, j] = -jacobian[i, j]
+        if G.shape[1] > nq:
+            G[i, nq] = slack if kind[i] == FOV else 0.0
+        h[i] = scalars[2, i] * scalars[0, i] + scalars[1, i]
 
 
 def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: BarrierRows) -> None:
     """Velocity dampers on every obstacle × capsule pair within ``detect_m``; ḣ = n̂ᵀ(J_P q̇ − v_obs)."""
-    if state.n_obstacles == 0:
+    if state.n_obstacles == 0 or not state.distances.min() < p.detect_m:  # the closest pair of each obstacle
         return
     pairs = state.pairs
     d_s = rho2 + p.margin_m
@@ -109,19 +133,21 @@ def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: Bar
         np.matmul(n, state.pair_jacobian(m, k), out=jac)
 
 
-def environment_barriers(state: StepState, boxes: list[Box], p: BarrierParams, rows: BarrierRows,
+def environment_barriers(state: StepState, boxes: BoxDistances, p: BarrierParams, rows: BarrierRows,
                          point_jac: np.ndarray) -> None:
     """Capsule–box barriers against every box of the environment within ``env_detect_m``: ḣ = nᵀ J q̇ at the
     closest axis point (n from the box towards the capsule)."""
     robot = state.robot
-    for box in boxes:
-        d, normal, point = capsule_box_distances(state.ends, robot.capsule_radii, box, reach=p.env_detect_m)
-        for k in np.nonzero(d < p.env_detect_m)[0].tolist():
-            robot.point_jacobian(k, point[k], out=point_jac)
-            g = normal[k] @ point_jac
-            if g @ g < 1e-12:  # a part the joints cannot move (the base): no constraint to keep
-                continue
-            rows._next(float(d[k]) - p.env_margin_m, 0.0, p.env_gamma, ENVIRONMENT)[:] = g
+    boxes.update(state.ends, robot.capsule_radii, reach=p.env_detect_m)
+    for b, k in zip(*np.nonzero(boxes.distance < p.env_detect_m), strict=True):
+        b, k = int(b), int(k)
+        if robot.capsule_link[k] == 0:  # the base, fixed to the world: its J_P is zero, no constraint to keep
+            continue
+        robot.point_jacobian(k, boxes.point[b, k], out=point_jac)
+        g = np.matmul(boxes.normal[b, k], point_jac, out=rows.jacobian[rows.n])  # the next row, if kept
+        if g @ g < 1e-12:  # a point the joints cannot move along n (on joint 1's axis): no constraint either
+            continue
+        rows._next(float(boxes.distance[b, k]) - p.env_margin_m, 0.0, p.env_gamma, ENVIRONMENT)
 
 
 def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows: BarrierRows,
@@ -130,7 +156,14 @@ def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows
 
     ṡ_point = L_point J q̇ (eq. 3), so ∂u/∂q = f_x (L_x J) and ∂v/∂q = f_y (L_y J). ``LJ`` (2N, nq) and
     ``L_points`` (2N, 6) are buffers."""
+    if state.fov_margin_px > p.fov_detect_px + p.fov_margin_px + 1e-6:  # every point far from every border
+        return
     xy = state.xy
+    if _fov_rows_kernel is not None and jit.plain(xy, state.Z, state.J):
+        intrinsics = np.array((camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height), dtype=float)
+        rows.n = _fov_rows_kernel(xy, state.Z, state.J, intrinsics, p.fov_detect_px, p.fov_margin_px, p.fov_gamma,
+                                  rows.scalars, rows.jacobian, rows.kind, rows.n)
+        return
     point_interaction_matrix(xy, state.Z, out=L_points)
     np.matmul(L_points, state.J, out=LJ)
     scale = (camera.fx, camera.fy)
@@ -146,10 +179,43 @@ def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows
                 np.multiply(LJ[2 * i + c], -scale[c], out=rows._next(to_high, 0.0, p.fov_gamma, FOV))
 
 
+@jit.kernel("int64(float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64, float64, float64, "
+            "float64[:, ::1], float64[:, ::1], int64[::1], int64)")
+def _fov_rows_kernel(xy, Z, J, intrinsics, detect, margin, gamma, scalars, jacobian, kind, n):
+    """:func:`fov_barriers` in loops (tests/test_barriers.py checks it equal): the rows of the coordinates near
+    a border, L_x or L_y of eq. (3) times J, appended from row ``n`` (``intrinsics`` = f_x, f_y, c_x, c_y,
+    width, height; ``scalars`` = :attr:`BarrierRows.scalars`); returns the new row count."""
+    nq = J.shape[1]
+    L = np.empty(6)
+    for i in range(xy.shape[0]):
+        x, y, z = xy[i, 0], xy[i, 1], Z[i]
+        for c in range(2):
+            scale, centre, size = intrinsics[c], intrinsics[2 + c], intrinsics[4 + c]
+            u = scale * xy[i, c] + centre
+            to_low, to_high = u - margin, size - margin - u
+            if not (to_low < detect or to_high < detect):
+                continue
+            if c == 0:
+                L[0], L[1], L[2], L[3], L[4], L[5] = -1.0 / z, 0.0, x / z, x * y, -1.0 - x * x, y
+            else:
+                L[0], L[1], L[2], L[3], L[4], L[5] = 0.0, -1.0 / z, y / z, 1.0 + y * y, -(x * y), -x
+            for sign, h in ((1.0, to_low), (-1.0, to_high)):
+                if h < detect:
+                    scalars[0, n], scalars[1, n], scalars[2, n], kind[n] = h, 0.0, gamma, FOV
+                    for j in range(nq):
+                        jacobian[n, j] = (L[0] * J[0, j] + L[1] * J[1, j] + L[2] * J[2, j] + L[3] * J[3, j]
+                                          + L[4] * J[4, j] + L[5] * J[5, j]) * (sign * scale)
+                    n += 1
+    return n
+
+
 def joint_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray, p: BarrierParams,
                  lb: np.ndarray, ub: np.ndarray) -> None:
     """Speed limits and joint-limit barriers as bounds: ±q̇ ≤ γ_q (distance to the limit − margin), never
     tighter than 0 towards a limit already crossed by drift (the barrier then only forbids going further)."""
+    if _joint_bounds_kernel is not None and jit.plain(q, q_min, q_max, qd_max, lb, ub):
+        _joint_bounds_kernel(q, q_min, q_max, qd_max, p.joint_margin_rad, p.joint_gamma, lb, ub)
+        return
     np.subtract(q_max - p.joint_margin_rad, q, out=ub)
     ub *= p.joint_gamma
     np.maximum(ub, 0.0, out=ub)
@@ -160,12 +226,22 @@ def joint_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: np
     np.maximum(lb, -qd_max, out=lb)
 
 
+@jit.kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64, float64, float64[::1], "
+            "float64[::1])")
+def _joint_bounds_kernel(q, q_min, q_max, qd_max, margin, gamma, lb, ub):
+    """:func:`joint_bounds` joint by joint (the same operations in the same order)."""
+    for i in range(q.shape[0]):
+        ub[i] = min(max(((q_max[i] - margin) - q[i]) * gamma, 0.0), qd_max[i])
+        lb[i] = max(min(((q_min[i] + margin) - q[i]) * gamma, 0.0), -qd_max[i])
+
+
 class BarrierSet:
     """The barriers of one controller with their buffers: fills :class:`BarrierRows` from a step state."""
 
     def __init__(self, params: BarrierParams, rho2: float, nq: int, n_obstacles: int, n_capsules: int,
                  n_points: int, boxes: list[Box], camera: PinholeCamera) -> None:
-        self.params, self.rho2, self.boxes, self.camera = params, rho2, boxes, camera
+        self.params, self.rho2, self.camera = params, rho2, camera
+        self.boxes = BoxDistances(boxes, n_capsules)
         max_rows = n_obstacles * n_capsules + n_capsules * len(boxes) + 4 * n_points
         self.rows = BarrierRows.allocate(max_rows, nq)
         self._point_jac = np.zeros((3, nq))

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["PLANE_DEPTH", "Box", "environment_boxes", "capsule_box_distances"]
+from vsrun import jit
+
+__all__ = ["PLANE_DEPTH", "Box", "BoxDistances", "environment_boxes", "capsule_box_distances",
+           "capsule_box_distances_numpy"]
 
 PLANE_DEPTH = 10.0  # m, depth of the box that stands for a plane
 
@@ -56,6 +59,16 @@ def environment_boxes(model: mujoco.MjModel) -> list[Box]:
 
 def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
                           reach: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`capsule_box_distances_numpy` (below), through the compiled kernel when there is one."""
+    if _capsule_boxes_kernel is None or not jit.plain(ends, capsule_radii):
+        return capsule_box_distances_numpy(ends, capsule_radii, box, reach)
+    out = BoxDistances([box], ends.shape[0])
+    out.update(ends, capsule_radii, reach)
+    return out.distance[0], out.normal[0], out.point[0]
+
+
+def capsule_box_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
+                                reach: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per capsule (``ends`` (K, 2, 3)): the surface distance to ``box`` (K,), the unit normal from the box
     towards the capsule (K, 3) and the closest point on the capsule axis (K, 3). Capsules certainly
     farther than ``reach`` get ``inf`` (a bound from the axis midpoint, before the exact computation).
@@ -115,3 +128,119 @@ def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
     nrm[inside] = [0.0, 0.0, 1.0]
     dist[near], normal[near], point[near] = gap - radii, nrm @ box.R.T, p @ box.R.T + box.center
     return dist, normal, point
+
+
+class BoxDistances:
+    """Every capsule against every box of the environment, into buffers allocated once: ``distance``
+    (B, K), ``normal`` and ``point`` (B, K, 3), as :func:`capsule_box_distances` gives them per box."""
+
+    def __init__(self, boxes: list[Box], n_capsules: int) -> None:
+        self.boxes = boxes
+        B = len(boxes)
+        # the boxes stacked for the kernel: centres (B, 3), rotations (B, 3, 3), half sizes (B, 3)
+        self._center = np.array([b.center for b in boxes], dtype=float).reshape(B, 3)
+        self._R = np.array([b.R for b in boxes], dtype=float).reshape(B, 3, 3)
+        self._half = np.array([b.half for b in boxes], dtype=float).reshape(B, 3)
+        self.distance = np.full((B, n_capsules), np.inf)
+        self.normal, self.point = np.zeros((B, n_capsules, 3)), np.zeros((B, n_capsules, 3))
+
+    def update(self, ends: np.ndarray, capsule_radii: np.ndarray, reach: float = np.inf) -> None:
+        if _capsule_boxes_kernel is not None and jit.plain(ends, capsule_radii):
+            _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach, self.distance,
+                                  self.normal, self.point)
+            return
+        for b, box in enumerate(self.boxes):
+            self.distance[b], self.normal[b], self.point[b] = capsule_box_distances_numpy(ends, capsule_radii, box,
+                                                                                         reach)
+
+
+@jit.kernel("void(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, "
+            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1])")
+def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance, normal, point):
+    """:func:`capsule_box_distances_numpy` in loops, for every box × capsule (the same candidates in the same
+    order, so the same closest point; tests/test_environment.py checks it equal)."""
+    a, ab, t = np.empty(3), np.empty(3), np.empty(8)
+    p, best_p, best_delta = np.empty(3), np.empty(3), np.empty(3)
+    for b in range(center.shape[0]):
+        plane = np.isinf(half[b, 0]) and np.isinf(half[b, 1])
+        for k in range(ends.shape[0]):
+            r = capsule_radii[k]
+            for i in range(3):  # both ends in the box frame: (e − c) R
+                a[i] = ((ends[k, 0, 0] - center[b, 0]) * R[b, 0, i] + (ends[k, 0, 1] - center[b, 1]) * R[b, 1, i]
+                        + (ends[k, 0, 2] - center[b, 2]) * R[b, 2, i])
+                ab[i] = ((ends[k, 1, 0] - center[b, 0]) * R[b, 0, i] + (ends[k, 1, 1] - center[b, 1]) * R[b, 1, i]
+                         + (ends[k, 1, 2] - center[b, 2]) * R[b, 2, i]) - a[i]
+            if plane:  # the lower end of the segment
+                z0, z1 = a[2], a[2] + ab[2]
+                end = 0 if z0 <= z1 else 1
+                distance[b, k] = (z1 if end else z0) - half[b, 2] - r
+                for i in range(3):
+                    normal[b, k, i] = R[b, i, 2]
+                    point[b, k, i] = ends[k, end, i]
+                continue
+            if reach < np.inf:
+                out2 = 0.0
+                ab2 = 0.0
+                for i in range(3):
+                    o = max(abs(a[i] + 0.5 * ab[i]) - half[b, i], 0.0)
+                    out2 += o * o
+                    ab2 += ab[i] * ab[i]
+                if not np.sqrt(out2) - 0.5 * np.sqrt(ab2) - r < reach:
+                    distance[b, k] = np.inf
+                    for i in range(3):
+                        normal[b, k, i] = 0.0
+                        point[b, k, i] = 0.0
+                    continue
+            # the breaks where a coordinate crosses a face, clipped to [0, 1], sorted with NaN last (np.sort)
+            t[0], t[1] = 0.0, 1.0
+            for i in range(3):
+                t[2 + i] = (half[b, i] - a[i]) / ab[i]
+                t[5 + i] = (-half[b, i] - a[i]) / ab[i]
+            for j in range(2, 8):
+                if not np.isnan(t[j]):
+                    t[j] = min(max(t[j], 0.0), 1.0)
+            for j in range(1, 8):  # insertion sort, NaN as the largest
+                x = t[j]
+                i = j - 1
+                while i >= 0 and (np.isnan(t[i]) and not np.isnan(x) or t[i] > x):
+                    t[i + 1] = t[i]
+                    i -= 1
+                t[i + 1] = x
+            for j in range(8):
+                if np.isnan(t[j]):
+                    t[j] = 0.0
+            best = np.inf
+            for c in range(15):  # candidates: the 8 breaks, then the stationary point of each of the 7 pieces
+                if c < 8:
+                    s = t[c]
+                else:
+                    lo, hi = t[c - 8], t[c - 7]
+                    mid = 0.5 * (lo + hi)  # a point inside the piece fixes which faces are outside
+                    num = 0.0
+                    den = 0.0
+                    for i in range(3):
+                        pm = a[i] + mid * ab[i]
+                        if abs(pm) > half[b, i]:
+                            num += (min(max(pm, -half[b, i]), half[b, i]) - a[i]) * ab[i]
+                            den += ab[i] * ab[i]
+                    s = num / den if den > 1e-18 else mid
+                    s = min(max(s, lo), hi)
+                gap2 = 0.0
+                for i in range(3):
+                    p[i] = a[i] + s * ab[i]
+                    d = p[i] - min(max(p[i], -half[b, i]), half[b, i])
+                    gap2 += d * d
+                if gap2 < best:
+                    best = gap2
+                    for i in range(3):
+                        best_p[i] = p[i]
+                        best_delta[i] = p[i] - min(max(p[i], -half[b, i]), half[b, i])
+            gap = np.sqrt(best)
+            distance[b, k] = gap - r
+            for i in range(3):  # back to the world frame; an axis through the box: the box's z axis
+                if gap < 1e-12:
+                    normal[b, k, i] = R[b, i, 2]
+                else:
+                    normal[b, k, i] = (best_delta[0] / gap * R[b, i, 0] + best_delta[1] / gap * R[b, i, 1]
+                                       + best_delta[2] / gap * R[b, i, 2])
+                point[b, k, i] = best_p[0] * R[b, i, 0] + best_p[1] * R[b, i, 1] + best_p[2] * R[b, i, 2] + center[b, i]

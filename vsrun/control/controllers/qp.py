@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.control.barriers import FOV, joint_bounds
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
@@ -53,6 +54,7 @@ class BarrierProgram:
         self.barriers = ctx.barrier_set(params)
         self.qp = DenseQP(nq + 1, self.barriers.rows.value.shape[0])
         self.qp.lb[nq], self.qp.ub[nq] = 0.0, SLACK_BOUND
+        self.lb, self.ub = self.qp.lb[:nq], self.qp.ub[:nq]  # the bounds on q̇ (views)
         self.qp.H[nq, nq] = params.qp.fov
         self.fallback = EvadeController(params, ctx)
 
@@ -60,14 +62,14 @@ class BarrierProgram:
         """Constrain, solve; the command with what the QP did (or the ``evade`` fallback)."""
         nq, qp, it = self.nq, self.qp, state.interaction
         rows = self.barriers.fill(state)
-        rows.constraint(qp.G[:, :nq], qp.h)
-        qp.G[: rows.n, nq] = np.where(rows.kind[: rows.n] == FOV, -1.0, 0.0)  # σ relaxes the FOV rows only
+        rows.constraint(qp.G, qp.h, slack=-1.0)  # σ relaxes the FOV rows only
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, self.params.barriers,
-                     qp.lb[:nq], qp.ub[:nq])
-        relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], qp.lb[:nq], qp.ub[:nq], rows.kind[: rows.n] != FOV)
+                     self.lb, self.ub)
+        if rows.n:
+            relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], self.lb, self.ub, rows.kind[: rows.n] != FOV)
         nu1 = float(it.nu1.max(initial=0.0))
         if qp.solve(rows.n):
-            return ControlOutput(qd=qp.x[:nq].copy(), nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
+            return ControlOutput(qd=qp.x[:nq], nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
                                  active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
         qd, active, _ = self.fallback.escape(state)
         return ControlOutput(qd=qd, nu1=nu1, nu2=it.nu2, visual_task_active=False, active_barriers=active,
@@ -82,10 +84,29 @@ def relax_unkeepable(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarra
     enough, like link 1 next to the base) are relaxed to the best the bounds allow: min over the box of
     G_r q̇ (the fastest escape of that pair). Kept as they are, they would make every step infeasible
     without any command being able to help them. Returns how many rows were relaxed."""
+    if _relax_kernel is not None and G.dtype == np.float64 and G.ndim == 2 and jit.plain(h, lb, ub) \
+            and hard.dtype == np.bool_:
+        return _relax_kernel(G, h, lb, ub, hard)
     best = np.minimum(G * lb, G * ub).sum(axis=1)  # min of G_r q̇ over lb ≤ q̇ ≤ ub, row by row
     unkeepable = hard & (best > h)
     h[unkeepable] = best[unkeepable] + 1e-9 * (1.0 + np.abs(best[unkeepable]))
     return int(np.count_nonzero(unkeepable))
+
+
+@jit.kernel("int64(float64[:, :], float64[::1], float64[::1], float64[::1], boolean[::1])")
+def _relax_kernel(G, h, lb, ub, hard):
+    """:func:`relax_unkeepable` row by row (G may be a column slice: any layout)."""
+    relaxed = 0
+    for r in range(G.shape[0]):
+        if not hard[r]:
+            continue
+        best = 0.0
+        for j in range(G.shape[1]):
+            best += min(G[r, j] * lb[j], G[r, j] * ub[j])
+        if best > h[r]:
+            h[r] = best + 1e-9 * (1.0 + abs(best))
+            relaxed += 1
+    return relaxed
 
 
 @register
@@ -97,13 +118,22 @@ class QpController(Controller):
     def __init__(self, params, ctx) -> None:
         super().__init__(params, ctx)
         self.program = BarrierProgram(self)
+        self._no_posture = np.zeros(self.program.nq)
 
     def objective(self, state: StepState, nu2: float) -> None:
         """H and f of the weighted task sum (the module docstring)."""
         w, qp = self.params.qp, self.program.qp
         nq = self.program.nq
-        A1 = state.L1_hat @ state.J
         b1 = self.kept_command(state)
+        gain = self.params.posture_gain
+        if _objective_kernel is not None and jit.plain(state.L1_hat, state.L_hat, state.J, b1):
+            b = self.full_command(state) if nu2 < 1.0 else b1  # b unused at ν2 = 1
+            posture = posture_velocity(state.q, self.ctx.q_posture, gain) if gain > 0.0 else self._no_posture
+            if jit.plain(b, posture):
+                _objective_kernel(state.L1_hat, state.J, b1, state.L_hat, b, nu2, w.kept, w.posture + w.damping,
+                                  w.posture, posture, qp.H, qp.f)
+                return
+        A1 = state.L1_hat @ state.J
         H = qp.H[:nq, :nq]
         f = qp.f[:nq]
         np.matmul(A1.T, A1, out=H)
@@ -116,10 +146,55 @@ class QpController(Controller):
             H += (1.0 - nu2) * (A.T @ A)
             f -= (1.0 - nu2) * (A.T @ b)
         H[np.diag_indices(nq)] += w.posture + w.damping
-        gain = self.params.posture_gain
         if gain > 0.0:
             f -= w.posture * posture_velocity(state.q, self.ctx.q_posture, gain)
 
     def compute(self, state: StepState) -> ControlOutput:
         self.objective(state, state.interaction.nu2)
         return self.program.solve(state)
+
+
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64, float64, "
+            "float64, float64, float64[::1], float64[:, ::1], float64[::1])")
+def _objective_kernel(L1, J, b1, L, b, nu2, kept, diagonal, posture_weight, posture, H, f):
+    """:meth:`QpController.objective` in loops, into the q̇ block of H and f (the same sums in the same
+    grouping): H = w_k A1ᵀA1 (+ (1 − ν2) AᵀA) + (w_p + w_d) I, f = −w_k A1ᵀb1 (− (1 − ν2) Aᵀb) − w_p posture."""
+    nq = J.shape[1]
+    A1 = _task_jacobian(L1, J)
+    full = nu2 < 1.0
+    A = _task_jacobian(L, J) if full else A1
+    for i in range(nq):
+        for j in range(nq):
+            s = 0.0
+            for r in range(A1.shape[0]):
+                s += A1[r, i] * A1[r, j]
+            h = s * kept
+            if full:
+                s = 0.0
+                for r in range(A.shape[0]):
+                    s += A[r, i] * A[r, j]
+                h += (1.0 - nu2) * s
+            H[i, j] = h + diagonal if i == j else h
+        s = 0.0
+        for r in range(A1.shape[0]):
+            s += A1[r, i] * b1[r]
+        g = s * -kept
+        if full:
+            s = 0.0
+            for r in range(A.shape[0]):
+                s += A[r, i] * b[r]
+            g -= (1.0 - nu2) * s
+        f[i] = g - posture_weight * posture[i]
+
+
+@jit.helper
+def _task_jacobian(L, J):
+    """L J (rows of the interaction matrix times the camera Jacobian), for :func:`_objective_kernel`."""
+    A = np.empty((L.shape[0], J.shape[1]))
+    for r in range(L.shape[0]):
+        for j in range(J.shape[1]):
+            s = 0.0
+            for c in range(L.shape[1]):
+                s += L[r, c] * J[c, j]
+            A[r, j] = s
+    return A

@@ -32,21 +32,25 @@ class DenseQP:
         self.lb = self._lower[:n]
         self.h = self._upper[n:]
         self.x = np.zeros(n)
-        self.multipliers = np.zeros(n + max_rows)
-        self.solve_seconds = 0.0
+        self._multipliers = np.zeros(n)
+        self._views: dict[int, tuple[np.ndarray, ...]] = {}  # per row count: the slices daqp reads
 
     def solve(self, rows: int) -> bool:
-        """Solve with the first ``rows`` rows of G, h; False when infeasible (or the solver failed)."""
-        n = self.n
-        x, _, flag, info = daqp.solve(self.H, self.f, self.G[:rows], self._upper[: n + rows],
-                                      self._lower[: n + rows], self._sense[: n + rows])
-        self.solve_seconds = info["solve_time"] + info["setup_time"]
+        """Solve with the first ``rows`` rows of G, h; False when infeasible (or the solver failed). ``x``
+        then holds the solution (a new array each solve: callers may keep it)."""
+        views = self._views.get(rows)
+        if views is None:  # slicing costs more than the lookup; a step has one of few row counts
+            n = self.n
+            views = self._views[rows] = (self.G[:rows], self._upper[: n + rows], self._lower[: n + rows],
+                                         self._sense[: n + rows])
+        x, _, flag, info = daqp.solve(self.H, self.f, *views)
         if flag < 1:
             return False
-        self.x[:] = x
-        self.multipliers[: n + rows] = info["lam"]
+        self.x, self._multipliers = x, info["lam"]
         return True
 
     def active_rows(self, rows: int, tol: float = 1e-9) -> int:
         """Inequality rows (not bounds) with a nonzero multiplier at the last solution."""
-        return int(np.count_nonzero(np.abs(self.multipliers[self.n: self.n + rows]) > tol))
+        if rows == 0:
+            return 0
+        return int(np.count_nonzero(np.abs(self._multipliers[self.n: self.n + rows]) > tol))
