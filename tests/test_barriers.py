@@ -176,7 +176,9 @@ def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
 def _filled(state, params):
     rows = barrier_set(params).fill(state)
     n = rows.n
-    return n, {name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "kind")}
+    obstacle = rows.kind[:n] == OBSTACLE
+    return n, {**{name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "kind")},
+               "pair": rows.pair[:n][obstacle].copy()}
 
 
 def _kernel_states():

@@ -28,9 +28,11 @@ def test_capsule_boxes_kernel_equals_numpy(reach):
             ends[0] = boxes[0].center + np.array([[-0.5, 0.1, 0.0], [0.5, -0.1, 0.0]])
         radii = rng.uniform(0.02, 0.08, K)
         got = BoxDistances(boxes, K)
-        got.update(ends, radii, reach)
+        near = got.update(ends, radii, reach)
+        refs = [capsule_box_distances_numpy(ends, radii, box, reach) for box in boxes]
+        assert near == np.argwhere(np.array([ref[0] for ref in refs]) < reach).tolist()
         for b, box in enumerate(boxes):
-            d, normal, point = capsule_box_distances_numpy(ends, radii, box, reach)
+            d, normal, point = refs[b]
             np.testing.assert_allclose(got.distance[b], d, rtol=1e-12, atol=1e-15)
             np.testing.assert_allclose(got.normal[b], normal, rtol=1e-12, atol=1e-15)
             # An axis into the box has a whole piece of closest points (gap 0): which one the candidates'

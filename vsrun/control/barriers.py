@@ -65,14 +65,15 @@ class BarrierParams:
 
 @dataclass(slots=True)
 class BarrierRows:
-    """Preallocated rows h ≥ 0: value h, Jacobian ∂h/∂q, time derivative ∂h/∂t, gain γ, kind, and the
-    pair (obstacle, capsule) or (plane, capsule) the row belongs to; ``n`` rows in use."""
+    """Preallocated rows h ≥ 0: value h, Jacobian ∂h/∂q, time derivative ∂h/∂t, gain γ, kind, and for an
+    obstacle row the pair (obstacle, capsule) it belongs to; ``n`` rows in use."""
 
     value: np.ndarray
     jacobian: np.ndarray
     rate: np.ndarray
     gain: np.ndarray
     kind: np.ndarray
+    pair: np.ndarray  # (max_rows, 2) int
     scalars: np.ndarray  # (3, max_rows): value, rate and gain are its rows (one argument for the kernels)
     n: int = 0
 
@@ -80,7 +81,8 @@ class BarrierRows:
     def allocate(cls, max_rows: int, nq: int) -> BarrierRows:
         scalars = np.zeros((3, max_rows))
         return cls(value=scalars[0], jacobian=np.zeros((max_rows, nq)), rate=scalars[1], gain=scalars[2],
-                   kind=np.zeros(max_rows, dtype=np.int64), scalars=scalars)
+                   kind=np.zeros(max_rows, dtype=np.int64), pair=np.zeros((max_rows, 2), dtype=np.int64),
+                   scalars=scalars)
 
     def clear(self) -> None:
         self.n = 0
@@ -126,11 +128,35 @@ def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: Bar
         return
     pairs = state.pairs
     d_s = rho2 + p.margin_m
+    if _obstacle_rows_kernel is not None and jit.plain(pairs.surface, pairs.normal, state.obstacle_velocity):
+        start = rows.n
+        rows.n = _obstacle_rows_kernel(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, d_s, p.gamma,
+                                       rows.scalars, rows.kind, rows.pair, start)
+        for i, (m, k) in enumerate(rows.pair[start: rows.n].tolist(), start):  # ∂h/∂q = n̂ᵀ J_P
+            np.matmul(pairs.normal[m, k], state.pair_jacobian(m, k), out=rows.jacobian[i])
+        return
     for m, k in zip(*np.nonzero(pairs.surface < p.detect_m), strict=True):
         m, k = int(m), int(k)
         n = pairs.normal[m, k]
+        rows.pair[rows.n] = m, k
         jac = rows._next(float(pairs.surface[m, k]) - d_s, -float(n @ state.obstacle_velocity[m]), p.gamma, OBSTACLE)
         np.matmul(n, state.pair_jacobian(m, k), out=jac)
+
+
+@jit.kernel("int64(float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1], "
+            "int64[::1], int64[:, ::1], int64)")
+def _obstacle_rows_kernel(surface, normal, velocity, detect, d_s, gamma, scalars, kind, pair, n):
+    """The scalars of :func:`obstacle_barriers` (h = d − d_s, ∂h/∂t = −n̂ᵀ v_obs) and the pair of every
+    obstacle × capsule pair within ``detect``, appended from row ``n``, obstacle by obstacle; the new count."""
+    for m in range(surface.shape[0]):
+        for k in range(surface.shape[1]):
+            if surface[m, k] < detect:
+                rate = -(normal[m, k, 0] * velocity[m, 0] + normal[m, k, 1] * velocity[m, 1]
+                         + normal[m, k, 2] * velocity[m, 2])
+                scalars[0, n], scalars[1, n], scalars[2, n] = surface[m, k] - d_s, rate, gamma
+                kind[n], pair[n, 0], pair[n, 1] = OBSTACLE, m, k
+                n += 1
+    return n
 
 
 def environment_barriers(state: StepState, boxes: BoxDistances, p: BarrierParams, rows: BarrierRows,
@@ -138,14 +164,10 @@ def environment_barriers(state: StepState, boxes: BoxDistances, p: BarrierParams
     """Capsule–box barriers against every box of the environment within ``env_detect_m``: ḣ = nᵀ J q̇ at the
     closest axis point (n from the box towards the capsule)."""
     robot = state.robot
-    boxes.update(state.ends, robot.capsule_radii, reach=p.env_detect_m)
-    for b, k in zip(*np.nonzero(boxes.distance < p.env_detect_m), strict=True):
-        b, k = int(b), int(k)
-        if robot.capsule_link[k] == 0:  # the base, fixed to the world: its J_P is zero, no constraint to keep
-            continue
+    for b, k in boxes.update(state.ends, robot.capsule_radii, reach=p.env_detect_m):
         robot.point_jacobian(k, boxes.point[b, k], out=point_jac)
         g = np.matmul(boxes.normal[b, k], point_jac, out=rows.jacobian[rows.n])  # the next row, if kept
-        if g @ g < 1e-12:  # a point the joints cannot move along n (on joint 1's axis): no constraint either
+        if g @ g < 1e-12:  # a part the joints cannot move along n (link 1 over the floor): no constraint
             continue
         rows._next(float(boxes.distance[b, k]) - p.env_margin_m, 0.0, p.env_gamma, ENVIRONMENT)
 

@@ -132,7 +132,8 @@ def capsule_box_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, box
 
 class BoxDistances:
     """Every capsule against every box of the environment, into buffers allocated once: ``distance``
-    (B, K), ``normal`` and ``point`` (B, K, 3), as :func:`capsule_box_distances` gives them per box."""
+    (B, K), ``normal`` and ``point`` (B, K, 3), as :func:`capsule_box_distances` gives them per box, and
+    the pairs nearer than the reach."""
 
     def __init__(self, boxes: list[Box], n_capsules: int) -> None:
         self.boxes = boxes
@@ -143,22 +144,27 @@ class BoxDistances:
         self._half = np.array([b.half for b in boxes], dtype=float).reshape(B, 3)
         self.distance = np.full((B, n_capsules), np.inf)
         self.normal, self.point = np.zeros((B, n_capsules, 3)), np.zeros((B, n_capsules, 3))
+        self._near = np.zeros((B * n_capsules, 2), dtype=np.int64)
 
-    def update(self, ends: np.ndarray, capsule_radii: np.ndarray, reach: float = np.inf) -> None:
+    def update(self, ends: np.ndarray, capsule_radii: np.ndarray, reach: float = np.inf) -> list[list[int]]:
+        """Fill the buffers; the pairs [box, capsule] nearer than ``reach``, box by box."""
         if _capsule_boxes_kernel is not None and jit.plain(ends, capsule_radii):
-            _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach, self.distance,
-                                  self.normal, self.point)
-            return
+            n = _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach, self.distance,
+                                      self.normal, self.point, self._near)
+            return self._near[:n].tolist()
         for b, box in enumerate(self.boxes):
             self.distance[b], self.normal[b], self.point[b] = capsule_box_distances_numpy(ends, capsule_radii, box,
                                                                                          reach)
+        return np.argwhere(self.distance < reach).tolist()
 
 
-@jit.kernel("void(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, "
-            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1])")
-def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance, normal, point):
+@jit.kernel("int64(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, "
+            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[:, ::1])")
+def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance, normal, point, near):
     """:func:`capsule_box_distances_numpy` in loops, for every box × capsule (the same candidates in the same
-    order, so the same closest point; tests/test_environment.py checks it equal)."""
+    order, so the same closest point; tests/test_environment.py checks it equal); the pairs nearer than
+    ``reach`` into ``near``, their count returned."""
+    count = 0
     a, ab, t = np.empty(3), np.empty(3), np.empty(8)
     p, best_p, best_delta = np.empty(3), np.empty(3), np.empty(3)
     for b in range(center.shape[0]):
@@ -177,6 +183,9 @@ def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance,
                 for i in range(3):
                     normal[b, k, i] = R[b, i, 2]
                     point[b, k, i] = ends[k, end, i]
+                if distance[b, k] < reach:
+                    near[count, 0], near[count, 1] = b, k
+                    count += 1
                 continue
             if reach < np.inf:
                 out2 = 0.0
@@ -244,3 +253,7 @@ def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance,
                     normal[b, k, i] = (best_delta[0] / gap * R[b, i, 0] + best_delta[1] / gap * R[b, i, 1]
                                        + best_delta[2] / gap * R[b, i, 2])
                 point[b, k, i] = best_p[0] * R[b, i, 0] + best_p[1] * R[b, i, 1] + best_p[2] * R[b, i, 2] + center[b, i]
+            if distance[b, k] < reach:
+                near[count, 0], near[count, 1] = b, k
+                count += 1
+    return count
