@@ -124,7 +124,8 @@ def _constraint_kernel(scalars, jacobian, kind, n, slack, G, h):
 
 def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: BarrierRows) -> None:
     """Velocity dampers on every obstacle × capsule pair within ``detect_m``; ḣ = n̂ᵀ(J_P q̇ − v_obs)."""
-    if state.n_obstacles == 0 or not state.distances.min() < p.detect_m:  # the closest pair of each obstacle
+    # nothing within reach of any obstacle's closest pair (over a few numbers, Python's min beats numpy's)
+    if not min(state.distances.tolist(), default=np.inf) < p.detect_m:
         return
     pairs = state.pairs
     d_s = rho2 + p.margin_m
