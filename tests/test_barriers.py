@@ -256,3 +256,22 @@ def test_qp_objective_kernel_equals_numpy(nu2):
         ctl.objective(s, nu2)
     np.testing.assert_allclose(H, qp.H, rtol=1e-12, atol=1e-12 * np.abs(qp.H).max())
     np.testing.assert_allclose(f, qp.f, rtol=1e-12, atol=1e-12 * np.abs(qp.f).max())
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_qp_case_studies_with_kernels_agree_with_numpy(case):
+    """The tolerances of tests/test_jit.py (which runs ``paper`` and ``extended``), for ``qp``."""
+    from vsrun import jit
+
+    if not jit.ENABLED:
+        pytest.skip("VSRUN_JIT=0: compares the compiled kernels with the numpy path")
+    spec = vsrun.compose_spec(case, ["controller=qp", "record=off"])
+    a = vsrun.run_episode(spec).metrics
+    with jit.disabled():
+        b = vsrun.run_episode(spec).metrics
+    assert a["status"] == b["status"] and a["safety_violated"] == b["safety_violated"]
+    assert a["qp_infeasible_steps"] == b["qp_infeasible_steps"]
+    assert abs(a["min_distance_m"] - b["min_distance_m"]) < 1e-3
+    for key in ("convergence_time_s", "relaxed_time_s", "resume_time_s"):
+        if a.get(key) is not None or b.get(key) is not None:
+            assert abs(a[key] - b[key]) <= 0.02 + 1e-9, key

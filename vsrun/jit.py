@@ -31,7 +31,7 @@ ENABLED: bool = os.environ.get("VSRUN_JIT", "1").strip().lower() not in ("0", "f
 # Modules defining kernels: importing them compiles (or loads from the cache) every kernel.
 KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.vision.estimator", "vsrun.control.pinv",
                   "vsrun.safety.distance", "vsrun.safety.proximity", "vsrun.robot.model", "vsrun.robot.camera_robot",
-                  "vsrun.sim.world", "vsrun.safety.environment", "vsrun.control.barriers", 
+                  "vsrun.sim.world", "vsrun.safety.environment", "vsrun.control.barriers", "vsrun.control.solvers.qp",
                   "vsrun.control.controllers.qp")
 
 _KERNELS: list[Any] = []
