@@ -178,7 +178,8 @@ def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows
     """Per image coordinate near a border: h = distance to the border (px) − ``fov_margin_px``.
 
     ṡ_point = L_point J q̇ (eq. 3), so ∂u/∂q = f_x (L_x J) and ∂v/∂q = f_y (L_y J). ``LJ`` (2N, nq) and
-    ``L_points`` (2N, 6) are buffers."""
+    ``L_points`` (2N, 6) are buffers. ``state.fov_margin_px`` (the loop sets it with the points) tells first
+    whether any coordinate is near a border at all."""
     if state.fov_margin_px > p.fov_detect_px + p.fov_margin_px + 1e-6:  # every point far from every border
         return
     xy = state.xy
