@@ -29,17 +29,23 @@ F = TypeVar("F", bound=Callable[..., Any])
 ENABLED: bool = os.environ.get("VSRUN_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
 
 # Modules defining kernels: importing them compiles (or loads from the cache) every kernel.
-KERNEL_MODULES = ("vsrun.vision.camera", "vsrun.vision.features", "vsrun.vision.estimator", "vsrun.control.pinv",
-                  "vsrun.safety.distance", "vsrun.safety.proximity", "vsrun.robot.model", "vsrun.robot.camera_robot",
 KERNEL_MODULES = (
     "vsrun.control.barriers",
     "vsrun.control.controllers.qp",
+    "vsrun.control.pinv",
     "vsrun.control.solvers.qp",
     "vsrun.control.tasks",
     "vsrun.planning.fuzzy",
     "vsrun.planning.reference",
+    "vsrun.robot.camera_robot",
+    "vsrun.robot.model",
+    "vsrun.safety.distance",
     "vsrun.safety.environment",
+    "vsrun.safety.proximity",
     "vsrun.sim.world",
+    "vsrun.vision.camera",
+    "vsrun.vision.estimator",
+    "vsrun.vision.features",
 )
 
 _KERNELS: list[Any] = []
