@@ -156,3 +156,25 @@ def test_workers_import_no_hydra(tmp_path):
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('hydra', 'typer')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_passes_do_not_depend_on_the_jit_setting(tmp_path):
+    """The dry run the generator aims at runs on the numpy path: the 1000 passes of the default campaign are
+    the same with and without the compiled kernels (with the kernels in the dry run, 8 of them differed)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import hashlib; from vsrun.app.campaign import compose_campaign, make_plan\n"
+            "from vsrun.app.campaign_passes import passes_frame\n"
+            "cfg = compose_campaign('default', ['n=1000'])\n"
+            "plan = make_plan(cfg, [])\n"
+            "print(hashlib.sha256(passes_frame(plan.passes).to_csv().encode()).hexdigest())\n")
+    digests = []
+    for jit_setting in ("1", "0"):
+        env = {**os.environ, "VSRUN_JIT": jit_setting}
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path,
+                              timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        digests.append(proc.stdout.strip().splitlines()[-1])
+    assert digests[0] == digests[1]

@@ -25,6 +25,7 @@ import pandas as pd
 import yaml
 from omegaconf import OmegaConf
 
+from vsrun import jit
 from vsrun.app.campaign_passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
 from vsrun.app.campaign_worker import PassTask, episode_of, run_pass, warm_worker
 from vsrun.episode.spec import EpisodeSpec
@@ -143,12 +144,16 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     specs = {name: episode_spec(c) for name, c in configs.items()}
     dry_spec = episode_spec(compose_config(preset, [*base, f"controller={cfg.dry_run_controller}"]))
     dry_spec = dry_spec.with_(scene=replace(dry_spec.scene, obstacles=[]), duration_s=g.max_duration_s)
-    dry_episode = Episode(dry_spec)
-    try:
-        result = dry_episode.run()
-        links = tuple(int(v) for v in dry_episode.robot.capsule_link)
-    finally:
-        dry_episode.close()
+    # On the numpy path whatever VSRUN_JIT says: the generator aims at the dry run's configuration, and the
+    # kernels' last-bit rounding (a convergence time one step apart, a capsule draw at a boundary) would
+    # otherwise give some passes another geometry (8 of 1000 in the campaign of issue 13).
+    with jit.disabled():
+        dry_episode = Episode(dry_spec)
+        try:
+            result = dry_episode.run()
+            links = tuple(int(v) for v in dry_episode.robot.capsule_link)
+        finally:
+            dry_episode.close()
     m = result.metrics
     if m["convergence_time_s"] is None:
         raise ConfigError(f"campaign: the obstacle-free dry run did not converge (status {m['status']}: "
