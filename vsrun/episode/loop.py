@@ -390,12 +390,9 @@ class Episode:
         ts.fov_margin_px[step] = state.fov_margin_px
         ts.camera_pose[step] = T_wc
         ts.capsules[step] = state.ends
-        if out.active_barriers:
-            ts.active_barriers[step] = out.active_barriers
-        if out.max_slack:
-            ts.max_slack[step] = out.max_slack
-        if out.infeasible:
-            ts.qp_infeasible[step] = True
+        ts.active_barriers[step] = out.active_barriers
+        ts.max_slack[step] = out.max_slack
+        ts.qp_infeasible[step] = out.infeasible
         ts.n = step + 1
 
     def close(self) -> None:

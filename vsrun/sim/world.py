@@ -141,9 +141,10 @@ class World:
         ids = self._obstacle_mocap
         if ids.size and np.array_equal(ids, np.arange(ids[0], ids[0] + ids.size)):
             self._centres = self.data.mocap_pos[ids[0]: ids[0] + ids.size]  # the obstacles' rows, in place
+            self._centres_in_place = True
         else:
             self._centres = np.zeros((ids.size, 3))
-        self._centres_in_place = np.shares_memory(self._centres, self.data.mocap_pos)
+            self._centres_in_place = False
         self.obstacle_centres_view = self._centres.view()  # read-only, follows every step and reset
         self.obstacle_centres_view.flags.writeable = False
         self._q_ref = np.zeros(self.nq)
@@ -174,12 +175,9 @@ class World:
         """Integral of the applied (limited) commands: what the joints track."""
         return self._q_ref.copy()
 
-    def obstacle_centers(self, out: np.ndarray | None = None) -> np.ndarray:
-        """(M, 3) obstacle centres now (world), into ``out`` when given."""
-        if out is None:
-            return self._centres.copy()
-        out[:] = self._centres
-        return out
+    def obstacle_centers(self) -> np.ndarray:
+        """(M, 3) obstacle centres now (world)."""
+        return self._centres.copy()
 
     def obstacle_velocities(self) -> np.ndarray:
         """(M, 3) obstacle centre velocities now (world), from the waypoint trajectories."""

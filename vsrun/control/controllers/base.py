@@ -126,8 +126,7 @@ class Controller(ABC):
     def output(self, state: StepState, visual_task_active: bool = True) -> ControlOutput:
         """The output buffer with this step's proximities; the caller fills its ``qd``."""
         it, out = state.interaction, self._out
-        nu1 = it.nu1.tolist()  # a Python max: ndarray.max costs µs on a few values
-        out.nu1 = max(nu1) if nu1 else 0.0
+        out.nu1 = it.nu1_max
         out.nu2 = it.nu2
         out.visual_task_active = visual_task_active
         return out

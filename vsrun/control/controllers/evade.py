@@ -71,5 +71,5 @@ class EvadeController(Controller):
     def compute(self, state: StepState) -> ControlOutput:
         it = state.interaction
         qd, active, ok = self.escape(state)
-        return ControlOutput(qd=qd, nu1=float(it.nu1.max(initial=0.0)), nu2=it.nu2, visual_task_active=False,
+        return ControlOutput(qd=qd, nu1=it.nu1_max, nu2=it.nu2, visual_task_active=False,
                              active_barriers=active, infeasible=not ok)

@@ -67,7 +67,7 @@ class BarrierProgram:
                      self.lb, self.ub)
         if rows.n:
             relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], self.lb, self.ub, rows.kind[: rows.n] != FOV)
-        nu1 = max(it.nu1.tolist(), default=0.0)
+        nu1 = it.nu1_max
         if qp.solve(rows.n):
             return ControlOutput(qd=qp.x[:nq], nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,
                                  active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
