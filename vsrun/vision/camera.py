@@ -111,14 +111,13 @@ class PinholeCamera:
         """:meth:`view` of N ≥ 1 points into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (C-contiguous
         float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
         (:meth:`fov_margin_px`) and their mean depth: the control loop's observation in one call.
-        (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then partly written)."""
+        (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then not meaningful)."""
         if _view_kernel is not None:
             return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
-        p = (points_world - T_wc[:3, 3]) @ T_wc[:3, :3]
-        Z[:] = p[:, 2]
-        if not (Z > 0.0).all():
+        try:
+            xy[:], Z[:] = self.view(T_wc, points_world)
+        except FeatureError:
             return -np.inf, np.nan
-        np.divide(p[:, :2], p[:, 2:], out=xy)
         return self.fov_margin_px(xy), Z.sum() / Z.shape[0]
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
