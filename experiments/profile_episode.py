@@ -23,8 +23,13 @@ from pathlib import Path
 ROOT_FRAME = "Episode.run"
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line naming the bad argument, exit 2 (no usage block)
+        self.exit(2, f"profile_episode: {message}\n")
+
+
 def _parse(argv: list[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = _Parser(description=__doc__.split("\n\n")[0])
     p.add_argument("case", nargs="?", default="case1", choices=("case1", "case2"))
     p.add_argument("overrides", nargs="*", help="Hydra overrides, e.g. controller=qp robot=camera")
     p.add_argument("--repeats", type=int, default=8, help="episodes profiled (after one warm-up)")

@@ -48,3 +48,4 @@ def test_profile_script_refuses_bad_arguments(tmp_path):
     proc = subprocess.run([sys.executable, str(SCRIPT), "case1", "--repeats", "0"], capture_output=True,
                           text=True, cwd=tmp_path)
     assert proc.returncode == 2 and "--repeats" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
