@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 import vsrun.sim.scene as scene_module
+from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
 from vsrun.robot.model import robot_spec
 from vsrun.sim import world as world_mod
 from vsrun.sim.obstacles import ObstacleSpec
@@ -104,3 +105,56 @@ def test_obstacle_placement_equals_the_waypoint_trajectories():
         world_mod.place_obstacles(*tables, float(t), reference)  # the numpy reference, bit for bit
         np.testing.assert_array_equal(world.obstacle_centers(), reference)
         np.testing.assert_array_equal(world.data.mocap_pos[world._obstacle_mocap], reference)
+
+
+def test_split_period_is_mj_step_bit_for_bit():
+    """World's period (mj_step2, mj_step of the other substeps, mj_step1 of the new state) gives mj_step's
+    state exactly, with the contacts and poses of the new state current (also at 1 substep)."""
+    world = World(SceneSpec())
+    world.reset(Q_INIT)
+    model, gain = world.model, world._servo_gain
+    ref = mujoco.MjData(model)
+    mujoco.mj_copyData(ref, model, world.data)
+    for k in range(120):
+        n = 1 if k % 7 == 0 else SUBSTEPS
+        qd = _profile(k, world.qd_max) if k < 40 else np.zeros(7)
+        qd[1] = -world.qd_max[1] if k >= 40 else qd[1]  # the shoulder brings the camera down onto the table
+        q_ref = world.q_reference
+        limited = enforce_position_limits(q_ref, scale_to_speed_limits(qd, world.qd_max), world.q_min, world.q_max,
+                                          n * world.dt)
+        world_mod.servo_inputs(limited, gain, n * world.dt, q_ref, ref.ctrl, ref.act[:7])  # as World sets them
+        np.testing.assert_array_equal(world.step(qd, n), limited)
+        mujoco.mj_step(model, ref, nstep=n)
+        for field in ("time", "qpos", "qvel", "act", "qacc_warmstart"):
+            np.testing.assert_array_equal(getattr(world.data, field), getattr(ref, field), err_msg=field)
+        check = mujoco.MjData(model)
+        mujoco.mj_copyData(check, model, ref)
+        mujoco.mj_forward(model, check)
+        assert world.n_contacts == check.ncon
+        np.testing.assert_array_equal(world.camera_pose()[:3, 3], check.site_xpos[world._camera_site])
+    assert world.n_contacts > 0  # the contact branch was exercised
+
+
+def test_servo_command_kernel_equals_its_reference():
+    """The compiled servo inputs (velocity interface, then ctrl, activation, q_ref) equal the numpy path
+    (vsrun.robot.limits then servo_inputs) bit for bit; a non-finite command is refused."""
+    kernel = world_mod._servo_command_kernel
+    if kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(5)
+    q_min, q_max, qd_max, gain = -np.full(7, 2.0), np.full(7, 2.0), np.linspace(1.0, 2.0, 7), np.full(7, 50.0)
+    limits = np.stack([qd_max, q_min, q_max, gain])
+    for _ in range(200):
+        cmd = rng.normal(scale=rng.choice([0.1, 1.0, 5.0]), size=7)
+        q_ref = rng.uniform(-2.05, 2.05, size=7)
+        period = float(rng.choice([0.001, 0.01]))
+        ref_q, ref_ctrl, ref_act = q_ref.copy(), np.empty(7), np.empty(7)
+        qd = enforce_position_limits(ref_q, scale_to_speed_limits(cmd, qd_max), q_min, q_max, period)
+        world_mod.servo_inputs(qd, gain, period, ref_q, ref_ctrl, ref_act)
+        out, ctrl, act = np.empty(7), np.empty(7), np.empty(7)
+        assert kernel(cmd, limits, q_ref, period, out, ctrl, act)
+        for got, want in ((out, qd), (ctrl, ref_ctrl), (act, ref_act), (q_ref, ref_q)):
+            np.testing.assert_array_equal(got, want)
+    before = q_ref.copy()
+    assert not kernel(np.array([0.0, np.nan, 0, 0, 0, 0, 0]), limits, q_ref, 0.01, out, ctrl, act)
+    np.testing.assert_array_equal(q_ref, before)

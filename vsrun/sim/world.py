@@ -2,8 +2,8 @@
 
 ``World.step(qd_cmd, n_substeps)`` is one control period: the command goes through the velocity
 interface (:mod:`vsrun.robot.limits`: speed scaling, then position limits), then MuJoCo runs
-``n_substeps`` physics steps in one ``mj_step(model, data, nstep=n_substeps)`` call, with no Python per
-substep. The obstacles are moved kinematically to where their waypoints put them at the end of the period
+``n_substeps`` physics steps in three C calls (below), with no Python per substep. The obstacles are
+moved kinematically to where their waypoints put them at the end of the period
 (they have no physical effect: contype = conaffinity = 0, so nothing in between needs them).
 
 Velocity tracking (arm): τ = kv (q̇_cmd − q̇) + k_p kv (q_ref − q) with q_ref the integral of the applied
@@ -18,10 +18,15 @@ u = q̇_cmd + k_p (q_ref − q) is computed in Python at every substep, as befor
 The free camera (robot=camera) is a mocap body whose pose is integrated exactly with the SE(3)
 exponential (the twist is constant over the period, so one exponential covers it).
 
-``mj_step`` leaves the derived quantities (poses, contacts) at the start of its last substep; the next
-``mj_step`` recomputes them from the state anyway, so World refreshes them only for its readers: the
-contacts by kinematics + collision detection (``n_contacts``, ``contacts``, once per period in the
-control loop), everything by ``mj_forward`` for ``camera_pose`` and ``render``.
+``mj_step`` leaves the derived quantities (poses, contacts) at the start of its last substep, and the
+next ``mj_step`` recomputes them from the state. For the integrating servos World splits the substep at
+the control instant instead: a period is ``mj_step2`` (the rest of the substep whose position and velocity
+stages ``mj_step1`` computed at the end of the last period), ``mj_step`` of the other substeps, then
+``mj_step1`` of the new state. The result is mj_step's, bit for bit (mj_step1 reads neither ``ctrl`` nor the
+activation, which are set in between), and the contacts and poses the control loop reads every period
+(``n_contacts``, ``camera_pose``, ``render``) are current without computing them twice. Otherwise (the free
+camera, plain velocity actuators) World refreshes them for their readers: the contacts by kinematics +
+collision detection, everything by ``mj_forward`` for ``camera_pose`` and ``render``.
 """
 
 from __future__ import annotations
@@ -44,8 +49,8 @@ __all__ = ["POSITION_GAIN", "World", "time_bare_step"]
 POSITION_GAIN = 50.0  # 1/s, k_p of the reference correction: well below the velocity loop's bandwidth
 
 
-@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1])")
-def _velocity_interface_kernel(qd_cmd, limits, q, period, out):
+@jit.helper
+def _limit_command(qd_cmd, limits, q, period, out):
     """The velocity interface of :mod:`vsrun.robot.limits` in one pass into ``out``:
     ``scale_to_speed_limits`` then ``enforce_position_limits`` over ``period`` (> 0), with ``limits`` the rows
     (qd_max, q_min, q_max); False when the command is not finite."""
@@ -60,6 +65,36 @@ def _velocity_interface_kernel(qd_cmd, limits, q, period, out):
         lower = min((limits[1, i] - q[i]) / period, 0.0)
         upper = max((limits[2, i] - q[i]) / period, 0.0)
         out[i] = min(max(qd_cmd[i] * scale, lower), upper)
+    return True
+
+
+@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1])")
+def _velocity_interface_kernel(qd_cmd, limits, q, period, out):
+    return _limit_command(qd_cmd, limits, q, period, out)
+
+
+def servo_inputs(qd: np.ndarray, gain: np.ndarray, period: float, q_ref: np.ndarray, ctrl: np.ndarray,
+                 act: np.ndarray) -> None:
+    """The integrating servos' inputs for one period of the limited command ``qd``: ctrl = q̇, activation
+    act = q_ref + q̇ / k_p (so that the servo force is kv (q̇_cmd − q̇) + k_p kv (q_ref − q) at every substep),
+    then q_ref advanced to the end of the period."""
+    ctrl[:] = qd
+    np.divide(qd, gain, out=act)
+    act += q_ref
+    q_ref += qd * period
+
+
+@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1], float64[::1], "
+            "float64[::1])")
+def _servo_command_kernel(qd_cmd, limits, q_ref, period, qd, ctrl, act):
+    """``_limit_command`` into ``qd`` then :func:`servo_inputs` (``limits``' fourth row is k_p), operation for
+    operation; False (nothing written but ``qd``) when the command is not finite."""
+    if not _limit_command(qd_cmd, limits, q_ref, period, qd):
+        return False
+    for i in range(qd.shape[0]):
+        ctrl[i] = qd[i]
+        act[i] = qd[i] / limits[3, i] + q_ref[i]
+        q_ref[i] += qd[i] * period
     return True
 
 
@@ -134,7 +169,8 @@ class World:
             self._camera_mocap = int(self.model.body_mocapid[self.model.body("camera_free").id])
             self._servo_gain = None
         self.target_corners_world = target_corners(spec)
-        self._limits = np.ascontiguousarray(np.stack([self.qd_max, self.q_min, self.q_max]))
+        rows = [self.qd_max, self.q_min, self.q_max] + ([self._servo_gain] if self._servo_gain is not None else [])
+        self._limits = np.ascontiguousarray(np.stack(rows))  # the kernels' packed rows
         self._waypoints = _obstacle_tables(spec.obstacles)
         # views of MjData's fixed buffers, kept: each attribute access of MjData builds a new array object
         self._ctrl, self._act = self.data.ctrl, self.data.act[: self.nq]
@@ -153,7 +189,7 @@ class World:
         self.q_view = (self.data.qpos[: self.nq] if self._camera_mocap < 0 else self._q_ref).view()
         self.q_view.flags.writeable = False
         self._renderer: mujoco.Renderer | None = None
-        # what the last mj_step left stale: "all" derived data, "dynamics" only (after _refresh_contacts)
+        # what stepping left stale: "all" derived data, "dynamics" only (after _refresh_contacts), None
         self._stale: str | None = None
 
     # ------------------------------------------------------------------ state
@@ -243,37 +279,50 @@ class World:
         """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
         period = n_substeps * self.dt
-        qd = self._qd
-        if qd_cmd.shape != (self.nq,) or not self._velocity_interface(qd_cmd, period):
+        if qd_cmd.shape != (self.nq,) or not self._apply_command(qd_cmd, period):
             raise EpisodeError(f"step: the command must be {self.nq} finite values, got {qd_cmd!r}")
-        data = self.data
+        model, data, qd = self.model, self.data, self._qd
         self._place_obstacles(data.time + period)
+        if self._servo_gain is not None:
+            # The first substep's position and velocity stages were computed from this state already (mj_step1
+            # at the end of the last period, mj_forward at reset) and depend on neither ctrl nor act: finish
+            # it, run the others, and compute the new state's stages now, which the next period needs anyway;
+            # contacts and poses are then current for the readers at no extra cost. mj_step1 + mj_step2 is
+            # mj_step operation for operation (the obstacles, contype 0, act on nothing).
+            mujoco.mj_step2(model, data)
+            if n_substeps > 1:
+                mujoco.mj_step(model, data, nstep=n_substeps - 1)
+            mujoco.mj_step1(model, data)
+            self._stale = None
+            return qd.copy()
         if self._camera_mocap >= 0:
             self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, period)
             self._place_camera()
-            mujoco.mj_step(self.model, data, nstep=n_substeps)
-        elif self._servo_gain is not None:
-            self._ctrl[:] = qd
-            np.divide(qd, self._servo_gain, out=self._act)
-            self._act += self._q_ref
-            mujoco.mj_step(self.model, data, nstep=n_substeps)
-            self._q_ref += qd * period
+            mujoco.mj_step(model, data, nstep=n_substeps)
         else:  # plain velocity actuators: the reference correction in Python, substep by substep
             for _ in range(n_substeps):
                 self._q_ref += qd * self.dt
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
-                mujoco.mj_step(self.model, data)
+                mujoco.mj_step(model, data)
         self._stale = "all"  # derived data at the start of the last substep: refreshed when read
         return qd.copy()
 
-    def _velocity_interface(self, qd_cmd: np.ndarray, period: float) -> bool:
-        """The limited command into ``self._qd``; False when ``qd_cmd`` is not finite."""
-        if _velocity_interface_kernel is not None and jit.plain(qd_cmd) and period > 0.0:
-            return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
+    def _apply_command(self, qd_cmd: np.ndarray, period: float) -> bool:
+        """The limited command into ``self._qd`` (the velocity interface), and for integrating servos their
+        inputs (:func:`servo_inputs`); False when ``qd_cmd`` is not finite."""
+        servo = self._servo_gain is not None
+        if jit.plain(qd_cmd) and period > 0.0:
+            if servo and _servo_command_kernel is not None:
+                return _servo_command_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd, self._ctrl,
+                                             self._act)
+            if not servo and _velocity_interface_kernel is not None:
+                return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
         if not np.isfinite(qd_cmd).all():
             return False
         qd = scale_to_speed_limits(qd_cmd, self.qd_max)
         self._qd[:] = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, period)
+        if servo:
+            servo_inputs(self._qd, self._servo_gain, period, self._q_ref, self._ctrl, self._act)
         return True
 
     def _place_obstacles(self, t: float) -> None:
