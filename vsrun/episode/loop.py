@@ -358,7 +358,7 @@ class Episode:
             P=state.pairs.point[m, c], O=state.centers[m], D=state.D[m],
             obstacle_velocity=state.obstacle_velocity[m], link=int(robot.capsule_link[c]),
             link_direction=robot.link_direction(c), joint_axis=robot.joint_axis(c), q=state.q,
-            camera_depth=float(camera_depth), fov_margin_px=state.fov_margin_px, L1J=state.L1_hat @ state.J,
+            camera_depth=float(camera_depth), fov_margin_px=state.fov_margin_px, L1J=state.L1_hat.dot(state.J),
             J_P=state.closest_jacobian(m),
         )
 
@@ -372,7 +372,7 @@ class Episode:
         if state.s is not None:
             ts.s[step] = state.s
             np.subtract(state.s, s_nominal, out=error)
-            ts.feature_error[step] = math.sqrt(error @ error)
+            ts.feature_error[step] = math.sqrt(error.dot(error))
         else:
             ts.s[step] = np.nan
             ts.feature_error[step] = np.nan

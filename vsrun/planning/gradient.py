@@ -62,7 +62,7 @@ class GradientPlanner:
     def sensitivity(self, ctx: PlanningContext) -> float:
         """g = γ1 Dᵀ J_P (L̂1J)⁺ e_var (module docstring)."""
         v = kept_task_motion(ctx, variance_direction(ctx), self.damping)
-        return self.gamma * float(ctx.D @ v)
+        return self.gamma * float(ctx.D.dot(v))
 
     def update(self, ctx: PlanningContext) -> PlanResult:
         if ctx.nu2 < self.nu2_min:

@@ -74,7 +74,7 @@ def kept_task_motion(ctx: PlanningContext, ds1: np.ndarray, damping: float) -> n
     The damped minimum-norm inverse is a (k × k) solve, L1Jᵀ (L1J L1Jᵀ + λ² I)⁻¹ ds1: k ≤ 4, so this is
     a few µs where a general pinv (an SVD of k × nq) would dominate the planner's cost.
     """
-    return ctx.J_P @ fixed_damped_solve(ctx.L1J, ds1, damping * damping)
+    return ctx.J_P.dot(fixed_damped_solve(ctx.L1J, ds1, damping * damping))
 
 
 def integrate_variance(ctx: PlanningContext, rate: float, bounds: VarianceBounds) -> PlanResult:

@@ -13,6 +13,7 @@ The camera mount offset (position of the camera in the flange frame) is applied 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib.resources import files
@@ -253,6 +254,7 @@ class RobotModel:
         # plain ints: Pinocchio's containers reject numpy integer indices
         self._capsule_frame: list[int] = frames
         self._capsule_joint: list[int] = [self.model.frames[f].parentJoint for f in frames]
+        self._capsule_axis_column: list[int] = [self.model.joints[j].idx_v for j in self._capsule_joint]
         self._capsule_local = np.array(local)  # (K, 2, 3) in the body frame
         # The same end points in homogeneous coordinates of the parent JOINT frame (body frames are fixed
         # to their joint): per step, one batched product with the joint placements gives every end.
@@ -371,11 +373,10 @@ class RobotModel:
     def link_direction(self, capsule_index: int) -> np.ndarray:
         """(3,) unit vector along the capsule, towards the tip of the chain."""
         d = self._ends[capsule_index, 1] - self._ends[capsule_index, 0]
-        return d / np.linalg.norm(d)
+        return d / math.sqrt(d.dot(d))  # np.linalg.norm's value, without its ~1 µs of dispatch
 
     def joint_axis(self, capsule_index: int) -> np.ndarray:
         """(3,) unit world axis of the joint that moves this capsule's body."""
-        jid = self._capsule_joint[capsule_index]
         # data.J is in the WORLD frame: the angular part of a revolute column is its world axis.
-        axis = self.data.J[3:, self.model.joints[jid].idx_v]
-        return axis / np.linalg.norm(axis)
+        axis = self._J_world_T[self._capsule_axis_column[capsule_index], 3:]
+        return axis / math.sqrt(axis.dot(axis))
