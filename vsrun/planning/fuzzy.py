@@ -262,9 +262,10 @@ class FuzzyPlanner:
             across = math.sqrt(max(rx * rx + ry * ry + rz * rz - along * along, 0.0))
             if along != 0.0 or across != 0.0:
                 side = math.degrees(math.atan2(across, along))
-            v = kept_task_motion(ctx, -variance_direction(ctx), self.params.damping)
-            vx, vy, vz = v.tolist()
-            lever = (hx * vx + hy * vy + hz * vz) / self.params.lever_scale
+            # P's motion for a unit *decrease* (−e_var) is −v(e_var), exactly: the solve is linear and IEEE
+            # rounding is symmetric under negation, so the sign goes on the lever instead of an array
+            vx, vy, vz = kept_task_motion(ctx, variance_direction(ctx), self.params.damping).tolist()
+            lever = -(hx * vx + hy * vy + hz * vz) / self.params.lever_scale
             config = min(max(lever, -1.0), 1.0)
         return np.array([ctx.distance, side, float(ctx.link), config])
 
