@@ -79,3 +79,34 @@ def test_fov_guard_scales_nu2(margin, factor):
     state.fov_margin_px = margin
     ctl = _controller(fov_guard_px=20.0)
     assert ctl.prepare(state).nu2 == nu(0.1, ctl.params.nu2) * factor
+
+
+def test_obstacle_velocity_by_finite_differences():
+    """update_obstacles without a velocity: (centres − last centres) / dt, zero at the first call; read-only
+    centres (World's view) are accepted; the kernel equals its numpy reference bit for bit."""
+    from vsrun.control import state as state_mod
+
+    state = StepState(ROBOT, 2, 0.01)
+    state.update_kinematics(0.0, 0.5 * (ROBOT.q_min + ROBOT.q_max))
+    rng = np.random.default_rng(3)
+    previous = None
+    for _ in range(20):
+        centers = rng.uniform([-0.6, -0.6, 0.2], [0.6, 0.6, 1.2], size=(2, 3))
+        view = centers.view()
+        view.flags.writeable = False
+        state.update_obstacles(view, RADII)
+        expected = np.zeros((2, 3)) if previous is None else (centers - previous) / 0.01
+        np.testing.assert_array_equal(state.obstacle_velocity, expected)
+        np.testing.assert_array_equal(state.centers, centers)
+        previous = centers
+    kernel = state_mod._finite_difference_kernel
+    if kernel is None:
+        return  # VSRUN_JIT=0: the reference ran above
+    for _ in range(100):
+        current, before = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+        prev_ref, rate_ref = before.copy(), np.empty((3, 3))
+        state_mod.finite_difference(current, prev_ref, 0.004, rate_ref)
+        prev, rate = before.copy(), np.empty((3, 3))
+        kernel(current, prev, 0.004, rate)
+        np.testing.assert_array_equal(rate, rate_ref)
+        np.testing.assert_array_equal(prev, prev_ref)

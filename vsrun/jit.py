@@ -34,6 +34,7 @@ KERNEL_MODULES = (
     "vsrun.control.controllers.qp",
     "vsrun.control.pinv",
     "vsrun.control.solvers.qp",
+    "vsrun.control.state",
     "vsrun.control.tasks",
     "vsrun.planning.fuzzy",
     "vsrun.planning.reference",

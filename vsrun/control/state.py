@@ -9,9 +9,26 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances
 
-__all__ = ["Interaction", "StepState"]
+__all__ = ["Interaction", "StepState", "finite_difference"]
+
+
+def finite_difference(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
+    """``rate`` = (current − previous) / dt, then ``previous`` = current (buffers of one shape)."""
+    np.subtract(current, previous, out=rate)
+    rate /= dt
+    previous[...] = current
+
+
+# ``current`` may be read-only (World's view of the obstacle centres); writable arrays match it too
+@jit.kernel("void(Array(float64, 2, 'C', readonly=True), float64[:, ::1], float64, float64[:, ::1])")
+def _finite_difference_kernel(current, previous, dt, rate):
+    for i in range(current.shape[0]):
+        for j in range(current.shape[1]):
+            rate[i, j] = (current[i, j] - previous[i, j]) / dt
+            previous[i, j] = current[i, j]
 
 
 @dataclass(slots=True)
@@ -65,6 +82,7 @@ class StepState:
     interaction: Interaction = field(default=None)  # filled by the controller's prepare()
     _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
     _J_P_valid: set[tuple[int, int]] = field(default_factory=set)  # the (m, k) cached this step
+    _tracking: bool = False  # update_obstacles has seen the centres once (finite differences from there)
 
     def __post_init__(self) -> None:
         robot, M = self.robot, self.n_obstacles
@@ -84,10 +102,22 @@ class StepState:
         self.robot.update(q, self.J, self.ends)
         self._J_P_valid.clear()
 
-    def update_obstacles(self, centers: np.ndarray, radii: np.ndarray, velocity: np.ndarray) -> None:
-        """All obstacle × capsule distances (eqs. 20–21) and the closest capsule per obstacle."""
-        self.centers[:] = centers
-        self.obstacle_velocity[:] = velocity
+    def update_obstacles(self, centers: np.ndarray, radii: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """All obstacle × capsule distances (eqs. 20–21) and the closest capsule per obstacle.
+
+        ``velocity`` None: the obstacles' velocity from the time variation of their measured positions (V̇_rep,
+        section III.C), the finite difference over ``dt`` since the last call; zero at the first."""
+        if velocity is not None:
+            self.centers[:] = centers
+            self.obstacle_velocity[:] = velocity
+        elif not self._tracking:
+            self.centers[:] = centers
+            self.obstacle_velocity[:] = 0.0
+            self._tracking = True
+        elif _finite_difference_kernel is not None and jit.plain(centers) and centers.ndim == 2:
+            _finite_difference_kernel(centers, self.centers, self.dt, self.obstacle_velocity)
+        else:
+            finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
 
     def pair_jacobian(self, m: int, k: int) -> np.ndarray:

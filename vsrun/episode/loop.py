@@ -210,7 +210,7 @@ class Episode:
         ts = Timeseries.allocate(steps, nq, n, self.corners.shape[0], M, len(robot.capsule_radii))
         depth = np.zeros(steps)
         phases = np.zeros((steps, len(PHASES))) if profile else None
-        clock = time.perf_counter
+        clock = time.perf_counter if profile else float  # float() = 0.0: phases are timed only when profiled
 
         start = self.features_at(self.q_init)
         desired = DesiredFeatures(FeatureReference(start.s, s_des_nominal, self.ramp_s),
@@ -219,7 +219,6 @@ class Episode:
         world.reset(self.q_init)
         ctl.reset()
         state = StepState(robot, M, self.control_dt)
-        v_obs = np.zeros((M, 3))
         centres, q_now = world.obstacle_centres_view, world.q_view
         error = np.empty(n)  # s − s_des of the nominal task, for the divergence check
         early_status, early_reason, contact = None, "", None
@@ -229,7 +228,7 @@ class Episode:
         for step in range(steps):
             t0 = clock()
             state.update_kinematics(world.time, q_now)
-            T_wc = robot.camera_pose()
+            T_wc = robot.camera_pose(out=ts.camera_pose[step])  # logged where it is written
             t1 = clock()
 
             xy, Z, margin, mean_depth, lost = self.observe(T_wc, step, frame_times, frames)
@@ -248,10 +247,7 @@ class Episode:
                 early_status, early_reason = "lost_features", lost
             t2 = clock()
 
-            if step and M:  # obstacle motion from the time variation of its position (V̇_rep); state.centers: the last
-                np.subtract(centres, state.centers, out=v_obs)
-                v_obs /= self.control_dt
-            state.update_obstacles(centres, self.radii, v_obs)
+            state.update_obstacles(centres, self.radii)  # the obstacle velocity from their positions (V̇_rep)
             interaction = ctl.prepare(state)
             t3 = clock()
 
@@ -266,7 +262,7 @@ class Episode:
                 out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
             t5 = clock()
 
-            self.log(ts, step, state, out, T_wc, s_des_nominal, error)
+            self.log(ts, step, state, out, s_des_nominal, error)
             depth[step] = mean_depth
             t6 = clock()
 
@@ -282,7 +278,7 @@ class Episode:
                     early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
                 break
             try:  # a non-finite command is refused here, before it reaches the simulator
-                world.step(out.qd, self.substeps)
+                world.advance(out.qd, self.substeps)
             except VsrunError as e:
                 early_status = "diverged"
                 early_reason = (str(e) if np.isfinite(out.qd).all()
@@ -362,10 +358,10 @@ class Episode:
             J_P=state.closest_jacobian(m),
         )
 
-    def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, T_wc: np.ndarray,
-            s_nominal: np.ndarray, error: np.ndarray) -> None:
-        """Row ``step`` of the time series: the state this command was computed from (camera pose ``T_wc``),
-        and the command (``error``: scratch for s − s_nominal)."""
+    def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray,
+            error: np.ndarray) -> None:
+        """Row ``step`` of the time series: the state this command was computed from, and the command
+        (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics."""
         ts.t[step] = state.t
         ts.q[step] = state.q
         ts.qd[step] = out.qd
@@ -388,7 +384,6 @@ class Episode:
             ts.obstacle_pos[step] = state.centers
         ts.image_points[step] = state.xy
         ts.fov_margin_px[step] = state.fov_margin_px
-        ts.camera_pose[step] = T_wc
         ts.capsules[step] = state.ends
         ts.active_barriers[step] = out.active_barriers
         ts.max_slack[step] = out.max_slack

@@ -108,8 +108,8 @@ class CameraRobot:
         R, p = self._pose[:3, :3], self._pose[:3, 3]
         self._ends[0] = self._capsule_local @ R.T + p
 
-    def camera_pose(self) -> np.ndarray:
-        return self._pose.copy()
+    def camera_pose(self, out: np.ndarray | None = None) -> np.ndarray:
+        return copy_into(self._pose, out)
 
     def camera_jacobian(self, out: np.ndarray | None = None) -> np.ndarray:
         """Identity: q̇ is the camera twist itself (see the module docstring)."""

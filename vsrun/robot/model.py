@@ -340,9 +340,9 @@ class RobotModel:
         # LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes
         self._J[...] = pin.getFrameJacobian(self.model, self.data, self.camera_frame, pin.LOCAL)
 
-    def camera_pose(self) -> np.ndarray:
-        """(4, 4) world pose of the vision frame (x right, y down, z optical axis)."""
-        return self._camera_pose.copy()
+    def camera_pose(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(4, 4) world pose of the vision frame (x right, y down, z optical axis), into ``out`` if given."""
+        return copy_into(self._camera_pose, out)
 
     def camera_jacobian(self, out: np.ndarray | None = None) -> np.ndarray:
         """(6, nq) J with v_c = J q̇, v_c = (v, ω) of the camera expressed in the camera frame (eq. 2):

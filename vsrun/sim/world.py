@@ -276,7 +276,12 @@ class World:
         self._stale = None
 
     def step(self, qd_cmd: np.ndarray, n_substeps: int) -> np.ndarray:
-        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns the command actually applied."""
+        """Apply ``qd_cmd`` for ``n_substeps`` physics steps; returns (a copy of) the command actually applied."""
+        self.advance(qd_cmd, n_substeps)
+        return self._qd.copy()
+
+    def advance(self, qd_cmd: np.ndarray, n_substeps: int) -> None:
+        """:meth:`step` without the copy of the applied command (the control loop does not read it)."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
         period = n_substeps * self.dt
         if qd_cmd.shape != (self.nq,) or not self._apply_command(qd_cmd, period):
@@ -293,9 +298,7 @@ class World:
             if n_substeps > 1:
                 mujoco.mj_step(model, data, nstep=n_substeps - 1)
             mujoco.mj_step1(model, data)
-            self._stale = None
-            return qd.copy()
-        if self._camera_mocap >= 0:
+        elif self._camera_mocap >= 0:
             self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, period)
             self._place_camera()
             mujoco.mj_step(model, data, nstep=n_substeps)
@@ -304,8 +307,8 @@ class World:
                 self._q_ref += qd * self.dt
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
                 mujoco.mj_step(model, data)
-        self._stale = "all"  # derived data at the start of the last substep: refreshed when read
-        return qd.copy()
+        # otherwise mj_step leaves the derived data of the start of its last substep: refreshed when read
+        self._stale = None if self._servo_gain is not None else "all"
 
     def _apply_command(self, qd_cmd: np.ndarray, period: float) -> bool:
         """The limited command into ``self._qd`` (the velocity interface), and for integrating servos their
