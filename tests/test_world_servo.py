@@ -109,7 +109,8 @@ def test_obstacle_placement_equals_the_waypoint_trajectories():
 
 def test_split_period_is_mj_step_bit_for_bit():
     """World's period (mj_step2, mj_step of the other substeps, mj_step1 of the new state) gives mj_step's
-    state exactly, with the contacts and poses of the new state current (also at 1 substep)."""
+    state exactly, with the contacts and poses of the new state current (also at 1 substep), through
+    step() and advance() alike."""
     world = World(SceneSpec())
     world.reset(Q_INIT)
     model, gain = world.model, world._servo_gain
@@ -123,14 +124,18 @@ def test_split_period_is_mj_step_bit_for_bit():
         limited = enforce_position_limits(q_ref, scale_to_speed_limits(qd, world.qd_max), world.q_min, world.q_max,
                                           n * world.dt)
         world_mod.servo_inputs(limited, gain, n * world.dt, q_ref, ref.ctrl, ref.act[:7])  # as World sets them
-        np.testing.assert_array_equal(world.step(qd, n), limited)
+        if k % 2:  # the control loop's call: the contact count, no copy of the command
+            contacts = world.advance(qd, n)
+        else:
+            np.testing.assert_array_equal(world.step(qd, n), limited)
+            contacts = world.n_contacts
         mujoco.mj_step(model, ref, nstep=n)
         for field in ("time", "qpos", "qvel", "act", "qacc_warmstart"):
             np.testing.assert_array_equal(getattr(world.data, field), getattr(ref, field), err_msg=field)
         check = mujoco.MjData(model)
         mujoco.mj_copyData(check, model, ref)
         mujoco.mj_forward(model, check)
-        assert world.n_contacts == check.ncon
+        assert world.n_contacts == check.ncon == contacts
         np.testing.assert_array_equal(world.camera_pose()[:3, 3], check.site_xpos[world._camera_site])
     assert world.n_contacts > 0  # the contact branch was exercised
 

@@ -275,16 +275,15 @@ class Episode:
                     early_status = "diverged"
             if early_status is not None:
                 if early_status == "diverged":
-                    early_reason = f"command or feature error diverged at t = {world.time:.3f} s"
+                    early_reason = _diverged(world.time)
                 break
             try:  # a non-finite command is refused here, before it reaches the simulator
-                world.advance(out.qd, self.substeps)
+                n_contacts = world.advance(out.qd, self.substeps)
             except VsrunError as e:
                 early_status = "diverged"
-                early_reason = (str(e) if np.isfinite(out.qd).all()
-                                else f"command or feature error diverged at t = {world.time:.3f} s")
+                early_reason = str(e) if np.isfinite(out.qd).all() else _diverged(world.time)
                 break
-            if world.n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
+            if n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
                 pairs = world.contacts()
                 contact = environment_of(pairs)
                 touching = ", ".join(f"{a}/{b}" for a, b in pairs)
@@ -392,6 +391,10 @@ class Episode:
 
     def close(self) -> None:
         self.world.close()
+
+
+def _diverged(t: float) -> str:
+    return f"command or feature error diverged at t = {t:.3f} s"
 
 
 def environment_of(contacts: list[tuple[str, str]]) -> str:

@@ -280,8 +280,8 @@ class World:
         self.advance(qd_cmd, n_substeps)
         return self._qd.copy()
 
-    def advance(self, qd_cmd: np.ndarray, n_substeps: int) -> None:
-        """:meth:`step` without the copy of the applied command (the control loop does not read it)."""
+    def advance(self, qd_cmd: np.ndarray, n_substeps: int) -> int:
+        """:meth:`step` for the control loop: no copy of the applied command; returns :attr:`n_contacts`."""
         qd_cmd = np.asarray(qd_cmd, dtype=float)
         period = n_substeps * self.dt
         if qd_cmd.shape != (self.nq,) or not self._apply_command(qd_cmd, period):
@@ -307,8 +307,11 @@ class World:
                 self._q_ref += qd * self.dt
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
                 mujoco.mj_step(model, data)
-        # otherwise mj_step leaves the derived data of the start of its last substep: refreshed when read
-        self._stale = None if self._servo_gain is not None else "all"
+        if self._servo_gain is not None:
+            self._stale = None
+            return data.ncon
+        self._stale = "all"  # mj_step leaves the derived data of the start of its last substep: refreshed when read
+        return self.n_contacts
 
     def _apply_command(self, qd_cmd: np.ndarray, period: float) -> bool:
         """The limited command into ``self._qd`` (the velocity interface), and for integrating servos their
