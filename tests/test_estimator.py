@@ -110,3 +110,71 @@ def test_mean_kernel_equals_numpy():
             reference = estimator._mean(a, b, np.empty(shape))
         np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=0.0)
         assert np.array_equal(compiled, reference)  # the same two roundings
+
+
+def _random_pose(rng) -> np.ndarray:
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    T = np.eye(4)
+    T[:3, :3] = q * np.sign(np.linalg.det(q))  # a rotation
+    T[:3, 3] = rng.normal(size=3)
+    return T
+
+
+def test_target_plane_gives_the_depths_of_the_corners():
+    """1/Z = A x + B y + C at the corners' own image points (the plane of depth source "plane")."""
+    from vsrun.vision.estimator import target_plane
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        T = _random_pose(rng)
+        corners = rng.normal(size=(4, 3))
+        corners[3] = corners[0] + (corners[1] - corners[0]) + 0.5 * (corners[2] - corners[0])  # coplanar
+        cam = (corners - T[:3, 3]) @ T[:3, :3]
+        xy, Z = cam[:, :2] / cam[:, 2:], cam[:, 2]
+        A, B, C = target_plane(T, corners)
+        np.testing.assert_allclose(1.0 / (A * xy[:, 0] + B * xy[:, 1] + C), Z, rtol=1e-9)
+
+
+def test_target_plane_kernel_equals_numpy():
+    from vsrun import jit
+    from vsrun.vision import estimator
+
+    if estimator._target_plane_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        T, corners = _random_pose(rng), rng.normal(size=(4, 3)) * 10.0 ** rng.integers(-2, 2)
+        compiled = estimator.target_plane(T, corners)
+        with jit.disabled():
+            reference = estimator.target_plane(T, corners)
+        np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=0.0)
+    out = np.empty(3)
+    assert estimator.target_plane(T, corners, out) is out
+    T_f, strided = np.asfortranarray(T), np.repeat(corners, 2, axis=0)[::2]  # other layouts: the reference
+    np.testing.assert_allclose(estimator.target_plane(T_f, strided), reference, rtol=1e-12)
+    assert not estimator._target_plane_kernel(T[:2], corners, out)  # shapes it does not read: numpy's errors
+
+
+def test_plane_depths_kernel_equals_numpy_and_refuses_what_numpy_rejects():
+    from vsrun import jit
+    from vsrun.vision import estimator
+
+    if estimator._plane_depths_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    for name in FEATURE_SET_NAMES:
+        fs, _, current, est = _setup(name, "mean", "plane")
+        compiled = [a.copy() for a in est.estimate(current, POINTS, DEPTHS, plane=PLANE)]
+        with jit.disabled():
+            reference = est.estimate(current, POINTS, DEPTHS, plane=PLANE)
+        for c, r in zip(compiled, reference, strict=True):
+            np.testing.assert_allclose(c, r, rtol=1e-12, atol=1e-15)
+        strided = np.asfortranarray(POINTS)  # the numpy path takes other layouts
+        np.testing.assert_allclose(est.estimate(current, strided, DEPTHS, plane=PLANE)[0], reference[0], rtol=1e-12)
+    for plane, message in (([0.1, np.nan, 2.5], "NaN or inf"), ([0.0, 0.0, -1.0], "1/Z <= 0")):
+        with pytest.raises(FeatureError, match=message):
+            est.estimate(current, POINTS, DEPTHS, plane=np.array(plane))
+    Z = np.empty(4)
+    assert not estimator._plane_depths_kernel(POINTS, np.array([0.0, 0.0, np.inf]), Z)
+    assert not estimator._plane_depths_kernel(POINTS[:2], PLANE, Z[:2])  # fewer than 3 points
+    with pytest.raises(FeatureError, match="at least 3"):
+        est.estimate(current, POINTS[:2], DEPTHS[:2], plane=PLANE)

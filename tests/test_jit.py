@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vsrun import jit
@@ -112,3 +113,80 @@ def test_disabled_restores_the_kernels():
     with jit.disabled():
         assert features._moment_features_kernel is None
     assert features._moment_features_kernel is before
+
+
+# --- calling a kernel: jit.Mismatch (the one way a caller learns that a kernel does not take its arguments)
+
+@jit.kernel("float64(float64[::1], float64[::1])")
+def _halve_kernel(a, out):
+    """out = a / 2 and the sum of out; a TypeError raised inside on a NaN, as a kernel's own error would be."""
+    total = 0.0
+    for i in range(a.shape[0]):
+        if np.isnan(a[i]):
+            raise TypeError("a NaN inside the kernel")
+        out[i] = 0.5 * a[i]
+        total += out[i]
+    return total
+
+
+def _halve(a, out):
+    """The caller of :func:`_halve_kernel`, written as the module docstring of vsrun.jit says."""
+    if _halve_kernel is not None:
+        try:
+            return _halve_kernel(a, out)
+        except jit.Mismatch:
+            pass
+    out[:] = 0.5 * np.asarray(a)
+    return float(out.sum())
+
+
+compiled_only = pytest.mark.skipif(not jit.ENABLED, reason="VSRUN_JIT=0: no compiled kernel in this process")
+
+
+@compiled_only
+def test_a_kernel_runs_for_its_signature():
+    out = np.zeros(3)
+    assert _halve_kernel(np.array([2.0, 4.0, 6.0]), out) == 6.0
+    assert out.tolist() == [1.0, 2.0, 3.0]
+
+
+@compiled_only
+@pytest.mark.parametrize("case", ["float32", "int64", "strided", "F-order row", "read-only out", "list"])
+def test_other_arguments_raise_mismatch_before_the_call(case):
+    """numba's dispatcher, not a per-call check: nothing is written, and the caller's reference gives the
+    right result."""
+    a, out = np.array([2.0, 4.0, 6.0]), np.full(3, -1.0)
+    if case == "float32":
+        a = a.astype(np.float32)
+    elif case == "int64":
+        a = a.astype(np.int64)
+    elif case == "strided":
+        a = np.array([2.0, 0.0, 4.0, 0.0, 6.0, 0.0])[::2]
+    elif case == "F-order row":
+        a = np.asfortranarray(np.array([[2.0, 4.0, 6.0], [7.0, 7.0, 7.0]]))[0]  # a row of a Fortran array
+    elif case == "read-only out":
+        out.flags.writeable = False
+    else:
+        a = [2.0, 4.0, 6.0]
+    with pytest.raises(jit.Mismatch, match="_halve_kernel: No matching definition"):
+        _halve_kernel(a, out)
+    assert out.tolist() == [-1.0] * 3  # untouched
+    if case != "read-only out":
+        assert _halve(a, out) == 6.0 and out.tolist() == [1.0, 2.0, 3.0]
+
+
+@compiled_only
+def test_an_error_inside_a_kernel_is_not_a_mismatch():
+    """A TypeError raised by the kernel's code propagates as it is: the caller never mistakes it for
+    arguments the kernel does not take (and never silently runs the reference instead)."""
+    with pytest.raises(TypeError, match="a NaN inside the kernel") as raised:
+        _halve(np.array([1.0, np.nan]), np.zeros(2))
+    assert not isinstance(raised.value, jit.Mismatch)
+
+
+def test_without_the_kernels_the_caller_runs_its_reference():
+    with jit.disabled():
+        assert _halve_kernel is None
+        out = np.zeros(2)
+        assert np.isnan(_halve(np.array([1.0, np.nan]), out))  # the reference's NaN, not the kernel's error
+        assert out[0] == 0.5

@@ -3,8 +3,27 @@
 A kernel is a small function written in plain Python loops beside the numpy function it replaces (its
 reference); :func:`kernel` compiles it eagerly for the given signatures with ``cache=True``, so a process
 loads the machine code from the on-disk cache instead of compiling it. With explicit signatures numba
-disables further compilation: a call with other argument types fails loudly instead of compiling inside
-a sweep worker. ``make install`` runs ``python -m vsrun.jit --warm``, which fills the cache once.
+disables further compilation: a call with other argument types never compiles inside a sweep worker.
+``make install`` runs ``python -m vsrun.jit --warm``, which fills the cache once.
+
+Calling a kernel: the one way. Its module global is None when ``VSRUN_JIT=0`` (and inside :func:`disabled`);
+else the call either runs the kernel or, when none of its signatures takes the arguments (another dtype, a
+non-contiguous or read-only array where the signature wants a C-contiguous writable one, a list), raises
+:class:`Mismatch` from numba's dispatcher before running anything. The caller then runs the numpy reference:
+
+    if _name_kernel is not None:
+        try:
+            return _name_kernel(a, b, out)
+        except jit.Mismatch:  # not the arrays the signature takes: the reference takes any
+            pass
+    return name_numpy(a, b, out)
+
+A caller whose arguments are all buffers it allocated itself need not catch it: a mismatch there is a bug,
+and it propagates. The check is numba's own type dispatch, which every call pays anyway, so the fast path
+costs nothing more (a ``try`` is free in Python 3.11) and no per-call ``isinstance``/flags tests are needed.
+An error raised inside a kernel keeps its own type (a TypeError included) and is never taken for a
+mismatch. Shapes are not part of a signature: a caller whose arrays may have the wrong shape still checks
+them (kernels do not check bounds).
 
 The cache lives where numba can write it: ``NUMBA_CACHE_DIR`` if set, else numba's default beside the
 sources when the package directory is writable (a checkout), else ``$XDG_CACHE_HOME/vsrun/numba``
@@ -22,7 +41,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ENABLED", "KERNEL_MODULES", "cache_dir", "disabled", "helper", "kernel", "kernels", "plain", "warm"]
+__all__ = ["ENABLED", "KERNEL_MODULES", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernels", "plain",
+           "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -50,6 +70,26 @@ KERNEL_MODULES = (
 )
 
 _KERNELS: list[Any] = []
+
+
+class Mismatch(TypeError):
+    """A kernel was called with arguments that none of its signatures takes: raised by numba's dispatcher
+    before the call (so nothing was written), never from inside a kernel. The caller runs the reference."""
+
+
+def _raise_mismatch(dispatcher: Any) -> Callable[..., None]:
+    """The dispatcher's hook for "no signature matches" (numba calls ``_explain_matching_error`` only then,
+    and only when compilation is disabled, as explicit signatures do), re-raising numba's TypeError as
+    :class:`Mismatch`. Were the hook ever renamed, numba's plain TypeError would propagate: loud, not wrong."""
+    explain = dispatcher._explain_matching_error
+
+    def mismatch(*args: Any, **kws: Any) -> None:
+        try:
+            explain(*args, **kws)
+        except TypeError as e:
+            raise Mismatch(f"{dispatcher.py_func.__qualname__}: {e}") from None
+
+    return mismatch
 
 
 def cache_dir() -> Path | None:
@@ -113,13 +153,15 @@ class _Kernel:
                     module[name] = value.compiled()
             self.dispatcher = _numba().njit(list(self.signatures), cache=True, nogil=True,
                                             error_model="numpy")(self.py_func)
+            self.dispatcher._explain_matching_error = _raise_mismatch(self.dispatcher)
             module[self.py_func.__name__] = self.dispatcher
         return self.dispatcher
 
 
 def kernel(*signatures: str) -> Callable[[F], F | None]:
     """Compile the decorated function for ``signatures`` (cached, on first use); None when
-    ``VSRUN_JIT=0``, so the caller picks its numpy reference. The plain function is ``.py_func``."""
+    ``VSRUN_JIT=0``, so the caller picks its numpy reference (the module docstring shows the call). The
+    plain function is ``.py_func``."""
 
     def wrap(fn: F) -> F | None:
         if not ENABLED:
@@ -137,8 +179,9 @@ def helper(fn: F) -> F:
 
 
 def plain(*arrays: object) -> bool:
-    """True when every argument is a C-contiguous float64 ndarray: what the kernels' signatures take.
-    Callers send anything else down the numpy path."""
+    """True when every argument is a C-contiguous float64 ndarray: for checking once a buffer that a caller
+    hands over for kernels to write into (:func:`vsrun.robot.model.copy_target`). Whether a kernel takes
+    the arguments of a call is :class:`Mismatch`'s business, not this test's."""
     for a in arrays:
         if type(a) is not np.ndarray or a.dtype != np.float64 or not a.flags.c_contiguous:
             return False

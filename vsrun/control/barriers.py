@@ -99,9 +99,12 @@ class BarrierRows:
         n = self.n
         if n == 0:
             return
-        if _constraint_kernel is not None and jit.plain(G, h):
-            _constraint_kernel(self.scalars, self.jacobian, self.kind, n, 0.0 if slack is None else slack, G, h)
-            return
+        if _constraint_kernel is not None:
+            try:
+                return _constraint_kernel(self.scalars, self.jacobian, self.kind, n, 0.0 if slack is None else slack,
+                                          G, h)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         nq = self.jacobian.shape[1]
         np.negative(self.jacobian[:n], out=G[:n, :nq])
         np.multiply(self.gain[:n], self.value[:n], out=h[:n])
@@ -129,13 +132,17 @@ def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: Bar
         return
     pairs = state.pairs
     d_s = rho2 + p.margin_m
-    if _obstacle_rows_kernel is not None and jit.plain(pairs.surface, pairs.normal, state.obstacle_velocity):
+    if _obstacle_rows_kernel is not None:
         start = rows.n
-        rows.n = _obstacle_rows_kernel(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, d_s, p.gamma,
-                                       rows.scalars, rows.kind, rows.pair, start)
-        for i, (m, k) in enumerate(rows.pair[start: rows.n].tolist(), start):  # ∂h/∂q = n̂ᵀ J_P
-            np.matmul(pairs.normal[m, k], state.pair_jacobian(m, k), out=rows.jacobian[i])
-        return
+        try:
+            rows.n = _obstacle_rows_kernel(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, d_s,
+                                           p.gamma, rows.scalars, rows.kind, rows.pair, start)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
+        else:
+            for i, (m, k) in enumerate(rows.pair[start: rows.n].tolist(), start):  # ∂h/∂q = n̂ᵀ J_P
+                np.matmul(pairs.normal[m, k], state.pair_jacobian(m, k), out=rows.jacobian[i])
+            return
     for m, k in zip(*np.nonzero(pairs.surface < p.detect_m), strict=True):
         m, k = int(m), int(k)
         n = pairs.normal[m, k]
@@ -183,11 +190,13 @@ def fov_barriers(state: StepState, camera: PinholeCamera, p: BarrierParams, rows
     if state.fov_margin_px > p.fov_detect_px + p.fov_margin_px + 1e-6:  # every point far from every border
         return
     xy = state.xy
-    if _fov_rows_kernel is not None and jit.plain(xy, state.Z, state.J):
-        intrinsics = np.array((camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height), dtype=float)
-        rows.n = _fov_rows_kernel(xy, state.Z, state.J, intrinsics, p.fov_detect_px, p.fov_margin_px, p.fov_gamma,
-                                  rows.scalars, rows.jacobian, rows.kind, rows.n)
-        return
+    if _fov_rows_kernel is not None:
+        try:
+            rows.n = _fov_rows_kernel(xy, state.Z, state.J, camera.intrinsics, p.fov_detect_px, p.fov_margin_px,
+                                      p.fov_gamma, rows.scalars, rows.jacobian, rows.kind, rows.n)
+            return
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     point_interaction_matrix(xy, state.Z, out=L_points)
     np.matmul(L_points, state.J, out=LJ)
     scale = (camera.fx, camera.fy)
@@ -237,9 +246,11 @@ def joint_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, qd_max: np
                  lb: np.ndarray, ub: np.ndarray) -> None:
     """Speed limits and joint-limit barriers as bounds: ±q̇ ≤ γ_q (distance to the limit − margin), never
     tighter than 0 towards a limit already crossed by drift (the barrier then only forbids going further)."""
-    if _joint_bounds_kernel is not None and jit.plain(q, q_min, q_max, qd_max, lb, ub):
-        _joint_bounds_kernel(q, q_min, q_max, qd_max, p.joint_margin_rad, p.joint_gamma, lb, ub)
-        return
+    if _joint_bounds_kernel is not None:
+        try:
+            return _joint_bounds_kernel(q, q_min, q_max, qd_max, p.joint_margin_rad, p.joint_gamma, lb, ub)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     np.subtract(q_max - p.joint_margin_rad, q, out=ub)
     ub *= p.joint_gamma
     np.maximum(ub, 0.0, out=ub)

@@ -157,7 +157,10 @@ _NO_NULL = np.empty(0)  # the q of a plain task solve
 def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarray:
     """Aᵀ (A Aᵀ + λ² I)⁻¹ b for a wide A, b of shape (m,) and a fixed damping λ² > 0 (the planners' lever)."""
     if _damped_solve_kernel is not None:
-        return _damped_solve_kernel(A, b.reshape(b.shape[0], 1), False, 0.0, lam_sq)[0][:, 0]
+        try:
+            return _damped_solve_kernel(A, b.reshape(b.shape[0], 1), False, 0.0, lam_sq)[0][:, 0]
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     gram = A @ A.T
     gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal (np.diag_indices_from costs ~10 µs)
     return A.T @ _spd_solve(gram, b)
@@ -181,13 +184,19 @@ class DampedPinv:
     def solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a wide (or square) A and b of shape (m,) or (m, r): Aᵀ (A Aᵀ + λ² I)⁻¹ b."""
         if _damped_solve_kernel is not None:
-            return self._compiled(A, b, False)
+            try:
+                return self._compiled(A, b, False)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         return self.reference_solve(A, b)
 
     def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
         if _damped_solve_kernel is not None:
-            return self._compiled(A, b, True)
+            try:
+                return self._compiled(A, b, True)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         return self.reference_solve_left(A, b)
 
     def reference_solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -224,9 +233,12 @@ class DampedPinv:
         """
         if L.shape[0] > L.shape[1]:
             x = self.solve(J, self.solve_left(L, b))
-        elif _task_kernel is not None:
-            return self._task_compiled(L, J, b, _NO_NULL, out)
         else:
+            if _task_kernel is not None:
+                try:
+                    return self._task_compiled(L, J, b, _NO_NULL, out)
+                except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                    pass
             x = self.solve(L @ J, b)
         if out is None:
             return x
@@ -237,7 +249,10 @@ class DampedPinv:
         """(L J)⁺ b + (I − (L J)⁺ (L J)) q for a wide L J: the task and ``q`` projected onto its null space
         (N of eq. 26, not formed), with one solve for both right-hand sides."""
         if _task_kernel is not None:
-            return self._task_compiled(L, J, b, q, None)
+            try:
+                return self._task_compiled(L, J, b, q, None)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         A = L @ J
         rhs = np.empty((A.shape[0], 2))
         rhs[:, 0] = b

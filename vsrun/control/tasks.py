@@ -27,9 +27,12 @@ def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gai
     """ṡ_com = ṡ* + γ (s* − s), eq. (25); ``gain`` per row or scalar; into ``out`` if given."""
     if out is None:
         return s_des_dot + gain * (s_des - s)
-    if _command_kernel is not None and type(gain) is np.ndarray:
-        _command_kernel(s, s_des, s_des_dot, gain, out)
-        return out
+    if _command_kernel is not None:
+        try:
+            _command_kernel(s, s_des, s_des_dot, gain, out)
+            return out
+        except jit.Mismatch:  # a scalar gain, or not the arrays the signature takes: numpy takes any
+            pass
     np.subtract(s_des, s, out=out)
     out *= gain
     out += s_des_dot

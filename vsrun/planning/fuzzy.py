@@ -147,8 +147,11 @@ class MamdaniEvaluator:
         """Crisp output for inputs ``x`` (..., 4) (order: distance, side, link, config); a float for (4,)."""
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:  # the control loop's case, kept free of reshaping
-            if _mamdani_kernel is not None and x.flags.c_contiguous:
-                return _mamdani_kernel(x, self._term_table, self._rule_table, self._output_table)
+            if _mamdani_kernel is not None:
+                try:
+                    return _mamdani_kernel(x, self._term_table, self._rule_table, self._output_table)
+                except jit.Mismatch:  # a strided row: numpy takes it
+                    pass
             return self._evaluate(x[None])[0]
         flat = x.reshape(-1, x.shape[-1])
         out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])

@@ -65,10 +65,12 @@ def _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt):
 
 def return_to_nominal(s1_des: np.ndarray, s1_des_dot: np.ndarray, s1_nom: np.ndarray, s1_nom_dot: np.ndarray,
                       gamma: float, dt: float) -> None:
-    """In place: ṡ1_des = ṡ1_nom − γ1 (s1_des − s1_nom), then s1_des += ṡ1_des dt (C-contiguous float64)."""
+    """In place: ṡ1_des = ṡ1_nom − γ1 (s1_des − s1_nom), then s1_des += ṡ1_des dt (arrays of one length)."""
     if _return_kernel is not None:
-        _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt)
-        return
+        try:
+            return _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     np.subtract(s1_des, s1_nom, out=s1_des_dot)
     s1_des_dot *= gamma
     np.subtract(s1_nom_dot, s1_des_dot, out=s1_des_dot)

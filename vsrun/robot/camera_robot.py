@@ -123,9 +123,12 @@ class CameraRobot:
         """(3, 6) J_P of eq. (22): ṗ = R v + (R ω) × (p − c) for a point fixed to the camera."""
         if out is None:
             out = np.empty((3, 6))
-        if _camera_point_jacobian_kernel is not None and jit.plain(p_world, out) and out.shape == (3, 6):
-            _camera_point_jacobian_kernel(self._pose, p_world, out)
-            return out
+        if _camera_point_jacobian_kernel is not None and out.shape == (3, 6):
+            try:
+                _camera_point_jacobian_kernel(self._pose, p_world, out)
+                return out
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         R, c = self._pose[:3, :3], self._pose[:3, 3]
         out[:, :3] = R
         out[:, 3:] = -skew(np.asarray(p_world) - c) @ R

@@ -320,7 +320,7 @@ class RobotModel:
         ends = self._own_ends if ends is None else ends
         if J is not self._J or ends is not self._ends:  # other buffers than last time: checked once
             self._J, self._ends = copy_target(J, self._own_J), copy_target(ends, self._own_ends)
-        if _kinematics_kernel is not None:
+        if _kinematics_kernel is not None:  # its arguments are this model's buffers and the checked J, ends
             _kinematics_kernel(self._placements, self._J_world_T, self._joint_rows, self._support,
                                self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends,
                                self._J)
@@ -361,9 +361,12 @@ class RobotModel:
         """
         if out is None:
             out = np.empty((3, self.nq))
-        if _point_jacobian_kernel is not None and jit.plain(p_world, out) and out.shape == (3, self.nq):
-            _point_jacobian_kernel(self._J_world_T, self._support, capsule_index, p_world, out)
-            return out
+        if _point_jacobian_kernel is not None and out.shape == (3, self.nq):
+            try:
+                _point_jacobian_kernel(self._J_world_T, self._support, capsule_index, p_world, out)
+                return out
+            except jit.Mismatch:  # not the arrays the signature takes: Pinocchio and numpy take any
+                pass
         # WORLD joint Jacobian: twist at the world origin (columns outside the joint's support are 0),
         # so ṗ = v_0 + ω × p = (J_v − [p]x J_ω) q̇.
         J = pin.getJointJacobian(self.model, self.data, self._capsule_joint[capsule_index], pin.WORLD)

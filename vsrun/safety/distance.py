@@ -82,9 +82,7 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
                                       out.closest, out.closest_surface, out.closest_normal):
                 return out
             # a centre on a capsule axis: the numpy path picks the normal
-        except TypeError:
-            # not the kernel's C-contiguous float64 arrays (numba's signature check, before the call, at no
-            # cost per step where jit.plain would check ten arrays): the numpy path takes anything
+        except jit.Mismatch:  # not the arrays the signature takes: the numpy path takes any
             pass
     return pair_distances_numpy(ends, capsule_radii, centers, radii, out)
 

@@ -60,9 +60,9 @@ def environment_boxes(model: mujoco.MjModel) -> list[Box]:
 def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
                           reach: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`capsule_box_distances_numpy` (below), through the compiled kernel when there is one."""
-    if _capsule_boxes_kernel is None or not jit.plain(ends, capsule_radii):
+    if _capsule_boxes_kernel is None:
         return capsule_box_distances_numpy(ends, capsule_radii, box, reach)
-    out = BoxDistances([box], ends.shape[0])
+    out = BoxDistances([box], np.shape(ends)[0])
     out.update(ends, capsule_radii, reach)
     return out.distance[0], out.normal[0], out.point[0]
 
@@ -148,10 +148,13 @@ class BoxDistances:
 
     def update(self, ends: np.ndarray, capsule_radii: np.ndarray, reach: float = np.inf) -> list[list[int]]:
         """Fill the buffers; the pairs [box, capsule] nearer than ``reach``, box by box."""
-        if _capsule_boxes_kernel is not None and jit.plain(ends, capsule_radii):
-            n = _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach, self.distance,
-                                      self.normal, self.point, self._near)
-            return self._near[:n].tolist()
+        if _capsule_boxes_kernel is not None:
+            try:
+                n = _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach,
+                                          self.distance, self.normal, self.point, self._near)
+                return self._near[:n].tolist()
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         for b, box in enumerate(self.boxes):
             self.distance[b], self.normal[b], self.point[b] = capsule_box_distances_numpy(ends, capsule_radii, box,
                                                                                          reach)

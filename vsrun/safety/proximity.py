@@ -69,10 +69,13 @@ def proximities(d: np.ndarray, p1: ProximityParams, p2: ProximityParams, reach: 
                 within: np.ndarray) -> tuple[float, float]:
     """ν of eq. (20) for all obstacles at once: ``nu1[m]`` = ν(d[m]; p1), ``within[m]`` = d[m] < reach;
     returns ν(min d; p2) and max ν1 (both 0 without obstacles). ``d``, ``nu1`` (float64) and ``within``
-    (bool) are C-contiguous buffers of the same length, as :class:`vsrun.control.state.Interaction` holds."""
+    (bool) are arrays of the same length, as :class:`vsrun.control.state.Interaction` holds them."""
     if _proximities_kernel is not None:
-        return _proximities_kernel(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2, p2.alpha,
-                                   p2.form == "printed", reach, nu1, within)
+        try:
+            return _proximities_kernel(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2,
+                                       p2.alpha, p2.form == "printed", reach, nu1, within)
+        except jit.Mismatch:  # not the arrays the signature takes: the reference takes any
+            pass
     return proximities_numpy(d, p1, p2, reach, nu1, within)
 
 

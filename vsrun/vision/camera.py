@@ -96,24 +96,33 @@ class PinholeCamera:
     def view(self, T_wc: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World points (N, 3) seen from the camera pose ``T_wc`` (4, 4): normalised coordinates (N, 2)
         and depths (N,), i.e. :meth:`project` of the camera-frame points R_wcᵀ (X − p)."""
-        if _view_kernel is not None and jit.plain(T_wc, points_world) and T_wc.shape == (4, 4) \
-                and points_world.ndim == 2 and points_world.shape[1] == 3 and len(points_world):
+        points_world = np.asarray(points_world, dtype=float)
+        if _view_kernel is not None and np.shape(T_wc) == (4, 4) and points_world.ndim == 2 \
+                and points_world.shape[1] == 3 and len(points_world):  # the shapes the kernel reads
             n = points_world.shape[0]
             xy, Z = np.empty((n, 2)), np.empty(n)
-            if _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)[0] == -np.inf:
-                raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
-            return xy, Z
+            try:
+                margin, _ = _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
+            else:
+                if margin == -np.inf:
+                    raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
+                return xy, Z
         # camera-frame points R_wcᵀ (X − p), written as a row-vector product
-        return self.project((np.asarray(points_world, dtype=float) - T_wc[:3, 3]) @ T_wc[:3, :3])
+        return self.project((points_world - T_wc[:3, 3]) @ T_wc[:3, :3])
 
     def view_into(self, T_wc: np.ndarray, points_world: np.ndarray, xy: np.ndarray,
                   Z: np.ndarray) -> tuple[float, float]:
-        """:meth:`view` of N ≥ 1 points into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (C-contiguous
-        float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
+        """:meth:`view` of N ≥ 1 points into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (the kernel
+        takes them C-contiguous float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
         (:meth:`fov_margin_px`) and their mean depth: the control loop's observation in one call.
         (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then not meaningful)."""
         if _view_kernel is not None:
-            return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
+            try:
+                return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         try:
             xy[:], Z[:] = self.view(T_wc, points_world)
         except FeatureError:
@@ -133,9 +142,12 @@ class PinholeCamera:
     def fov_margin_px(self, xy: np.ndarray) -> float:
         """Smallest signed distance (pixels) of any point to the image border; negative when a point
         is outside the image."""
-        if _fov_margin_kernel is not None and jit.plain(xy) and xy.ndim == 2 and xy.shape[1] == 2 and len(xy):
-            return _fov_margin_kernel(xy, self.intrinsics)
         xy = np.asarray(xy, dtype=float)
+        if _fov_margin_kernel is not None and xy.ndim == 2 and xy.shape[1] == 2 and len(xy):  # what it reads
+            try:
+                return _fov_margin_kernel(xy, self.intrinsics)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         # extremes in normalised coordinates first (fx, fy > 0 keep the order): 2 reductions, no (N, 2) copy
         (x_lo, y_lo), (x_hi, y_hi) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
         return min(self.fx * x_lo + self.cx, self.width - (self.fx * x_hi + self.cx),

@@ -17,7 +17,7 @@ from vsrun.errors import ConfigError
 from vsrun.vision.features import FeatureSet, FeatureValue
 from vsrun.vision.moments import check_plane, check_points, plane_depths
 
-__all__ = ["InteractionEstimator", "ESTIMATOR_MODES", "DEPTH_SOURCES"]
+__all__ = ["InteractionEstimator", "ESTIMATOR_MODES", "DEPTH_SOURCES", "target_plane", "target_plane_numpy"]
 
 ESTIMATOR_MODES: tuple[str, ...] = ("desired", "current", "mean")
 DEPTH_SOURCES: tuple[str, ...] = ("true", "desired", "plane")
@@ -27,8 +27,11 @@ def _mean(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
     """½ (a + b) into ``out``: the "mean" of eq. (29) (compiled: one call where numpy takes two, 0.3 against
     0.7 µs for 6 × 6)."""
     if _mean_kernel is not None:
-        _mean_kernel(a, b, out)
-        return out
+        try:
+            _mean_kernel(a, b, out)
+            return out
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     np.add(a, b, out=out)
     out *= 0.5
     return out
@@ -40,6 +43,75 @@ def _mean_kernel(a, b, out):
     for i in range(a.shape[0]):
         for j in range(a.shape[1]):
             out[i, j] = (a[i, j] + b[i, j]) * 0.5
+
+
+def target_plane(T_wc: np.ndarray, corners_world: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """(A, B, C) with 1/Z = A x + B y + C of the target plane in the frame of the camera at pose ``T_wc``
+    (4, 4), from the first three of the target's world corners (N, 3): the plane of depth source "plane".
+    Into ``out`` (3,) if given."""
+    plane = np.empty(3) if out is None else out
+    if _target_plane_kernel is not None:
+        try:
+            if _target_plane_kernel(T_wc, corners_world, plane):
+                return plane
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
+    plane[:] = target_plane_numpy(T_wc, corners_world)
+    return plane
+
+
+def target_plane_numpy(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
+    """:func:`target_plane` in numpy (the reference of its kernel, and the VSRUN_JIT=0 path): the unit normal
+    n of the corners' plane in the camera frame over the plane's distance d along it, n / d (n·X = d)."""
+    n_w = np.cross(corners_world[1] - corners_world[0], corners_world[2] - corners_world[0])
+    n_c = T_wc[:3, :3].T @ (n_w / np.linalg.norm(n_w))
+    d = float(n_c @ (T_wc[:3, :3].T @ (corners_world[0] - T_wc[:3, 3])))
+    return n_c / d
+
+
+@jit.kernel("boolean(float64[:, ::1], float64[:, ::1], float64[::1])")
+def _target_plane_kernel(T_wc, corners, plane):
+    """:func:`target_plane_numpy` in scalars (one call where numpy takes about twenty, cross products and
+    norms among them); False, with ``plane`` untouched, for shapes it does not read (the reference words
+    those errors)."""
+    if T_wc.shape[0] < 3 or T_wc.shape[1] != 4 or corners.shape[0] < 3 or corners.shape[1] != 3 \
+            or plane.shape[0] != 3:
+        return False
+    u0, u1, u2 = corners[1, 0] - corners[0, 0], corners[1, 1] - corners[0, 1], corners[1, 2] - corners[0, 2]
+    v0, v1, v2 = corners[2, 0] - corners[0, 0], corners[2, 1] - corners[0, 1], corners[2, 2] - corners[0, 2]
+    n0, n1, n2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0  # the world normal, u × v
+    norm = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = n0 / norm, n1 / norm, n2 / norm
+    w0, w1, w2 = corners[0, 0] - T_wc[0, 3], corners[0, 1] - T_wc[1, 3], corners[0, 2] - T_wc[2, 3]
+    d = 0.0
+    for i in range(3):  # n_c = R_wcᵀ n, and d = n_c · R_wcᵀ (corner 0 − camera centre)
+        c = T_wc[0, i] * n0 + T_wc[1, i] * n1 + T_wc[2, i] * n2
+        plane[i] = c
+        d += c * (T_wc[0, i] * w0 + T_wc[1, i] * w1 + T_wc[2, i] * w2)
+    for i in range(3):
+        plane[i] /= d
+    return True
+
+
+@jit.kernel("boolean(float64[:, ::1], float64[::1], float64[::1])")
+def _plane_depths_kernel(xy, plane, Z):
+    """Z = 1 / (A x + B y + C) of every image point (N ≥ 3, 2) on a finite ``plane`` (A, B, C), into ``Z``
+    (N,): what :func:`vsrun.vision.moments.plane_depths` after ``check_points`` and ``check_plane`` gives.
+    False for anything those checks reject (other shapes, NaN or inf, 1/Z ≤ 0), whose errors the numpy
+    path words."""
+    n = xy.shape[0]
+    if xy.shape[1] != 2 or n < 3 or plane.shape[0] != 3 or Z.shape[0] != n:
+        return False
+    A, B, C = plane[0], plane[1], plane[2]
+    if not (np.isfinite(A) and np.isfinite(B) and np.isfinite(C)):
+        return False
+    for k in range(n):
+        x, y = xy[k, 0], xy[k, 1]
+        inv_z = x * A + y * B + C
+        if not (np.isfinite(x) and np.isfinite(y) and inv_z > 0.0):
+            return False
+        Z[k] = 1.0 / inv_z
+    return True
 
 
 def _choice(kind: str, value: object, valid: tuple[str, ...]) -> str:
@@ -67,6 +139,7 @@ class InteractionEstimator:
         self._L1 = self._L[: desired.L1.shape[0]] if self._kept_rows_lead else np.empty_like(desired.L1)
         self._now: FeatureValue | None = None  # L(t) at the configured depths ("desired", "plane"), reused
         self._z_des = np.empty(0)
+        self._depths = np.empty(0)  # depths on the plane (depth source "plane"), reused
 
     def _current(
         self, current: FeatureValue, points: np.ndarray, depths: np.ndarray, plane: np.ndarray | None
@@ -74,19 +147,33 @@ class InteractionEstimator:
         """L(t) with the configured depths; ``current`` is assumed computed with the true depths."""
         if self.depth == "true":
             return current
-        points = np.ascontiguousarray(check_points(points))  # what evaluate_into takes
-        n = points.shape[0]
-        if self.depth == "desired":
-            if self._z_des.shape[0] != n:
-                self._z_des = np.full(n, self.z_des)
-            depths = self._z_des
+        if self.depth == "plane" and plane is not None and self._plane_depths(points, plane):
+            depths = self._depths  # points as given: the kernel took them
         else:
-            if plane is None:
-                raise ConfigError("depth source 'plane' needs a plane estimate (A, B, C)")
-            depths = plane_depths(points, check_plane(plane))
+            points = np.ascontiguousarray(check_points(points))  # what evaluate_into takes
+            if self.depth == "desired":
+                if self._z_des.shape[0] != points.shape[0]:
+                    self._z_des = np.full(points.shape[0], self.z_des)
+                depths = self._z_des
+            else:
+                if plane is None:
+                    raise ConfigError("depth source 'plane' needs a plane estimate (A, B, C)")
+                depths = plane_depths(points, check_plane(plane))
         if self._now is None or self._now.L.shape != current.L.shape:
-            self._now = self.feature_set.allocate(n)
+            self._now = self.feature_set.allocate(points.shape[0])
         return self.feature_set.evaluate_into(points, depths, self._now)
+
+    def _plane_depths(self, points: np.ndarray, plane: np.ndarray) -> bool:
+        """The depths on ``plane`` into the reused ``_depths`` through the kernel; False when it does not take
+        these arguments (the numpy path then checks them and words the errors)."""
+        if _plane_depths_kernel is None:
+            return False
+        if self._depths.shape[0] != len(points):
+            self._depths = np.empty(len(points))
+        try:
+            return _plane_depths_kernel(points, plane, self._depths)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            return False
 
     def estimate(
         self,

@@ -451,11 +451,14 @@ def _moment_features_kernel(xy, Z, which, s, L):
                     L[i, c] += g * R[r, c]
 
 
-def _kernel_input(points: object, depths: object) -> bool:
-    """True when (points, depths) are what the kernel's signature takes: C-contiguous float64 (N ≥ 3, 2) and
-    (N,) arrays. Anything else goes through the numpy path, which also words the errors."""
-    return (jit.plain(points, depths) and points.ndim == 2 and points.shape[1] == 2 and points.shape[0] >= 3
-            and depths.shape == (points.shape[0],))
+def _kernel_points(points: object, depths: object) -> int:
+    """N when ``points`` (N ≥ 3, 2) and ``depths`` (N,) have the shapes the kernels read, else 0: anything else
+    goes through the numpy path, which also words the errors. Their dtype and layout are numba's check
+    (:class:`vsrun.jit.Mismatch`)."""
+    shape = np.shape(points)
+    if len(shape) == 2 and shape[1] == 2 and shape[0] >= 3 and np.shape(depths) == shape[:1]:
+        return shape[0]
+    return 0
 
 
 _POINTS_COLLINEAR = "points are collinear or coincident (J_v of eq. 15 singular)"
@@ -588,12 +591,16 @@ class FeatureSet(ABC):
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
         """The features of discrete ``points`` (N, 2) with ``depths`` (N,) written into ``out`` (from
         :meth:`allocate` with the same N) and returned: the control loop's evaluation, one compiled call
-        and no allocation per step. ``points`` and ``depths`` must be C-contiguous float64 arrays. Equal to
-        :meth:`evaluate` (which this numpy reference calls and copies from); the same FeatureErrors."""
-        value = self.evaluate(points=points, depths=depths)
-        for dst, src in ((out.s, value.s), (out.L, value.L), (out.s1, value.s1), (out.L1, value.L1)):
-            dst[...] = src
-        return out
+        and no allocation per step (for C-contiguous float64 ``points`` and ``depths``; other arrays take the
+        numpy path). Equal to :meth:`evaluate` (which this numpy reference calls and copies from); the same
+        FeatureErrors."""
+        return _copy_value(self.evaluate(points=points, depths=depths), out)
+
+
+def _copy_value(value: FeatureValue, out: FeatureValue) -> FeatureValue:
+    for dst, src in ((out.s, value.s), (out.L, value.L), (out.s1, value.s1), (out.L1, value.L1)):
+        dst[...] = src
+    return out
 
 
 def _too_few(n_points: int) -> None:
@@ -625,8 +632,9 @@ class _MomentSet(FeatureSet):
 
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if self._points_path is not None and points is not None and polygon is None:
-            if _moment_features_kernel is not None and plane is None and _kernel_input(points, depths):
-                return self.evaluate_into(points, depths, self.allocate(points.shape[0]))
+            n = _kernel_points(points, depths) if _moment_features_kernel is not None and plane is None else 0
+            if n:
+                return self.evaluate_into(points, depths, self.allocate(n))
             return self._evaluate_points(points, depths, plane)
         return self.evaluate_general(points, depths, polygon, plane)
 
@@ -636,10 +644,13 @@ class _MomentSet(FeatureSet):
         return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)  # s1, L1: views of s, L
 
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
-        if _moment_features_kernel is None:
-            return super().evaluate_into(points, depths, out)
-        _moment_features_kernel(points, depths, _KERNEL_SETS[self.name], out.s, out.L)
-        return out
+        if _moment_features_kernel is not None:
+            try:
+                _moment_features_kernel(points, depths, _KERNEL_SETS[self.name], out.s, out.L)
+                return out
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
+        return _copy_value(self._evaluate_points(points, depths, None), out)  # not evaluate(): it comes back here
 
     def _evaluate_points(self, points, depths, plane) -> FeatureValue:
         """Discrete points: the dedicated order-≤3 path (tested equal to :meth:`evaluate_general`)."""
@@ -681,8 +692,9 @@ class _PointSet(FeatureSet):
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if polygon is not None or points is None:
             raise FeatureError("feature set 'points' needs discrete points, not a polygon")
-        if _point_features_kernel is not None and plane is None and _kernel_input(points, depths):
-            return self.evaluate_into(points, depths, self.allocate(points.shape[0]))
+        n = _kernel_points(points, depths) if _point_features_kernel is not None and plane is None else 0
+        if n:
+            return self.evaluate_into(points, depths, self.allocate(n))
         return self._evaluate_numpy(points, depths, plane)
 
     def _evaluate_numpy(self, points, depths, plane) -> FeatureValue:
@@ -705,10 +717,13 @@ class _PointSet(FeatureSet):
                             np.empty(4), np.empty((4, 6)), self.kept_names)
 
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
-        if _point_features_kernel is None:
-            return super().evaluate_into(points, depths, out)
-        _point_features_kernel(points, depths, out.s, out.L, out.s1, out.L1)
-        return out
+        if _point_features_kernel is not None:
+            try:
+                _point_features_kernel(points, depths, out.s, out.L, out.s1, out.L1)
+                return out
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
+        return _copy_value(self._evaluate_numpy(points, depths, None), out)  # not evaluate(): it comes back here
 
 
 _SETS: dict[str, FeatureSet] = {

@@ -60,8 +60,9 @@ class EvadeController(Controller):
             qp.h[r] = -float(n @ state.obstacle_velocity[m]) + p.gamma * (float(pairs.surface[m, k]) - d_min)
             r += 1
         rows = self.barriers.fill(state, obstacles=False, environment=True, fov=False)
-        rows.constraint(qp.G[r:, :nq], qp.h[r:])
-        qp.G[r: r + rows.n, nq] = 0.0
+        # whole rows of G (C-contiguous, what the compiled constraint takes), t's column 0: the "slack" column
+        # of BarrierRows.constraint, which is 0 on every row but FOV ones (none here)
+        rows.constraint(qp.G[r:], qp.h[r:], slack=0.0)
         r += rows.n
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, p, qp.lb[:nq], qp.ub[:nq])
         if not qp.solve(r):

@@ -84,9 +84,11 @@ def relax_unkeepable(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarra
     enough, like link 1 next to the base) are relaxed to the best the bounds allow: min over the box of
     G_r q̇ (the fastest escape of that pair). Kept as they are, they would make every step infeasible
     without any command being able to help them. Returns how many rows were relaxed."""
-    if _relax_kernel is not None and G.dtype == np.float64 and G.ndim == 2 and jit.plain(h, lb, ub) \
-            and hard.dtype == np.bool_:
-        return _relax_kernel(G, h, lb, ub, hard)
+    if _relax_kernel is not None:
+        try:
+            return _relax_kernel(G, h, lb, ub, hard)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
     best = np.minimum(G * lb, G * ub).sum(axis=1)  # min of G_r q̇ over lb ≤ q̇ ≤ ub, row by row
     unkeepable = hard & (best > h)
     h[unkeepable] = best[unkeepable] + 1e-9 * (1.0 + np.abs(best[unkeepable]))
@@ -126,13 +128,14 @@ class QpController(Controller):
         nq = self.program.nq
         b1 = self.kept_command(state)
         gain = self.params.posture_gain
-        if _objective_kernel is not None and jit.plain(state.L1_hat, state.L_hat, state.J, b1):
+        if _objective_kernel is not None:
             b = self.full_command(state) if nu2 < 1.0 else b1  # b unused at ν2 = 1
             posture = posture_velocity(state.q, self.ctx.q_posture, gain) if gain > 0.0 else self._no_posture
-            if jit.plain(b, posture):
-                _objective_kernel(state.L1_hat, state.J, b1, state.L_hat, b, nu2, w.kept, w.posture + w.damping,
-                                  w.posture, posture, qp.H, qp.f)
-                return
+            try:
+                return _objective_kernel(state.L1_hat, state.J, b1, state.L_hat, b, nu2, w.kept,
+                                         w.posture + w.damping, w.posture, posture, qp.H, qp.f)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         A1 = state.L1_hat @ state.J
         H = qp.H[:nq, :nq]
         f = qp.f[:nq]
