@@ -190,3 +190,19 @@ def test_without_the_kernels_the_caller_runs_its_reference():
         out = np.zeros(2)
         assert np.isnan(_halve(np.array([1.0, np.nan]), out))  # the reference's NaN, not the kernel's error
         assert out[0] == 0.5
+
+
+@compiled_only
+@pytest.mark.parametrize("overrides", [["controller=paper"], ["controller=qp"], ["controller=evade"],
+                                       ["estimator.depth=plane"], ["robot=camera"], ["features=points"]],
+                         ids=" ".join)
+def test_the_case_studies_call_every_kernel_with_its_own_signature(overrides):
+    """No call of the control loop takes the numpy path for want of the right arrays (each such call costs
+    numba's search of conversions, ~70 µs): the evade controller once handed the constraint kernel a column
+    slice of G at every step with environment rows."""
+    import vsrun
+
+    jit.mismatches(reset=True)
+    for case in ("case1", "case2"):
+        vsrun.run_episode(vsrun.compose_spec(case, [*overrides, "record=off"]))
+    assert jit.mismatches() == {}

@@ -41,8 +41,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ENABLED", "KERNEL_MODULES", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernels", "plain",
-           "warm"]
+__all__ = ["ENABLED", "KERNEL_MODULES", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernels",
+           "mismatches", "plain", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -74,22 +74,48 @@ _KERNELS: list[Any] = []
 
 class Mismatch(TypeError):
     """A kernel was called with arguments that none of its signatures takes: raised by numba's dispatcher
-    before the call (so nothing was written), never from inside a kernel. The caller runs the reference."""
+    before the call (so nothing was written), never from inside a kernel. The caller runs the reference.
+
+    It is not cheap: before giving up, numba's dispatcher searches the signatures for conversions of the
+    arguments' types (about 70 µs for a kernel of seven arguments; numba's message, 20 µs more, is built
+    only when the exception is printed). So a call site must not mismatch at every step: :func:`mismatches`
+    counts them per kernel, and tests/test_jit.py runs the case studies with none."""
+
+    def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
+        super().__init__(dispatcher.py_func.__qualname__)
+        self.dispatcher, self.args_given = dispatcher, args
+
+    def __str__(self) -> str:
+        try:
+            type(self.dispatcher)._explain_matching_error(self.dispatcher, *self.args_given)
+        except TypeError as e:  # numba's "No matching definition for argument type(s) ..."
+            return f"{self.dispatcher.py_func.__qualname__}: {e}"
+        return self.dispatcher.py_func.__qualname__
+
+
+_MISMATCHES: dict[str, int] = {}
 
 
 def _raise_mismatch(dispatcher: Any) -> Callable[..., None]:
-    """The dispatcher's hook for "no signature matches" (numba calls ``_explain_matching_error`` only then,
-    and only when compilation is disabled, as explicit signatures do), re-raising numba's TypeError as
-    :class:`Mismatch`. Were the hook ever renamed, numba's plain TypeError would propagate: loud, not wrong."""
-    explain = dispatcher._explain_matching_error
+    """The dispatcher's hook for "no signature matches" (numba's C dispatcher calls
+    ``_explain_matching_error`` only then, and only when compilation is disabled, as explicit signatures
+    do): raise :class:`Mismatch` instead of numba's TypeError. Were the hook ever renamed, numba's plain
+    TypeError would propagate: loud, not wrong."""
+    name = dispatcher.py_func.__qualname__
 
     def mismatch(*args: Any, **kws: Any) -> None:
-        try:
-            explain(*args, **kws)
-        except TypeError as e:
-            raise Mismatch(f"{dispatcher.py_func.__qualname__}: {e}") from None
+        _MISMATCHES[name] = _MISMATCHES.get(name, 0) + 1
+        raise Mismatch(dispatcher, args)
 
     return mismatch
+
+
+def mismatches(reset: bool = False) -> dict[str, int]:
+    """How many calls of each kernel raised :class:`Mismatch` in this process (since the last reset)."""
+    counts = dict(_MISMATCHES)
+    if reset:
+        _MISMATCHES.clear()
+    return counts
 
 
 def cache_dir() -> Path | None:
