@@ -275,3 +275,20 @@ def test_qp_case_studies_with_kernels_agree_with_numpy(case):
     for key in ("convergence_time_s", "relaxed_time_s", "resume_time_s"):
         if a.get(key) is not None or b.get(key) is not None:
             assert abs(a[key] - b[key]) <= 0.02 + 1e-9, key
+
+
+def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypatch):
+    """Skipping J_P of link 1 over the floor (n ∥ its fixed axis, RobotModel.capsule_fixed_axis) changes no
+    row: the g·g test drops the same pairs, at q where link 1 is within reach of the floor."""
+    rng = np.random.default_rng(12)
+    params = BarrierParams(env_detect_m=1.0)
+    for _ in range(6):
+        state = state_at(Q + rng.normal(scale=0.3, size=ROBOT.nq), np.zeros((0, 3)), np.zeros((0, 3)))
+        rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+        got = rows.n, rows.value[: rows.n].copy(), rows.jacobian[: rows.n].copy()
+        with monkeypatch.context() as m:
+            m.setattr(ROBOT, "capsule_fixed_axis", (-1,) * len(ROBOT.capsule_radii))
+            rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+        assert got[0] == rows.n and rows.n > 0
+        np.testing.assert_array_equal(got[1], rows.value[: rows.n])
+        np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])

@@ -227,3 +227,20 @@ def test_placement_views_follow_pinocchio_and_survive_copies():
         np.testing.assert_array_equal(twin.capsules(), ROBOT.capsules())
         np.testing.assert_array_equal(twin.camera_jacobian(), ROBOT.camera_jacobian())
         ROBOT.update(q)
+
+
+def test_the_base_link_never_moves_along_the_vertical():
+    """Link 1 (capsule 0) turns about the world z axis only (joint 1, RZ, upright base): row z of its J_P is
+    exactly 0 at any q, on the numpy and the compiled path (the environment barriers skip its floor row on
+    that ground). No other capsule has a fixed axis."""
+    from vsrun import jit
+
+    assert ROBOT.capsule_fixed_axis == (2,) + (-1,) * (len(ROBOT.capsule_radii) - 1)
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        q, p = _q(rng.uniform(size=7)), rng.normal(scale=0.5, size=3)
+        ROBOT.update(q)
+        assert not ROBOT.point_jacobian(0, p)[2].any()
+        with jit.disabled():
+            ROBOT.update(q)
+            assert not ROBOT.point_jacobian(0, p)[2].any()

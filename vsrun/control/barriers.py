@@ -172,7 +172,13 @@ def environment_barriers(state: StepState, boxes: BoxDistances, p: BarrierParams
     """Capsule–box barriers against every box of the environment within ``env_detect_m``: ḣ = nᵀ J q̇ at the
     closest axis point (n from the box towards the capsule)."""
     robot = state.robot
+    fixed_axis = robot.capsule_fixed_axis
     for b, k in boxes.update(state.ends, robot.capsule_radii, reach=p.env_detect_m):
+        i = fixed_axis[k]
+        if i >= 0:  # a capsule turning about e_i only (link 1) has row i of J_P exactly 0
+            n = boxes.normal[b, k].tolist()
+            if n[i - 1] == 0.0 and n[i - 2] == 0.0:  # n ∥ e_i (link 1 over the floor): nᵀ J_P = 0 exactly
+                continue  # the test below would drop it; J_P need not be computed
         robot.point_jacobian(k, boxes.point[b, k], out=point_jac)
         g = np.matmul(boxes.normal[b, k], point_jac, out=rows.jacobian[rows.n])  # the next row, if kept
         if g @ g < 1e-12:  # a part the joints cannot move along n (link 1 over the floor): no constraint

@@ -81,6 +81,7 @@ class CameraRobot:
         self.capsule_names = [housing.name]
         self.capsule_radii = np.array([housing.radius])
         self.capsule_link = np.array([1], dtype=np.int64)
+        self.capsule_fixed_axis = (-1,)  # the housing moves freely (RobotModel.capsule_fixed_axis)
         self.q = np.zeros(6)
         self._pose = np.eye(4)
         self._own_ends = np.zeros((1, 2, 3))

@@ -236,6 +236,26 @@ class RobotModel:
         self._J, self._ends = self._own_J, self._own_ends
         self._bind_views()
         self.update(np.zeros(self.nq))
+        self.capsule_fixed_axis = self._fixed_axes()
+
+    def _fixed_axes(self) -> tuple[int, ...]:
+        """Per capsule, i when only the first joint moves it and that joint turns about the world axis e_i (the
+        base joint of an upright arm: i = 2), else −1. Such a capsule's points move on circles about e_i, so
+        row i of its J_P (eq. 22) is 0, and exactly so: a revolute joint about one of its own axes (RX, RY,
+        RZ) keeps that axis's column of its rotation exactly, so ω = ±e_i at every q, and both v_0 = o × ω
+        and ω × p have zero i-components (products with exact zeros)."""
+        axes = []
+        for k, jid in enumerate(self._capsule_joint):
+            joint = self.model.joints[jid]
+            axis = -1
+            if (self.model.parents[jid] == 0 and np.count_nonzero(self._support[k]) == 1
+                    and joint.shortname() in ("JointModelRX", "JointModelRY", "JointModelRZ")):
+                w = self._J_world_T[joint.idx_v, 3:].tolist()  # its world axis (the same at every q)
+                for i in range(3):
+                    if abs(w[i]) == 1.0 and w[i - 1] == 0.0 and w[i - 2] == 0.0:
+                        axis = i
+            axes.append(axis)
+        return tuple(axes)
 
     def _read_capsules(self, mj_model: mujoco.MjModel) -> None:
         names, radii, links, frames, local = [], [], [], [], []
