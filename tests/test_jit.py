@@ -206,3 +206,60 @@ def test_the_case_studies_call_every_kernel_with_its_own_signature(overrides):
     for case in ("case1", "case2"):
         vsrun.run_episode(vsrun.compose_spec(case, [*overrides, "record=off"]))
     assert jit.mismatches() == {}
+
+
+@compiled_only
+def test_a_mismatch_on_the_first_call_too():
+    """Before its first call a kernel is a stand-in that loads it; the loaded dispatcher raises the same."""
+    stand_in = jit._Kernel(_halve_kernel.py_func, ("float64(float64[::1], float64[::1])",))
+    with pytest.raises(jit.Mismatch):
+        stand_in(np.zeros(3, dtype=np.float32), np.zeros(3))
+
+
+def _strided(a: np.ndarray) -> np.ndarray:
+    """``a``'s values in an array of another layout (every other element of a bigger one)."""
+    big = np.zeros((2 * a.shape[0], *a.shape[1:]))
+    big[::2] = a
+    return big[::2]
+
+
+def test_call_sites_give_the_reference_for_arrays_their_kernels_do_not_take():
+    """Public functions with kernels, called with strided or float32 arrays: the numpy result (the same as
+    with VSRUN_JIT=0), never an error or a wrong value."""
+    from vsrun.control.barriers import BarrierParams, joint_bounds
+    from vsrun.control.pinv import DampedPinv
+    from vsrun.control.tasks import feature_command
+    from vsrun.safety.distance import PairDistances, pair_distances
+    from vsrun.safety.proximity import ProximityParams, proximities
+    from vsrun.vision.camera import PinholeCamera
+    from vsrun.vision.features import get_feature_set
+
+    rng = np.random.default_rng(4)
+    ends, radii = rng.normal(size=(5, 2, 3)), np.full(5, 0.05)
+    centres, q = rng.normal(size=(2, 3)) + 1.0, rng.normal(size=7)
+    A, b = rng.normal(size=(4, 7)), rng.normal(size=4)
+    d = np.array([0.2, 0.04, 0.5])
+    camera = PinholeCamera(fx=600.0, fy=600.0, cx=320.0, cy=240.0, width=640, height=480)
+    xy = np.array([[0.1, 0.05], [-0.1, 0.06], [-0.09, -0.05], [0.11, -0.04]])
+    depths = np.array([0.4, 0.41, 0.42, 0.4])
+    fs = get_feature_set("s")
+
+    def calls(convert):
+        lb, ub, out, nu1, within = np.empty(7), np.empty(7), np.empty(6), np.empty(3), np.empty(3, dtype=bool)
+        pairs = pair_distances(convert(ends), radii, convert(centres), np.full(2, 0.1), PairDistances.allocate(2, 5))
+        joint_bounds(convert(q), -np.ones(7), np.ones(7), np.ones(7), BarrierParams(), lb, ub)
+        nus = proximities(convert(d), ProximityParams(), ProximityParams(rho1=0.2, rho2=0.03), 0.3, nu1, within)
+        value = fs.evaluate_into(convert(xy), depths, fs.allocate(4))
+        return (pairs.surface, pairs.normal, lb, ub, np.array(nus), nu1, within,
+                feature_command(convert(b[:4].repeat(2)[:6]), b.repeat(2)[:6], b.repeat(2)[:6], np.ones(6), out=out),
+                DampedPinv().solve(convert(A), b), np.array(camera.fov_margin_px(convert(xy))), value.s, value.L)
+
+    for convert in (_strided, lambda a: a.astype(np.float32)):
+        with jit.disabled():
+            reference = calls(convert)
+        jit.mismatches(reset=True)
+        for got, want in zip(calls(convert), reference, strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+        if jit.ENABLED:  # these went through the fallback (the others take any layout, or convert first)
+            assert {"_pair_distances_kernel", "_joint_bounds_kernel", "_proximities_kernel",
+                    "_moment_features_kernel"} <= set(jit.mismatches())
