@@ -114,8 +114,11 @@ class StepState:
             self.centers[:] = centers
             self.obstacle_velocity[:] = 0.0
             self._tracking = True
-        elif _finite_difference_kernel is not None and jit.plain(centers) and centers.ndim == 2:
-            _finite_difference_kernel(centers, self.centers, self.dt, self.obstacle_velocity)
+        elif _finite_difference_kernel is not None and np.shape(centers) == self.centers.shape:  # what it reads
+            try:
+                _finite_difference_kernel(centers, self.centers, self.dt, self.obstacle_velocity)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         else:
             finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
