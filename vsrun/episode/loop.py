@@ -30,7 +30,7 @@ from vsrun.safety.environment import environment_boxes
 from vsrun.sim.world import World
 from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.detect import detect_markers
-from vsrun.vision.estimator import InteractionEstimator
+from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
 
 __all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "build_robot", "camera_view", "target_plane"]
@@ -67,14 +67,6 @@ def build_robot(spec: EpisodeSpec):
 def camera_view(T_wc: np.ndarray, corners_world: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:
     """Normalised image points and depths of world points seen from the camera pose ``T_wc``."""
     return camera.view(T_wc, corners_world)
-
-
-def target_plane(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarray:
-    """(A, B, C) with 1/Z = A x + B y + C of the target plane in the camera frame (for ``depth=plane``)."""
-    n_w = np.cross(corners_world[1] - corners_world[0], corners_world[2] - corners_world[0])
-    n_c = T_wc[:3, :3].T @ (n_w / np.linalg.norm(n_w))
-    d = float(n_c @ (T_wc[:3, :3].T @ (corners_world[0] - T_wc[:3, 3])))
-    return n_c / d
 
 
 class DesiredFeatures:
@@ -166,6 +158,7 @@ class Episode:
         self.pixel_noise = spec.sensor.pixel_noise_std
         self.ramp_s = spec.ramp_s
         self.plane_depth = est.depth == "plane"
+        self.plane = np.empty(3)  # the target plane (A, B, C) of depth source "plane", refilled every step
         self.from_image = spec.sensor.source == "image"
         # rendered frames kept for the recording (JPEG), at the decimated rate of its 3-D entities
         self.frame_stride = spec.sensor.frame_stride if spec.sensor.frame_stride > 0 else self.steps + 1
@@ -237,7 +230,7 @@ class Episode:
                 if margin == -np.inf:
                     raise FeatureError("the target is behind the camera")
                 fv = self.feature_set.evaluate_into(xy, Z, self.current_features)
-                plane = target_plane(T_wc, self.corners) if self.plane_depth else None
+                plane = target_plane(T_wc, self.corners, self.plane) if self.plane_depth else None
                 state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
                 state.s, state.s1 = fv.s, fv.s1
             except FeatureError as e:

@@ -317,12 +317,15 @@ class World:
         """The limited command into ``self._qd`` (the velocity interface), and for integrating servos their
         inputs (:func:`servo_inputs`); False when ``qd_cmd`` is not finite."""
         servo = self._servo_gain is not None
-        if jit.plain(qd_cmd) and period > 0.0:
-            if servo and _servo_command_kernel is not None:
-                return _servo_command_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd, self._ctrl,
-                                             self._act)
-            if not servo and _velocity_interface_kernel is not None:
-                return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
+        if period > 0.0:
+            try:
+                if servo and _servo_command_kernel is not None:
+                    return _servo_command_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd, self._ctrl,
+                                                 self._act)
+                if not servo and _velocity_interface_kernel is not None:
+                    return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
+            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+                pass
         if not np.isfinite(qd_cmd).all():
             return False
         qd = scale_to_speed_limits(qd_cmd, self.qd_max)
