@@ -140,3 +140,23 @@ def test_fixed_damped_solve_kernel_equals_numpy():
             with jit.disabled():
                 ref = pinv_mod.fixed_damped_solve(A, b, 1e-6)
             np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+
+
+def test_scaled_task_solve_is_the_solution_times_the_scale():
+    """solve_task(..., scale=s) writes s · (L J)⁺ b exactly (eq. 24's 1 − ν2 weight), compiled and numpy."""
+    import contextlib
+
+    from vsrun import jit
+
+    p = DampedPinv()
+    rng = np.random.default_rng(13)
+    for _ in range(50):
+        L, J, b = rng.normal(size=(6, 6)), rng.normal(size=(6, 7)), rng.normal(size=6)
+        s = float(rng.uniform(0.0, 1.0))
+        for ctx in (jit.disabled(), contextlib.nullcontext()):
+            with ctx:
+                x = p.solve_task(L, J, b)
+                out = np.empty(7)
+                assert p.solve_task(L, J, b, out=out, scale=s) is out
+                np.testing.assert_array_equal(out, x * s)
+                np.testing.assert_array_equal(p.solve_task(L, J, b, scale=s), x * s)

@@ -122,11 +122,13 @@ def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
     return _gram_solve(A, B, left, eps_sq, lam_sq)
 
 
-@jit.kernel("float64(float64[:, :], float64[:, :], float64[::1], float64[::1], float64[::1], float64, float64)")
-def _task_kernel(L, J, b, q, out, eps_sq, lam_sq):
-    """:meth:`DampedPinv.solve_task` (``q`` empty) or :meth:`DampedPinv.solve_task_null` of a wide L J into
-    ``out``, without forming L J in numpy: one dispatch for the product, the solve and the null-space
-    projection. Returns λ², or −1 (``out`` untouched) inside the damping band, as :func:`_gram_solve`."""
+@jit.kernel("float64(float64[:, :], float64[:, :], float64[::1], float64[::1], float64[::1], float64, float64, "
+            "float64)")
+def _task_kernel(L, J, b, q, out, eps_sq, lam_sq, scale):
+    """:meth:`DampedPinv.solve_task` (``q`` empty) or :meth:`DampedPinv.solve_task_null` of a wide L J, times
+    ``scale``, into ``out``, without forming L J in numpy: one dispatch for the product, the solve and the
+    null-space projection. Returns λ², or −1 (``out`` untouched) inside the damping band, as
+    :func:`_gram_solve`."""
     m, nq = L.shape[0], J.shape[1]
     A = np.zeros((m, nq))
     for i in range(m):
@@ -147,7 +149,7 @@ def _task_kernel(L, J, b, q, out, eps_sq, lam_sq):
     if lam_sq < 0.0:
         return lam_sq
     for j in range(nq):
-        out[j] = X[j, 0] + (q[j] - X[j, 1]) if null else X[j, 0]
+        out[j] = (X[j, 0] + (q[j] - X[j, 1]) if null else X[j, 0]) * scale
     return lam_sq
 
 
@@ -224,8 +226,10 @@ class DampedPinv:
             X, _ = _damped_solve_kernel(A, B, left, eps_sq, self.damping(A.T @ A if left else A @ A.T))
         return X[:, 0] if b.ndim == 1 else X
 
-    def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq), into ``out`` if given.
+    def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, out: np.ndarray | None = None,
+                   scale: float = 1.0) -> np.ndarray:
+        """(L J)⁺ b for a feature task L (n × 6) on a robot Jacobian J (6 × nq), times ``scale`` (a task's weight,
+        e.g. 1 − ν2 in eq. 24, applied as the solution is written), into ``out`` if given.
 
         With more features than camera DOF (stacked points), L J is tall and rank-deficient; then
         (L J)⁺ = J⁺ L⁺ (L of full column rank, J of full row rank): the camera velocity of eq. (4) by
@@ -236,13 +240,13 @@ class DampedPinv:
         else:
             if _task_kernel is not None:
                 try:
-                    return self._task_compiled(L, J, b, _NO_NULL, out)
+                    return self._task_compiled(L, J, b, _NO_NULL, out, scale)
                 except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
                     pass
             x = self.solve(L @ J, b)
         if out is None:
-            return x
-        out[:] = x
+            return x * scale if scale != 1.0 else x
+        np.multiply(x, scale, out=out)
         return out
 
     def solve_task_null(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -250,7 +254,7 @@ class DampedPinv:
         (N of eq. 26, not formed), with one solve for both right-hand sides."""
         if _task_kernel is not None:
             try:
-                return self._task_compiled(L, J, b, q, None)
+                return self._task_compiled(L, J, b, q, None, 1.0)
             except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
                 pass
         A = L @ J
@@ -261,11 +265,11 @@ class DampedPinv:
         return sol[:, 0] + (q - sol[:, 1])
 
     def _task_compiled(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray,
-                       out: np.ndarray | None) -> np.ndarray:
+                       out: np.ndarray | None, scale: float) -> np.ndarray:
         if out is None:
             out = np.empty(J.shape[1])
         eps_sq = self.eps * self.eps
-        if _task_kernel(L, J, b, q, out, eps_sq, -1.0) < 0.0:  # inside the damping band: λ² from the eigenvalues
+        if _task_kernel(L, J, b, q, out, eps_sq, -1.0, scale) < 0.0:  # in the damping band: λ² from the eigenvalues
             A = L @ J
-            _task_kernel(L, J, b, q, out, eps_sq, self.damping(A @ A.T))
+            _task_kernel(L, J, b, q, out, eps_sq, self.damping(A @ A.T), scale)
         return out

@@ -149,9 +149,10 @@ class Controller(ABC):
         """ṡ_com-1 of eq. (25), kept partition (a buffer reused every step)."""
         return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gamma_kept, out=self._b1)
 
-    def full_task(self, state: StepState, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """(L̂J)⁺ b (eq. 27 for b = ṡ_com), into ``out`` if given."""
-        return self.params.pinv.solve_task(state.L_hat, state.J, b, out=out)
+    def full_task(self, state: StepState, b: np.ndarray, out: np.ndarray | None = None,
+                  scale: float = 1.0) -> np.ndarray:
+        """(L̂J)⁺ b (eq. 27 for b = ṡ_com), times ``scale``, into ``out`` if given."""
+        return self.params.pinv.solve_task(state.L_hat, state.J, b, out=out, scale=scale)
 
     def joint_limit_term(self, state: StepState) -> np.ndarray:
         p = self.params

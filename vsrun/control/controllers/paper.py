@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
 from vsrun.control.params import NEGLIGIBLE_NU
@@ -27,12 +25,12 @@ class PaperController(Controller):
         nu2 = state.interaction.nu2
         q_jl = self.joint_limit_term(state)
         out = self.output(state)
-        full_qd = self.full_task(state, self.full_command(state), out=self._full_qd)
         if nu2 >= NEGLIGIBLE_NU:  # below, the kept-task term (weight ν2) is rounding level: skipped
+            full_qd = self.full_task(state, self.full_command(state), out=self._full_qd)
             blended_eq24(full_qd, state.L1_hat, state.J, self.kept_command(state), self.joint_repulsion(state) + q_jl,
                          nu2, self.params.pinv, out=out.qd)
-        else:
-            np.multiply(full_qd, 1.0 - nu2, out=out.qd)
+        else:  # (1 − ν2) (L̂J)⁺ ṡ_com, the weight applied as the solution is written
+            self.full_task(state, self.full_command(state), out=out.qd, scale=1.0 - nu2)
         q_sec = self.secondary(state, q_jl)
         if q_sec is not None:
             out.qd += (1.0 - nu2) * q_sec
