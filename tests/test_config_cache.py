@@ -1,14 +1,19 @@
-"""The cached reading of conf/ (vsrun.app.config_cache): a composition from cached files equals one that
-reads every file afresh, and a cached file comes back as a copy the caller may change."""
+"""The caches of vsrun.app.config_cache: a composition from cached files, a cached defaults list and a
+cached merged config equals, key for key and type for type, one Hydra makes afresh (group, value,
+append, delete and Hydra overrides, in several orders); a cached file or config comes back as a copy the
+caller may change."""
 
 from __future__ import annotations
 
 import contextlib
 
+import pytest
 from hydra import compose, initialize_config_module
+from hydra._internal import config_loader_impl as hydra_loader
 from hydra._internal.core_plugins import importlib_resources_config_source as hydra_pkg
 from hydra._internal.sources_registry import SourcesRegistry
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
+from omegaconf.errors import ConfigAttributeError
 
 from vsrun.app import config_cache
 from vsrun.app.config import register_configs
@@ -21,15 +26,52 @@ def _compose(overrides: list[str]) -> dict:
         return OmegaConf.to_container(compose("config", overrides=overrides, return_hydra_config=True))
 
 
+# Group overrides (the defaults list changes), value overrides only (it does not), appends, deletions,
+# Hydra's own groups and keys, a sweep directory: each list is composed twice with the caches (the second
+# time from them) and once without.
+JOBS = [
+    ["experiment=case1", "gains.gamma1=1"],
+    ["experiment=case1", "gains.gamma1=2", "gains.gamma2=4"],
+    ["gains.gamma1=2", "experiment=case1"],
+    ["experiment=case2", "fuzzy=on", "gains.gamma1=2"],
+    ["experiment=case1", "fuzzy=off", "controller=qp", "controller.nu1.rho2=0.04", "record=off"],
+    ["experiment=case2", "fuzzy=aggressive", "record.figures=false", "+extra_key=3"],
+    ["experiment=case1", "~fuzzy", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
+    ["experiment=case1", "scenario.obstacles=[{radius:0.05,waypoints:[[0,0.6,-0.5,0.9],[6,0.6,0.5,0.9]]}]"],
+    ["robot=camera", "hydra.sweep.dir=somewhere", "hydra.job.chdir=true"],
+]
+
+
+def _types(node, path="") -> dict:
+    """The object type of every container node (the structured schema's dataclasses), by path."""
+    out = {path: (type(node).__name__, OmegaConf.get_type(node), OmegaConf.is_struct(node))}
+    if node._is_none() or node._is_missing():
+        return out
+    items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else enumerate(node)
+    for k, v in items:
+        if isinstance(v, DictConfig | ListConfig):
+            out.update(_types(v, f"{path}.{k}"))
+    return out
+
+
+def _compose_node(overrides: list[str]):
+    with initialize_config_module("vsrun.conf", version_base="1.3"):
+        return compose("config", overrides=overrides, return_hydra_config=True)
+
+
 @contextlib.contextmanager
 def _uncached():
     types = SourcesRegistry.instance().types
-    saved = types["pkg"]
+    saved = (types["pkg"], hydra_loader.create_defaults_list,
+             hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list)
     types["pkg"] = hydra_pkg.ImportlibResourcesConfigSource
+    hydra_loader.create_defaults_list = saved[1].__wrapped__
+    hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list = saved[2].__wrapped__
     try:
         yield
     finally:
-        types["pkg"] = saved
+        types["pkg"], hydra_loader.create_defaults_list = saved[:2]
+        hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list = saved[2]
 
 
 def test_cached_composition_equals_a_fresh_one():
@@ -39,6 +81,36 @@ def test_cached_composition_equals_a_fresh_one():
     with _uncached():
         fresh = [_compose(o) for o in OVERRIDES]
     assert cached == fresh + fresh
+
+
+def test_cached_defaults_lists_and_merges_equal_hydras_key_for_key():
+    register_configs()
+    assert hydra_loader.create_defaults_list.vsrun_cached
+    cached = [_compose_node(o) for o in JOBS + JOBS]
+    with _uncached():
+        assert not hasattr(hydra_loader.create_defaults_list, "vsrun_cached")
+        fresh = [_compose_node(o) for o in JOBS]
+    for overrides, a, b, c in zip(JOBS, cached[:len(JOBS)], cached[len(JOBS):], fresh, strict=True):
+        expected = OmegaConf.to_container(c)
+        assert OmegaConf.to_container(a) == expected, overrides
+        assert OmegaConf.to_container(b) == expected, overrides
+        assert _types(b) == _types(c), overrides
+        assert OmegaConf.to_yaml(b) == OmegaConf.to_yaml(c), overrides
+        with open_dict(b), open_dict(c):  # the job's config as run_job sees it (the hydra node needs a job)
+            del b["hydra"], c["hydra"]
+        assert OmegaConf.to_yaml(b, resolve=True) == OmegaConf.to_yaml(c, resolve=True), overrides
+
+
+def test_a_cached_composition_is_a_copy_and_stays_typed():
+    register_configs()
+    first = _compose_node(["experiment=case1", "gains.gamma1=7"])
+    first.gains.gamma1 = 99.0
+    again = _compose_node(["experiment=case1", "gains.gamma1=5"])
+    assert again.gains.gamma1 == 5.0 and again.hydra.overrides.task == ["experiment=case1", "gains.gamma1=5"]
+    with pytest.raises(ConfigAttributeError):  # struct mode and the schema come with the copy
+        again.gains.unknown = 1.0
+    with pytest.raises(Exception, match="gamma1"):
+        _compose_node(["experiment=case1", "gains.gamma1=abc"])
 
 
 def test_hydra_rescanning_its_plugins_keeps_the_cache():

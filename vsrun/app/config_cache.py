@@ -1,28 +1,45 @@
-"""A per-process cache of the config files Hydra reads from packages (``pkg://vsrun.conf``, ``pkg://hydra.conf``).
+"""Per-process caches of what Hydra recomputes for every composition: the config files it reads from
+packages (``pkg://vsrun.conf``, ``pkg://hydra.conf``), the defaults list and the merged config.
 
 Hydra reads and parses every file of the defaults list again for each composition, and a sweep composes
 every job at least once in its worker (and the covering jobs once more in the parent): at 0.2-0.3 s of
-CPU each, as much as a case-1 episode (issue 13). Parsing the YAML into an OmegaConf node is most of
-it; a file read once is deep-copied instead (the caller mutates the result: Hydra pops its defaults
-list), several times cheaper. The files are package data: they do not change while a process runs.
+CPU each, as much as a case-1 episode (issue 13). Three layers, each returning a copy the caller may
+mutate (Hydra pops a file's defaults list, sets flags and applies overrides on the merged config):
+
+- a file, read and parsed once (:class:`ImportlibResourcesConfigSource`);
+- the defaults list, built once per set of *group* overrides (``fuzzy=on``, ``hydra/launcher=joblib``):
+  Hydra builds it from the group choices alone and passes the value overrides (``gains.gamma1=2``)
+  through untouched, so a job that differs from an earlier one only in values reuses its list;
+- the config merged from a defaults list (before the value overrides), deep-copied instead of merged
+  again from its 25 files.
+
+The jobs of a grid over values therefore cost one deep copy and the value overrides each, not a
+composition. The package files do not change while a process runs, and the keys hold the config
+sources, so a ``hydra.searchpath`` override gets its own entries.
 
 :func:`install` replaces Hydra's ``pkg://`` source type by the caching one in Hydra's registry, whose
 state the joblib launcher ships to its workers with the rest of Hydra's singletons, so the jobs
 composed there use it too. The class keeps the name of Hydra's: a worker rescans Hydra's plugins after
 restoring that state, and the registry keeps a registered source whose class has the same name (it
-refuses one of another name).
+refuses one of another name). It also wraps the two functions of Hydra's config loader that build and
+merge the defaults list (in this process and in the workers the ``vsrun`` launcher forks from it).
 """
 
 from __future__ import annotations
 
 import copy
+import functools
+from typing import Any
 
+from hydra._internal import config_loader_impl as hydra_loader
 from hydra._internal.core_plugins import importlib_resources_config_source as hydra_pkg
 from hydra.plugins.config_source import ConfigResult
 
 __all__ = ["ImportlibResourcesConfigSource", "install"]
 
 _CACHE: dict[tuple[str, str], ConfigResult] = {}
+_DEFAULTS: dict[tuple, Any] = {}
+_MERGED: dict[tuple, Any] = {}
 
 
 class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
@@ -35,9 +52,59 @@ class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
         return copy.deepcopy(_CACHE[key])
 
 
+def _sources(repo: Any) -> tuple:
+    return tuple((s.provider, s.path) for s in repo.get_sources())
+
+
+def _is_value_override(repo: Any, override: Any) -> bool:
+    """What Hydra's ``defaults_list.Overrides`` passes through as a config (value) override."""
+    return isinstance(override.value(), dict) or not repo.group_exists(override.key_or_group)
+
+
+def _cached_defaults_list(build: Any) -> Any:
+    """``create_defaults_list`` once per (config, group overrides, sources); the value overrides of the
+    call replace the cached ones (the list itself does not depend on them)."""
+
+    @functools.wraps(build)
+    def create_defaults_list(repo, config_name, overrides_list, prepend_hydra, skip_missing):
+        is_value = [not o.is_sweep_override() and _is_value_override(repo, o) for o in overrides_list]
+        values = [o for o, v in zip(overrides_list, is_value, strict=True) if v]
+        groups = tuple(o.input_line for o, v in zip(overrides_list, is_value, strict=True) if not v)
+        key = (config_name, groups, bool(prepend_hydra), bool(skip_missing), _sources(repo))
+        if key not in _DEFAULTS:
+            _DEFAULTS[key] = build(repo=repo, config_name=config_name, overrides_list=overrides_list,
+                                   prepend_hydra=prepend_hydra, skip_missing=skip_missing)
+        cached = _DEFAULTS[key]
+        return hydra_loader.DefaultsList(defaults=cached.defaults, config_overrides=values,
+                                         defaults_tree=cached.defaults_tree, overrides=cached.overrides)
+
+    create_defaults_list.vsrun_cached = True
+    return create_defaults_list
+
+
+def _cached_merge(merge: Any) -> Any:
+    """``ConfigLoaderImpl._compose_config_from_defaults_list`` once per (defaults list, sources), then a
+    deep copy (flags and the structured schema's types travel with it)."""
+
+    @functools.wraps(merge)
+    def compose(self, defaults, repo):
+        key = (tuple(repr(d) for d in defaults), _sources(repo))
+        if key not in _MERGED:
+            _MERGED[key] = merge(self, defaults=defaults, repo=repo)
+        return copy.deepcopy(_MERGED[key])
+
+    compose.vsrun_cached = True
+    return compose
+
+
 def install() -> None:
-    """Make every ``pkg://`` search path of later compositions in this process (and in the workers a
-    launcher starts from it) use the caching :class:`ImportlibResourcesConfigSource`."""
+    """Make every later composition in this process (and in the workers a launcher starts from it) use
+    the caches above."""
     from hydra._internal.sources_registry import SourcesRegistry
 
     SourcesRegistry.instance().types[ImportlibResourcesConfigSource.scheme()] = ImportlibResourcesConfigSource
+    if not getattr(hydra_loader.create_defaults_list, "vsrun_cached", False):
+        hydra_loader.create_defaults_list = _cached_defaults_list(hydra_loader.create_defaults_list)
+    impl = hydra_loader.ConfigLoaderImpl
+    if not getattr(impl._compose_config_from_defaults_list, "vsrun_cached", False):
+        impl._compose_config_from_defaults_list = _cached_merge(impl._compose_config_from_defaults_list)
