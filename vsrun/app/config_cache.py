@@ -10,18 +10,23 @@ mutate (Hydra pops a file's defaults list, sets flags and applies overrides on t
 - the defaults list, built once per set of *group* overrides (``fuzzy=on``, ``hydra/launcher=joblib``):
   Hydra builds it from the group choices alone and passes the value overrides (``gains.gamma1=2``)
   through untouched, so a job that differs from an earlier one only in values reuses its list;
-- the config merged from a defaults list (before the value overrides), deep-copied instead of merged
-  again from its 25 files.
+- the config merged from a defaults list (before the value overrides), kept pickled and unpickled for
+  each use instead of merged again from its 25 files (1.3 ms, where a deep copy of the same config
+  takes 10 ms: OmegaConf's ``__deepcopy__`` walks every node in Python);
+- and no copy of Hydra's ConfigStore: each composition deep-copies the config repository, whose
+  ``structured://`` source holds the store (every schema node: 10 ms a copy). The store is a
+  singleton that hands out copies of its nodes anyway (``ConfigStore.load``), so the source's copy
+  shares it (:class:`StructuredConfigSource`).
 
-The jobs of a grid over values therefore cost one deep copy and the value overrides each, not a
+The jobs of a grid over values therefore cost one unpickling and the value overrides each, not a
 composition. The package files do not change while a process runs, and the keys hold the config
 sources, so a ``hydra.searchpath`` override gets its own entries.
 
-:func:`install` replaces Hydra's ``pkg://`` source type by the caching one in Hydra's registry, whose
-state the joblib launcher ships to its workers with the rest of Hydra's singletons, so the jobs
-composed there use it too. The class keeps the name of Hydra's: a worker rescans Hydra's plugins after
-restoring that state, and the registry keeps a registered source whose class has the same name (it
-refuses one of another name). It also wraps the two functions of Hydra's config loader that build and
+:func:`install` replaces Hydra's ``pkg://`` and ``structured://`` source types by these in Hydra's
+registry, whose state the joblib launcher ships to its workers with the rest of Hydra's singletons, so
+the jobs composed there use them too. The classes keep the names of Hydra's: a worker rescans Hydra's
+plugins after restoring that state, and the registry keeps a registered source whose class has the
+same name (it refuses one of another name). It also wraps the two functions of Hydra's config loader that build and
 merge the defaults list (in this process and in the workers the ``vsrun`` launcher forks from it).
 """
 
@@ -29,17 +34,19 @@ from __future__ import annotations
 
 import copy
 import functools
+import pickle
 from typing import Any
 
 from hydra._internal import config_loader_impl as hydra_loader
 from hydra._internal.core_plugins import importlib_resources_config_source as hydra_pkg
+from hydra._internal.core_plugins import structured_config_source as hydra_structured
 from hydra.plugins.config_source import ConfigResult
 
-__all__ = ["ImportlibResourcesConfigSource", "install"]
+__all__ = ["ImportlibResourcesConfigSource", "StructuredConfigSource", "install"]
 
 _CACHE: dict[tuple[str, str], ConfigResult] = {}
 _DEFAULTS: dict[tuple, Any] = {}
-_MERGED: dict[tuple, Any] = {}
+_MERGED: dict[tuple, bytes] = {}
 
 
 class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
@@ -50,6 +57,13 @@ class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
         if key not in _CACHE:
             _CACHE[key] = super().load_config(config_path)
         return copy.deepcopy(_CACHE[key])
+
+
+class StructuredConfigSource(hydra_structured.StructuredConfigSource):
+    """Hydra's ``structured://`` source, whose copies share the ConfigStore singleton."""
+
+    def __deepcopy__(self, memo: dict) -> StructuredConfigSource:
+        return copy.copy(self)
 
 
 def _sources(repo: Any) -> tuple:
@@ -84,14 +98,14 @@ def _cached_defaults_list(build: Any) -> Any:
 
 def _cached_merge(merge: Any) -> Any:
     """``ConfigLoaderImpl._compose_config_from_defaults_list`` once per (defaults list, sources), then a
-    deep copy (flags and the structured schema's types travel with it)."""
+    fresh copy from its pickle (OmegaConf pickles flags, parents and the structured schema's types)."""
 
     @functools.wraps(merge)
     def compose(self, defaults, repo):
         key = (tuple(repr(d) for d in defaults), _sources(repo))
         if key not in _MERGED:
-            _MERGED[key] = merge(self, defaults=defaults, repo=repo)
-        return copy.deepcopy(_MERGED[key])
+            _MERGED[key] = pickle.dumps(merge(self, defaults=defaults, repo=repo), protocol=pickle.HIGHEST_PROTOCOL)
+        return pickle.loads(_MERGED[key])
 
     compose.vsrun_cached = True
     return compose
@@ -102,7 +116,8 @@ def install() -> None:
     the caches above."""
     from hydra._internal.sources_registry import SourcesRegistry
 
-    SourcesRegistry.instance().types[ImportlibResourcesConfigSource.scheme()] = ImportlibResourcesConfigSource
+    for source in (ImportlibResourcesConfigSource, StructuredConfigSource):
+        SourcesRegistry.instance().types[source.scheme()] = source
     if not getattr(hydra_loader.create_defaults_list, "vsrun_cached", False):
         hydra_loader.create_defaults_list = _cached_defaults_list(hydra_loader.create_defaults_list)
     impl = hydra_loader.ConfigLoaderImpl
