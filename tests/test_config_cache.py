@@ -122,6 +122,7 @@ def test_hydra_rescanning_its_plugins_keeps_the_cache():
     Singleton.set_state(Singleton.get_state())  # rescans the plugins, registering Hydra's own pkg:// source
     assert Plugins.instance() is not None
     assert SourcesRegistry.instance().types["pkg"] is config_cache.ImportlibResourcesConfigSource
+    assert SourcesRegistry.instance().types["structured"] is config_cache.StructuredConfigSource
 
 
 def test_a_cached_file_is_returned_as_a_copy():

@@ -8,6 +8,7 @@ adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) an
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field, fields, make_dataclass
 from importlib.resources import files
 from typing import Any, get_type_hints
@@ -210,11 +211,14 @@ class VsrunConfig:
 
 @functools.cache  # once per process: storing the schema builds it (about 0.1 s), every composition called it
 def register_configs() -> None:
-    """The schema in Hydra's config store, and the cached reading of conf/ (:mod:`vsrun.app.config_cache`)."""
+    """The schema in Hydra's config store, the cached reading of conf/ (:mod:`vsrun.app.config_cache`) and
+    the ``hydra/launcher=vsrun`` plugin (:mod:`vsrun.app.launcher`)."""
+    from vsrun.app import launcher
     from vsrun.app.config_cache import install
 
     ConfigStore.instance().store(name="vsrun_schema", node=VsrunConfig)
     install()
+    launcher.register()
 
 
 def _proximity(cfg: Any, key: str) -> ProximityParams:
@@ -365,14 +369,15 @@ MAX_PHYSICS_PER_CONTROL = 10**4
 MAX_IMAGE_PX = 16384
 
 
-def _non_finite_key(node: Any, key: str) -> str | None:
-    """The first key at or under ``node`` whose value is a NaN or an infinity (no config value may be)."""
-    if OmegaConf.is_dict(node):
-        children = ((f"{key}.{k}", node[k]) for k in node)
-    elif OmegaConf.is_list(node):
-        children = ((f"{key}[{i}]", v) for i, v in enumerate(node))
+def _non_finite_key(value: Any, key: str) -> str | None:
+    """The first key at or under ``value`` (a plain container: walking OmegaConf nodes one by one took
+    3 % of a sweep job) whose value is a NaN or an infinity (no config value may be)."""
+    if isinstance(value, dict):
+        children = ((f"{key}.{k}", v) for k, v in value.items())
+    elif isinstance(value, list):
+        children = ((f"{key}[{i}]", v) for i, v in enumerate(value))
     else:
-        return key if isinstance(node, float) and not np.isfinite(node) else None
+        return key if isinstance(value, float) and not math.isfinite(value) else None
     return next((found for k, child in children if (found := _non_finite_key(child, k))), None)
 
 
@@ -385,7 +390,8 @@ def validate(cfg: Any) -> None:
     from vsrun.vision.features import FEATURE_SET_NAMES
 
     for top in (k for k in cfg if k != "hydra"):
-        bad = _non_finite_key(cfg[top], top)
+        bad = _non_finite_key(OmegaConf.to_container(cfg[top], resolve=True, throw_on_missing=True)
+                              if OmegaConf.is_config(cfg[top]) else cfg[top], top)
         _check(bad is None, str(bad), "must be a finite number")
     _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
     _check(cfg.features.name in FEATURE_SET_NAMES, "features.name",

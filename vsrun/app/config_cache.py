@@ -46,7 +46,7 @@ __all__ = ["ImportlibResourcesConfigSource", "StructuredConfigSource", "install"
 
 _CACHE: dict[tuple[str, str], ConfigResult] = {}
 _DEFAULTS: dict[tuple, Any] = {}
-_MERGED: dict[tuple, bytes] = {}
+_MERGED: dict[tuple, Any] = {}  # pickled bytes, or the config itself
 
 
 class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
@@ -98,14 +98,21 @@ def _cached_defaults_list(build: Any) -> Any:
 
 def _cached_merge(merge: Any) -> Any:
     """``ConfigLoaderImpl._compose_config_from_defaults_list`` once per (defaults list, sources), then a
-    fresh copy from its pickle (OmegaConf pickles flags, parents and the structured schema's types)."""
+    fresh copy from its pickle (OmegaConf pickles flags, parents and the structured schema's types). A
+    config that does not pickle is deep-copied instead: in a process that restored Hydra's state from
+    another (a spawned worker), the schema's classes are not the ones its modules now hold."""
 
     @functools.wraps(merge)
     def compose(self, defaults, repo):
         key = (tuple(repr(d) for d in defaults), _sources(repo))
         if key not in _MERGED:
-            _MERGED[key] = pickle.dumps(merge(self, defaults=defaults, repo=repo), protocol=pickle.HIGHEST_PROTOCOL)
-        return pickle.loads(_MERGED[key])
+            merged = merge(self, defaults=defaults, repo=repo)
+            try:
+                _MERGED[key] = pickle.dumps(merged, protocol=pickle.HIGHEST_PROTOCOL)
+            except pickle.PicklingError:
+                _MERGED[key] = merged
+        cached = _MERGED[key]
+        return pickle.loads(cached) if isinstance(cached, bytes) else copy.deepcopy(cached)
 
     compose.vsrun_cached = True
     return compose

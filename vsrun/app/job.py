@@ -16,10 +16,9 @@ from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
-from omegaconf import OmegaConf
 
 from vsrun.app.progress import progress
-from vsrun.outputs.io import atomic_write_json, atomic_write_text
+from vsrun.outputs.io import atomic_write_json, atomic_write_text, config_yaml
 
 __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 
@@ -39,7 +38,7 @@ def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dic
 
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-    atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    atomic_write_text(out / "config.yaml", config_yaml(cfg, resolve=True))
     t0 = time.perf_counter()
     write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet")
     timings["parquet_s"] = time.perf_counter() - t0
