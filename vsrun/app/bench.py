@@ -11,9 +11,9 @@ Everything is a median over ``repeats`` episodes (or over all their control step
 now: the machine is shared and noisy, so compare ratios and medians of one run, not absolute times
 across runs. ``record=save`` adds the cost of writing the Rerun recording and the Parquet table (into a
 temporary directory); ``camera.source=image`` adds the cost of rendering the eye-in-hand image at the
-configured size. ``sweep=True`` adds the throughput of a 16-episode joblib multirun on 2 workers (a
-``vsrun`` subprocess in a temporary directory) and the resident-memory growth of this process over a
-100-episode in-process loop.
+configured size. ``sweep=True`` adds the throughput of a 16-episode multirun (``sweep_jobs``) on 2 workers, on the vsrun
+launcher and on joblib (each a ``vsrun`` subprocess in a temporary directory), and the resident-memory
+growth of this process over a 100-episode in-process loop.
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ CASES = ("case1", "case2")
 CONTROL_PHASES = ("kinematics", "features", "distance", "planner", "controller")
 DEFAULT_REPEATS = 3
 SWEEP_EPISODES = 16
+SWEEP_WORKERS = 2
+SWEEP_LAUNCHERS = ("vsrun", "joblib")  # the recommended launcher first; joblib for comparison
 MEMORY_EPISODES = 100
 MEMORY_EPISODE_S = 1.0  # s simulated per episode of the memory loop: the loop is about building episodes
 RENDER_SAMPLES = 30
@@ -231,15 +233,25 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def sweep_grid(jobs: int) -> list[str]:
+    """The swept overrides of an ``jobs``-job benchmark sweep: gains.gamma1 x gains.gamma2, 4 x 4 for 16
+    jobs (the grid of earlier measurements), 4 x ``jobs / 4`` when 4 divides ``jobs``, else 1 x ``jobs``."""
+    rows = 4 if jobs % 4 == 0 else 1
+    cols = jobs // rows
+    spread = [f"{1 + 3 * k / max(cols - 1, 1):.4g}" for k in range(cols)]
+    return [f"gains.gamma1={','.join(str(1 + k) for k in range(rows))}", f"gains.gamma2={','.join(spread)}"]
+
+
 def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None,
-                episode_cpu_s: float | None = None) -> dict[str, Any]:
-    """Episodes per minute of a 16-episode joblib multirun on 2 workers (a subprocess in a temporary cwd),
-    and its CPU time per job over one episode's CPU time here: the ratio other processes on a shared
-    machine do not move (wall time on 2 busy cores does, by several times)."""
+                episode_cpu_s: float | None = None, launcher: str = "vsrun", jobs: int = SWEEP_EPISODES,
+                workers: int = SWEEP_WORKERS) -> dict[str, Any]:
+    """Episodes per minute of a ``jobs``-episode multirun on ``workers`` workers of ``launcher`` (a
+    subprocess in a temporary cwd), and its CPU time per job over one episode's CPU time here: the ratio
+    other processes on a shared machine do not move (wall time on 2 busy cores does, by several times)."""
     extra = [o for o in overrides if _key(o) not in _SWEEP_OWN_KEYS]
     cmd = _vsrun_command() + [
-        "case1", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "record=off", "record.figures=false",
-        f"scenario.duration_s={duration_s:g}", "gains.gamma1=1,2,3,4", "gains.gamma2=1,2,3,4", *extra,
+        "case1", "-m", f"hydra/launcher={launcher}", f"hydra.launcher.n_jobs={workers}", "record=off",
+        "record.figures=false", f"scenario.duration_s={duration_s:g}", *sweep_grid(jobs), *extra,
     ]
     env = dict(os.environ)
     env.setdefault("MUJOCO_GL", "egl")
@@ -250,25 +262,25 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
         finished = sorted(f.stat().st_mtime for f in Path(tmp).glob("outputs/multirun/**/metrics.json"))
         done = len(finished)
     report: dict[str, Any] = {
-        "episodes": SWEEP_EPISODES, "workers": 2, "scenario_duration_s": duration_s, "wall_s": wall,
-        "episodes_per_min": 60.0 * SWEEP_EPISODES / wall, "cpu_s": cpu, "episodes_written": done,
-        "returncode": proc.returncode,
-        "command": " ".join(cmd[-11:]),
+        "launcher": launcher, "episodes": jobs, "workers": workers, "scenario_duration_s": duration_s,
+        "wall_s": wall, "episodes_per_min": 60.0 * jobs / wall, "cpu_s": cpu, "episodes_written": done,
+        "returncode": proc.returncode, "command": " ".join(cmd[1:]),
     }
     if episodes_ref_s:
         # the same episodes one after the other in this process, from the case-1 measurement above
         report["in_process_serial_episodes_per_min"] = 60.0 / episodes_ref_s
         # worker-seconds per job (process start-up, composition, outputs included) over one episode here
-        report["job_over_episode"] = wall * 2 / SWEEP_EPISODES / episodes_ref_s
-        if done > 3:
+        report["job_over_episode"] = wall * workers / jobs / episodes_ref_s
+        if done > workers + 1:
             # once the workers run (imports done, kernels loaded): the jobs after each worker's first one
-            span = finished[-1] - finished[1]
-            report["steady_job_over_episode"] = 2 * span / (done - 2) / episodes_ref_s
-            report["steady_episodes_per_min"] = 60.0 * (done - 2) / span
-            report["start_up_s"] = wall - span * done / (done - 2)  # what the sweep costs beyond steady jobs
+            span = finished[-1] - finished[workers - 1]
+            steady = done - workers
+            report["steady_job_over_episode"] = workers * span / steady / episodes_ref_s
+            report["steady_episodes_per_min"] = 60.0 * steady / span
+            report["start_up_s"] = wall - span * done / steady  # what the sweep costs beyond steady jobs
     if episode_cpu_s:
         # everything the sweep's processes computed (start-up, composition, outputs, summary) per job
-        report["job_over_episode_cpu"] = cpu / SWEEP_EPISODES / episode_cpu_s
+        report["job_over_episode_cpu"] = cpu / jobs / episode_cpu_s
     if proc.returncode != 0:
         report["stderr_tail"] = proc.stderr.strip().splitlines()[-5:]
     return report
@@ -310,9 +322,11 @@ def bench_jit_load() -> dict[str, Any]:
             "compiled": sum(k["misses"] for k in warm["kernels"].values())}
 
 
-def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS) -> dict[str, Any]:
+def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS,
+              sweep_jobs: int = SWEEP_EPISODES) -> dict[str, Any]:
     """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
-    and, with ``sweep``, ``sweep`` and ``memory``."""
+    and, with ``sweep``, ``sweep`` (the vsrun launcher), ``sweep_joblib`` (the same sweep on joblib),
+    ``memory`` and ``jit_load``."""
     from vsrun.app.inspect import compose_config
 
     overrides = list(overrides)
@@ -336,8 +350,17 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
     report["cases"] = cases
     if sweep:
         duration = float(configs["case1"].scenario.duration_s)
-        report["sweep"] = bench_sweep(overrides, duration, episodes_ref_s=c1["episode_wall_s"],
-                                      episode_cpu_s=c1["episode_cpu_s"])
+        ref = {"episodes_ref_s": c1["episode_wall_s"], "episode_cpu_s": c1["episode_cpu_s"]}
+        for launcher in SWEEP_LAUNCHERS:
+            key = "sweep" if launcher == SWEEP_LAUNCHERS[0] else f"sweep_{launcher}"
+            report[key] = bench_sweep(overrides, duration, launcher=launcher, jobs=sweep_jobs, **ref)
+            if sweep_jobs > SWEEP_EPISODES:
+                # CPU of the larger sweep beyond the 16-job one, per extra job: what one more job costs
+                # once start-up is paid, in the one measure a shared machine's load does not move
+                small = bench_sweep(overrides, duration, launcher=launcher, **ref)
+                report[key]["marginal_job_over_episode_cpu"] = (
+                    (report[key]["cpu_s"] - small["cpu_s"]) / (sweep_jobs - SWEEP_EPISODES) / c1["episode_cpu_s"])
+                report[key][f"cpu_s_{SWEEP_EPISODES}_jobs"] = small["cpu_s"]
         mem_duration = min(duration, MEMORY_EPISODE_S)
         report["memory"] = bench_memory([*composed, f"scenario.duration_s={mem_duration:g}"])
         report["jit_load"] = bench_jit_load()
@@ -391,20 +414,9 @@ def format_report(report: dict[str, Any]) -> str:
                          f"({100 * ren['render_over_control_period']:.1f}% of a control period)")
         elif ren:
             lines.append(f"  render: {ren['error']}")
-    sw = report.get("sweep")
-    if sw:
-        lines.append(f"sweep: {sw['episodes']} episodes of {sw['scenario_duration_s']:g} s on {sw['workers']} workers "
-                     f"in {sw['wall_s']:.1f} s = {sw['episodes_per_min']:.1f} episodes/min "
-                     f"({sw['episodes_written']} written, exit {sw['returncode']})")
-        if "job_over_episode" in sw:
-            lines.append(f"  a job costs {sw['job_over_episode']:.2f} x its episode in this process "
-                         f"(in-process serial: {sw['in_process_serial_episodes_per_min']:.1f} episodes/min)")
-        if "job_over_episode_cpu" in sw:
-            lines.append(f"  in CPU time: {sw['job_over_episode_cpu']:.2f} x ({sw['cpu_s']:.1f} s for the sweep's "
-                         "processes)")
-        if "steady_job_over_episode" in sw:
-            lines.append(f"  once the workers run: {sw['steady_job_over_episode']:.2f} x "
-                         f"({sw['steady_episodes_per_min']:.1f} episodes/min); start-up {sw['start_up_s']:.1f} s")
+    for sw in (report.get(f"sweep{suffix}") for suffix in ("", *(f"_{n}" for n in SWEEP_LAUNCHERS[1:]))):
+        if sw:
+            lines.extend(_sweep_lines(sw))
     jl = report.get("jit_load")
     if jl and "load_s" in jl:
         lines.append(f"jit: {jl['kernels']} kernels loaded in {jl['load_s']:.2f} s by a fresh process "
@@ -416,3 +428,22 @@ def format_report(report: dict[str, Any]) -> str:
     kernels = "compiled (numba)" if report["settings"]["jit"] else "numpy (VSRUN_JIT=0)"
     lines.append(f"peak RSS {report['peak_rss_mb']:.1f} MB; kernels {kernels}")
     return "\n".join(lines)
+
+
+def _sweep_lines(sw: dict[str, Any]) -> list[str]:
+    lines = [f"sweep ({sw['launcher']} launcher): {sw['episodes']} episodes of {sw['scenario_duration_s']:g} s on "
+             f"{sw['workers']} workers in {sw['wall_s']:.1f} s = {sw['episodes_per_min']:.1f} episodes/min "
+             f"({sw['episodes_written']} written, exit {sw['returncode']})"]
+    if "job_over_episode" in sw:
+        lines.append(f"  a job costs {sw['job_over_episode']:.2f} x its episode in this process, whole sweep "
+                     f"(in-process serial: {sw['in_process_serial_episodes_per_min']:.1f} episodes/min)")
+    if "job_over_episode_cpu" in sw:
+        lines.append(f"  in CPU time: {sw['job_over_episode_cpu']:.2f} x ({sw['cpu_s']:.1f} s for the sweep's "
+                     "processes)")
+    if "steady_job_over_episode" in sw:
+        lines.append(f"  once the workers run: {sw['steady_job_over_episode']:.2f} x "
+                     f"({sw['steady_episodes_per_min']:.1f} episodes/min); start-up {sw['start_up_s']:.1f} s")
+    if "marginal_job_over_episode_cpu" in sw:
+        lines.append(f"  one more job (CPU beyond a {SWEEP_EPISODES}-job sweep, per job): "
+                     f"{sw['marginal_job_over_episode_cpu']:.2f} x its episode")
+    return lines

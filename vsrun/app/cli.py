@@ -358,7 +358,9 @@ def inspect_cmd(
 def bench_cmd(
     ctx: typer.Context,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object (case 1 headline keys first)."),
-    sweep: bool = typer.Option(False, "--sweep", help="Also time a 16-episode joblib sweep on 2 workers."),
+    sweep: bool = typer.Option(False, "--sweep", help="Also time a sweep on 2 workers, on the vsrun launcher and "
+                               "on joblib (16 episodes unless --sweep-jobs)."),
+    sweep_jobs: int = typer.Option(16, "--sweep-jobs", min=4, help="Episodes of the --sweep sweeps."),
     debug: bool = _DEBUG,
 ) -> None:
     """Time case 1 and case 2 headless: wall time, real-time factor, per-phase cost of a control step,
@@ -369,6 +371,8 @@ def bench_cmd(
       vsrun bench
 
       vsrun bench --json record=save
+
+      vsrun bench --sweep --sweep-jobs 128
     """
     import json
 
@@ -376,7 +380,7 @@ def bench_cmd(
 
     _check_overrides(list(ctx.args))
     with _errors(debug):
-        report = run_bench(list(ctx.args), sweep=sweep)
+        report = run_bench(list(ctx.args), sweep=sweep, sweep_jobs=sweep_jobs)
     typer.echo(json.dumps(report, indent=2) if json_out else format_report(report))
 
 
