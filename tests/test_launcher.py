@@ -167,3 +167,47 @@ def test_pool_size_and_start_method():
     assert workers(2, 16) == 2 and workers(8, 3) == 3 and workers(-1, 100) == (os.cpu_count() or 1)
     assert start_method() == "fork"  # Linux
     assert start_method("spawn") == "spawn"
+
+
+def _tree(node, path="") -> dict:
+    """Every node's value type, object type, struct flag and whether its parent is its container."""
+    from omegaconf import DictConfig, ListConfig, OmegaConf
+
+    out = {}
+    if isinstance(node, DictConfig | ListConfig) and not node._is_none() and not node._is_missing():
+        items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else enumerate(node)
+        for k, v in items:
+            child = node._get_node(k)
+            out[f"{path}.{k}"] = (type(child).__name__, OmegaConf.get_type(child) if OmegaConf.is_config(child)
+                                  else None, child._get_parent() is node)
+            out.update(_tree(v, f"{path}.{k}") if OmegaConf.is_config(v) else {})
+    return out
+
+
+def test_the_workers_deepcopy_gives_what_copy_deepcopy_gives():
+    """The copy Hydra's run_job makes of a job's config and of HydraConfig's masked copy (whose hydra node
+    is parented to the full config), through the worker's pickle round trip and through copy.deepcopy."""
+    import copy
+
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    from vsrun.app.config import register_configs
+    from vsrun.app.launcher import _Copy
+
+    register_configs()
+    with initialize_config_module("vsrun.conf", version_base="1.3"):
+        cfg = compose("config", overrides=["experiment=case2", "fuzzy=on", "gains.gamma1=2"], return_hydra_config=True)
+    masked = OmegaConf.masked_copy(cfg, "hydra")
+    masked.hydra._set_parent(cfg)
+    for original in (cfg, masked):
+        fast, slow = _Copy.deepcopy(original), copy.deepcopy(original)
+        assert fast is not original and fast._get_parent() is None
+        assert OmegaConf.to_container(fast) == OmegaConf.to_container(slow)
+        assert _tree(fast) == _tree(slow) and all(parented for *_, parented in _tree(fast).values())
+        assert OmegaConf.is_struct(fast) == OmegaConf.is_struct(slow)
+        assert OmegaConf.is_readonly(fast.hydra) == OmegaConf.is_readonly(slow.hydra)
+    assert masked.hydra._get_parent() is cfg  # the original is left as it was
+    fast.hydra.job.name = "changed"
+    assert cfg.hydra.job.name != "changed"
+    assert _Copy.deepcopy([1, {"a": 2}]) == [1, {"a": 2}]  # not a config: copy.deepcopy

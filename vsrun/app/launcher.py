@@ -22,6 +22,7 @@ without ``metrics.json`` (``incomplete`` in ``vsrun summarize``).
 
 from __future__ import annotations
 
+import copy
 import logging
 import multiprocessing
 import os
@@ -34,7 +35,7 @@ from typing import Any
 
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
-from omegaconf import OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from vsrun.errors import ConfigError
 
@@ -102,15 +103,45 @@ def _save_config(cfg: Any, filename: str, output_dir: Path) -> None:
         file.write(config_yaml(cfg))
 
 
+class _Copy:
+    """The ``copy`` module as Hydra's ``run_job`` sees it in a worker: ``deepcopy`` of a root config (no
+    parent) by a pickle round trip, the same tree 3 times faster (run_job copies the job's whole config
+    and its Hydra node: 11 + 3 ms with OmegaConf's ``__deepcopy__``, which walks every node in Python).
+    ``__deepcopy__`` re-parents a container's children to the copy; so does the pickle, with the root's
+    children pointed at the root while it is pickled (HydraConfig's masked copy keeps its ``hydra`` node
+    parented to the full config, which the copy must not drag along). Anything else, or a config that
+    does not pickle, goes to ``copy.deepcopy``."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(copy, name)
+
+    @staticmethod
+    def deepcopy(x: Any, memo: dict | None = None) -> Any:
+        if memo is not None or not isinstance(x, DictConfig) or x._get_parent() is not None \
+                or x._is_none() or x._is_missing() or x._is_interpolation():
+            return copy.deepcopy(x, memo)
+        children = x.__dict__["_content"].values()
+        parents = [child.__dict__["_parent"] for child in children]
+        try:
+            for child in children:
+                child.__dict__["_parent"] = x
+            return pickle.loads(pickle.dumps(x, protocol=pickle.HIGHEST_PROTOCOL))
+        except (pickle.PicklingError, TypeError, AttributeError):
+            return copy.deepcopy(x)
+        finally:
+            for child, parent in zip(children, parents, strict=True):
+                child.__dict__["_parent"] = parent
+
+
 def _worker(conn: Connection, payload: tuple | bytes) -> None:
     """Run the jobs ``(idx, overrides)`` received on ``conn`` until ``None`` or the parent goes away.
     ``payload``: (Hydra context, sweep config, task function), inherited when forked; pickled with
     Hydra's singletons (cloudpickle, as joblib does: the task is a closure) when spawned."""
     import hydra.core.utils
-    from joblib.externals import cloudpickle
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
     hydra.core.utils._save_config = _save_config  # in this worker process only
+    hydra.core.utils.copy = _Copy()
     if isinstance(payload, bytes):  # spawned: Hydra's state as the parent had it, and vsrun's caches
         from vsrun.app.config_cache import install
 
@@ -133,11 +164,23 @@ def _worker(conn: Connection, payload: tuple | bytes) -> None:
             ret = _run(hydra_context, config, task_function, idx, overrides)
         except Exception as e:
             ret = f"composing the job failed: {type(e).__name__}: {e}"
-        try:  # cloudpickle, as joblib: a spawned worker's Hydra classes are not the parent's (plugin rescan)
-            data = cloudpickle.dumps(ret)
+        try:
+            data = _dumps(ret)
         except Exception as e:
-            data = cloudpickle.dumps(f"its result cannot be sent back: {type(e).__name__}: {e}")
+            data = _dumps(f"its result cannot be sent back: {type(e).__name__}: {e}")
         conn.send_bytes(data)
+
+
+def _dumps(obj: Any) -> bytes:
+    """``obj`` pickled (1.5 ms less than cloudpickle for a JobReturn), or by cloudpickle, as joblib does,
+    where pickle refuses (in a spawned worker Hydra's schema classes are no longer those of their modules
+    once Hydra has rescanned its plugins)."""
+    try:
+        return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:
+        from joblib.externals import cloudpickle
+
+        return cloudpickle.dumps(obj)
 
 
 class _Pool:
