@@ -1,4 +1,4 @@
-"""The installed (non-editable) package carries its configs and the robot model."""
+"""The installed (non-editable) package carries its configs, the robot model and the launcher plugin."""
 
 import subprocess
 import sys
@@ -24,3 +24,11 @@ def test_wheel_has_configs_and_model(wheel):
         assert f in names, f
     entry = wheel.read([n for n in names if n.endswith("entry_points.txt")][0]).decode()
     assert "vsrun = vsrun.app.cli:main" in entry
+
+
+def test_wheel_ships_the_launcher_plugin_in_hydras_namespace(wheel):
+    names = set(wheel.namelist())
+    assert {"hydra_plugins/vsrun_launcher/__init__.py", "hydra_plugins/vsrun_launcher/vsrun_launcher.py"} <= names
+    # no hydra_plugins/__init__.py: it would turn Hydra's namespace package into a regular one and hide
+    # the other installed plugins (joblib, Ray)
+    assert "hydra_plugins/__init__.py" not in names

@@ -261,6 +261,9 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
         wall, cpu = time.perf_counter() - t0, _children_cpu_s() - c0
         finished = sorted(f.stat().st_mtime for f in Path(tmp).glob("outputs/multirun/**/metrics.json"))
         done = len(finished)
+        # each job's own episode (spec, construction and run, timed inside the job): under the same load
+        # as the job, unlike the reference episode of this process, timed minutes apart
+        own = [json.loads(f.read_text())["episode_s"] for f in Path(tmp).glob("outputs/multirun/**/timing.json")]
     report: dict[str, Any] = {
         "launcher": launcher, "episodes": jobs, "workers": workers, "scenario_duration_s": duration_s,
         "wall_s": wall, "episodes_per_min": 60.0 * jobs / wall, "cpu_s": cpu, "episodes_written": done,
@@ -278,6 +281,9 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
             report["steady_job_over_episode"] = workers * span / steady / episodes_ref_s
             report["steady_episodes_per_min"] = 60.0 * steady / span
             report["start_up_s"] = wall - span * done / steady  # what the sweep costs beyond steady jobs
+            if own:
+                report["jobs_episode_median_s"] = _median(own)
+                report["steady_job_over_own_episode"] = workers * span / steady / _median(own)
     if episode_cpu_s:
         # everything the sweep's processes computed (start-up, composition, outputs, summary) per job
         report["job_over_episode_cpu"] = cpu / jobs / episode_cpu_s
@@ -443,6 +449,10 @@ def _sweep_lines(sw: dict[str, Any]) -> list[str]:
     if "steady_job_over_episode" in sw:
         lines.append(f"  once the workers run: {sw['steady_job_over_episode']:.2f} x "
                      f"({sw['steady_episodes_per_min']:.1f} episodes/min); start-up {sw['start_up_s']:.1f} s")
+    if "steady_job_over_own_episode" in sw:
+        lines.append(f"  once the workers run, against the jobs' own episodes (median "
+                     f"{sw['jobs_episode_median_s']:.3f} s, timed in the jobs): "
+                     f"{sw['steady_job_over_own_episode']:.2f} x")
     if "marginal_job_over_episode_cpu" in sw:
         lines.append(f"  one more job (CPU beyond a {SWEEP_EPISODES}-job sweep, per job): "
                      f"{sw['marginal_job_over_episode_cpu']:.2f} x its episode")
