@@ -95,3 +95,19 @@ def test_metrics_json_is_the_last_file_written(tmp_path, monkeypatch):
     res = CliRunner().invoke(app, ["case1", "record=save", *SHORT, f"hydra.run.dir={tmp_path / 'run'}"])
     assert res.exit_code in (0, 1), res.output
     assert len(seen) == 1 and {"config.yaml", "timeseries.parquet", "recording.rrd", "timing.json"} <= seen[0]
+
+
+def test_every_file_is_fsynced_and_the_directory_once_after_metrics_json(tmp_path, monkeypatch):
+    """The job's files are each fsynced before their rename; the job directory is fsynced after
+    metrics.json only (that fsync makes the earlier renames in it durable too)."""
+    import vsrun.outputs.io as io
+
+    synced: list[str] = []
+    real_file, real_dir = io._fsync_file, io._fsync_dir
+    monkeypatch.setattr(io, "_fsync_file", lambda p: (synced.append(f"file {Path(p).suffix}"), real_file(p)))
+    monkeypatch.setattr(io, "_fsync_dir", lambda d: (synced.append(f"dir {Path(d).name}"), real_dir(d)))
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["case1", "record=off", *SHORT, f"hydra.run.dir={tmp_path / 'run'}"])
+    assert res.exit_code in (0, 1), res.output
+    # config.yaml, timeseries.parquet, timing.json, metrics.json (temporary names keep the suffix)
+    assert synced == ["file .yaml", "file .parquet", "file .json", "file .json", "dir run"]

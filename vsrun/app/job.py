@@ -1,10 +1,13 @@
 """One Hydra job: validate the composed config, run the episode, write its outputs atomically.
 
 ``metrics.json`` is written last: it is the commit mark of a run, so a directory without it is a job that
-did not finish (``vsrun summarize`` reports it as ``incomplete``). Inside a sweep a failing job never
-raises (Hydra would stop the basic launcher and skip the summary): whichever step failed, running the
-episode or any writer, its ``metrics.json`` records status ``error`` with the reason and the other jobs
-go on. A single run re-raises, so the CLI prints one line and exits non-zero.
+did not finish (``vsrun summarize`` reports it as ``incomplete``). Every file is fsynced before it is
+renamed into place; the directory is fsynced once, after ``metrics.json`` (which makes the earlier
+renames in it durable too), not after each file (3-4 ms each, about 7 % of a case-1 episode).
+
+Inside a sweep a failing job never raises (Hydra would stop the basic launcher and skip the summary):
+whichever step failed, running the episode or any writer, its ``metrics.json`` records status ``error``
+with the reason and the other jobs go on. A single run re-raises, so the CLI prints one line and exits non-zero.
 """
 
 from __future__ import annotations
@@ -38,9 +41,9 @@ def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dic
 
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-    atomic_write_text(out / "config.yaml", config_yaml(cfg, resolve=True))
+    atomic_write_text(out / "config.yaml", config_yaml(cfg, resolve=True), sync_dir=False)
     t0 = time.perf_counter()
-    write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet")
+    write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet", sync_dir=False)
     timings["parquet_s"] = time.perf_counter() - t0
     if cfg.record.mode != "off":
         from vsrun.outputs.record import write_recording
@@ -81,7 +84,7 @@ def run_job(cfg: Any) -> dict[str, Any]:
         timings = write_outputs(result, cfg, out, figures=figures)
         timings["episode_s"] = wall
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
-        atomic_write_json(out / "timing.json", timings)
+        atomic_write_json(out / "timing.json", timings, sync_dir=False)
         metrics = result.metrics
         atomic_write_json(out / "metrics.json", metrics)
     except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; single runs see it

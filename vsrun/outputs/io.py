@@ -1,8 +1,11 @@
 """Atomic file writes: a reader (or a crash) never sees a half-written output file.
 
 Every writer puts its bytes in a temporary file next to the destination (same directory, hence same
-file system, so the final rename is atomic), fsyncs it, and only then moves it into place. Writers that
-need a path rather than bytes (Parquet, Rerun's ``save``) use :func:`atomic_path`.
+file system, so the final rename is atomic), fsyncs it, and only then moves it into place, then fsyncs
+the directory (the rename itself). Writers that need a path rather than bytes (Parquet, Rerun's
+``save``) use :func:`atomic_path`. A writer of several files in one directory may pass
+``sync_dir=False`` to all but the last: the last directory fsync makes every earlier rename in that
+directory durable too (a sweep job: one directory fsync instead of four, 3-4 ms each on this machine).
 """
 
 from __future__ import annotations
@@ -65,8 +68,9 @@ def _publish(tmp: Path, path: Path, overwrite: bool) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str], *, overwrite: bool = False) -> Iterator[Path]:
-    """Yield a temporary path in ``path``'s directory; on success it is fsynced and renamed to ``path``.
+def atomic_path(path: str | os.PathLike[str], *, overwrite: bool = False, sync_dir: bool = True) -> Iterator[Path]:
+    """Yield a temporary path in ``path``'s directory; on success it is fsynced and renamed to ``path``
+    (and the directory fsynced, unless ``sync_dir`` is False: see the module docstring).
 
     On an exception the temporary file is removed and ``path`` is left untouched. The temporary name
     keeps ``path``'s suffix, for writers that pick a format from it.
@@ -88,28 +92,32 @@ def atomic_path(path: str | os.PathLike[str], *, overwrite: bool = False) -> Ite
         _publish(tmp, path, overwrite)
     finally:
         tmp.unlink(missing_ok=True)  # left over after a hard link, a refusal or a failed write
-    _fsync_dir(path.parent)
+    if sync_dir:
+        _fsync_dir(path.parent)
 
 
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, overwrite: bool = False) -> Path:
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, overwrite: bool = False,
+                       sync_dir: bool = True) -> Path:
     """Write ``data`` to ``path`` atomically; returns the path."""
-    with atomic_path(path, overwrite=overwrite) as tmp:
+    with atomic_path(path, overwrite=overwrite, sync_dir=sync_dir) as tmp:
         tmp.write_bytes(data)
     return Path(path)
 
 
-def atomic_write_text(path: str | os.PathLike[str], text: str, *, overwrite: bool = False) -> Path:
+def atomic_write_text(path: str | os.PathLike[str], text: str, *, overwrite: bool = False,
+                      sync_dir: bool = True) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically; returns the path."""
-    return atomic_write_bytes(path, text.encode("utf-8"), overwrite=overwrite)
+    return atomic_write_bytes(path, text.encode("utf-8"), overwrite=overwrite, sync_dir=sync_dir)
 
 
-def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool = False) -> Path:
+def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool = False,
+                      sync_dir: bool = True) -> Path:
     """Write ``obj`` as JSON (sorted keys, so equal objects give equal bytes) atomically; returns the path.
 
     NaN and infinities are refused, since they are not JSON and other tools would fail to read them.
     """
     text = json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
-    return atomic_write_text(path, text, overwrite=overwrite)
+    return atomic_write_text(path, text, overwrite=overwrite, sync_dir=sync_dir)
 
 
 @functools.cache

@@ -147,7 +147,7 @@ def _scene_metadata(scene: SceneInfo) -> bytes:
 
 
 def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str], *,
-                     overwrite: bool = False) -> Path:
+                     overwrite: bool = False, sync_dir: bool = True) -> Path:
     """Write the episode table to Parquet atomically, with the scene facts in the schema metadata.
 
     Same input gives a bit-identical file: the writer options are fixed and neither pandas nor Arrow
@@ -156,7 +156,7 @@ def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[s
     table = pa.Table.from_pandas(timeseries_to_frame(ts, scene), preserve_index=False)
     metadata = {**table.schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)}
     table = table.replace_schema_metadata(metadata)
-    with atomic_path(path, overwrite=overwrite) as tmp:
+    with atomic_path(path, overwrite=overwrite, sync_dir=sync_dir) as tmp:  # sync_dir: see vsrun.outputs.io
         pq.write_table(table, tmp, compression="zstd", compression_level=3, use_dictionary=False,
                        write_statistics=True)
     return Path(path)
