@@ -121,20 +121,31 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool
 
 
 @functools.cache
+@functools.cache
 def _yaml_dumper() -> type:
     """OmegaConf's YAML dumper (its representer quotes a string that would read back as a bool or a
     number) on libyaml's C emitter when PyYAML has it: the same events, so the same text, 5-6 times
-    faster than the pure-Python emitter (9 ms for a job's config)."""
+    faster than the pure-Python emitter (9 ms for a job's config). The quoting decision is OmegaConf's,
+    remembered per string: a sweep writes the same keys and values job after job, and the decision (three
+    parsers tried in Python) was a third of the representer's time."""
     import yaml
-    from omegaconf._utils import OmegaConfDumper, get_omega_conf_dumper
+    from omegaconf._utils import get_omega_conf_dumper, is_float, is_int, yaml_is_bool
 
     if not getattr(yaml, "__with_libyaml__", False):
         return get_omega_conf_dumper()
 
+    @functools.lru_cache(maxsize=4096)
+    def quoted(data: str) -> bool:
+        return bool(yaml_is_bool(data) or is_int(data) or is_float(data))
+
+    def str_representer(dumper: yaml.Dumper, data: str) -> yaml.ScalarNode:  # OmegaConfDumper's, cached
+        return dumper.represent_scalar(yaml.resolver.BaseResolver.DEFAULT_SCALAR_TAG, data,
+                                       style="'" if quoted(data) else None)
+
     class Dumper(yaml.CDumper):
         pass
 
-    Dumper.add_representer(str, OmegaConfDumper.str_representer)
+    Dumper.add_representer(str, str_representer)
     return Dumper
 
 
