@@ -121,7 +121,6 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool
 
 
 @functools.cache
-@functools.cache
 def _yaml_dumper() -> type:
     """OmegaConf's YAML dumper (its representer quotes a string that would read back as a bool or a
     number) on libyaml's C emitter when PyYAML has it: the same events, so the same text, 5-6 times
