@@ -298,7 +298,9 @@ class World:
             if n_substeps > 1:
                 mujoco.mj_step(model, data, nstep=n_substeps - 1)
             mujoco.mj_step1(model, data)
-        elif self._camera_mocap >= 0:
+            self._stale = None
+            return data.ncon
+        if self._camera_mocap >= 0:
             self._q_ref[:] = CameraRobot.integrate(self._q_ref, qd, period)
             self._place_camera()
             mujoco.mj_step(model, data, nstep=n_substeps)
@@ -307,9 +309,6 @@ class World:
                 self._q_ref += qd * self.dt
                 data.ctrl[:] = qd + POSITION_GAIN * (self._q_ref - data.qpos[: self.nq])
                 mujoco.mj_step(model, data)
-        if self._servo_gain is not None:
-            self._stale = None
-            return data.ncon
         self._stale = "all"  # mj_step leaves the derived data of the start of its last substep: refreshed when read
         return self.n_contacts
 
