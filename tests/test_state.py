@@ -105,7 +105,7 @@ def test_obstacle_velocity_by_finite_differences():
     for _ in range(100):
         current, before = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
         prev_ref, rate_ref = before.copy(), np.empty((3, 3))
-        state_mod.finite_difference(current, prev_ref, 0.004, rate_ref)
+        state_mod.finite_difference_numpy(current, prev_ref, 0.004, rate_ref)
         prev, rate = before.copy(), np.empty((3, 3))
         kernel(current, prev, 0.004, rate)
         np.testing.assert_array_equal(rate, rate_ref)

@@ -12,11 +12,22 @@ import numpy as np
 from vsrun import jit
 from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances
 
-__all__ = ["Interaction", "StepState", "finite_difference"]
+__all__ = ["Interaction", "StepState", "finite_difference", "finite_difference_numpy"]
 
 
 def finite_difference(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
-    """``rate`` = (current − previous) / dt, then ``previous`` = current (buffers of one shape)."""
+    """``rate`` = (current − previous) / dt, then ``previous`` = current (``previous`` and ``rate`` of one
+    shape, ``current`` anything of it)."""
+    if _finite_difference_kernel is not None and np.shape(current) == previous.shape:  # what the kernel reads
+        try:
+            return _finite_difference_kernel(current, previous, dt, rate)
+        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
+            pass
+    finite_difference_numpy(current, previous, dt, rate)
+
+
+def finite_difference_numpy(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
+    """:func:`finite_difference` in numpy (the reference of its kernel, and the VSRUN_JIT=0 path)."""
     np.subtract(current, previous, out=rate)
     rate /= dt
     previous[...] = current
@@ -114,11 +125,6 @@ class StepState:
             self.centers[:] = centers
             self.obstacle_velocity[:] = 0.0
             self._tracking = True
-        elif _finite_difference_kernel is not None and np.shape(centers) == self.centers.shape:  # what it reads
-            try:
-                _finite_difference_kernel(centers, self.centers, self.dt, self.obstacle_velocity)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         else:
             finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
