@@ -28,7 +28,7 @@ from vsrun.planning.reference import FeatureReference, return_to_nominal
 from vsrun.robot.model import load_robot
 from vsrun.safety.environment import environment_boxes
 from vsrun.sim.world import World
-from vsrun.vision.camera import PinholeCamera
+from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
@@ -311,7 +311,7 @@ class Episode:
         if margin == -np.inf:
             xy.fill(np.nan)
             Z.fill(np.nan)
-            why = f"t = {self.world.time:.3f} s: cannot project points at or behind the camera (Z <= 0)"
+            why = f"t = {self.world.time:.3f} s: {BEHIND_CAMERA}"
             return xy, Z, margin, mean_depth, why
         lost = ""
         if self.from_image:

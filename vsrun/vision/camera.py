@@ -15,7 +15,9 @@ import numpy as np
 from vsrun import jit
 from vsrun.errors import FeatureError
 
-__all__ = ["PinholeCamera", "point_interaction_matrix"]
+__all__ = ["BEHIND_CAMERA", "PinholeCamera", "point_interaction_matrix"]
+
+BEHIND_CAMERA = "cannot project points at or behind the camera (Z <= 0)"  # the reason, wherever it is given
 
 
 # Compiled (vsrun.jit) beside their numpy references in PinholeCamera (tests/test_camera.py checks them equal).
@@ -90,7 +92,7 @@ class PinholeCamera:
             raise FeatureError(f"points_cam must have shape (N, 3), got {p.shape}")
         Z = p[:, 2]
         if not (Z > 0.0).all():
-            raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
+            raise FeatureError(BEHIND_CAMERA)
         return p[:, :2] / Z[:, None], Z.copy()
 
     def view(self, T_wc: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -107,7 +109,7 @@ class PinholeCamera:
                 pass
             else:
                 if margin == -np.inf:
-                    raise FeatureError("cannot project points at or behind the camera (Z <= 0)")
+                    raise FeatureError(BEHIND_CAMERA)
                 return xy, Z
         # camera-frame points R_wcᵀ (X − p), written as a row-vector product
         return self.project((points_world - T_wc[:3, 3]) @ T_wc[:3, :3])
