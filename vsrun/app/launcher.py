@@ -208,7 +208,8 @@ class _Pool:
         return parent, process
 
     def stop(self, kill: bool = False) -> None:
-        for conn, process in self.idle + [(c, p) for c, (p, _) in self.busy.items()]:
+        every = self.idle + [(c, p) for c, (p, _) in self.busy.items()]
+        for conn, process in every:
             if kill:
                 process.kill()
             else:
@@ -216,7 +217,7 @@ class _Pool:
                     conn.send(None)
                 except OSError:
                     pass
-        for conn, process in self.idle + [(c, p) for c, (p, _) in self.busy.items()]:
+        for conn, process in every:
             process.join(timeout=None if not kill else 5)
             conn.close()
         self.idle, self.busy = [], {}
