@@ -184,30 +184,82 @@ def _tree(node, path="") -> dict:
     return out
 
 
-def test_the_workers_deepcopy_gives_what_copy_deepcopy_gives():
-    """The copy Hydra's run_job makes of a job's config and of HydraConfig's masked copy (whose hydra node
-    is parented to the full config), through the worker's pickle round trip and through copy.deepcopy."""
-    import copy
+class _Recorder:
+    """Hydra callbacks that keep what they saw of the job's full config."""
 
-    from hydra import compose, initialize_config_module
+    def __init__(self) -> None:
+        self.seen: list = []
+
+    def on_job_start(self, config, **kwargs) -> None:
+        self.seen.append(("start", str(config.hydra.runtime.output_dir), config.experiment_name))
+
+    def on_job_end(self, config, job_return, **kwargs) -> None:
+        self.seen.append(("end", str(config.hydra.runtime.output_dir), job_return.status, job_return.return_value))
+
+
+def _task(cfg):
+    """What a task sees: its config (text, types, flags, parents), HydraConfig, the environment, the cwd."""
+    import os
+
+    from hydra.core.hydra_config import HydraConfig
     from omegaconf import OmegaConf
 
+    hc = HydraConfig.get()
+    return {"yaml": OmegaConf.to_yaml(cfg), "resolved": OmegaConf.to_yaml(cfg, resolve=True), "tree": _tree(cfg),
+            "type": OmegaConf.get_type(cfg), "struct": OmegaConf.is_struct(cfg), "hydra_in_task": "hydra" in cfg,
+            "hydra": OmegaConf.to_container(hc, resolve=True), "readonly": OmegaConf.is_readonly(hc),
+            "env": os.environ.get("VSRUN_TEST_ENV"), "cwd": os.getcwd(), "output_dir": hc.runtime.output_dir}
+
+
+@pytest.mark.parametrize("chdir", [False, True])
+def test_the_workers_run_job_does_what_hydras_run_job_does(tmp_path, chdir):
+    """vsrun's ``_run_job`` (no copies of the job's config) against Hydra's ``run_job`` on the same composed
+    job: the task's config (text, resolved text, node types, parents, struct flag, no hydra node),
+    HydraConfig inside the task, ``hydra.job.env_set``, the working directory, the callbacks, the
+    ``.hydra/`` files byte for byte, the JobReturn, and HydraConfig and the cwd restored afterwards."""
+    import os
+    import pickle
+
+    from hydra import compose, initialize_config_module
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.core.utils import run_job
+    from hydra.types import HydraContext
+    from omegaconf import OmegaConf, open_dict
+
     from vsrun.app.config import register_configs
-    from vsrun.app.launcher import _Copy
+    from vsrun.app.launcher import _run_job
 
     register_configs()
     with initialize_config_module("vsrun.conf", version_base="1.3"):
-        cfg = compose("config", overrides=["experiment=case2", "fuzzy=on", "gains.gamma1=2"], return_hydra_config=True)
-    masked = OmegaConf.masked_copy(cfg, "hydra")
-    masked.hydra._set_parent(cfg)
-    for original in (cfg, masked):
-        fast, slow = _Copy.deepcopy(original), copy.deepcopy(original)
-        assert fast is not original and fast._get_parent() is None
-        assert OmegaConf.to_container(fast) == OmegaConf.to_container(slow)
-        assert _tree(fast) == _tree(slow) and all(parented for *_, parented in _tree(fast).values())
-        assert OmegaConf.is_struct(fast) == OmegaConf.is_struct(slow)
-        assert OmegaConf.is_readonly(fast.hydra) == OmegaConf.is_readonly(slow.hydra)
-    assert masked.hydra._get_parent() is cfg  # the original is left as it was
-    fast.hydra.job.name = "changed"
-    assert cfg.hydra.job.name != "changed"
-    assert _Copy.deepcopy([1, {"a": 2}]) == [1, {"a": 2}]  # not a config: copy.deepcopy
+        composed = compose("config", overrides=[
+            "experiment=case2", "fuzzy=on", "gains.gamma1=2", "experiment_name=run_${seed}_${hydra:job.num}",
+            "+hydra.job.env_set.VSRUN_TEST_ENV=yes", f"hydra.job.chdir={chdir}"], return_hydra_config=True)
+    HydraConfig.instance().set_config(composed)
+    str(composed.hydra.run.dir)  # ${now:} resolved once, into the root's resolver cache, which the copies keep
+    results = {}
+    for name in ("hydra", "vsrun"):
+        cfg = pickle.loads(pickle.dumps(composed))  # the same job twice (and the same ${now:} in it)
+        OmegaConf.set_readonly(cfg.hydra, False)  # as a launcher gets it from load_sweep_config
+        with open_dict(cfg):
+            cfg.hydra.job.num, cfg.hydra.job.id, cfg.hydra.sweep.dir = 3, "vsrun_3", str(tmp_path / name)
+        recorder, before, cwd = _Recorder(), HydraConfig.instance().cfg, os.getcwd()
+        context = HydraContext(config_loader=None, callbacks=recorder)
+        if name == "hydra":
+            ret = run_job(task_function=_task, config=cfg, job_dir_key="hydra.sweep.dir",
+                          job_subdir_key="hydra.sweep.subdir", hydra_context=context)
+        else:
+            ret = _run_job(context, cfg, _task)
+        assert HydraConfig.instance().cfg is before and os.getcwd() == cwd and "VSRUN_TEST_ENV" not in os.environ
+        out = tmp_path / name / "3"
+        files = {f.name: f.read_text().replace(str(tmp_path / name), "<dir>") for f in (out / ".hydra").iterdir()}
+        seen = repr(recorder.seen).replace(str(tmp_path / name), "<dir>")
+        value = {k: repr(v).replace(str(tmp_path / name), "<dir>") for k, v in ret.return_value.items()}
+        results[name] = (files, seen, value, ret.status, ret.overrides, ret.task_name,
+                         ret.working_dir.replace(str(tmp_path / name), "<dir>"), OmegaConf.to_yaml(ret.cfg),
+                         OmegaConf.to_yaml(ret.hydra_cfg).replace(str(tmp_path / name), "<dir>"))
+    assert set(results["vsrun"][0]) == {"config.yaml", "hydra.yaml", "overrides.yaml"}
+    for mine, theirs in zip(results["vsrun"], results["hydra"], strict=True):
+        assert mine == theirs
+    seen_by_task = results["vsrun"][2]
+    assert "experiment_name: run_0_3" in seen_by_task["resolved"] and seen_by_task["hydra_in_task"] == "False"
+    assert seen_by_task["cwd"] == (repr("<dir>/3") if chdir else repr(os.getcwd()))

@@ -8,9 +8,10 @@ per-process composition caches (:mod:`vsrun.app.config_cache`) from one job to t
 not available (macOS, Windows) the workers are spawned and receive Hydra's state as joblib's do.
 
 Each job runs exactly as in Hydra's own launchers: its config composed from the sweep's config and the
-job's overrides (``load_sweep_config``), ``hydra.job.num``/``hydra.job.id`` set, then Hydra's ``run_job``
-(output directory, ``.hydra/*.yaml``, logging, the callbacks' ``on_job_start``/``on_job_end``); the
-``JobReturn`` travels back to the parent, and the results come back in job order. Jobs are handed out
+job's overrides (``load_sweep_config``), ``hydra.job.num``/``hydra.job.id`` set, then the steps of Hydra's
+``run_job`` (output directory, ``.hydra/*.yaml``, logging, the callbacks' ``on_job_start``/``on_job_end``)
+without its copies of the config (:func:`_run_job`); the ``JobReturn`` travels back to the parent without
+its configs, and the results come back in job order. Jobs are handed out
 one at a time, in order, to whichever worker is free.
 
 A worker that dies (killed, out of memory, a crash in C) fails the job it was running, not the sweep:
@@ -33,9 +34,10 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from hydra.core.hydra_config import HydraConfig
 from hydra.core.singleton import Singleton
-from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, run_job, setup_globals
-from omegaconf import DictConfig, OmegaConf, open_dict
+from hydra.core.utils import JobReturn, JobStatus, configure_log, filter_overrides, setup_globals
+from omegaconf import DictConfig, OmegaConf, flag_override, open_dict, read_write
 
 from vsrun.errors import ConfigError
 
@@ -84,64 +86,116 @@ def _job_config(hydra_context: Any, config: Any, idx: int, overrides: Sequence[s
     return sweep_config
 
 
-def _run(hydra_context: Any, config: Any, task_function: Any, idx: int, overrides: Sequence[str]) -> JobReturn:
-    # run_job sets HydraConfig itself before it reads anything (the basic and joblib launchers set it once
-    # more beforehand: a copy of the hydra node, 4 % of a job)
-    sweep_config = _job_config(hydra_context, config, idx, overrides)
-    return run_job(hydra_context=hydra_context, config=sweep_config, task_function=task_function,
-                   job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+def _hydra_view(config: DictConfig) -> DictConfig:
+    """HydraConfig's config for the job ``config``: ``{"hydra": config.hydra}``, the hydra node read-only and
+    parented to the full config, as ``HydraConfig.set_config`` makes it, but the node itself rather than
+    its copy (``OmegaConf.masked_copy`` deep-copies it: 5 ms, twice a job in Hydra's ``run_job``)."""
+    node = config._get_node("hydra")
+    OmegaConf.set_readonly(node, True)
+    view = DictConfig({})
+    with flag_override(view, "no_deepcopy_set_nodes", True):
+        view["hydra"] = node
+    node._set_parent(config)
+    return view
 
 
-def _save_config(cfg: Any, filename: str, output_dir: Path) -> None:
-    """Hydra's ``hydra.core.utils._save_config`` (``.hydra/config.yaml``, ``hydra.yaml``, ``overrides.yaml``)
-    writing the same text through libyaml's emitter (:func:`vsrun.outputs.io.config_yaml`): 15 ms less
-    per job."""
-    from vsrun.outputs.io import config_yaml
+def _task_config(config: DictConfig) -> DictConfig:
+    """``config`` without its hydra node, what Hydra's ``run_job`` gives the task (a deep copy of the job's
+    config, 6-11 ms, then ``del cfg["hydra"]``): a new root with the config's type, flags and resolver
+    cache, holding the job's own nodes. The job's config is composed for this job alone, so nothing else
+    sees its nodes change parent; their interpolations resolve against the task's config, as in Hydra."""
+    task = DictConfig({}, flags=dict(config._metadata.flags))
+    task._metadata.object_type = config._metadata.object_type
+    task._metadata.resolver_cache = copy.deepcopy(config._metadata.resolver_cache)
+    with flag_override(task, ["no_deepcopy_set_nodes", "struct"], [True, False]):
+        for key in config:
+            if key != "hydra":
+                task[key] = config._get_node(key)
+    return task
 
+
+def _save_config(text: str, filename: str, output_dir: Path) -> None:
+    """Hydra's ``hydra.core.utils._save_config``: one of ``.hydra/config.yaml``, ``hydra.yaml``,
+    ``overrides.yaml``."""
     output_dir.mkdir(parents=True, exist_ok=True)
     with open(str(output_dir / filename), "w", encoding="utf-8") as file:
-        file.write(config_yaml(cfg))
+        file.write(text)
 
 
-class _Copy:
-    """The ``copy`` module as Hydra's ``run_job`` sees it in a worker: ``deepcopy`` of a root config (no
-    parent) by a pickle round trip, the same tree 3 times faster (run_job copies the job's whole config
-    and its Hydra node: 11 + 3 ms with OmegaConf's ``__deepcopy__``, which walks every node in Python).
-    ``__deepcopy__`` re-parents a container's children to the copy; so does the pickle, with the root's
-    children pointed at the root while it is pickled (HydraConfig's masked copy keeps its ``hydra`` node
-    parented to the full config, which the copy must not drag along). Anything else, or a config that
-    does not pickle, goes to ``copy.deepcopy``."""
+def _run_job(hydra_context: Any, config: DictConfig, task_function: Any) -> JobReturn:
+    """Hydra's ``run_job`` (``hydra.core.utils``, 1.3) step for step on a job's freshly composed config:
+    HydraConfig set, the output directory resolved into ``hydra.runtime.output_dir``, the ``.hydra/`` files
+    (the same text, through libyaml's emitter: :func:`vsrun.outputs.io.config_yaml`), the job's logging,
+    ``hydra.job.env_set``, the callbacks, the task, HydraConfig and the working directory restored. What
+    differs is that it copies nothing: Hydra's masked copy twice and its two deep copies were 25-30 ms of
+    a 200 ms case-1 job (issue 13); see :func:`_hydra_view` and :func:`_task_config`. The JobReturn's
+    ``cfg`` and ``hydra_cfg`` are the task's config and HydraConfig's view rather than copies of them."""
+    from hydra import version
+    from hydra.core.utils import JobRuntime, _flush_loggers, env_override
 
-    def __getattr__(self, name: str) -> Any:
-        return getattr(copy, name)
+    from vsrun.outputs.io import config_yaml
 
-    @staticmethod
-    def deepcopy(x: Any, memo: dict | None = None) -> Any:
-        if memo is not None or not isinstance(x, DictConfig) or x._get_parent() is not None \
-                or x._is_none() or x._is_missing() or x._is_interpolation():
-            return copy.deepcopy(x, memo)
-        children = x.__dict__["_content"].values()
-        parents = [child.__dict__["_parent"] for child in children]
-        try:
-            for child in children:
-                child.__dict__["_parent"] = x
-            return pickle.loads(pickle.dumps(x, protocol=pickle.HIGHEST_PROTOCOL))
-        except (pickle.PicklingError, TypeError, AttributeError):
-            return copy.deepcopy(x)
-        finally:
-            for child, parent in zip(children, parents, strict=True):
-                child.__dict__["_parent"] = parent
+    callbacks = hydra_context.callbacks
+    old_cwd = os.getcwd()
+    instance = HydraConfig.instance()
+    orig_hydra_cfg = instance.cfg
+    view = instance.cfg = _hydra_view(config)  # the node itself: no second set_config after output_dir
+    output_dir = os.path.join(str(OmegaConf.select(config, "hydra.sweep.dir")),
+                              str(OmegaConf.select(config, "hydra.sweep.subdir")))
+    with read_write(config.hydra.runtime), open_dict(config.hydra.runtime):
+        config.hydra.runtime.output_dir = os.path.abspath(output_dir)
+    chdir = False
+    try:
+        ret = JobReturn()
+        ret.cfg = task_cfg = _task_config(config)
+        ret.hydra_cfg = view
+        ret.overrides = OmegaConf.to_container(config.hydra.overrides.task)
+        Path(output_dir).mkdir(parents=True, exist_ok=True)
+        chdir = config.hydra.job.chdir
+        if chdir is None:  # Hydra's default by version_base (below 1.2 it also warns that this will change)
+            chdir = not version.base_at_least("1.2")
+        if chdir:
+            os.chdir(output_dir)
+            ret.working_dir = output_dir
+        else:
+            ret.working_dir = os.getcwd()
+        configure_log(config.hydra.job_logging, config.hydra.verbose)
+        if config.hydra.output_subdir is not None:
+            hydra_output = Path(config.hydra.runtime.output_dir) / Path(config.hydra.output_subdir)
+            _save_config(config_yaml(task_cfg), "config.yaml", hydra_output)
+            _save_config(config_yaml(view), "hydra.yaml", hydra_output)
+            _save_config(config_yaml(config.hydra.overrides.task), "overrides.yaml", hydra_output)
+        with env_override(config.hydra.job.env_set):
+            callbacks.on_job_start(config=config, task_function=task_function)
+            try:
+                ret.return_value = task_function(task_cfg)
+                ret.status = JobStatus.COMPLETED
+            except Exception as e:
+                ret.return_value = e
+                ret.status = JobStatus.FAILED
+        ret.task_name = JobRuntime.instance().get("name")
+        _flush_loggers()
+        callbacks.on_job_end(config=config, job_return=ret)
+        return ret
+    finally:
+        instance.cfg = orig_hydra_cfg
+        if chdir:
+            os.chdir(old_cwd)
+
+
+def _sent(ret: JobReturn) -> JobReturn:
+    """The JobReturn as it goes back to the parent: without its two configs, which Hydra's sweeper never
+    reads and whose pickling (OmegaConf's ``__getstate__``, node by node) cost 7 ms a job; each job's are
+    in its ``.hydra/`` files."""
+    ret.cfg = ret.hydra_cfg = None
+    return ret
 
 
 def _worker(conn: Connection, payload: tuple | bytes) -> None:
     """Run the jobs ``(idx, overrides)`` received on ``conn`` until ``None`` or the parent goes away.
     ``payload``: (Hydra context, sweep config, task function), inherited when forked; pickled with
     Hydra's singletons (cloudpickle, as joblib does: the task is a closure) when spawned."""
-    import hydra.core.utils
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent decides
-    hydra.core.utils._save_config = _save_config  # in this worker process only
-    hydra.core.utils.copy = _Copy()
     if isinstance(payload, bytes):  # spawned: Hydra's state as the parent had it, and vsrun's caches
         from vsrun.app.config_cache import install
 
@@ -161,7 +215,7 @@ def _worker(conn: Connection, payload: tuple | bytes) -> None:
         # The JobReturn, or the reason this launcher could not get one (run_job catches the task's own
         # errors), which the parent records as the job's error row.
         try:
-            ret = _run(hydra_context, config, task_function, idx, overrides)
+            ret = _sent(_run_job(hydra_context, _job_config(hydra_context, config, idx, overrides), task_function))
         except Exception as e:
             ret = f"composing the job failed: {type(e).__name__}: {e}"
         try:
