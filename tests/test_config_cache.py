@@ -12,6 +12,7 @@ from hydra import compose, initialize_config_module
 from hydra._internal import config_loader_impl as hydra_loader
 from hydra._internal.core_plugins import importlib_resources_config_source as hydra_pkg
 from hydra._internal.sources_registry import SourcesRegistry
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 from omegaconf.errors import ConfigAttributeError
 
@@ -39,6 +40,7 @@ JOBS = [
     ["experiment=case1", "~fuzzy", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
     ["experiment=case1", "scenario.obstacles=[{radius:0.05,waypoints:[[0,0.6,-0.5,0.9],[6,0.6,0.5,0.9]]}]"],
     ["robot=camera", "hydra.sweep.dir=somewhere", "hydra.job.chdir=true"],
+    ["experiment=case1", "hydra.searchpath=[pkg://vsrun.conf]", "gains.gamma1=3"],
 ]
 
 
@@ -59,19 +61,24 @@ def _compose_node(overrides: list[str]):
         return compose("config", overrides=overrides, return_hydra_config=True)
 
 
+_LOADER = hydra_loader.ConfigLoaderImpl
+_PATCHED = [(hydra_loader, "create_defaults_list"), (_LOADER, "_compose_config_from_defaults_list"),
+            (_LOADER, "_process_config_searchpath"), (OverridesParser, "parse_rule")]
+
+
 @contextlib.contextmanager
 def _uncached():
     types = SourcesRegistry.instance().types
-    saved = (types["pkg"], hydra_loader.create_defaults_list,
-             hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list)
+    saved = types["pkg"], [getattr(owner, name) for owner, name in _PATCHED]
     types["pkg"] = hydra_pkg.ImportlibResourcesConfigSource
-    hydra_loader.create_defaults_list = saved[1].__wrapped__
-    hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list = saved[2].__wrapped__
+    for (owner, name), patched in zip(_PATCHED, saved[1], strict=True):
+        setattr(owner, name, patched.__wrapped__)
     try:
         yield
     finally:
-        types["pkg"], hydra_loader.create_defaults_list = saved[:2]
-        hydra_loader.ConfigLoaderImpl._compose_config_from_defaults_list = saved[2]
+        types["pkg"] = saved[0]
+        for (owner, name), patched in zip(_PATCHED, saved[1], strict=True):
+            setattr(owner, name, patched)
 
 
 def test_cached_composition_equals_a_fresh_one():
@@ -85,10 +92,10 @@ def test_cached_composition_equals_a_fresh_one():
 
 def test_cached_defaults_lists_and_merges_equal_hydras_key_for_key():
     register_configs()
-    assert hydra_loader.create_defaults_list.vsrun_cached
+    assert all(getattr(owner, name).vsrun_cached for owner, name in _PATCHED)
     cached = [_compose_node(o) for o in JOBS + JOBS]
     with _uncached():
-        assert not hasattr(hydra_loader.create_defaults_list, "vsrun_cached")
+        assert not any(hasattr(getattr(owner, name), "vsrun_cached") for owner, name in _PATCHED)
         fresh = [_compose_node(o) for o in JOBS]
     for overrides, a, b, c in zip(JOBS, cached[:len(JOBS)], cached[len(JOBS):], fresh, strict=True):
         expected = OmegaConf.to_container(c)
@@ -132,3 +139,17 @@ def test_a_cached_file_is_returned_as_a_copy():
     first.header["package"] = "changed"
     again = source.load_config("controller/paper.yaml")
     assert len(again.config) > 0 and again.header.get("package") != "changed"
+
+
+def test_a_cached_parse_is_a_copy_and_errors_are_not_cached():
+    from hydra.errors import OverrideParseException
+
+    register_configs()
+    parser = OverridesParser.create()
+    first, again = (parser.parse_overrides(["gains.gamma1=1,2", "+x=[1,2]"]) for _ in range(2))
+    assert first == again and all(a is not b and a._value is not b._value for a, b in zip(first, again, strict=True))
+    first[1]._value.append(3)
+    assert parser.parse_overrides(["+x=[1,2]"])[0].value() == [1, 2]
+    for _ in range(2):
+        with pytest.raises(OverrideParseException):
+            parser.parse_overrides(["gains.gamma1=[1"])

@@ -18,6 +18,11 @@ mutate (Hydra pops a file's defaults list, sets flags and applies overrides on t
   singleton that hands out copies of its nodes anyway (``ConfigStore.load``), so the source's copy
   shares it (:class:`StructuredConfigSource`).
 
+Two more per composition: each override string parsed once by Hydra's ANTLR grammar (about 0.2 ms a
+string, every job parses all of its sweep's overrides), a copy of the parse handed out; and the primary
+config's ``hydra.searchpath``, which Hydra reads by loading (copying) the primary config each time,
+remembered per config and sources while no override sets it (1.5-2.5 ms a job).
+
 The jobs of a grid over values therefore cost one unpickling and the value overrides each, not a
 composition. The package files do not change while a process runs, and the keys hold the config
 sources, so a ``hydra.searchpath`` override gets its own entries.
@@ -40,13 +45,17 @@ from typing import Any
 from hydra._internal import config_loader_impl as hydra_loader
 from hydra._internal.core_plugins import importlib_resources_config_source as hydra_pkg
 from hydra._internal.core_plugins import structured_config_source as hydra_structured
+from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.plugins.config_source import ConfigResult
+from omegaconf import OmegaConf
 
 __all__ = ["ImportlibResourcesConfigSource", "StructuredConfigSource", "install"]
 
 _CACHE: dict[tuple[str, str], ConfigResult] = {}
 _DEFAULTS: dict[tuple, Any] = {}
 _MERGED: dict[tuple, Any] = {}  # pickled bytes, or the config itself
+_PARSED: dict[str, Any] = {}  # override string -> Hydra's Override
+_NO_SEARCHPATH: set[tuple] = set()  # (config name, sources) whose primary config sets no hydra.searchpath
 
 
 class ImportlibResourcesConfigSource(hydra_pkg.ImportlibResourcesConfigSource):
@@ -118,6 +127,40 @@ def _cached_merge(merge: Any) -> Any:
     return compose
 
 
+def _cached_parse(parse_rule: Any) -> Any:
+    """``OverridesParser.parse_rule`` of a whole override once per string, a deep copy each time (the loader
+    sets fields of the Override it gets); other rules, and strings that fail to parse, go to the parser."""
+
+    @functools.wraps(parse_rule)
+    def parse(self, s, rule_name):
+        if rule_name != "override":
+            return parse_rule(self, s, rule_name)
+        if s not in _PARSED:
+            _PARSED[s] = parse_rule(self, s, rule_name)
+        return copy.deepcopy(_PARSED[s])
+
+    parse.vsrun_cached = True
+    return parse
+
+
+def _cached_searchpath(process: Any) -> Any:
+    """``ConfigLoaderImpl._process_config_searchpath`` skipped where it would find nothing to do: no
+    ``hydra.searchpath`` override, and a primary config (per name and sources) already seen to set none."""
+
+    @functools.wraps(process)
+    def process_config_searchpath(self, config_name, parsed_overrides, repo):
+        key = (config_name, _sources(repo))
+        if any(o.get_key_element() == "hydra.searchpath" for o in parsed_overrides) or key not in _NO_SEARCHPATH:
+            process(self, config_name, parsed_overrides, repo)
+            loaded = repo.load_config(config_path=config_name) if config_name is not None else None
+            if loaded is None or OmegaConf.select(loaded.config, "hydra.searchpath") is None:
+                _NO_SEARCHPATH.add(key)
+        return None
+
+    process_config_searchpath.vsrun_cached = True
+    return process_config_searchpath
+
+
 def install() -> None:
     """Make every later composition in this process (and in the workers a launcher starts from it) use
     the caches above."""
@@ -130,3 +173,7 @@ def install() -> None:
     impl = hydra_loader.ConfigLoaderImpl
     if not getattr(impl._compose_config_from_defaults_list, "vsrun_cached", False):
         impl._compose_config_from_defaults_list = _cached_merge(impl._compose_config_from_defaults_list)
+    if not getattr(impl._process_config_searchpath, "vsrun_cached", False):
+        impl._process_config_searchpath = _cached_searchpath(impl._process_config_searchpath)
+    if not getattr(OverridesParser.parse_rule, "vsrun_cached", False):
+        OverridesParser.parse_rule = _cached_parse(OverridesParser.parse_rule)
