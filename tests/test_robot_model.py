@@ -175,6 +175,28 @@ def test_camera_offset_is_applied_identically_in_the_scene():
     np.testing.assert_allclose(zero.camera_pose()[:3, 3], flange.translation, atol=1e-12)
 
 
+def test_robots_built_from_the_cache_are_independent_and_equal_a_fresh_build():
+    """load_robot keeps the built models per file and offset: a second robot shares none of the first's
+    state, and equals one built without the cache (every frame placement, limit and capsule)."""
+    from vsrun.robot.model import _built
+
+    q = np.array([0.3, -0.4, 0.2, 1.1, -0.5, -0.9, 0.7])
+    first, second = load_robot(OFFSET), load_robot(OFFSET)
+    _built.cache_clear()
+    fresh = load_robot(OFFSET)
+    assert first.model is not second.model and first.data is not second.data
+    first.model.velocityLimit[:] = 0.0
+    for robot in (second, fresh):
+        robot.update(q)
+    np.testing.assert_array_equal(second.camera_pose(), fresh.camera_pose())
+    np.testing.assert_array_equal(second.qd_max, fresh.qd_max)
+    np.testing.assert_array_equal(second.model.velocityLimit, fresh.model.velocityLimit)
+    for a, b in zip(second.model.frames, fresh.model.frames, strict=True):
+        np.testing.assert_array_equal(a.placement.homogeneous, b.placement.homogeneous)
+    assert second.capsule_names == fresh.capsule_names
+    assert not np.array_equal(load_robot().camera_pose(), load_robot(OFFSET).camera_pose())
+
+
 def test_out_buffers_and_errors():
     ROBOT.update(np.zeros(7))
     out = np.empty((6, 7))

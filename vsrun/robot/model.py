@@ -13,6 +13,7 @@ The camera mount offset (position of the camera in the flange frame) is applied 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -61,11 +62,22 @@ def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
                path: str | Path | None = None) -> RobotModel:
     """Load the arm for Pinocchio (kinematics) and MuJoCo (limits, capsules) from the same MJCF."""
     path = Path(path) if path is not None else DEFAULT_MJCF
+    if not path.is_file():
+        raise ModelError(f"robot model not found: {path}")
+    offset = tuple(float(v) for v in _offset(camera_offset))
+    model, mj_model = _built(str(path.resolve()), offset, path.stat().st_mtime_ns)
+    return RobotModel(pin.Model(model), mj_model)  # RobotModel sets the Pinocchio model's speed limits
+
+
+@functools.lru_cache(maxsize=16)
+def _built(path: str, camera_offset: tuple[float, ...], mtime_ns: int) -> tuple[pin.Model, mujoco.MjModel]:
+    """The two models of :func:`load_robot`, built once per file, version and mount offset in a process: a
+    sweep builds every job's robot again (2.5 ms a job), from models RobotModel only reads."""
     spec = robot_spec(camera_offset, path)
-    file_mount_pos = np.array(mujoco.MjSpec.from_file(str(path)).body(CAMERA_MOUNT).pos, dtype=float)
-    model = pin.buildModelFromMJCF(str(path))
-    _move_camera_mount(model, _offset(camera_offset) - file_mount_pos)
-    return RobotModel(model, spec.compile())
+    file_mount_pos = np.array(mujoco.MjSpec.from_file(path).body(CAMERA_MOUNT).pos, dtype=float)
+    model = pin.buildModelFromMJCF(path)
+    _move_camera_mount(model, np.array(camera_offset) - file_mount_pos)
+    return model, spec.compile()
 
 
 def _move_camera_mount(model: pin.Model, delta: np.ndarray) -> None:
