@@ -9,6 +9,7 @@ shows the traceback).
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import sys
 from collections.abc import Iterator
@@ -422,4 +423,9 @@ def fuzzy_plot_cmd(
 
 
 def main() -> None:
-    app()
+    try:
+        app()
+    finally:
+        # Python's last collection at exit walks every object of the loaded kernels (numba's types and
+        # LLVM handles): 0.8-1 s of every vsrun process's exit, for memory the OS frees anyway.
+        gc.freeze()

@@ -24,6 +24,7 @@ without ``metrics.json`` (``incomplete`` in ``vsrun summarize``).
 from __future__ import annotations
 
 import copy
+import gc
 import logging
 import multiprocessing
 import os
@@ -345,6 +346,9 @@ def _preload() -> None:
     from vsrun.outputs import tables  # noqa: F401
 
     jit.warm()
+    # Everything loaded so far lives as long as the workers: out of the collector's reach, the workers'
+    # full collections no longer walk the kernels' objects, nor touch (copy) the pages they share.
+    gc.freeze()
 
 
 def workers(n_jobs: int, jobs: int) -> int:
