@@ -80,7 +80,10 @@ def run_pass(task: PassTask, specs: dict[str, EpisodeSpec], reference: str) -> l
 def warm_worker() -> None:
     """What a worker's first pass would pay before its first step: this module's imports (done by
     unpickling this function) and loading the compiled kernels."""
+    import gc
+
     from vsrun import jit
 
     if jit.ENABLED:
         jit.warm()
+    gc.freeze()  # the worker's collections (and its exit's) then skip the modules and kernels it keeps
