@@ -156,3 +156,33 @@ def test_jit_load_is_measured_in_a_fresh_process():
     assert load["enabled"] is jit.ENABLED
     if jit.ENABLED:
         assert load["kernels"] >= 5 and _positive(load["load_s"]) and load["process_s"] >= load["load_s"]
+
+
+def test_job_costs_are_per_worker_and_leave_out_each_workers_first_job():
+    from vsrun.app.bench import job_costs
+
+    # worker 1 finishes jobs at 1.0, 1.3, 1.6 (episodes 0.2 s); worker 2 at 1.1, 1.5 (episode 0.3 s)
+    jobs = [(1, 1.0, 0.2), (2, 1.1, 0.3), (1, 1.3, 0.2), (2, 1.5, 0.3), (1, 1.6, 0.2)]
+    costs = job_costs(jobs)
+    assert costs["jobs_timed"] == 3
+    assert costs["job_over_own_episode_median"] == pytest.approx(1.5)  # 0.3/0.2, 0.4/0.3, 0.3/0.2
+    assert costs["job_over_own_episode_sum"] == pytest.approx(1.0 / 0.7)
+    assert costs["job_overhead_median_ms"] == pytest.approx(100.0)
+    assert job_costs([(1, 1.0, 0.2)]) == {}
+
+
+def test_bench_sweep_through_the_cli(tmp_path):
+    """``vsrun bench --sweep --sweep-jobs --sweep-workers`` end to end: both launchers' sweeps ran every job
+    and their per-job costs are reported, in the JSON and in the text."""
+    from cli_helpers import run_vsrun
+
+    proc = run_vsrun("bench", "--json", "--sweep", "--sweep-jobs", "4", "--sweep-workers", "1", *SHORT, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    for key in ("sweep", "sweep_joblib"):
+        sweep = report[key]
+        assert sweep["returncode"] == 0 and sweep["episodes_written"] == 4 and sweep["workers"] == 1
+        assert sweep["jobs_timed"] == 3 and _positive(sweep["job_over_own_episode_median"])
+        assert sweep["job_over_own_episode_sum"] >= 1.0
+    assert report["memory"]["episodes"] > 0 and report["jit_load"]["kernels"] >= 0
+    assert "over its own episode" in format_report(report)

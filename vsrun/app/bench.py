@@ -11,9 +11,10 @@ Everything is a median over ``repeats`` episodes (or over all their control step
 now: the machine is shared and noisy, so compare ratios and medians of one run, not absolute times
 across runs. ``record=save`` adds the cost of writing the Rerun recording and the Parquet table (into a
 temporary directory); ``camera.source=image`` adds the cost of rendering the eye-in-hand image at the
-configured size. ``sweep=True`` adds the throughput of a 16-episode multirun (``sweep_jobs``) on 2 workers, on the vsrun
-launcher and on joblib (each a ``vsrun`` subprocess in a temporary directory), and the resident-memory
-growth of this process over a 100-episode in-process loop.
+configured size. ``sweep=True`` adds the throughput of a 16-episode multirun (``sweep_jobs``) on 2
+workers (``sweep_workers``), on the vsrun launcher and on joblib (each a ``vsrun`` subprocess in a
+temporary directory), what each of its jobs costs against its own episode (:func:`job_costs`), and the
+resident-memory growth of this process over a 100-episode in-process loop.
 """
 
 from __future__ import annotations
@@ -242,6 +243,38 @@ def sweep_grid(jobs: int) -> list[str]:
     return [f"gains.gamma1={','.join(str(1 + k) for k in range(rows))}", f"gains.gamma2={','.join(spread)}"]
 
 
+def _timed_jobs(root: Path) -> list[tuple[int, float, float]]:
+    """(worker pid, ``metrics.json`` mtime, episode s) of every finished job under ``root``'s sweeps."""
+    out = []
+    for timing in root.glob("outputs/multirun/**/timing.json"):
+        t = json.loads(timing.read_text())
+        metrics = timing.with_name("metrics.json")
+        if "pid" in t and metrics.is_file():
+            out.append((int(t["pid"]), metrics.stat().st_mtime, float(t["episode_s"])))
+    return out
+
+
+def job_costs(jobs: list[tuple[int, float, float]]) -> dict[str, Any]:
+    """What a sweep job costs against its own episode, the issue's "a multirun job costs <= 1.5 x its
+    episode": a job's cost is the time its worker took from finishing its previous job to finishing this
+    one (composition, Hydra's files, the episode, the outputs, the round trip to the parent), so each
+    worker's first job, which pays the worker's start, is left out. ``jobs``: (worker pid, time its
+    ``metrics.json`` was written, its ``episode_s``)."""
+    costs, episodes = [], []
+    last: dict[int, float] = {}
+    for pid, done, episode in sorted(jobs, key=lambda j: j[1]):
+        if pid in last:
+            costs.append(done - last[pid])
+            episodes.append(episode)
+        last[pid] = done
+    if not costs:
+        return {}
+    ratios = [c / e for c, e in zip(costs, episodes, strict=True)]
+    return {"job_over_own_episode_median": _median(ratios), "job_over_own_episode_sum": sum(costs) / sum(episodes),
+            "job_overhead_median_ms": 1e3 * _median([c - e for c, e in zip(costs, episodes, strict=True)]),
+            "jobs_timed": len(costs)}
+
+
 def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None,
                 episode_cpu_s: float | None = None, launcher: str = "vsrun", jobs: int = SWEEP_EPISODES,
                 workers: int = SWEEP_WORKERS) -> dict[str, Any]:
@@ -261,9 +294,10 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
         wall, cpu = time.perf_counter() - t0, _children_cpu_s() - c0
         finished = sorted(f.stat().st_mtime for f in Path(tmp).glob("outputs/multirun/**/metrics.json"))
         done = len(finished)
+        jobs_timed = _timed_jobs(Path(tmp))
         # each job's own episode (spec, construction and run, timed inside the job): under the same load
         # as the job, unlike the reference episode of this process, timed minutes apart
-        own = [json.loads(f.read_text())["episode_s"] for f in Path(tmp).glob("outputs/multirun/**/timing.json")]
+        own = [episode for _, _, episode in jobs_timed]
     report: dict[str, Any] = {
         "launcher": launcher, "episodes": jobs, "workers": workers, "scenario_duration_s": duration_s,
         "wall_s": wall, "episodes_per_min": 60.0 * jobs / wall, "cpu_s": cpu, "episodes_written": done,
@@ -284,6 +318,7 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
             if own:
                 report["jobs_episode_median_s"] = _median(own)
                 report["steady_job_over_own_episode"] = workers * span / steady / _median(own)
+    report.update(job_costs(jobs_timed))
     if episode_cpu_s:
         # everything the sweep's processes computed (start-up, composition, outputs, summary) per job
         report["job_over_episode_cpu"] = cpu / jobs / episode_cpu_s
@@ -329,7 +364,7 @@ def bench_jit_load() -> dict[str, Any]:
 
 
 def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS,
-              sweep_jobs: int = SWEEP_EPISODES) -> dict[str, Any]:
+              sweep_jobs: int = SWEEP_EPISODES, sweep_workers: int = SWEEP_WORKERS) -> dict[str, Any]:
     """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
     and, with ``sweep``, ``sweep`` (the vsrun launcher), ``sweep_joblib`` (the same sweep on joblib),
     ``memory`` and ``jit_load``."""
@@ -359,11 +394,12 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
         ref = {"episodes_ref_s": c1["episode_wall_s"], "episode_cpu_s": c1["episode_cpu_s"]}
         for launcher in SWEEP_LAUNCHERS:
             key = "sweep" if launcher == SWEEP_LAUNCHERS[0] else f"sweep_{launcher}"
-            report[key] = bench_sweep(overrides, duration, launcher=launcher, jobs=sweep_jobs, **ref)
+            report[key] = bench_sweep(overrides, duration, launcher=launcher, jobs=sweep_jobs, workers=sweep_workers,
+                                      **ref)
             if sweep_jobs > SWEEP_EPISODES:
                 # CPU of the larger sweep beyond the 16-job one, per extra job: what one more job costs
                 # once start-up is paid, in the one measure a shared machine's load does not move
-                small = bench_sweep(overrides, duration, launcher=launcher, **ref)
+                small = bench_sweep(overrides, duration, launcher=launcher, workers=sweep_workers, **ref)
                 report[key]["marginal_job_over_episode_cpu"] = (
                     (report[key]["cpu_s"] - small["cpu_s"]) / (sweep_jobs - SWEEP_EPISODES) / c1["episode_cpu_s"])
                 report[key][f"cpu_s_{SWEEP_EPISODES}_jobs"] = small["cpu_s"]
@@ -453,6 +489,10 @@ def _sweep_lines(sw: dict[str, Any]) -> list[str]:
         lines.append(f"  once the workers run, against the jobs' own episodes (median "
                      f"{sw['jobs_episode_median_s']:.3f} s, timed in the jobs): "
                      f"{sw['steady_job_over_own_episode']:.2f} x")
+    if "job_over_own_episode_median" in sw:
+        lines.append(f"  a job (its worker's time from its previous job to this one) over its own episode: median "
+                     f"{sw['job_over_own_episode_median']:.2f} x, all {sw['jobs_timed']} together "
+                     f"{sw['job_over_own_episode_sum']:.2f} x; overhead median {sw['job_overhead_median_ms']:.0f} ms")
     if "marginal_job_over_episode_cpu" in sw:
         lines.append(f"  one more job (CPU beyond a {SWEEP_EPISODES}-job sweep, per job): "
                      f"{sw['marginal_job_over_episode_cpu']:.2f} x its episode")

@@ -362,6 +362,7 @@ def bench_cmd(
     sweep: bool = typer.Option(False, "--sweep", help="Also time a sweep on 2 workers, on the vsrun launcher and "
                                "on joblib (16 episodes unless --sweep-jobs)."),
     sweep_jobs: int = typer.Option(16, "--sweep-jobs", min=4, help="Episodes of the --sweep sweeps."),
+    sweep_workers: int = typer.Option(2, "--sweep-workers", min=1, help="Workers of the --sweep sweeps."),
     debug: bool = _DEBUG,
 ) -> None:
     """Time case 1 and case 2 headless: wall time, real-time factor, per-phase cost of a control step,
@@ -374,6 +375,8 @@ def bench_cmd(
       vsrun bench --json record=save
 
       vsrun bench --sweep --sweep-jobs 128
+
+      vsrun bench --sweep --sweep-jobs 40 --sweep-workers 1
     """
     import json
 
@@ -381,7 +384,7 @@ def bench_cmd(
 
     _check_overrides(list(ctx.args))
     with _errors(debug):
-        report = run_bench(list(ctx.args), sweep=sweep, sweep_jobs=sweep_jobs)
+        report = run_bench(list(ctx.args), sweep=sweep, sweep_jobs=sweep_jobs, sweep_workers=sweep_workers)
     typer.echo(json.dumps(report, indent=2) if json_out else format_report(report))
 
 

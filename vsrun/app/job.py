@@ -13,6 +13,7 @@ with the reason and the other jobs go on. A single run re-raises, so the CLI pri
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,7 @@ def run_job(cfg: Any) -> dict[str, Any]:
         figures = cfg.record.figures if cfg.record.figures is not None else not sweeping
         timings = write_outputs(result, cfg, out, figures=figures)
         timings["episode_s"] = wall
+        timings["pid"] = os.getpid()  # which worker ran it: a sweep's per-worker job costs (vsrun bench)
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
         atomic_write_json(out / "timing.json", timings, sync_dir=False)
         metrics = result.metrics
