@@ -1,12 +1,45 @@
 """Composition and validation of the Hydra configs (vsrun/app/config.py, conf/)."""
 
-import pytest
-from hydra.errors import ConfigCompositionException
-from omegaconf.errors import OmegaConfBaseException
+import dataclasses
 
-from vsrun.app.config import controller_params
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
+
+from vsrun.app.config import controller_params, episode_spec, plain_config, register_configs, validate
 from vsrun.app.inspect import compose_config
-from vsrun.errors import ConfigError
+from vsrun.errors import ConfigError, VsrunError
+
+
+def compose_unchecked(overrides, preset="case1", hydra=False):
+    """The composed config before :func:`validate` (compose_config validates), optionally with ``hydra``."""
+    register_configs()
+    with initialize_config_module("vsrun.conf", version_base="1.3"):
+        return compose("config", overrides=[f"experiment={preset}", *overrides], return_hydra_config=hydra)
+
+
+def assert_same(a, b, where="spec"):
+    """Equal values, field by field down to the arrays (EpisodeSpec holds arrays and a Planner object)."""
+    assert type(a) is type(b), where
+    if dataclasses.is_dataclass(a):
+        for f in dataclasses.fields(a):
+            assert_same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"{where}[{i}]")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for k in a:
+            assert_same(a[k], b[k], f"{where}.{k}")
+    elif hasattr(a, "__dict__"):  # the planners: their parameters and precomputed tables
+        assert_same(vars(a), vars(b), f"{where}.{type(a).__name__}")
+    else:
+        assert a == b, where
 
 
 @pytest.mark.parametrize("preset", ["case1", "case2"])
@@ -26,6 +59,28 @@ def test_every_group_option_composes(group):
     compose_config("case1", [group])
 
 
+@pytest.mark.parametrize("preset,overrides", [
+    ("case1", []), ("case2", []), ("case1", ["features=s"]), ("case1", ["controller=qp"]),
+    ("case1", ["robot=camera"]), ("case1", ["planner=gradient"]), ("case1", ["fuzzy=aggressive"]),
+    ("case1", ["fuzzy=off"]), ("case1", ["target=quad", "record=off"]), ("case2", ["target.center=[0.6,0.05,0.32]"]),
+])
+def test_the_plain_config_gives_the_same_episode(preset, overrides):
+    cfg = compose_config(preset, overrides)
+    plain = plain_config(cfg)
+    assert isinstance(plain, dict) and "hydra" not in plain
+    validate(plain)
+    assert_same(episode_spec(plain), episode_spec(cfg))
+
+
+def test_the_plain_config_leaves_out_hydra_and_reports_a_missing_value_by_its_key():
+    cfg = compose_unchecked([], hydra=True)
+    assert "hydra" in cfg and plain_config(cfg) == plain_config(compose_unchecked([]))
+    validate(cfg)  # the run callback validates the config with its hydra node
+    for what in (plain_config, validate):
+        with pytest.raises(MissingMandatoryValue, match=r"full_key: robot\.model"):
+            what(compose_unchecked(["robot.model=???"]))
+
+
 @pytest.mark.parametrize("override,key", [
     ("gains.gamma1=-1", "gains.gamma1"),
     ("controller.nu1.rho2=0.5", "controller.nu1"),
@@ -42,6 +97,34 @@ def test_every_group_option_composes(group):
 def test_impossible_values_name_their_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         compose_config("case1", [override])
+
+
+@pytest.mark.parametrize("overrides", [
+    ["gains.gamma1=-1"], ["controller.nu1.rho2=0.5"], ["controller.nu2.alpha=0"], ["controller.kind=x"],
+    ["features.name=foo"], ["planner=nope"], ["record.mode=tape"], ["record.decimate=0"], ["seed=-1"],
+    ["sim.control_rate_hz=300"], ["sim.physics_dt=0.003"], ["scenario.duration_s=0"], ["scenario.duration_s=1e9"],
+    ["camera.source=lidar"], ["camera.width=0"], ["camera.fovy_deg=180"], ["camera.pixel_noise_std=-1"],
+    ["camera.offset=[0,0]"], ["target.width=0"], ["target.depth_des=0"], ["target.corners=[[0,0],[1,0]]"],
+    ["task.ramp_s=-1"], ["metrics.convergence_tol=0"], ["controller.anticipation_s=-1"], ["gains.gamma2=inf"],
+    ["fuzzy.gain=nan"], ["fuzzy.gain=-1"], ["fuzzy.enabled=1"], ["fuzzy=off", "planner=fuzzy"], ["robot.name=ur5"],
+    ["robot.model=nope.xml"], ["robot.q_des=[]"], ["record.snapshots.lookat=[1,2]"],
+    ["record.snapshots.times_s=[1,2]", "record.snapshots.count=0"],
+    ["scenario.obstacles=[{radius:0.05,waypoints:[[0,1,2]]}]"], ["scenario.obstacles=[{radius:0.05,waypoints:[]}]"],
+    ["scenario.obstacles=[{radius:0.05,waypoints:[[0,1,2,x]]}]"],
+])
+def test_a_bad_value_gives_the_same_error_from_the_plain_config(overrides):
+    cfg = compose_unchecked(overrides)
+
+    def outcome(check, given):
+        try:
+            check(given)
+        except VsrunError as e:
+            return type(e), str(e)
+        return None
+
+    for check in (validate, episode_spec):
+        assert outcome(check, plain_config(cfg)) == outcome(check, cfg)
+    assert outcome(validate, cfg) or outcome(episode_spec, cfg), "every value here is bad"
 
 
 @pytest.mark.parametrize("override", ["gains.gamma1=abc", "nokey=1", "features=foo", "sim.physics_dt=[1]"])

@@ -37,10 +37,9 @@ from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
     "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig",
-    "RecordConfig",
-    "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "controller_params", "validate",
-    "scene_spec", "planner", "joint_configurations", "episode_spec", "snapshot_settings", "compose_spec",
-    "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
+    "RecordConfig", "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "plain_config",
+    "controller_params", "validate", "scene_spec", "planner", "joint_configurations", "episode_spec",
+    "snapshot_settings", "compose_spec", "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
 PLANNERS = ("auto", "hold", "fuzzy", "gradient")
@@ -221,49 +220,67 @@ def register_configs() -> None:
     launcher.register()
 
 
-def _proximity(cfg: Any, key: str) -> ProximityParams:
+def plain_config(cfg: Any) -> dict[str, Any]:
+    """The composed config as plain, resolved Python containers, without Hydra's own ``hydra`` node: the
+    one input of :func:`validate`, :func:`episode_spec` and the conversions below (item access on plain
+    dicts costs a fraction of OmegaConf's ~3-5 µs per attribute). A missing value (``???``) or a broken
+    interpolation raises OmegaConf's error naming its key, as composing does."""
+    # Top by top: resolving the ``hydra`` node (present in callbacks' configs) would need a running job.
+    return {key: OmegaConf.to_container(value, resolve=True, throw_on_missing=True)
+            if OmegaConf.is_config(value) else value for key in cfg if key != "hydra" for value in (cfg[key],)}
+
+
+def _plain(cfg: Any) -> dict[str, Any]:
+    """``cfg`` as :func:`plain_config` gives it: a DictConfig is converted once, at the public entry."""
+    return cfg if isinstance(cfg, dict) else plain_config(cfg)
+
+
+def _proximity(c: dict[str, Any], key: str) -> ProximityParams:
     try:
-        return ProximityParams(rho1=float(cfg.rho1), rho2=float(cfg.rho2), alpha=float(cfg.alpha), form=cfg.form)
+        return ProximityParams(rho1=float(c["rho1"]), rho2=float(c["rho2"]), alpha=float(c["alpha"]), form=c["form"])
     except ConfigError as e:
         raise ConfigError(f"{key}: {str(e).removeprefix('proximity: ').removeprefix('proximity.')}") from None
 
 
 def controller_params(cfg: Any) -> ControllerParams:
     """ControllerParams from the composed config (``controller`` and ``gains`` nodes)."""
-    c = cfg.controller
-    if c.kind not in controller_names():
-        raise ConfigError(f"controller.kind: unknown controller {c.kind!r} (valid: {', '.join(controller_names())})")
-    gains = Gains(gamma1=float(cfg.gains.gamma1), gamma2=float(cfg.gains.gamma2))
+    cfg = _plain(cfg)
+    c, g = cfg["controller"], cfg["gains"]
+    if c["kind"] not in controller_names():
+        raise ConfigError(f"controller.kind: unknown controller {c['kind']!r} (valid: {', '.join(controller_names())})")
     return ControllerParams(
-        kind=c.kind, gains=gains, nu1=_proximity(c.nu1, "controller.nu1"), nu2=_proximity(c.nu2, "controller.nu2"),
-        repulsion=RepulsionParams(v_max=float(c.v_max), pivot=bool(c.pivot)),
-        abandon_threshold=float(c.abandon_threshold), posture_gain=float(c.posture_gain),
-        anticipation_s=float(c.anticipation_s), joint_limit_gain=float(c.joint_limit_gain),
-        joint_limit_band=float(c.joint_limit_band), fov_guard_px=float(c.fov_guard_px),
-        pinv=DampedPinv(eps=float(c.pinv_eps), lambda_max=float(c.pinv_lambda_max)),
-        barriers=BarrierParams(**{f.name: float(c.barriers[f.name]) for f in fields(BarrierParams)}),
-        qp=QpWeights(**{f.name: float(c.qp[f.name]) for f in fields(QpWeights)}),
+        kind=c["kind"], gains=Gains(gamma1=float(g["gamma1"]), gamma2=float(g["gamma2"])),
+        nu1=_proximity(c["nu1"], "controller.nu1"), nu2=_proximity(c["nu2"], "controller.nu2"),
+        repulsion=RepulsionParams(v_max=float(c["v_max"]), pivot=bool(c["pivot"])),
+        abandon_threshold=float(c["abandon_threshold"]), posture_gain=float(c["posture_gain"]),
+        anticipation_s=float(c["anticipation_s"]), joint_limit_gain=float(c["joint_limit_gain"]),
+        joint_limit_band=float(c["joint_limit_band"]), fov_guard_px=float(c["fov_guard_px"]),
+        pinv=DampedPinv(eps=float(c["pinv_eps"]), lambda_max=float(c["pinv_lambda_max"])),
+        barriers=BarrierParams(**{f.name: float(c["barriers"][f.name]) for f in fields(BarrierParams)}),
+        qp=QpWeights(**{f.name: float(c["qp"][f.name]) for f in fields(QpWeights)}),
     )
 
 
 def scene_spec(cfg: Any) -> SceneSpec:
     """The MuJoCo scene of the composed config (target, camera mount, obstacles, physics step, robot)."""
-    t, c = cfg.target, cfg.camera
+    cfg = _plain(cfg)
+    t, c = cfg["target"], cfg["camera"]
     return SceneSpec(
-        target=TargetSpec(width=float(t.width), height=float(t.height), center=np.array(t.center, dtype=float),
-                          yaw_deg=float(t.yaw_deg), corners=list(t.corners) or None),
-        camera=CameraMount(offset=np.array(c.offset, dtype=float), fovy_deg=float(c.fovy_deg),
-                           width=int(c.width), height=int(c.height)),
-        obstacles=obstacles_from_config(list(cfg.scenario.obstacles)),
-        physics_dt=float(cfg.sim.physics_dt),
-        robot=cfg.robot.name,
+        target=TargetSpec(width=float(t["width"]), height=float(t["height"]), center=np.array(t["center"], dtype=float),
+                          yaw_deg=float(t["yaw_deg"]), corners=t["corners"] or None),
+        camera=CameraMount(offset=np.array(c["offset"], dtype=float), fovy_deg=float(c["fovy_deg"]),
+                           width=int(c["width"]), height=int(c["height"])),
+        obstacles=obstacles_from_config(cfg["scenario"]["obstacles"]),
+        physics_dt=float(cfg["sim"]["physics_dt"]),
+        robot=cfg["robot"]["name"],
     )
 
 
 def planner(cfg: Any, params: ControllerParams) -> Planner:
     """The planner of the desired kept features (``planner``; ``auto``: fuzzy when a rule set is on)."""
-    choice = cfg.planner
-    fuzzy_on = bool(cfg.fuzzy.get("enabled", False))
+    cfg = _plain(cfg)
+    choice = cfg["planner"]
+    fuzzy_on = bool(cfg["fuzzy"].get("enabled", False))
     if choice == "auto":
         choice = "fuzzy" if fuzzy_on else "hold"
     if choice == "hold":
@@ -276,7 +293,7 @@ def planner(cfg: Any, params: ControllerParams) -> Planner:
         raise ConfigError("planner=fuzzy needs a fuzzy rule set: add fuzzy=on (or another rule set)")
     from vsrun.planning.fuzzy import fuzzy_planner_from_config
 
-    return fuzzy_planner_from_config(cfg.fuzzy)
+    return fuzzy_planner_from_config(cfg["fuzzy"])
 
 
 @functools.cache
@@ -294,62 +311,65 @@ def joint_configurations(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     (:func:`vsrun.sim.ik.case_study_configurations`, cached), unless it sets ``robot.q_des``/``q_init``
     itself; the target's size and shape do not move the desired pose.
     """
-    robot = cfg.robot
-    given = np.array(list(robot.q_des), dtype=float), np.array(list(robot.q_init), dtype=float)
-    if robot.name not in ("lwr4", "camera"):
+    cfg = _plain(cfg)
+    robot = cfg["robot"]
+    given = np.array(robot["q_des"], dtype=float), np.array(robot["q_init"], dtype=float)
+    if robot["name"] not in ("lwr4", "camera"):
         return given
-    t, stored_t = cfg.target, _conf_yaml("target", "rectangle")
-    pose = (tuple(float(v) for v in t.center), float(t.yaw_deg), float(t.depth_des))
-    offset = tuple(float(v) for v in cfg.camera.offset)
+    t, stored_t = cfg["target"], _conf_yaml("target", "rectangle")
+    pose = (tuple(float(v) for v in t["center"]), float(t["yaw_deg"]), float(t["depth_des"]))
+    offset = tuple(float(v) for v in cfg["camera"]["offset"])
     moved = pose != (tuple(stored_t["center"]), stored_t["yaw_deg"], stored_t["depth_des"])
-    if robot.name == "lwr4":
+    if robot["name"] == "lwr4":
         moved |= offset != tuple(_conf_yaml("camera", "default")["offset"])
-    stored_q = _conf_yaml("robot", robot.name)
-    own = list(robot.q_des) != stored_q["q_des"] or list(robot.q_init) != stored_q["q_init"]
+    stored_q = _conf_yaml("robot", robot["name"])
+    own = robot["q_des"] != stored_q["q_des"] or robot["q_init"] != stored_q["q_init"]
     if not moved or own:
         return given
     from vsrun.sim.ik import case_study_configurations
 
-    model = str(resolve_model_path(robot.model)) if robot.name == "lwr4" else None
-    q_des, q_init = case_study_configurations(robot.name, pose[0], pose[1], pose[2], offset, model)
+    model = str(resolve_model_path(robot["model"])) if robot["name"] == "lwr4" else None
+    q_des, q_init = case_study_configurations(robot["name"], pose[0], pose[1], pose[2], offset, model)
     return np.array(q_des), np.array(q_init)
 
 
 def episode_spec(cfg: Any) -> EpisodeSpec:
-    """The one conversion of a composed config to the typed episode the core runs."""
-    if cfg.robot.name not in ROBOTS:
-        raise ConfigError(f"robot.name: unknown robot {cfg.robot.name!r} (valid: {', '.join(ROBOTS)})")
+    """The one conversion of a composed config (a DictConfig, or :func:`plain_config` of one) to the typed
+    episode the core runs."""
+    cfg = _plain(cfg)
+    robot, c, record = cfg["robot"], cfg["camera"], cfg["record"]
+    if robot["name"] not in ROBOTS:
+        raise ConfigError(f"robot.name: unknown robot {robot['name']!r} (valid: {', '.join(ROBOTS)})")
     params = controller_params(cfg)
-    c = cfg.camera
     q_des, q_init = joint_configurations(cfg)
     return EpisodeSpec(
         scene=scene_spec(cfg),
         q_des=q_des,
         q_init=q_init,
-        features=cfg.features.name,
+        features=cfg["features"]["name"],
         controller=params,
-        estimator=EstimatorSpec(mode=cfg.estimator.mode, depth=cfg.estimator.depth,
-                                z_des=float(cfg.target.depth_des)),
+        estimator=EstimatorSpec(mode=cfg["estimator"]["mode"], depth=cfg["estimator"]["depth"],
+                                z_des=float(cfg["target"]["depth_des"])),
         planner=planner(cfg, params),
-        sensor=SensorSpec(source=c.source, pixel_noise_std=float(c.pixel_noise_std),
-                          frame_stride=int(cfg.record.decimate) if cfg.record.mode != "off" else 0),
-        model=resolve_model_path(cfg.robot.model) if cfg.robot.name == "lwr4" else DEFAULT_MJCF,
-        duration_s=float(cfg.scenario.duration_s),
-        control_rate_hz=float(cfg.sim.control_rate_hz),
-        ramp_s=float(cfg.task.ramp_s),
-        seed=int(cfg.seed),
-        metrics=MetricSettings(convergence_tol=float(cfg.metrics.convergence_tol),
-                               relaxed_nu2=float(cfg.metrics.relaxed_nu2)),
+        sensor=SensorSpec(source=c["source"], pixel_noise_std=float(c["pixel_noise_std"]),
+                          frame_stride=int(record["decimate"]) if record["mode"] != "off" else 0),
+        model=resolve_model_path(robot["model"]) if robot["name"] == "lwr4" else DEFAULT_MJCF,
+        duration_s=float(cfg["scenario"]["duration_s"]),
+        control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
+        ramp_s=float(cfg["task"]["ramp_s"]),
+        seed=int(cfg["seed"]),
+        metrics=MetricSettings(convergence_tol=float(cfg["metrics"]["convergence_tol"]),
+                               relaxed_nu2=float(cfg["metrics"]["relaxed_nu2"])),
     )
 
 
 def snapshot_settings(cfg: Any) -> SnapshotSettings:
     """The snapshot figure's instants and view (``record.snapshots``)."""
-    c = cfg.record.snapshots
-    view = SnapshotView(lookat=tuple(float(x) for x in c.lookat), distance=float(c.distance),
-                        azimuth=float(c.azimuth), elevation=float(c.elevation), width=int(c.width),
-                        height=int(c.height))
-    return SnapshotSettings(times_s=tuple(float(t) for t in c.times_s), count=int(c.count), view=view)
+    c = _plain(cfg)["record"]["snapshots"]
+    view = SnapshotView(lookat=tuple(float(x) for x in c["lookat"]), distance=float(c["distance"]),
+                        azimuth=float(c["azimuth"]), elevation=float(c["elevation"]), width=int(c["width"]),
+                        height=int(c["height"]))
+    return SnapshotSettings(times_s=tuple(float(t) for t in c["times_s"]), count=int(c["count"]), view=view)
 
 
 def compose_spec(preset: str | None = None, overrides: list[str] | tuple[str, ...] = ()) -> EpisodeSpec:
@@ -386,57 +406,62 @@ def _numbers(values: Any) -> bool:
 
 
 def validate(cfg: Any) -> None:
-    """Every check that the schema's types cannot express; raises ConfigError naming the key."""
+    """Every check that the schema's types cannot express; raises ConfigError naming the key. ``cfg``: a
+    DictConfig or :func:`plain_config` of one."""
     from vsrun.vision.features import FEATURE_SET_NAMES
 
-    for top in (k for k in cfg if k != "hydra"):
-        bad = _non_finite_key(OmegaConf.to_container(cfg[top], resolve=True, throw_on_missing=True)
-                              if OmegaConf.is_config(cfg[top]) else cfg[top], top)
+    cfg = _plain(cfg)
+    for top, value in cfg.items():
+        bad = _non_finite_key(value, top)
         _check(bad is None, str(bad), "must be a finite number")
-    _check(cfg.seed >= 0, "seed", f"must be >= 0, got {cfg.seed}")
-    _check(cfg.features.name in FEATURE_SET_NAMES, "features.name",
-           f"unknown feature set {cfg.features.name!r} (valid: {', '.join(FEATURE_SET_NAMES)})")
-    enabled = cfg.fuzzy.get("enabled", False)
+    features, fuzzy, record, camera = cfg["features"], cfg["fuzzy"], cfg["record"], cfg["camera"]
+    scenario, sim, target, robot = cfg["scenario"], cfg["sim"], cfg["target"], cfg["robot"]
+    _check(cfg["seed"] >= 0, "seed", f"must be >= 0, got {cfg['seed']}")
+    _check(features["name"] in FEATURE_SET_NAMES, "features.name",
+           f"unknown feature set {features['name']!r} (valid: {', '.join(FEATURE_SET_NAMES)})")
+    enabled = fuzzy.get("enabled", False)
     _check(isinstance(enabled, bool), "fuzzy.enabled", f"must be true or false, got {enabled!r}")
-    _check(not enabled or len(cfg.fuzzy) > 1, "fuzzy.enabled",
+    _check(not enabled or len(fuzzy) > 1, "fuzzy.enabled",
            "true needs a rule set: choose one with fuzzy=on or fuzzy=aggressive")
-    _check(cfg.planner in PLANNERS, "planner", f"unknown planner {cfg.planner!r} (valid: {', '.join(PLANNERS)})")
-    _check(cfg.record.mode in RECORD_MODES, "record.mode",
-           f"unknown mode {cfg.record.mode!r} (valid: {', '.join(RECORD_MODES)})")
-    _check(cfg.record.decimate >= 1, "record.decimate", f"must be >= 1, got {cfg.record.decimate}")
-    _check(cfg.camera.source in CAMERA_SOURCES, "camera.source",
-           f"unknown source {cfg.camera.source!r} (valid: {', '.join(CAMERA_SOURCES)})")
-    _check(0.0 < cfg.camera.fovy_deg < 170.0, "camera.fovy_deg", f"must be in (0, 170), got {cfg.camera.fovy_deg}")
+    _check(cfg["planner"] in PLANNERS, "planner",
+           f"unknown planner {cfg['planner']!r} (valid: {', '.join(PLANNERS)})")
+    _check(record["mode"] in RECORD_MODES, "record.mode",
+           f"unknown mode {record['mode']!r} (valid: {', '.join(RECORD_MODES)})")
+    _check(record["decimate"] >= 1, "record.decimate", f"must be >= 1, got {record['decimate']}")
+    _check(camera["source"] in CAMERA_SOURCES, "camera.source",
+           f"unknown source {camera['source']!r} (valid: {', '.join(CAMERA_SOURCES)})")
+    _check(0.0 < camera["fovy_deg"] < 170.0, "camera.fovy_deg", f"must be in (0, 170), got {camera['fovy_deg']}")
     for key in ("width", "height"):
-        _check(0 < cfg.camera[key] <= MAX_IMAGE_PX, f"camera.{key}", f"must be in 1..{MAX_IMAGE_PX} px, "
-               f"got {cfg.camera[key]}")
-    _check(cfg.camera.pixel_noise_std >= 0.0, "camera.pixel_noise_std", "must be >= 0")
-    _check(cfg.scenario.duration_s > 0.0, "scenario.duration_s", f"must be positive, got {cfg.scenario.duration_s}")
-    _check(cfg.sim.physics_dt > 0.0, "sim.physics_dt", f"must be positive, got {cfg.sim.physics_dt}")
-    _check(cfg.sim.control_rate_hz > 0.0, "sim.control_rate_hz", "must be positive")
-    steps = cfg.scenario.duration_s * cfg.sim.control_rate_hz
+        _check(0 < camera[key] <= MAX_IMAGE_PX, f"camera.{key}", f"must be in 1..{MAX_IMAGE_PX} px, "
+               f"got {camera[key]}")
+    _check(camera["pixel_noise_std"] >= 0.0, "camera.pixel_noise_std", "must be >= 0")
+    _check(scenario["duration_s"] > 0.0, "scenario.duration_s", f"must be positive, got {scenario['duration_s']}")
+    _check(sim["physics_dt"] > 0.0, "sim.physics_dt", f"must be positive, got {sim['physics_dt']}")
+    _check(sim["control_rate_hz"] > 0.0, "sim.control_rate_hz", "must be positive")
+    steps = scenario["duration_s"] * sim["control_rate_hz"]
     _check(steps <= MAX_CONTROL_STEPS, "scenario.duration_s",
            f"{steps:.3g} control steps is too long (at most {MAX_CONTROL_STEPS:.0e}: the timeseries is preallocated)")
-    ratio = 1.0 / (cfg.sim.control_rate_hz * cfg.sim.physics_dt)
+    ratio = 1.0 / (sim["control_rate_hz"] * sim["physics_dt"])
     _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz, sim.physics_dt",
            f"the control period must be a whole number of physics steps (got {ratio:g})")
     _check(ratio <= MAX_PHYSICS_PER_CONTROL, "sim.control_rate_hz, sim.physics_dt",
            f"{ratio:.3g} physics steps per control period (at most {MAX_PHYSICS_PER_CONTROL})")
-    _check(cfg.target.depth_des > 0.0, "target.depth_des", "must be positive")
+    _check(target["depth_des"] > 0.0, "target.depth_des", "must be positive")
     for key in ("width", "height"):
-        _check(cfg.target[key] > 0.0, f"target.{key}", f"must be positive, got {cfg.target[key]}")
-    _check(cfg.task.ramp_s >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg.task.ramp_s}")
-    _check(cfg.metrics.convergence_tol > 0.0, "metrics.convergence_tol", "must be positive")
-    obstacles_from_config(list(cfg.scenario.obstacles))  # every waypoint row, naming the bad one
+        _check(target[key] > 0.0, f"target.{key}", f"must be positive, got {target[key]}")
+    _check(cfg["task"]["ramp_s"] >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg['task']['ramp_s']}")
+    _check(cfg["metrics"]["convergence_tol"] > 0.0, "metrics.convergence_tol", "must be positive")
+    obstacles_from_config(scenario["obstacles"])  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
-        _check(len(cfg.robot[key]) > 0, f"robot.{key}", "is empty")
-        _check(_numbers(cfg.robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {cfg.robot[key]}")
-    for key, what in (("camera.offset", "m, flange frame"), ("target.center", "m, world")):
-        value = OmegaConf.select(cfg, key)
+        _check(len(robot[key]) > 0, f"robot.{key}", "is empty")
+        _check(_numbers(robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {robot[key]}")
+    for key, value, what in (("camera.offset", camera["offset"], "m, flange frame"),
+                             ("target.center", target["center"], "m, world")):
         _check(len(value) == 3 and _numbers(value), key, f"needs 3 numbers ({what}), got {value}")
-    snap = cfg.record.snapshots
-    _check(len(snap.lookat) == 3 and _numbers(snap.lookat), "record.snapshots.lookat",
-           f"needs 3 numbers (m, world), got {snap.lookat}")
-    _check(_numbers(snap.times_s), "record.snapshots.times_s", f"must be a list of times (s), got {snap.times_s}")
+    snap = record["snapshots"]
+    _check(len(snap["lookat"]) == 3 and _numbers(snap["lookat"]), "record.snapshots.lookat",
+           f"needs 3 numbers (m, world), got {snap['lookat']}")
+    _check(_numbers(snap["times_s"]), "record.snapshots.times_s",
+           f"must be a list of times (s), got {snap['times_s']}")
     controller_params(cfg)
     snapshot_settings(cfg)
