@@ -408,6 +408,7 @@ def _numbers(values: Any) -> bool:
 def validate(cfg: Any) -> None:
     """Every check that the schema's types cannot express; raises ConfigError naming the key. ``cfg``: a
     DictConfig or :func:`plain_config` of one."""
+    from vsrun.vision.estimator import DEPTH_SOURCES, ESTIMATOR_MODES
     from vsrun.vision.features import FEATURE_SET_NAMES
 
     cfg = _plain(cfg)
@@ -430,6 +431,9 @@ def validate(cfg: Any) -> None:
     _check(record["decimate"] >= 1, "record.decimate", f"must be >= 1, got {record['decimate']}")
     _check(camera["source"] in CAMERA_SOURCES, "camera.source",
            f"unknown source {camera['source']!r} (valid: {', '.join(CAMERA_SOURCES)})")
+    for key, valid in (("mode", ESTIMATOR_MODES), ("depth", DEPTH_SOURCES)):
+        value = cfg["estimator"][key]
+        _check(value in valid, f"estimator.{key}", f"unknown {key} {value!r} (valid: {', '.join(valid)})")
     _check(0.0 < camera["fovy_deg"] < 170.0, "camera.fovy_deg", f"must be in (0, 170), got {camera['fovy_deg']}")
     for key in ("width", "height"):
         _check(0 < camera[key] <= MAX_IMAGE_PX, f"camera.{key}", f"must be in 1..{MAX_IMAGE_PX} px, "
