@@ -69,8 +69,8 @@ def test_config_yaml_is_omegaconfs_to_yaml_character_for_character():
     from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf, open_dict
 
-    from vsrun.app.config import register_configs
-    from vsrun.outputs.io import config_yaml
+    from vsrun.app.config import plain_config, register_configs
+    from vsrun.outputs.io import config_yaml, container_yaml
 
     register_configs()
     with initialize_config_module("vsrun.conf", version_base="1.3"):
@@ -86,4 +86,6 @@ def test_config_yaml_is_omegaconfs_to_yaml_character_for_character():
         with open_dict(cfg):
             del cfg["hydra"]
         assert config_yaml(cfg, resolve=True) == OmegaConf.to_yaml(cfg, resolve=True)
+        # what a job writes as config.yaml: the YAML of its plain config (validation's input)
+        assert container_yaml(plain_config(cfg)) == OmegaConf.to_yaml(cfg, resolve=True)
     assert config_yaml(tricky, resolve=True) == OmegaConf.to_yaml(tricky, resolve=True)

@@ -22,7 +22,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 
 from vsrun.app.progress import progress
-from vsrun.outputs.io import atomic_write_json, atomic_write_text, config_yaml
+from vsrun.outputs.io import atomic_write_json, atomic_write_text, container_yaml
 
 __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 
@@ -30,9 +30,10 @@ __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 LAST_RESULT: dict[str, Any] = {}
 
 
-def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dict[str, float]:
-    """config.yaml, timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too) when ``figures``;
-    not metrics.json, the commit mark, which the caller writes once everything else is in place. Returns
+def write_outputs(result: Any, plain: dict[str, Any], out: Path, figures: bool = True) -> dict[str, float]:
+    """config.yaml (``plain``: the job's resolved config, :func:`vsrun.app.config.plain_config`),
+    timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too) when ``figures``; not
+    metrics.json, the commit mark, which the caller writes once everything else is in place. Returns
     timings (s).
 
     Each writer is imported only when it runs: a sweep worker with ``record=off`` and no figures never
@@ -42,16 +43,17 @@ def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dic
 
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-    atomic_write_text(out / "config.yaml", config_yaml(cfg, resolve=True), sync_dir=False)
+    atomic_write_text(out / "config.yaml", container_yaml(plain), sync_dir=False)
     t0 = time.perf_counter()
     write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet", sync_dir=False)
     timings["parquet_s"] = time.perf_counter() - t0
-    if cfg.record.mode != "off":
+    record = plain["record"]
+    if record["mode"] != "off":
         from vsrun.outputs.record import write_recording
 
         t0 = time.perf_counter()
-        write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=cfg.record.decimate,
-                        mode=cfg.record.mode, url=cfg.record.url, frames=result.frames)
+        write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
+                        mode=record["mode"], url=record["url"], frames=result.frames)
         timings["recording_s"] = time.perf_counter() - t0
     if figures:
         from vsrun.app.config import snapshot_settings
@@ -59,13 +61,13 @@ def write_outputs(result: Any, cfg: Any, out: Path, figures: bool = True) -> dic
 
         t0 = time.perf_counter()
         write_figures(result.timeseries, result.scene, out / "figures", spec=result.spec,
-                      snapshots=snapshot_settings(cfg))
+                      snapshots=snapshot_settings(plain))
         timings["figures_s"] = time.perf_counter() - t0
     return timings
 
 
 def run_job(cfg: Any) -> dict[str, Any]:
-    from vsrun.app.config import episode_spec, validate
+    from vsrun.app.config import episode_spec, plain_config, validate
     from vsrun.episode.loop import run_episode
 
     hc = HydraConfig.get()
@@ -73,16 +75,18 @@ def run_job(cfg: Any) -> dict[str, Any]:
     sweeping = hc.mode == RunMode.MULTIRUN
     LAST_RESULT.clear()
     try:
-        validate(cfg)
+        plain = plain_config(cfg)  # once: validation, the episode's spec and config.yaml read it
+        validate(plain)
         t0 = time.perf_counter()
-        label = cfg.experiment_name if not sweeping else f"{cfg.experiment_name} #{hc.job.num}"
-        with progress(float(cfg.scenario.duration_s), label) as tick:
-            result = run_episode(episode_spec(cfg), on_progress=tick)
+        name = plain["experiment_name"]
+        label = name if not sweeping else f"{name} #{hc.job.num}"
+        with progress(float(plain["scenario"]["duration_s"]), label) as tick:
+            result = run_episode(episode_spec(plain), on_progress=tick)
         wall = time.perf_counter() - t0
         # record.figures unset (None): drawn for a single run, not per job of a sweep, where they cost
         # several times the episode (3.1 s against 0.62 s for case 1); the sweep draws one figure after.
-        figures = cfg.record.figures if cfg.record.figures is not None else not sweeping
-        timings = write_outputs(result, cfg, out, figures=figures)
+        figures = plain["record"]["figures"] if plain["record"]["figures"] is not None else not sweeping
+        timings = write_outputs(result, plain, out, figures=figures)
         timings["episode_s"] = wall
         timings["pid"] = os.getpid()  # which worker ran it: a sweep's per-worker job costs (vsrun bench)
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.

@@ -21,7 +21,8 @@ from typing import Any
 
 from vsrun.errors import EpisodeError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "config_yaml"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "config_yaml",
+           "container_yaml"]
 
 
 def _current_umask() -> int:
@@ -150,8 +151,13 @@ def _yaml_dumper() -> type:
 
 def config_yaml(cfg: Any, *, resolve: bool = False) -> str:
     """``OmegaConf.to_yaml(cfg, resolve=resolve)``, character for character, faster (:func:`_yaml_dumper`)."""
-    import yaml
     from omegaconf import OmegaConf
 
-    container = OmegaConf.to_container(cfg, resolve=resolve, enum_to_str=True)
+    return container_yaml(OmegaConf.to_container(cfg, resolve=resolve, enum_to_str=True))
+
+
+def container_yaml(container: Any) -> str:
+    """The YAML :func:`config_yaml` writes, of a config already made plain containers (``OmegaConf.to_container``)."""
+    import yaml
+
     return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False, Dumper=_yaml_dumper())
