@@ -1,13 +1,18 @@
+import json
+
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import make_episode
 
+import vsrun
 from vsrun.errors import EpisodeError
 from vsrun.outputs.tables import (
     kept_features,
     rotation_to_quaternion_wxyz,
     step_rows,
+    timeseries_columns,
     timeseries_to_frame,
     write_timeseries,
 )
@@ -51,6 +56,36 @@ def test_parquet_roundtrip_is_deterministic(synthetic_episode, tmp_path):
     assert b"vsrun.scene" in pq.read_schema(a).metadata
     with pytest.raises(EpisodeError, match="already exists"):
         write_timeseries(ts, scene, a)
+
+
+@pytest.mark.parametrize("overrides", [
+    [],  # case 1: moment features s', the LWR 4, one obstacle
+    ["features=points", "robot=camera"],  # point features (eq. 3) on the free camera: 6 joints, 8 features
+    ["scenario=free", "features=s"],  # no obstacle: no obstacle columns, distance inf, control_link -1
+])
+def test_parquet_reads_back_as_the_frame(overrides, tmp_path):
+    result = vsrun.run_episode(vsrun.compose_spec("case1", ["record=off", *overrides]))
+    ts, scene = result.timeseries, result.scene
+    path = write_timeseries(ts, scene, tmp_path / "t.parquet")
+    frame = timeseries_to_frame(ts, scene)
+    pd.testing.assert_frame_equal(pd.read_parquet(path), frame)  # dtypes and the RangeIndex too
+    assert list(frame.columns) == [name for name, _ in timeseries_columns(ts, scene)]
+    schema = pq.read_schema(path)
+    assert schema.names == list(frame.columns)  # plain columns for polars/DuckDB: no stored index
+    assert b"pandas" in schema.metadata
+    facts = json.loads(schema.metadata[b"vsrun.scene"])
+    assert facts["feature_names"] == scene.feature_names and facts["kept_names"] == scene.kept_names
+    assert facts["obstacle_radii"] == np.asarray(scene.obstacle_radii).tolist()
+
+
+def test_parquet_bytes_do_not_depend_on_other_layouts(tmp_path):
+    # The schema is cached per column layout: writing another layout in between changes nothing.
+    one = make_episode(200)
+    other = make_episode(200, nq=6, n_obstacles=2)
+    first = write_timeseries(*one, tmp_path / "1.parquet").read_bytes()
+    write_timeseries(*other, tmp_path / "2.parquet")
+    assert write_timeseries(*one, tmp_path / "3.parquet").read_bytes() == first
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "2.parquet"), timeseries_to_frame(*other))
 
 
 def test_kept_features_of_point_set(synthetic_episode):

@@ -7,6 +7,7 @@ as in the paper (joint_1..joint_7).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from pathlib import Path
@@ -98,39 +99,39 @@ def rotation_to_quaternion_wxyz(R: np.ndarray) -> np.ndarray:
     return q.reshape(*R.shape[:-2], 4)
 
 
-def timeseries_to_frame(ts: Timeseries, scene: SceneInfo) -> pd.DataFrame:
-    """The filled rows of ``ts`` as a DataFrame of flat, named float/int columns."""
+def timeseries_columns(ts: Timeseries, scene: SceneInfo) -> list[tuple[str, np.ndarray]]:
+    """The filled rows of ``ts`` as ordered ``(name, 1-D array)`` pairs: the one definition of the table's
+    columns, used by :func:`timeseries_to_frame` and :func:`write_timeseries`.
+
+    The arrays are float64 except ``control_link`` and ``active_barriers`` (int64) and ``qp_infeasible``
+    (bool); many are strided views into ``ts``.
+    """
     ts = ts.trimmed()
-    cols: dict[str, np.ndarray] = {"time_s": ts.t}
-    for j in range(ts.q.shape[1]):
-        cols[f"q_{j + 1}"] = ts.q[:, j]
-    for j in range(ts.qd.shape[1]):
-        cols[f"qd_{j + 1}"] = ts.qd[:, j]
-    for i, name in enumerate(scene.feature_names):
-        cols[f"s_{name}"] = ts.s[:, i]
-    for i, name in enumerate(scene.feature_names):
-        cols[f"s_des_{name}"] = ts.s_des[:, i]
-    cols |= {"feature_error": ts.feature_error, "nu1": ts.nu1, "nu2": ts.nu2, "distance_m": ts.distance,
-             "control_link": ts.control_link}
-    for a, axis in enumerate("xyz"):
-        cols[f"control_point_{axis}_m"] = ts.control_point[:, a]
+    cols: list[tuple[str, np.ndarray]] = [("time_s", ts.t)]
+    cols += [(f"q_{j + 1}", ts.q[:, j]) for j in range(ts.q.shape[1])]
+    cols += [(f"qd_{j + 1}", ts.qd[:, j]) for j in range(ts.qd.shape[1])]
+    cols += [(f"s_{name}", ts.s[:, i]) for i, name in enumerate(scene.feature_names)]
+    cols += [(f"s_des_{name}", ts.s_des[:, i]) for i, name in enumerate(scene.feature_names)]
+    cols += [("feature_error", ts.feature_error), ("nu1", ts.nu1), ("nu2", ts.nu2), ("distance_m", ts.distance),
+             ("control_link", ts.control_link)]
+    cols += [(f"control_point_{axis}_m", ts.control_point[:, a]) for a, axis in enumerate("xyz")]
     px = image_points_px(ts.image_points, scene)
     for c in range(ts.image_points.shape[1]):
-        cols[f"corner_{c + 1}_x"] = ts.image_points[:, c, 0]
-        cols[f"corner_{c + 1}_y"] = ts.image_points[:, c, 1]
-        cols[f"corner_{c + 1}_u_px"] = px[:, c, 0]
-        cols[f"corner_{c + 1}_v_px"] = px[:, c, 1]
-    cols["fov_margin_px"] = ts.fov_margin_px
-    cols |= {"active_barriers": ts.active_barriers, "max_slack_px": ts.max_slack, "qp_infeasible": ts.qp_infeasible}
-    for a, axis in enumerate("xyz"):
-        cols[f"camera_{axis}_m"] = ts.camera_pose[:, a, 3]
+        cols += [(f"corner_{c + 1}_x", ts.image_points[:, c, 0]), (f"corner_{c + 1}_y", ts.image_points[:, c, 1]),
+                 (f"corner_{c + 1}_u_px", px[:, c, 0]), (f"corner_{c + 1}_v_px", px[:, c, 1])]
+    cols += [("fov_margin_px", ts.fov_margin_px), ("active_barriers", ts.active_barriers),
+             ("max_slack_px", ts.max_slack), ("qp_infeasible", ts.qp_infeasible)]
+    cols += [(f"camera_{axis}_m", ts.camera_pose[:, a, 3]) for a, axis in enumerate("xyz")]
     quat = rotation_to_quaternion_wxyz(ts.camera_pose[:, :3, :3])
-    for a, axis in enumerate("wxyz"):
-        cols[f"camera_q{axis}"] = quat[:, a]
+    cols += [(f"camera_q{axis}", quat[:, a]) for a, axis in enumerate("wxyz")]
     for o in range(ts.obstacle_pos.shape[1]):
-        for a, axis in enumerate("xyz"):
-            cols[f"obstacle_{o + 1}_{axis}_m"] = ts.obstacle_pos[:, o, a]
-    return pd.DataFrame(cols)
+        cols += [(f"obstacle_{o + 1}_{axis}_m", ts.obstacle_pos[:, o, a]) for a, axis in enumerate("xyz")]
+    return cols
+
+
+def timeseries_to_frame(ts: Timeseries, scene: SceneInfo) -> pd.DataFrame:
+    """The filled rows of ``ts`` as a DataFrame of flat, named float/int columns (:func:`timeseries_columns`)."""
+    return pd.DataFrame(dict(timeseries_columns(ts, scene)))
 
 
 def _scene_metadata(scene: SceneInfo) -> bytes:
@@ -146,17 +147,37 @@ def _scene_metadata(scene: SceneInfo) -> bytes:
     return json.dumps(facts, sort_keys=True).encode()
 
 
+@functools.lru_cache(maxsize=8)
+def _layout_schema(layout: tuple[tuple[str, str], ...]) -> tuple[pa.Schema, tuple[str, ...]]:
+    """The Arrow schema of a column layout (``(name, numpy dtype string)`` pairs) and its float columns.
+
+    pyarrow writes the pandas metadata (what lets ``pd.read_parquet`` give back the frame, dtypes and
+    RangeIndex) from the column names and dtypes alone, so an empty frame of the layout gives the same
+    schema as the full frame: built once per layout instead of converting every episode through pandas.
+    """
+    schema = pa.Schema.from_pandas(pd.DataFrame({name: np.empty(0, dtype) for name, dtype in layout}),
+                                   preserve_index=False)
+    return schema, tuple(f.name for f in schema if pa.types.is_floating(f.type))
+
+
 def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str], *,
                      overwrite: bool = False, sync_dir: bool = True) -> Path:
     """Write the episode table to Parquet atomically, with the scene facts in the schema metadata.
 
     Same input gives a bit-identical file: the writer options are fixed and neither pandas nor Arrow
-    puts a timestamp in the metadata (only library versions, which are fixed in one environment).
+    puts a timestamp in the metadata (only library versions, which are fixed in one environment). The
+    table is built from the columns directly, not through a DataFrame: ``pd.read_parquet`` still gives
+    :func:`timeseries_to_frame`'s frame, from the pandas metadata of :func:`_layout_schema`.
     """
-    table = pa.Table.from_pandas(timeseries_to_frame(ts, scene), preserve_index=False)
-    metadata = {**table.schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)}
-    table = table.replace_schema_metadata(metadata)
+    cols = timeseries_columns(ts, scene)
+    schema, float_names = _layout_schema(tuple((name, a.dtype.str) for name, a in cols))
+    schema = schema.with_metadata({**schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)})
+    # pa.array wraps a contiguous column without copying; the strided views (q[:, j], ...) are copied.
+    table = pa.Table.from_arrays([pa.array(a) for _, a in cols], schema=schema)
     with atomic_path(path, overwrite=overwrite, sync_dir=sync_dir) as tmp:  # sync_dir: see vsrun.outputs.io
-        pq.write_table(table, tmp, compression="zstd", compression_level=3, use_dictionary=False,
+        # Byte-stream-split floats (their exponent bytes side by side) compress well even with fast LZ4:
+        # for case 1 this is 2.5 x faster to write than zstd level 3 on plain floats, and 15 % smaller.
+        # Dictionaries would not pay: float columns hardly repeat a value.
+        pq.write_table(table, tmp, compression="lz4", use_dictionary=False, use_byte_stream_split=float_names,
                        write_statistics=True)
     return Path(path)
