@@ -31,6 +31,7 @@ __all__ = [
 ]
 
 _SCENE_METADATA_KEY = b"vsrun.scene"
+_WRITE_BUFFER_BYTES = 1 << 20  # a case-1 file is ~0.5 MB: written in one go
 
 
 def kept_features(ts: Timeseries, scene: SceneInfo) -> tuple[list[str], np.ndarray, np.ndarray]:
@@ -175,9 +176,11 @@ def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[s
     # pa.array wraps a contiguous column without copying; the strided views (q[:, j], ...) are copied.
     table = pa.Table.from_arrays([pa.array(a) for _, a in cols], schema=schema)
     with atomic_path(path, overwrite=overwrite, sync_dir=sync_dir) as tmp:  # sync_dir: see vsrun.outputs.io
-        # Byte-stream-split floats (their exponent bytes side by side) compress well even with fast LZ4:
-        # for case 1 this is 2.5 x faster to write than zstd level 3 on plain floats, and 15 % smaller.
-        # Dictionaries would not pay: float columns hardly repeat a value.
-        pq.write_table(table, tmp, compression="lz4", use_dictionary=False, use_byte_stream_split=float_names,
-                       write_statistics=True)
+        # Buffered: the writer's ~200 small writes and seeks (a few per column) become one write at close.
+        with pa.output_stream(tmp, compression=None, buffer_size=_WRITE_BUFFER_BYTES) as sink:
+            # Byte-stream-split floats (their exponent bytes side by side) compress well even with fast
+            # LZ4: for case 1, 2.5 x faster to write than zstd level 3 on plain floats, and 15 % smaller.
+            # Dictionaries would not pay: float columns hardly repeat a value.
+            pq.write_table(table, sink, compression="lz4", use_dictionary=False,
+                           use_byte_stream_split=float_names, write_statistics=True)
     return Path(path)
