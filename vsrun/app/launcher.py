@@ -2,7 +2,7 @@
 processes forked from the parent once it has imported vsrun and loaded the compiled kernels.
 
 A joblib (loky) worker starts a fresh interpreter: Python, Hydra, vsrun, numpy, MuJoCo, Pinocchio and the
-26 kernels again, 2-4 s per worker before its first job, and every job recomposes its config from scratch
+30 kernels again, 2-4 s per worker before its first job, and every job recomposes its config from scratch
 (issue 13). A worker forked here starts with all of that in memory, in a few milliseconds, and keeps the
 per-process composition caches (:mod:`vsrun.app.config_cache`) from one job to the next. Where ``fork`` is
 not available (macOS, Windows) the workers are spawned and receive Hydra's state as joblib's do.
