@@ -186,3 +186,12 @@ def test_bench_sweep_through_the_cli(tmp_path):
         assert sweep["job_over_own_episode_sum"] >= 1.0
     assert report["memory"]["episodes"] > 0 and report["jit_load"]["kernels"] >= 0
     assert "over its own episode" in format_report(report)
+
+
+@pytest.mark.parametrize(("option", "value"), [("--sweep-workers", "0"), ("--sweep-jobs", "2")])
+def test_a_bad_sweep_option_is_refused_by_name(tmp_path, option, value):
+    from cli_helpers import run_vsrun
+
+    proc = run_vsrun("bench", "--sweep", option, value, cwd=tmp_path)
+    assert proc.returncode == 2 and option in proc.stderr and "Traceback" not in proc.stderr
+    assert not any(tmp_path.iterdir())  # nothing was measured or written
