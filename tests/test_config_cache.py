@@ -153,3 +153,13 @@ def test_a_cached_parse_is_a_copy_and_errors_are_not_cached():
     for _ in range(2):
         with pytest.raises(OverrideParseException):
             parser.parse_overrides(["gains.gamma1=[1"])
+
+
+def test_the_parse_cache_is_bounded(monkeypatch):
+    register_configs()
+    monkeypatch.setattr(config_cache, "_PARSED_MAX", 3)
+    config_cache._PARSED.clear()
+    parser = OverridesParser.create()
+    for value in range(10):
+        [parsed] = parser.parse_overrides([f"gains.gamma1={value}"])
+        assert parsed.value() == value and len(config_cache._PARSED) <= 3

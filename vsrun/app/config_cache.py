@@ -55,6 +55,7 @@ _CACHE: dict[tuple[str, str], ConfigResult] = {}
 _DEFAULTS: dict[tuple, Any] = {}
 _MERGED: dict[tuple, Any] = {}  # pickled bytes, or the config itself
 _PARSED: dict[str, Any] = {}  # override string -> Hydra's Override
+_PARSED_MAX = 4096  # bounds the memory of a sweep of 10^5 values; the strings every job shares come back
 _NO_SEARCHPATH: set[tuple] = set()  # (config name, sources) whose primary config sets no hydra.searchpath
 
 
@@ -136,6 +137,8 @@ def _cached_parse(parse_rule: Any) -> Any:
         if rule_name != "override":
             return parse_rule(self, s, rule_name)
         if s not in _PARSED:
+            if len(_PARSED) >= _PARSED_MAX:  # a sweep over many values: each string is new once per job
+                _PARSED.clear()
             _PARSED[s] = parse_rule(self, s, rule_name)
         return copy.deepcopy(_PARSED[s])
 
