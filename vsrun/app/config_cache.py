@@ -102,7 +102,6 @@ def _cached_defaults_list(build: Any) -> Any:
         return hydra_loader.DefaultsList(defaults=cached.defaults, config_overrides=values,
                                          defaults_tree=cached.defaults_tree, overrides=cached.overrides)
 
-    create_defaults_list.vsrun_cached = True
     return create_defaults_list
 
 
@@ -124,7 +123,6 @@ def _cached_merge(merge: Any) -> Any:
         cached = _MERGED[key]
         return pickle.loads(cached) if isinstance(cached, bytes) else copy.deepcopy(cached)
 
-    compose.vsrun_cached = True
     return compose
 
 
@@ -142,7 +140,6 @@ def _cached_parse(parse_rule: Any) -> Any:
             _PARSED[s] = parse_rule(self, s, rule_name)
         return copy.deepcopy(_PARSED[s])
 
-    parse.vsrun_cached = True
     return parse
 
 
@@ -152,15 +149,17 @@ def _cached_searchpath(process: Any) -> Any:
 
     @functools.wraps(process)
     def process_config_searchpath(self, config_name, parsed_overrides, repo):
+        if any(o.get_key_element() == "hydra.searchpath" for o in parsed_overrides):
+            return process(self, config_name, parsed_overrides, repo)
         key = (config_name, _sources(repo))
-        if any(o.get_key_element() == "hydra.searchpath" for o in parsed_overrides) or key not in _NO_SEARCHPATH:
+        if key not in _NO_SEARCHPATH:
             process(self, config_name, parsed_overrides, repo)
+            # the repository keeps what process loaded: this reads it again without a copy from the source
             loaded = repo.load_config(config_path=config_name) if config_name is not None else None
             if loaded is None or OmegaConf.select(loaded.config, "hydra.searchpath") is None:
                 _NO_SEARCHPATH.add(key)
         return None
 
-    process_config_searchpath.vsrun_cached = True
     return process_config_searchpath
 
 
@@ -171,12 +170,12 @@ def install() -> None:
 
     for source in (ImportlibResourcesConfigSource, StructuredConfigSource):
         SourcesRegistry.instance().types[source.scheme()] = source
-    if not getattr(hydra_loader.create_defaults_list, "vsrun_cached", False):
-        hydra_loader.create_defaults_list = _cached_defaults_list(hydra_loader.create_defaults_list)
     impl = hydra_loader.ConfigLoaderImpl
-    if not getattr(impl._compose_config_from_defaults_list, "vsrun_cached", False):
-        impl._compose_config_from_defaults_list = _cached_merge(impl._compose_config_from_defaults_list)
-    if not getattr(impl._process_config_searchpath, "vsrun_cached", False):
-        impl._process_config_searchpath = _cached_searchpath(impl._process_config_searchpath)
-    if not getattr(OverridesParser.parse_rule, "vsrun_cached", False):
-        OverridesParser.parse_rule = _cached_parse(OverridesParser.parse_rule)
+    for owner, name, cached in ((hydra_loader, "create_defaults_list", _cached_defaults_list),
+                                (impl, "_compose_config_from_defaults_list", _cached_merge),
+                                (impl, "_process_config_searchpath", _cached_searchpath),
+                                (OverridesParser, "parse_rule", _cached_parse)):
+        if not getattr(getattr(owner, name), "vsrun_cached", False):
+            wrapped = cached(getattr(owner, name))
+            wrapped.vsrun_cached = True
+            setattr(owner, name, wrapped)

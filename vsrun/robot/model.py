@@ -44,12 +44,18 @@ def _offset(camera_offset: Sequence[float]) -> np.ndarray:
     return offset
 
 
-def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
-               path: str | Path | None = None) -> mujoco.MjSpec:
-    """The robot's MjSpec with the camera mount placed at ``camera_offset`` in the flange frame."""
+def _model_file(path: str | Path | None) -> Path:
+    """``path`` (default: the shipped LWR 4 MJCF), which must be a file."""
     path = Path(path) if path is not None else DEFAULT_MJCF
     if not path.is_file():
         raise ModelError(f"robot model not found: {path}")
+    return path
+
+
+def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
+               path: str | Path | None = None) -> mujoco.MjSpec:
+    """The robot's MjSpec with the camera mount placed at ``camera_offset`` in the flange frame."""
+    path = _model_file(path)
     spec = mujoco.MjSpec.from_file(str(path))
     mount = spec.body(CAMERA_MOUNT)
     if mount is None:
@@ -61,9 +67,7 @@ def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
 def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
                path: str | Path | None = None) -> RobotModel:
     """Load the arm for Pinocchio (kinematics) and MuJoCo (limits, capsules) from the same MJCF."""
-    path = Path(path) if path is not None else DEFAULT_MJCF
-    if not path.is_file():
-        raise ModelError(f"robot model not found: {path}")
+    path = _model_file(path)
     offset = tuple(float(v) for v in _offset(camera_offset))
     model, mj_model = _built(str(path.resolve()), offset, path.stat().st_mtime_ns)
     return RobotModel(pin.Model(model), mj_model)  # RobotModel sets the Pinocchio model's speed limits
