@@ -3,6 +3,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pinocchio as pin
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -90,8 +91,6 @@ def test_several_obstacles_and_free_camera():
 
 def test_pair_distances_kernel_equals_numpy():
     """The compiled pair distances (vsrun.jit) against the numpy reference, including centres on an axis."""
-    import pytest
-
     from vsrun.safety import distance as dist
     from vsrun.safety.distance import PairDistances, pair_distances, pair_distances_numpy
 
@@ -107,9 +106,40 @@ def test_pair_distances_kernel_equals_numpy():
             centers[0] = ends[0, 0] + 0.3 * (ends[0, 1] - ends[0, 0])
         if trial % 7 == 0 and K > 1:  # two capsules at the same distance: both paths keep the first
             ends[1], capsule_radii[1] = ends[0], capsule_radii[0]
+        if trial % 5 == 0 and K > 1:  # capsule 1 nearer by less than the tie tolerance: still capsule 0
+            ends[1], capsule_radii[1] = ends[0], capsule_radii[0] + 0.5 * dist.TIE_M
         got = pair_distances(ends, capsule_radii, centers, radii, out=PairDistances.allocate(M, K))
         ref = pair_distances_numpy(ends, capsule_radii, centers, radii, PairDistances.allocate(M, K))
         for name in ("surface", "normal", "point", "closest_surface", "closest_normal"):
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(got.closest, ref.closest)
-        np.testing.assert_array_equal(got.closest, got.surface.argmin(axis=1))
+        within = got.surface <= got.surface.min(axis=1, keepdims=True) + dist.TIE_M
+        np.testing.assert_array_equal(got.closest, [np.flatnonzero(row)[0] for row in within])
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
+def test_closest_capsule_of_a_tie_is_the_lower_index_whatever_the_last_bits(compiled):
+    """Two capsules meeting at a joint, the obstacle nearest that joint: their distances are equal up to
+    rounding, and the closest capsule must not depend on which way the last bits fall (another CPU, the
+    compiled path). A real difference above TIE_M still picks the nearer capsule."""
+    from vsrun.safety import distance as dist
+    from vsrun.safety.distance import PairDistances, pair_distances, pair_distances_numpy
+
+    if compiled and dist._pair_distances_kernel is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    run = pair_distances if compiled else pair_distances_numpy
+    joint = np.array([0.1, -0.2, 0.5])
+    # a bent elbow: capsule 0 ends at the joint, capsule 1 starts there; the obstacle beyond the joint
+    ends = np.array([[joint - [0.0, 0.0, 0.2], joint], [joint, joint + [0.2, 0.0, 0.0]]])
+    radii = np.array([0.065, 0.065])
+    centre = joint + 0.2 * np.array([-1.0, 0.0, 1.0]) / np.sqrt(2.0)
+    for ulps in range(-3, 4):  # the second capsule's end moved by a few ulps either way
+        moved = ends.copy()
+        moved[1, 0] += ulps * np.spacing(joint)
+        pairs = run(moved, radii, centre[None], np.array([0.06]), PairDistances.allocate(1, 2))
+        assert abs(pairs.surface[0, 0] - pairs.surface[0, 1]) < 1e-15
+        assert pairs.closest[0] == 0, ulps
+    nearer = ends.copy()
+    nearer[1] += 10 * dist.TIE_M * (centre - joint) / np.linalg.norm(centre - joint)
+    pairs = run(nearer, radii, centre[None], np.array([0.06]), PairDistances.allocate(1, 2))
+    assert pairs.closest[0] == 1

@@ -15,7 +15,15 @@ import numpy as np
 
 from vsrun import jit
 
-__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy", "closest_points"]
+__all__ = ["TIE_M", "Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy",
+           "closest_points"]
+
+# Capsules whose distances differ by at most this are tied; the lower index wins. Adjacent capsules share
+# their joint end, so while the obstacle is nearest that joint both distances are equal up to rounding,
+# and a strict minimum would pick the link by the last bits (another CPU's SIMD kernels, the compiled
+# path) and switch J_P (eq. 22) between two links: a whole control step later in case 1. 1e-12 m is
+# far above rounding (1e-17 m at these distances) and far below any geometric difference.
+TIE_M = 1e-12
 
 
 class KinematicModel(Protocol):
@@ -46,7 +54,7 @@ class Proximity:
 @dataclass(slots=True)
 class PairDistances:
     """Every obstacle × capsule pair of one step: M obstacles (rows) × K capsules (columns), and per obstacle
-    its closest capsule (the first of equals)."""
+    its closest capsule (the lowest index within :data:`TIE_M` of the minimum)."""
 
     surface: np.ndarray  # (M, K) m, surface-to-surface distance (negative when they overlap)
     normal: np.ndarray  # (M, K, 3) unit vector from the obstacle centre towards the closest point
@@ -113,7 +121,9 @@ def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: n
             out.normal[m, k] = n / np.linalg.norm(n)
     np.multiply(out.normal, capsule_radii[:, None], out=out.point)
     np.subtract(on_axis, out.point, out=out.point)
-    out.surface.argmin(axis=1, out=out.closest)
+    nearest = out.surface.min(axis=1, keepdims=True)
+    nearest += TIE_M
+    (out.surface <= nearest).argmax(axis=1, out=out.closest)  # the first True: the lowest tied index
     rows = np.arange(centers.shape[0])
     out.closest_surface[:] = out.surface[rows, out.closest]
     out.closest_normal[:] = out.normal[rows, out.closest]
@@ -145,10 +155,12 @@ def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal,
             normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
             point[m, k, 0], point[m, k, 1], point[m, k, 2] = p0 - n0 * r, p1 - n1 * r, p2 - n2 * r
     for m in range(centers.shape[0]):
-        best = 0
+        nearest = surface[m, 0]
         for k in range(1, ends.shape[0]):
-            if surface[m, k] < surface[m, best]:  # strict: the first of equals, as argmin
-                best = k
+            nearest = min(nearest, surface[m, k])
+        best = 0
+        while surface[m, best] > nearest + TIE_M:  # the lowest index within TIE_M, as the numpy path
+            best += 1
         closest[m] = best
         closest_surface[m] = surface[m, best]
         for i in range(3):
