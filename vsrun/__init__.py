@@ -30,6 +30,11 @@ from vsrun.errors import (
     PlannerError,
     VsrunError,
 )
+from vsrun.gl import choose_gl
+
+# Headless by default: without a display and without MUJOCO_GL, an EGL or OSMesa platform is chosen here,
+# before anything of vsrun imports MuJoCo (vsrun/gl.py).
+choose_gl()
 
 # PyOpenGL (imported by MuJoCo for EGL rendering) logs at INFO that an optional accelerator is missing;
 # under Hydra's job logging that line would land in every run's output.
