@@ -12,6 +12,7 @@ campaign resumes where it stopped and the merged tables are the same for any wor
 from __future__ import annotations
 
 import json
+import pickle
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -27,7 +28,7 @@ from omegaconf import OmegaConf
 
 from vsrun import jit
 from vsrun.app.campaign_passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
-from vsrun.app.campaign_worker import PassTask, episode_of, run_pass, warm_worker
+from vsrun.app.campaign_worker import PassTask, episode_of, run_pass, run_pass_pickled, warm_worker
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
@@ -184,8 +185,8 @@ def _results(tasks: list[PassTask], specs: dict[str, EpisodeSpec], reference: st
         ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
                  log_to_driver=False)
     try:
-        remote = ray.remote(run_pass)
-        shared = ray.put(specs)  # once in the object store, not once per task
+        remote = ray.remote(run_pass_pickled)
+        shared = ray.put(pickle.dumps(specs))  # once in the object store, not once per task
         pending = [remote.remote(t, shared, reference) for t in tasks]
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)

@@ -7,6 +7,7 @@ episode that raises is a row with status ``error`` and the reason; the pass goes
 
 from __future__ import annotations
 
+import pickle
 import re
 from dataclasses import dataclass, replace
 
@@ -16,7 +17,8 @@ from vsrun.episode.loop import run_episode
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.sim.obstacles import ObstacleSpec
 
-__all__ = ["PassTask", "run_pass", "episode_of", "outcome_row", "environment_contact", "warm_worker"]
+__all__ = ["PassTask", "run_pass", "run_pass_pickled", "episode_of", "outcome_row", "environment_contact",
+           "warm_worker"]
 
 _ENVIRONMENT = ("table", "floor")
 
@@ -75,6 +77,14 @@ def run_pass(task: PassTask, specs: dict[str, EpisodeSpec], reference: str) -> l
     for row in rows:
         row["label"] = label
     return rows
+
+
+def run_pass_pickled(task: PassTask, specs: bytes, reference: str) -> list[dict]:
+    """:func:`run_pass` with the specs as pickle bytes (the Ray backend). Ray's zero-copy deserialisation
+    gives read-only arrays, which no compiled kernel's signature takes (the fuzzy planner's tables): the
+    numpy references would run instead and give other last bits than a joblib worker. Unpickled here,
+    the arrays are ordinary writeable ones, as in a joblib worker."""
+    return run_pass(task, pickle.loads(specs), reference)
 
 
 def warm_worker() -> None:
