@@ -1,7 +1,9 @@
-"""metrics.json is a run's commit mark: written last, so a writer that fails leaves an ``error`` row in a
-sweep (the summary is still written) and a single run without it reads as ``incomplete``.
+"""metrics.json is a run's commit mark, written last; an output that fails never costs the episode's
+result: the other outputs are written, metrics.json keeps the episode's status and metrics and names the
+failed output, stderr has one line for it, and a converged single run exits OUTPUT_FAILED (4).
 
-Through the CLI entry point in this process, so the writer can be made to fail (monkeypatch)."""
+Through the CLI entry point in this process, so a writer can be made to fail (monkeypatch of vsrun's own
+writers)."""
 
 from __future__ import annotations
 
@@ -15,9 +17,12 @@ import pytest
 from cli_helpers import VSRUN, vsrun_env
 from typer.testing import CliRunner
 
-from vsrun.app.cli import app
+from vsrun.app.cli import OUTPUT_FAILED, app
+from vsrun.app.job import FAILED_OUTPUTS
 
 SHORT = ["scenario.duration_s=0.2", "record.figures=false"]
+# ibvs converges at 2.13 s on case 1, before the obstacle arrives: a converged run in 2.4 s
+CONVERGED = ["controller=ibvs", "scenario.duration_s=2.4"]
 
 
 @pytest.fixture
@@ -33,28 +38,67 @@ def failing_recording(monkeypatch, tmp_path):
     return tmp_path
 
 
-def test_writer_failing_in_a_sweep_is_an_error_row(failing_recording):
+def _output_lines(res) -> list[str]:
+    return [line for line in res.output.splitlines() if line.startswith("vsrun: output ")]
+
+
+def test_writer_failing_in_a_sweep_keeps_the_results(failing_recording):
     sweep = failing_recording / "sweep"
     res = CliRunner().invoke(app, ["case1", "-m", "gains.gamma1=1,3", "record=save", *SHORT,
                                    f"hydra.sweep.dir={sweep}"])
-    assert res.exit_code == 1, res.output
+    assert res.exit_code == 0, res.output  # every job has its result
     assert "Traceback" not in res.output
+    assert len(_output_lines(res)) == 2  # one line per job
     table = pd.read_csv(sweep / "summary.csv")
-    assert list(table["status"]) == ["error", "error"]
-    assert all("No space left on device" in r for r in table["reason"])
+    assert list(table["status"]) == ["timeout", "timeout"]
+    assert all("recording.rrd: OSError: No space left on device" == r for r in table[FAILED_OUTPUTS])
     for job in ("0", "1"):
         d = sweep / job
-        assert (d / "timeseries.parquet").is_file()  # written before the failing writer
-        assert json.loads((d / "metrics.json").read_text())["status"] == "error"
+        assert (d / "timeseries.parquet").is_file() and not (d / "recording.rrd").exists()
+        assert json.loads((d / "metrics.json").read_text())["status"] == "timeout"
 
 
-def test_single_run_with_a_failing_writer_is_an_error(failing_recording):
+def test_single_run_with_a_failing_writer_keeps_the_episode(failing_recording):
     run = failing_recording / "run"
     res = CliRunner().invoke(app, ["case1", "record=save", *SHORT, f"hydra.run.dir={run}"])
-    assert res.exit_code == 3 and "No space left on device" in res.output, res.output
+    assert res.exit_code == 1, res.output  # the episode's own outcome (timeout) comes first
+    assert _output_lines(res) == ["vsrun: output recording.rrd failed: OSError: No space left on device"]
+    assert "Traceback" not in res.output
     assert (run / "timeseries.parquet").is_file() and not (run / "recording.rrd").exists()
-    # Hydra's job-end callback records the failure; it never claims the run finished.
-    assert json.loads((run / "metrics.json").read_text())["status"] == "error"
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["status"] == "timeout" and metrics["steps"] == 20
+    assert metrics[FAILED_OUTPUTS] == "recording.rrd: OSError: No space left on device"
+
+
+def test_converged_run_with_a_failing_figure_exits_output_failed(monkeypatch, tmp_path):
+    """The snapshots fail (as without an OpenGL platform); the four plots, the table and the recording are
+    written, metrics.json says converged, and the exit code is OUTPUT_FAILED."""
+    import vsrun.outputs.figures
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("an OpenGL platform library has not been loaded\ninto this process")
+
+    monkeypatch.setattr(vsrun.outputs.figures, "render_snapshots", no_gl)
+    monkeypatch.chdir(tmp_path)
+    run, reference = tmp_path / "run", tmp_path / "reference"
+    res = CliRunner().invoke(app, ["case1", *CONVERGED, f"hydra.run.dir={run}"])
+    assert res.exit_code == OUTPUT_FAILED == 4, res.output
+    assert _output_lines(res) == ["vsrun: output figures/snapshots.png failed: RuntimeError: an OpenGL platform "
+                                  "library has not been loaded into this process"]
+    assert "Traceback" not in res.output
+    names = {p.name for p in (run / "figures").iterdir()}
+    assert names == {"distance_nu.png", "centroid_variance.png", "paths.png", "features.png"}
+    assert (run / "timeseries.parquet").is_file() and (run / "recording.rrd").is_file()
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["status"] == "converged" and metrics[FAILED_OUTPUTS].startswith("figures/snapshots.png: ")
+    # the episode's metrics are those of the same run without the failure
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    ok = CliRunner().invoke(app, ["case1", *CONVERGED, "record=off", "record.figures=false",
+                                  f"hydra.run.dir={reference}"])
+    assert ok.exit_code == 0, ok.output
+    assert {k: v for k, v in metrics.items() if k != FAILED_OUTPUTS} == json.loads(
+        (reference / "metrics.json").read_text())
 
 
 def test_killed_run_is_incomplete(tmp_path):

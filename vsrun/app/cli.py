@@ -30,6 +30,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
+# Exit code of a single run whose episode converged but one of whose outputs (figure, snapshots,
+# recording, table) failed; 1 (the episode did not converge) takes precedence.
+OUTPUT_FAILED = 4
 EPISODE_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
 PRESETS = ("case1", "case2")
 
@@ -202,6 +205,8 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     if not multirun and status not in (None, "converged"):
         typer.echo(f"vsrun: episode ended with status {status}: {job.LAST_RESULT.get('reason', '')}", err=True)
         raise typer.Exit(1)
+    if not multirun and job.FAILED_OUTPUTS in job.LAST_RESULT:  # each already named on stderr by the job
+        raise typer.Exit(OUTPUT_FAILED)
 
 
 _MULTIRUN = typer.Option(False, "-m", "--multirun", help="Sweep: comma lists in overrides form a grid.")

@@ -5,16 +5,23 @@ did not finish (``vsrun summarize`` reports it as ``incomplete``). Every file is
 renamed into place; the directory is fsynced once, after ``metrics.json`` (which makes the earlier
 renames in it durable too), not after each file (3-4 ms each, about 7 % of a case-1 episode).
 
+An output that fails (a figure, the snapshots without an OpenGL platform, the recording, the table)
+never costs the episode's result: the other outputs are still written, ``metrics.json`` keeps the
+episode's status and metrics and names the failed outputs under ``failed_outputs``, stderr has one line
+per failed output, and a single run that converged exits with :data:`vsrun.app.cli.OUTPUT_FAILED`.
+
 Inside a sweep a failing job never raises (Hydra would stop the basic launcher and skip the summary):
-whichever step failed, running the episode or any writer, its ``metrics.json`` records status ``error``
-with the reason and the other jobs go on. A single run re-raises, so the CLI prints one line and exits non-zero.
+when the episode itself failed (or its config), its ``metrics.json`` records status ``error`` with the
+reason and the other jobs go on. A single run re-raises, so the CLI prints one line and exits non-zero.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,46 +31,72 @@ from hydra.types import RunMode
 from vsrun.app.progress import progress
 from vsrun.outputs.io import atomic_write_json, atomic_write_text, container_yaml
 
-__all__ = ["run_job", "write_outputs", "LAST_RESULT"]
+__all__ = ["FAILED_OUTPUTS", "run_job", "write_outputs", "LAST_RESULT"]
+
+# metrics.json key naming the outputs that failed ("name: reason; ..."), present only when one did.
+FAILED_OUTPUTS = "failed_outputs"
 
 # The last job's metrics in this process, read by the CLI to set its exit code (single runs).
 LAST_RESULT: dict[str, Any] = {}
 
 
-def write_outputs(result: Any, plain: dict[str, Any], out: Path, figures: bool = True) -> dict[str, float]:
+def write_outputs(result: Any, plain: dict[str, Any], out: Path,
+                  figures: bool = True) -> tuple[dict[str, float], dict[str, str]]:
     """config.yaml (``plain``: the job's resolved config, :func:`vsrun.app.config.plain_config`),
     timeseries.parquet, recording.rrd, figures/*.png (snapshots.png too) when ``figures``; not
     metrics.json, the commit mark, which the caller writes once everything else is in place. Returns
-    timings (s).
+    timings (s) and the outputs that failed, by name (``figures/snapshots.png``...), each with its reason
+    on one line: a writer that raises costs its own output only, never the episode's result or the others.
 
     Each writer is imported only when it runs: a sweep worker with ``record=off`` and no figures never
     loads rerun or matplotlib (about a second of start-up per worker, issue 13).
     """
-    from vsrun.outputs.tables import write_timeseries
-
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-    atomic_write_text(out / "config.yaml", container_yaml(plain), sync_dir=False)
-    t0 = time.perf_counter()
-    write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet", sync_dir=False)
-    timings["parquet_s"] = time.perf_counter() - t0
+    failed: dict[str, str] = {}
+
+    def attempt(name: str, write: Callable[[], object], timing: str | None = None) -> None:
+        t0 = time.perf_counter()
+        try:
+            write()
+        except Exception as e:  # an output's failure is reported, the episode's result stays
+            failed[name] = " ".join(f"{type(e).__name__}: {e}".split())
+        else:
+            if timing:
+                timings[timing] = timings.get(timing, 0.0) + time.perf_counter() - t0
+
+    attempt("config.yaml", lambda: atomic_write_text(out / "config.yaml", container_yaml(plain), sync_dir=False))
+
+    def parquet() -> None:
+        from vsrun.outputs.tables import write_timeseries
+
+        write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet", sync_dir=False)
+
+    attempt("timeseries.parquet", parquet, "parquet_s")
     record = plain["record"]
     if record["mode"] != "off":
-        from vsrun.outputs.record import write_recording
+        def recording() -> None:
+            from vsrun.outputs.record import write_recording
 
-        t0 = time.perf_counter()
-        write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
-                        mode=record["mode"], url=record["url"], frames=result.frames)
-        timings["recording_s"] = time.perf_counter() - t0
+            write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
+                            mode=record["mode"], url=record["url"], frames=result.frames)
+
+        name = "recording.rrd" if record["mode"] == "save" else f"recording (record={record['mode']})"
+        attempt(name, recording, "recording_s")
     if figures:
-        from vsrun.app.config import snapshot_settings
-        from vsrun.outputs.figures import write_figures
+        writers: dict[str, Callable[[], object]] = {}
 
-        t0 = time.perf_counter()
-        write_figures(result.timeseries, result.scene, out / "figures", spec=result.spec,
-                      snapshots=snapshot_settings(plain))
-        timings["figures_s"] = time.perf_counter() - t0
-    return timings
+        def prepare() -> None:
+            from vsrun.app.config import snapshot_settings
+            from vsrun.outputs.figures import figure_writers
+
+            writers.update(figure_writers(result.timeseries, result.scene, out / "figures", spec=result.spec,
+                                          snapshots=snapshot_settings(plain)))
+
+        attempt("figures", prepare, "figures_s")
+        for file, write in writers.items():
+            attempt(f"figures/{file}", write, "figures_s")
+    return timings, failed
 
 
 def run_job(cfg: Any) -> dict[str, Any]:
@@ -86,12 +119,16 @@ def run_job(cfg: Any) -> dict[str, Any]:
         # record.figures unset (None): drawn for a single run, not per job of a sweep, where they cost
         # several times the episode (3.1 s against 0.62 s for case 1); the sweep draws one figure after.
         figures = plain["record"]["figures"] if plain["record"]["figures"] is not None else not sweeping
-        timings = write_outputs(result, plain, out, figures=figures)
+        timings, failed = write_outputs(result, plain, out, figures=figures)
         timings["episode_s"] = wall
         timings["pid"] = os.getpid()  # which worker ran it: a sweep's per-worker job costs (vsrun bench)
         # Wall-clock numbers live apart from metrics.json, which must be bit-identical across reruns.
         atomic_write_json(out / "timing.json", timings, sync_dir=False)
         metrics = result.metrics
+        if failed:  # the episode's own status and metrics stay; the failed outputs are named beside them
+            metrics = {**metrics, FAILED_OUTPUTS: "; ".join(f"{k}: {v}" for k, v in failed.items())}
+            for name, reason in failed.items():
+                print(f"vsrun: output {name} failed: {reason}", file=sys.stderr, flush=True)
         atomic_write_json(out / "metrics.json", metrics)
     except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; single runs see it
         if not sweeping:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import io
 import math
 import os
+from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
 
@@ -39,7 +40,7 @@ from vsrun.outputs.snapshots import (  # noqa: E402
 )
 from vsrun.outputs.tables import image_points_px, kept_features, step_rows  # noqa: E402
 
-__all__ = ["MAX_PLOT_POINTS", "write_figures", "write_sweep_figure"]
+__all__ = ["MAX_PLOT_POINTS", "figure_writers", "write_figures", "write_sweep_figure"]
 
 MAX_PLOT_POINTS = 2000
 _DPI = 120
@@ -158,26 +159,42 @@ def _snapshots(ts: Timeseries, spec: EpisodeSpec, settings: SnapshotSettings) ->
     return snapshot_figure(ts, instants, render_snapshots(ts, spec.scene, instants, settings.view))
 
 
-def write_figures(ts: Timeseries, scene: SceneInfo, outdir: str | os.PathLike[str], *,
-                  spec: EpisodeSpec | None = None, snapshots: SnapshotSettings = SnapshotSettings(),
-                  overwrite: bool = False) -> list[Path]:
-    """Write the figures into ``outdir`` (created if needed); returns their paths in order.
+def figure_writers(ts: Timeseries, scene: SceneInfo, outdir: str | os.PathLike[str], *,
+                   spec: EpisodeSpec | None = None, snapshots: SnapshotSettings = SnapshotSettings(),
+                   overwrite: bool = False) -> dict[str, Callable[[], Path]]:
+    """One call per figure, by file name, each drawing and writing its figure into ``outdir`` (created if
+    needed) and returning its path: a caller can run them one at a time, so that one that fails (the
+    snapshots need an OpenGL platform) costs only its own file.
 
     The four plots always; ``snapshots.png`` too when the episode's ``spec`` is given (its scene is
-    rebuilt and rendered from the full-rate series, so the closest approach is the logged one).
-
-    Raises:
-        EpisodeError: a figure file exists and ``overwrite`` is False.
+    rebuilt and rendered from the full-rate series, so the closest approach is the logged one). A call
+    raises EpisodeError when its file exists and ``overwrite`` is False.
     """
     full = ts.trimmed()
     ts = _decimated(full)
     outdir = Path(outdir)
     makers = {"distance_nu.png": _distance_nu, "centroid_variance.png": _centroid_variance,
               "paths.png": _paths, "features.png": _features}
-    paths = [_save(make(ts, scene), outdir / name, overwrite) for name, make in makers.items()]
+
+    def call(name: str, make: Callable[[Timeseries, SceneInfo], Figure]) -> Callable[[], Path]:
+        return lambda: _save(make(ts, scene), outdir / name, overwrite)
+
+    calls = {name: call(name, make) for name, make in makers.items()}
     if spec is not None:
-        paths.append(_save(_snapshots(full, spec, snapshots), outdir / "snapshots.png", overwrite))
-    return paths
+        calls["snapshots.png"] = lambda: _save(_snapshots(full, spec, snapshots), outdir / "snapshots.png", overwrite)
+    return calls
+
+
+def write_figures(ts: Timeseries, scene: SceneInfo, outdir: str | os.PathLike[str], *,
+                  spec: EpisodeSpec | None = None, snapshots: SnapshotSettings = SnapshotSettings(),
+                  overwrite: bool = False) -> list[Path]:
+    """Write the figures of :func:`figure_writers` into ``outdir``; returns their paths in order.
+
+    Raises:
+        EpisodeError: a figure file exists and ``overwrite`` is False.
+    """
+    calls = figure_writers(ts, scene, outdir, spec=spec, snapshots=snapshots, overwrite=overwrite)
+    return [write() for write in calls.values()]
 
 
 _SWEEP_COLUMNS = ("time_s", "distance_m", "nu2", "feature_error")
