@@ -1,12 +1,17 @@
+import json
+import re
+import signal
 import socket
 import subprocess
 import time
+from collections import Counter
 
 import pytest
 import rerun as rr
+from cli_helpers import run_vsrun, stderr_lines
 
 from vsrun.errors import ConfigError, EpisodeError
-from vsrun.outputs.record import write_recording
+from vsrun.outputs.record import CONNECT_TIMEOUT_S, write_recording
 from vsrun.outputs.view import rerun_executable, verify_recording
 
 
@@ -61,20 +66,76 @@ def test_refusals(synthetic_episode, tmp_path):
     assert (tmp_path / "x.rrd").read_bytes() == b"keep"
 
 
-def test_connect_streams_to_a_server(synthetic_episode):
-    ts, scene = synthetic_episode
-    with socket.socket() as s:  # a free port for a private server
+def _free_port() -> int:
+    with socket.socket() as s:  # bound then closed: nothing listens there
         s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = subprocess.Popen([rerun_executable(), "--serve-grpc", "--port", str(port)],
+        return s.getsockname()[1]
+
+
+_CHUNK = re.compile(r"with (\d+) rows .* - (/(?:world|plots)\S*) - data columns: \[(.*)\]")
+
+
+def _data_chunks(path) -> Counter:
+    """(rows, entity, columns) of every data chunk of a recording, read back by Rerun's own CLI (works
+    on a stream saved by a server, which has no RRD footer)."""
+    proc = subprocess.run([rerun_executable(), "rrd", "print", str(path)], capture_output=True, text=True,
+                          check=True)
+    return Counter(m.groups() for line in proc.stdout.splitlines() if (m := _CHUNK.search(line)))
+
+
+def test_connect_streams_the_whole_recording_to_a_server(synthetic_episode, tmp_path):
+    """A local Rerun server (`rerun --save`: a headless gRPC server writing what it receives) gets every
+    chunk of the episode that record=save writes to a file."""
+    ts, scene = synthetic_episode
+    port, received = _free_port(), tmp_path / "received.rrd"
+    server = subprocess.Popen([rerun_executable(), "--port", str(port), "--save", str(received)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        time.sleep(1.0)  # let it bind
+        deadline = time.monotonic() + 60
+        while True:  # until it listens
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert server.poll() is None and time.monotonic() < deadline, "the Rerun server did not start"
+                time.sleep(0.1)
         assert write_recording(ts, scene, mode="connect", url=f"rerun+http://127.0.0.1:{port}/proxy") is None
-        assert server.poll() is None
+        time.sleep(0.5)  # the server writes what it got
     finally:
-        server.terminate()
-        server.wait(timeout=10)
+        server.send_signal(signal.SIGINT)
+        server.wait(timeout=30)
+    saved = _data_chunks(write_recording(ts, scene, tmp_path / "saved.rrd"))
+    got = _data_chunks(received)
+    assert ("300", "/plots/distance/distance", "Scalars:scalars") in got  # every step's distance arrived
+    assert got == saved and len(saved) > 20
+
+
+def test_connect_to_nothing_fails_at_once_in_one_line(synthetic_episode):
+    ts, scene = synthetic_episode
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    t0 = time.monotonic()
+    with pytest.raises(EpisodeError, match=f"record=connect: nothing listens at {re.escape(url)}") as e:
+        write_recording(ts, scene, mode="connect", url=url)
+    assert time.monotonic() - t0 < CONNECT_TIMEOUT_S  # refused, not retried for seconds
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="record.url"):
+        write_recording(ts, scene, mode="connect", url="rerun+http://127.0.0.1/proxy")
+
+
+def test_cli_connect_to_nothing_names_the_recording_and_keeps_the_episode(tmp_path):
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    out = tmp_path / "run"
+    proc = run_vsrun("case1", "scenario.duration_s=0.2", "record.figures=false", "record=connect",
+                     f"record.url={url}", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # the short episode's own outcome (timeout)
+    assert stderr_lines(proc) == [
+        f"vsrun: output recording (record=connect) failed: EpisodeError: record=connect: nothing listens at {url} "
+        "(Connection refused); start a viewer (`rerun`) or a server (`rerun --serve-grpc`) there, or record to a "
+        "file (record=save)",
+        "vsrun: episode ended with status timeout: ||s - s_des|| = 0.319 > 0.001 at the end"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "timeout" and "nothing listens" in metrics["failed_outputs"]
+    assert (out / "timeseries.parquet").is_file()
 
 
 def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):

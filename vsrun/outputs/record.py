@@ -22,23 +22,27 @@ barrier rows, FOV slack and infeasible steps of a barrier QP).
 from __future__ import annotations
 
 import os
+import socket
 from pathlib import Path
 from typing import Literal
+from urllib.parse import urlsplit
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
 from vsrun.episode.timeseries import SceneInfo, Timeseries
-from vsrun.errors import ConfigError
+from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.io import atomic_path
 from vsrun.outputs.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 
-__all__ = ["DEFAULT_DECIMATE", "RecordMode", "blueprint", "write_recording"]
+__all__ = ["CONNECT_TIMEOUT_S", "DEFAULT_DECIMATE", "DEFAULT_URL", "RecordMode", "blueprint", "write_recording"]
 
 RecordMode = Literal["off", "save", "spawn", "connect"]
 Frames = tuple[np.ndarray, list[bytes]]  # times (F,), JPEG-encoded rendered frames
 DEFAULT_DECIMATE = 10
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # Rerun's own default for connect_grpc(None)
+CONNECT_TIMEOUT_S = 5.0  # to reach the viewer's port, then again to hand it the whole recording
 _TIMELINE = "time"
 _ROBOT_COLOR = (255, 140, 0)
 _OBSTACLE_COLOR = (220, 40, 40)
@@ -198,8 +202,10 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
     (times (F,), JPEG bytes of the rendered camera images at the pinhole's resolution) adds them.
 
     Raises:
-        ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, or an empty episode.
-        EpisodeError: ``path`` exists and ``overwrite`` is False.
+        ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, an empty episode, or a
+            ``connect`` url that is no ``host:port`` address.
+        EpisodeError: ``path`` exists and ``overwrite`` is False; ``connect`` finds nothing listening at
+            ``url`` or the viewer does not take the data within :data:`CONNECT_TIMEOUT_S`.
     """
     if mode not in ("off", "save", "spawn", "connect"):
         raise ConfigError(f"record mode must be off, save, spawn or connect, not {mode!r}")
@@ -222,9 +228,38 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
         return Path(path)
     if mode == "spawn":
         rec.spawn(default_blueprint=blueprint())
-    else:
-        rec.connect_grpc(url, default_blueprint=blueprint())
+        _send_episode(rec, ts, scene, decimate, frames)
+        rec.flush()  # block until the viewer has the data; then release the connection
+        rec.disconnect()
+        return None
+    url = url or DEFAULT_URL
+    _check_listening(url)
+    rec.connect_grpc(url, default_blueprint=blueprint())
     _send_episode(rec, ts, scene, decimate, frames)
-    rec.flush()  # block until the viewer has the data; then release the connection
-    rec.disconnect()
+    try:
+        rec.flush(timeout_sec=CONNECT_TIMEOUT_S)  # until the viewer has the data; then release the connection
+    except Exception as e:  # Rerun raises its own error type on timeout
+        raise EpisodeError(f"record=connect: the viewer at {url} did not take the recording within "
+                           f"{CONNECT_TIMEOUT_S:g} s ({' '.join(str(e).split())})") from None
+    finally:
+        rec.disconnect()
     return None
+
+
+def _check_listening(url: str) -> None:
+    """Refuse ``record=connect`` to an address where nothing listens, at once and in one line: Rerun itself
+    would retry for seconds, logging each attempt, and then drop the recording without an error."""
+    parts = urlsplit(url)
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or port is None:
+        raise ConfigError(f"record.url: {url!r} is not a Rerun gRPC address (rerun+http://HOST:PORT/proxy)")
+    try:
+        with socket.create_connection((parts.hostname, port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as e:
+        raise EpisodeError(f"record=connect: nothing listens at {url} ({e.strerror or e}); start a viewer "
+                           "(`rerun`) or a server (`rerun --serve-grpc`) there, or record to a file "
+                           "(record=save)") from None
