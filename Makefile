@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 export UV_PROJECT_ENVIRONMENT := $(abspath $(VENV))
 export MUJOCO_GL ?= egl
 
-.PHONY: install test test-latest lock case1 case2 lint bench clean
+.PHONY: install test test-portable test-latest lock case1 case2 lint bench clean
 
 # Bootstrap from a bare python3: a venv holding the pinned uv, then uv installs the locked set into it
 # (--inexact keeps pip and uv themselves). Bytecode is compiled at install, for the libraries and vsrun's
@@ -29,6 +29,14 @@ install: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# Other CPUs, emulated: numpy's SIMD kernels limited as on a CPU without AVX-512, then without AVX2/FMA3
+# either (docs/portability.md). The golden values hold within their stated tolerances, reruns stay
+# bit-identical. OpenBLAS's own environment variables are left as the machine sets them. Called by .ci/run.
+PORTABLE_TESTS := tests/test_golden.py tests/test_determinism.py tests/test_distance.py
+test-portable: $(STAMP)
+	NPY_DISABLE_CPU_FEATURES="X86_V4" $(BIN)/python -m pytest -q $(PORTABLE_TESTS)
+	NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4" $(BIN)/python -m pytest -q $(PORTABLE_TESTS)
 
 case1: $(STAMP)
 	$(BIN)/vsrun case1
