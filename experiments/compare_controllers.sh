@@ -14,7 +14,7 @@ source "$(dirname "$0")/_common.sh"
 sweep_dir="outputs/multirun/$(date +%Y-%m-%d)/$(date +%H-%M-%S)-compare_controllers"
 status=0
 "$VSRUN" run -m experiment=case1,case2 controller=paper,ibvs,abandon,additive,extended \
-  hydra/launcher=vsrun "hydra.sweep.dir=$sweep_dir" record=off "$@" || status=$?
+  hydra/launcher=joblib "hydra.sweep.dir=$sweep_dir" record=off "$@" || status=$?
 if [[ -d "$sweep_dir" ]]; then
   echo
   "$VSRUN" summarize "$sweep_dir" || status=$?

@@ -9,7 +9,7 @@ source "$(dirname "$0")/_common.sh"
 sweep_dir="outputs/multirun/$(date +%Y-%m-%d)/$(date +%H-%M-%S)-compare_planners"
 status=0
 "$VSRUN" run -m experiment=case1,case2 planner=hold,fuzzy,gradient \
-  hydra/launcher=vsrun "hydra.sweep.dir=$sweep_dir" record=off "$@" || status=$?
+  hydra/launcher=joblib "hydra.sweep.dir=$sweep_dir" record=off "$@" || status=$?
 if [[ -d "$sweep_dir" ]]; then
   echo
   "$VSRUN" summarize "$sweep_dir" || status=$?

@@ -172,18 +172,18 @@ def test_job_costs_are_per_worker_and_leave_out_each_workers_first_job():
 
 
 def test_bench_sweep_through_the_cli(tmp_path):
-    """``vsrun bench --sweep --sweep-jobs --sweep-workers`` end to end: both launchers' sweeps ran every job
-    and their per-job costs are reported, in the JSON and in the text."""
+    """``vsrun bench --sweep --sweep-jobs --sweep-workers`` end to end: the joblib sweep ran every job and
+    its per-job costs are reported, in the JSON and in the text."""
     from cli_helpers import run_vsrun
 
     proc = run_vsrun("bench", "--json", "--sweep", "--sweep-jobs", "4", "--sweep-workers", "1", *SHORT, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
-    for key in ("sweep", "sweep_joblib"):
-        sweep = report[key]
-        assert sweep["returncode"] == 0 and sweep["episodes_written"] == 4 and sweep["workers"] == 1
-        assert sweep["jobs_timed"] == 3 and _positive(sweep["job_over_own_episode_median"])
-        assert sweep["job_over_own_episode_sum"] >= 1.0
+    sweep = report["sweep"]
+    assert sweep["launcher"] == "joblib" and "hydra/launcher=joblib" in sweep["command"]
+    assert sweep["returncode"] == 0 and sweep["episodes_written"] == 4 and sweep["workers"] == 1
+    assert sweep["jobs_timed"] == 3 and _positive(sweep["job_over_own_episode_median"])
+    assert sweep["job_over_own_episode_sum"] >= 1.0
     assert report["memory"]["episodes"] > 0 and report["jit_load"]["kernels"] >= 0
     assert "over its own episode" in format_report(report)
 

@@ -58,34 +58,3 @@ def test_outputs_get_the_usual_permissions(tmp_path):
     assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~mask
 
 
-# Strings the YAML emitters treat specially: would-be bools and numbers (quoted by OmegaConf's
-# representer), long lines (folded at 80 columns), unicode, quotes, colons, interpolations, empty.
-TRICKY = ["N", "yes", "off", "1", "1.5e3", "0x1f", "", " lead", "trail ", "a: b", "#c", "it's", 'say "hi"',
-          "ρ2 ≥ ρ1", "${now:%H-%M}", "${oc.env:HOME}", "x" * 150, "word " * 40, "multi\nline", "tab\there", "~",
-          "null", "[1, 2]", "{a: 1}", "-", "- item"]
-
-
-def test_config_yaml_is_omegaconfs_to_yaml_character_for_character():
-    from hydra import compose, initialize_config_module
-    from omegaconf import OmegaConf, open_dict
-
-    from vsrun.app.config import plain_config, register_configs
-    from vsrun.outputs.io import config_yaml, container_yaml
-
-    register_configs()
-    with initialize_config_module("vsrun.conf", version_base="1.3"):
-        configs = [compose("config", overrides=o, return_hydra_config=True)
-                   for o in (["experiment=case1"], ["experiment=case2", "controller=qp", "fuzzy=aggressive"],
-                             ["robot=camera", "features=points"])]
-    tricky = OmegaConf.create({"values": TRICKY, "keys": {s: i for i, s in enumerate(TRICKY) if s},
-                               "nested": [{"a": [1, 2.5, None, True]}, [], {}], "ref": "${values.0}"})
-    for cfg in [*configs, tricky]:
-        assert config_yaml(cfg) == OmegaConf.to_yaml(cfg)
-    for cfg in configs:
-        assert config_yaml(cfg.hydra) == OmegaConf.to_yaml(cfg.hydra)
-        with open_dict(cfg):
-            del cfg["hydra"]
-        assert config_yaml(cfg, resolve=True) == OmegaConf.to_yaml(cfg, resolve=True)
-        # what a job writes as config.yaml: the YAML of its plain config (validation's input)
-        assert container_yaml(plain_config(cfg)) == OmegaConf.to_yaml(cfg, resolve=True)
-    assert config_yaml(tricky, resolve=True) == OmegaConf.to_yaml(tricky, resolve=True)

@@ -1,4 +1,4 @@
-"""The installed (non-editable) package carries its configs, the robot model and the launcher plugin."""
+"""The installed (non-editable) package carries its configs and the robot model."""
 
 import subprocess
 import sys
@@ -26,9 +26,6 @@ def test_wheel_has_configs_and_model(wheel):
     assert "vsrun = vsrun.app.cli:main" in entry
 
 
-def test_wheel_ships_the_launcher_plugin_in_hydras_namespace(wheel):
-    names = set(wheel.namelist())
-    assert {"hydra_plugins/vsrun_launcher/__init__.py", "hydra_plugins/vsrun_launcher/vsrun_launcher.py"} <= names
-    # no hydra_plugins/__init__.py: it would turn Hydra's namespace package into a regular one and hide
-    # the other installed plugins (joblib, Ray)
-    assert "hydra_plugins/__init__.py" not in names
+def test_wheel_ships_nothing_in_hydras_plugin_namespace(wheel):
+    # sweeps run on Hydra's own launchers; a hydra_plugins/__init__.py would even hide them (joblib, Ray)
+    assert not [n for n in wheel.namelist() if n.startswith("hydra_plugins/")]

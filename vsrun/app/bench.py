@@ -12,9 +12,9 @@ now: the machine is shared and noisy, so compare ratios and medians of one run, 
 across runs. ``record=save`` adds the cost of writing the Rerun recording and the Parquet table (into a
 temporary directory); ``camera.source=image`` adds the cost of rendering the eye-in-hand image at the
 configured size. ``sweep=True`` adds the throughput of a 16-episode multirun (``sweep_jobs``) on 2
-workers (``sweep_workers``), on the vsrun launcher and on joblib (each a ``vsrun`` subprocess in a
-temporary directory), what each of its jobs costs against its own episode (:func:`job_costs`), and the
-resident-memory growth of this process over a 100-episode in-process loop.
+joblib workers (``sweep_workers``; a ``vsrun`` subprocess in a temporary directory), what each of its
+jobs costs against its own episode (:func:`job_costs`), and the resident-memory growth of this process
+over a 100-episode in-process loop.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ CONTROL_PHASES = ("kinematics", "features", "distance", "planner", "controller")
 DEFAULT_REPEATS = 3
 SWEEP_EPISODES = 16
 SWEEP_WORKERS = 2
-SWEEP_LAUNCHERS = ("vsrun", "joblib")  # the recommended launcher first; joblib for comparison
+SWEEP_LAUNCHER = "joblib"
 MEMORY_EPISODES = 100
 MEMORY_EPISODE_S = 1.0  # s simulated per episode of the memory loop: the loop is about building episodes
 RENDER_SAMPLES = 30
@@ -276,7 +276,7 @@ def job_costs(jobs: list[tuple[int, float, float]]) -> dict[str, Any]:
 
 
 def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float | None = None,
-                episode_cpu_s: float | None = None, launcher: str = "vsrun", jobs: int = SWEEP_EPISODES,
+                episode_cpu_s: float | None = None, launcher: str = SWEEP_LAUNCHER, jobs: int = SWEEP_EPISODES,
                 workers: int = SWEEP_WORKERS) -> dict[str, Any]:
     """Episodes per minute of a ``jobs``-episode multirun on ``workers`` workers of ``launcher`` (a
     subprocess in a temporary cwd), and its CPU time per job over one episode's CPU time here: the ratio
@@ -366,8 +366,7 @@ def bench_jit_load() -> dict[str, Any]:
 def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_REPEATS,
               sweep_jobs: int = SWEEP_EPISODES, sweep_workers: int = SWEEP_WORKERS) -> dict[str, Any]:
     """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
-    and, with ``sweep``, ``sweep`` (the vsrun launcher), ``sweep_joblib`` (the same sweep on joblib),
-    ``memory`` and ``jit_load``."""
+    and, with ``sweep``, ``sweep`` (the sweep on joblib), ``memory`` and ``jit_load``."""
     from vsrun.app.inspect import compose_config
 
     overrides = list(overrides)
@@ -392,17 +391,14 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
     if sweep:
         duration = float(configs["case1"].scenario.duration_s)
         ref = {"episodes_ref_s": c1["episode_wall_s"], "episode_cpu_s": c1["episode_cpu_s"]}
-        for launcher in SWEEP_LAUNCHERS:
-            key = "sweep" if launcher == SWEEP_LAUNCHERS[0] else f"sweep_{launcher}"
-            report[key] = bench_sweep(overrides, duration, launcher=launcher, jobs=sweep_jobs, workers=sweep_workers,
-                                      **ref)
-            if sweep_jobs > SWEEP_EPISODES:
-                # CPU of the larger sweep beyond the 16-job one, per extra job: what one more job costs
-                # once start-up is paid, in the one measure a shared machine's load does not move
-                small = bench_sweep(overrides, duration, launcher=launcher, workers=sweep_workers, **ref)
-                report[key]["marginal_job_over_episode_cpu"] = (
-                    (report[key]["cpu_s"] - small["cpu_s"]) / (sweep_jobs - SWEEP_EPISODES) / c1["episode_cpu_s"])
-                report[key][f"cpu_s_{SWEEP_EPISODES}_jobs"] = small["cpu_s"]
+        sw = report["sweep"] = bench_sweep(overrides, duration, jobs=sweep_jobs, workers=sweep_workers, **ref)
+        if sweep_jobs > SWEEP_EPISODES:
+            # CPU of the larger sweep beyond the 16-job one, per extra job: what one more job costs
+            # once start-up is paid, in the one measure a shared machine's load does not move
+            small = bench_sweep(overrides, duration, workers=sweep_workers, **ref)
+            sw["marginal_job_over_episode_cpu"] = (
+                (sw["cpu_s"] - small["cpu_s"]) / (sweep_jobs - SWEEP_EPISODES) / c1["episode_cpu_s"])
+            sw[f"cpu_s_{SWEEP_EPISODES}_jobs"] = small["cpu_s"]
         mem_duration = min(duration, MEMORY_EPISODE_S)
         report["memory"] = bench_memory([*composed, f"scenario.duration_s={mem_duration:g}"])
         report["jit_load"] = bench_jit_load()
@@ -456,9 +452,8 @@ def format_report(report: dict[str, Any]) -> str:
                          f"({100 * ren['render_over_control_period']:.1f}% of a control period)")
         elif ren:
             lines.append(f"  render: {ren['error']}")
-    for sw in (report.get(f"sweep{suffix}") for suffix in ("", *(f"_{n}" for n in SWEEP_LAUNCHERS[1:]))):
-        if sw:
-            lines.extend(_sweep_lines(sw))
+    if "sweep" in report:
+        lines.extend(_sweep_lines(report["sweep"]))
     jl = report.get("jit_load")
     if jl and "load_s" in jl:
         lines.append(f"jit: {jl['kernels']} kernels loaded in {jl['load_s']:.2f} s by a fresh process "

@@ -121,35 +121,6 @@ def _check_overrides(overrides: list[str]) -> None:
                       f"got {v!r}")
 
 
-def covering_jobs(batch: list[list[str]]) -> list[list[str]]:
-    """The jobs of a sweep's ``batch`` that hold an override (``key=value``) no earlier one holds: together
-    they compose every value of every swept key once (a 4 x 4 grid: 7 jobs, not 16)."""
-    seen: set[str] = set()
-    kept = []
-    for overrides in batch:
-        if not seen.issuperset(overrides):
-            kept.append(overrides)
-            seen.update(overrides)
-    return kept
-
-
-@contextlib.contextmanager
-def _covering_validation() -> Iterator[None]:
-    """Hydra's sweeper composes every job's config in the parent before launching any, to fail early on a
-    value that cannot be composed; at 0.2-0.3 s per composition that was the longest serial part of a
-    sweep, with the workers idle (issue 13). vsrun's configs are typed by one schema, so whether a value
-    composes does not depend on the other keys' values: composing the covering jobs catches the same
-    errors. Hydra offers no option for it, hence the patch, undone when the sweep ends."""
-    from hydra.plugins.sweeper import Sweeper
-
-    every = Sweeper.validate_batch_is_legal
-    Sweeper.validate_batch_is_legal = lambda self, batch: every(self, covering_jobs(list(batch)))
-    try:
-        yield
-    finally:
-        Sweeper.validate_batch_is_legal = every
-
-
 def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str | None, debug: bool) -> None:
     """Run a Hydra job (or sweep) in this process; exit non-zero on bad input or a failed episode."""
     import hydra
@@ -182,7 +153,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     job.LAST_RESULT.clear()
     LAST_SWEEP.clear()
     try:
-        with _errors(debug), _covering_validation():
+        with _errors(debug):
             entry()
     finally:
         sys.argv = saved_argv
@@ -359,8 +330,8 @@ def inspect_cmd(
 def bench_cmd(
     ctx: typer.Context,
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object (case 1 headline keys first)."),
-    sweep: bool = typer.Option(False, "--sweep", help="Also time a sweep on 2 workers, on the vsrun launcher and "
-                               "on joblib (16 episodes unless --sweep-jobs)."),
+    sweep: bool = typer.Option(False, "--sweep", help="Also time a sweep on 2 joblib workers "
+                               "(16 episodes unless --sweep-jobs)."),
     sweep_jobs: int = typer.Option(16, "--sweep-jobs", min=4, help="Episodes of the --sweep sweeps."),
     sweep_workers: int = typer.Option(2, "--sweep-workers", min=1, help="Workers of the --sweep sweeps."),
     debug: bool = _DEBUG,

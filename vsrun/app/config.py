@@ -208,16 +208,10 @@ class VsrunConfig:
     fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
 
 
-@functools.cache  # once per process: storing the schema builds it (about 0.1 s), every composition called it
+@functools.cache  # once per process: storing the schema builds it, and every composition calls this
 def register_configs() -> None:
-    """The schema in Hydra's config store, the cached reading of conf/ (:mod:`vsrun.app.config_cache`) and
-    the ``hydra/launcher=vsrun`` plugin (:mod:`vsrun.app.launcher`)."""
-    from vsrun.app import launcher
-    from vsrun.app.config_cache import install
-
+    """The schema (``vsrun_schema``, named by conf/config.yaml's defaults) in Hydra's config store."""
     ConfigStore.instance().store(name="vsrun_schema", node=VsrunConfig)
-    install()
-    launcher.register()
 
 
 def plain_config(cfg: Any) -> dict[str, Any]:

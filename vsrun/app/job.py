@@ -20,9 +20,10 @@ from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
+from omegaconf import OmegaConf
 
 from vsrun.app.progress import progress
-from vsrun.outputs.io import atomic_write_json, atomic_write_text, container_yaml
+from vsrun.outputs.io import atomic_write_json, atomic_write_text
 
 __all__ = ["run_job", "write_outputs", "LAST_RESULT"]
 
@@ -43,7 +44,7 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path, figures: bool =
 
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-    atomic_write_text(out / "config.yaml", container_yaml(plain), sync_dir=False)
+    atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(plain), sync_dir=False)
     t0 = time.perf_counter()
     write_timeseries(result.timeseries, result.scene, out / "timeseries.parquet", sync_dir=False)
     timings["parquet_s"] = time.perf_counter() - t0

@@ -11,7 +11,6 @@ directory durable too (a sweep job: one directory fsync instead of four, 3-4 ms 
 from __future__ import annotations
 
 import contextlib
-import functools
 import json
 import os
 import tempfile
@@ -21,8 +20,7 @@ from typing import Any
 
 from vsrun.errors import EpisodeError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "config_yaml",
-           "container_yaml"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json"]
 
 
 def _current_umask() -> int:
@@ -119,45 +117,3 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool
     """
     text = json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
     return atomic_write_text(path, text, overwrite=overwrite, sync_dir=sync_dir)
-
-
-@functools.cache
-def _yaml_dumper() -> type:
-    """OmegaConf's YAML dumper (its representer quotes a string that would read back as a bool or a
-    number) on libyaml's C emitter when PyYAML has it: the same events, so the same text, 5-6 times
-    faster than the pure-Python emitter (9 ms for a job's config). The quoting decision is OmegaConf's,
-    remembered per string: a sweep writes the same keys and values job after job, and the decision (three
-    parsers tried in Python) was a third of the representer's time."""
-    import yaml
-    from omegaconf._utils import get_omega_conf_dumper, is_float, is_int, yaml_is_bool
-
-    if not getattr(yaml, "__with_libyaml__", False):
-        return get_omega_conf_dumper()
-
-    @functools.lru_cache(maxsize=4096)
-    def quoted(data: str) -> bool:
-        return bool(yaml_is_bool(data) or is_int(data) or is_float(data))
-
-    def str_representer(dumper: yaml.Dumper, data: str) -> yaml.ScalarNode:  # OmegaConfDumper's, cached
-        return dumper.represent_scalar(yaml.resolver.BaseResolver.DEFAULT_SCALAR_TAG, data,
-                                       style="'" if quoted(data) else None)
-
-    class Dumper(yaml.CDumper):
-        pass
-
-    Dumper.add_representer(str, str_representer)
-    return Dumper
-
-
-def config_yaml(cfg: Any, *, resolve: bool = False) -> str:
-    """``OmegaConf.to_yaml(cfg, resolve=resolve)``, character for character, faster (:func:`_yaml_dumper`)."""
-    from omegaconf import OmegaConf
-
-    return container_yaml(OmegaConf.to_container(cfg, resolve=resolve, enum_to_str=True))
-
-
-def container_yaml(container: Any) -> str:
-    """The YAML :func:`config_yaml` writes, of a config already made plain containers (``OmegaConf.to_container``)."""
-    import yaml
-
-    return yaml.dump(container, default_flow_style=False, allow_unicode=True, sort_keys=False, Dumper=_yaml_dumper())
