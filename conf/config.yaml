@@ -23,10 +23,6 @@ planner: auto   # auto | hold | fuzzy | gradient (auto: fuzzy when fuzzy.enabled
 task:
   ramp_s: 0.0   # s; > 0: desired features follow a smoothstep from the initial ones (feed-forward, eq. 25)
 
-metrics:
-  convergence_tol: 1.0e-3
-  relaxed_nu2: 0.5
-
 hydra:
   run:
     # Microseconds in the name: two runs never share (and overwrite) a directory.

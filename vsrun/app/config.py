@@ -1,43 +1,42 @@
 """Typed structured configs (registered in Hydra's ConfigStore) and their conversion to run parameters.
 
-Hydra checks types and unknown keys against these dataclasses when composing; :func:`validate`
-adds the checks types cannot express (ρ2 < ρ1, positive gains, known names) and raises
-:class:`vsrun.errors.ConfigError` naming the key, before an episode starts.
+The nodes of the parameter classes (``controller``, ``gains``, ``metrics``, ``record.snapshots``) are
+generated from them (:func:`schema_of`), and built back from the composed config by :func:`params_of`:
+the class is the one source of each key's name, type, default and check (``__post_init__``). Hydra checks
+types and unknown keys against the schema when composing; :func:`validate` runs the other checks types
+cannot express and raises :class:`vsrun.errors.ConfigError` naming the key, before an episode starts.
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
-from dataclasses import dataclass, field, fields, make_dataclass
+from collections.abc import Iterator
+from dataclasses import dataclass, field, fields, is_dataclass, make_dataclass
 from importlib.resources import files
-from typing import Any, get_type_hints
+from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 import numpy as np
 import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
-from vsrun.control.barriers import BarrierParams
-from vsrun.control.controllers import controller_names
-from vsrun.control.params import ControllerParams, Gains, QpWeights
-from vsrun.control.pinv import DampedPinv
+from vsrun.control.params import ControllerParams, Gains
 from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
 from vsrun.errors import ConfigError
-from vsrun.outputs.snapshots import SnapshotSettings, SnapshotView
+from vsrun.outputs.snapshots import SnapshotSettings
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
-from vsrun.safety.proximity import ProximityParams
-from vsrun.safety.repulsion import RepulsionParams
 from vsrun.sim.obstacles import obstacles_from_config
 from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
 
 __all__ = [
-    "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
-    "ObstacleConfig", "ScenarioConfig", "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig",
-    "RecordConfig", "SimConfig", "TaskConfig", "MetricsConfig", "VsrunConfig", "register_configs", "plain_config",
+    "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig", "ObstacleConfig", "ScenarioConfig",
+    "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig", "RecordConfig", "SimConfig", "TaskConfig",
+    "MetricsConfig", "VsrunConfig", "schema_of", "params_of", "register_configs", "plain_config",
     "controller_params", "validate", "scene_spec", "planner", "joint_configurations", "episode_spec",
     "snapshot_settings", "compose_spec", "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
@@ -46,50 +45,94 @@ PLANNERS = ("auto", "hold", "fuzzy", "gradient")
 RECORD_MODES = ("off", "save", "spawn", "connect")
 
 
-@dataclass
-class ProximityConfig:
-    rho1: float = 0.3
-    rho2: float = 0.05
-    alpha: float = 7.0
-    form: str = "notes"
-
-
-def _schema_of(params: type, name: str) -> type:
-    """A mutable Hydra schema node with the fields, types and defaults of a frozen parameter class, so the
-    defaults live in one place (the parameter class)."""
+def _config_fields(params: type, prefix: str = "") -> Iterator[tuple[str, tuple, Any]]:
+    """(config key, path of fields, type) of every configurable field of the parameter class ``params``:
+    its ``init`` fields without ``config: False`` metadata; a nested class with ``config_prefix`` metadata
+    gives its own fields in its place, prefixed."""
     hints = get_type_hints(params)
-    schema = make_dataclass(name, [(f.name, hints[f.name], field(default=f.default)) for f in fields(params)])
+    for f in fields(params):
+        if not f.init or f.metadata.get("config", True) is False:
+            continue
+        inner = f.metadata.get("config_prefix")
+        if inner is None:
+            yield prefix + f.name, (f.name,), hints[f.name]
+        else:
+            for key, path, hint in _config_fields(hints[f.name], prefix + inner):
+                yield key, (f.name, *path), hint
+
+
+def _node_type(hint: Any) -> Any:
+    """The OmegaConf type of a field's annotation: Literal choices are strings (the parameter class checks
+    them), tuples are lists."""
+    if get_origin(hint) is Literal:
+        return type(get_args(hint)[0])
+    if get_origin(hint) is tuple:
+        return list[get_args(hint)[0]]
+    return hint
+
+
+def _node_values(params: Any) -> dict[str, Any]:
+    """The config node of the parameter object ``params``, as keyword arguments of its schema."""
+    values = {}
+    for key, path, hint in _config_fields(type(params)):
+        value = functools.reduce(getattr, path, params)
+        if is_dataclass(hint):
+            value = schema_of(hint)(**_node_values(value))
+        values[key] = list(value) if isinstance(value, tuple) else value
+    return values
+
+
+@functools.cache
+def schema_of(params: type, name: str | None = None) -> type:
+    """The Hydra schema node of a frozen parameter class (``name``: ``FooParams`` gives ``FooConfig``): its
+    configurable fields (:func:`_config_fields`) with their types and the class's defaults, a nested
+    class as a node of its own whose defaults are the enclosing class's (``nu2``)."""
+    name = name or params.__name__.removesuffix("Params") + "Config"
+    defaults = _node_values(params())
+    spec = []
+    for key, _, hint in _config_fields(params):
+        value = defaults[key]
+        if is_dataclass(hint):
+            spec.append((key, type(value), field(default_factory=functools.partial(copy.deepcopy, value))))
+        elif isinstance(value, list):
+            spec.append((key, _node_type(hint), field(default_factory=functools.partial(list, value))))
+        else:
+            spec.append((key, _node_type(hint), field(default=value)))
+    schema = make_dataclass(name, spec)
     schema.__module__ = __name__  # pickled by reference (joblib and Ray launchers ship configs to workers)
+    globals()[name] = schema
     return schema
 
 
-BarriersConfig = _schema_of(BarrierParams, "BarriersConfig")  # vsrun.control.barriers.BarrierParams
-QpConfig = _schema_of(QpWeights, "QpConfig")  # vsrun.control.params.QpWeights
+def params_of(params: type, node: dict[str, Any], key: str, prefix: str = "", **given: Any) -> Any:
+    """The parameter object of the plain config ``node`` at ``key`` (``given``: fields that come from
+    another node, as ``gains``). The class's own check names the key; a message that does not (a nested
+    class's) gets the key in front."""
+    hints = get_type_hints(params)
+    kwargs = dict(given)
+    for f in fields(params):
+        if not f.init or f.name in given or f.metadata.get("config", True) is False:
+            continue
+        hint, inner = hints[f.name], f.metadata.get("config_prefix")
+        if inner is not None:
+            kwargs[f.name] = params_of(hint, node, key, prefix + inner)
+        elif is_dataclass(hint):
+            kwargs[f.name] = params_of(hint, node[prefix + f.name], f"{key}.{prefix}{f.name}")
+        else:
+            value = node[prefix + f.name]
+            kwargs[f.name] = tuple(value) if get_origin(hint) is tuple else value
+    try:
+        return params(**kwargs)
+    except ConfigError as e:
+        if str(e).startswith(key):
+            raise
+        raise ConfigError(f"{key}: {e}") from None
 
 
-@dataclass
-class ControllerConfig:
-    kind: str = "paper"
-    nu1: ProximityConfig = field(default_factory=ProximityConfig)
-    nu2: ProximityConfig = field(default_factory=lambda: ProximityConfig(rho1=0.35, rho2=0.10))
-    v_max: float = 5.0
-    pivot: bool = False
-    abandon_threshold: float = 0.5
-    posture_gain: float = 0.0
-    anticipation_s: float = 0.0
-    joint_limit_gain: float = 0.0
-    joint_limit_band: float = 0.35
-    fov_guard_px: float = 0.0
-    pinv_eps: float = 0.005
-    pinv_lambda_max: float = 0.05
-    barriers: BarriersConfig = field(default_factory=BarriersConfig)
-    qp: QpConfig = field(default_factory=QpConfig)
-
-
-@dataclass
-class GainsConfig:
-    gamma1: float = 3.0
-    gamma2: float = 3.0
+ControllerConfig = schema_of(ControllerParams)  # vsrun.control.params.ControllerParams
+GainsConfig = schema_of(Gains)  # vsrun.control.params.Gains
+MetricsConfig = schema_of(MetricSettings, "MetricsConfig")  # vsrun.episode.metrics.MetricSettings
+SnapshotsConfig = schema_of(SnapshotSettings, "SnapshotsConfig")  # vsrun.outputs.snapshots.SnapshotSettings
 
 
 @dataclass
@@ -147,20 +190,6 @@ class TargetConfig:
 
 
 @dataclass
-class SnapshotsConfig:
-    """figures/snapshots.png (:class:`vsrun.outputs.snapshots.SnapshotSettings`, same defaults)."""
-
-    times_s: list[float] = field(default_factory=list)  # empty: the interaction's instants, or evenly spread
-    count: int = 4  # instants spread evenly when there is no obstacle
-    lookat: list[float] = field(default_factory=lambda: [0.33, 0.0, 0.46])  # the fixed third-person camera
-    distance: float = 1.5
-    azimuth: float = 35.0
-    elevation: float = -30.0
-    width: int = 360
-    height: int = 324
-
-
-@dataclass
 class RecordConfig:
     mode: str = "save"
     decimate: int = 10  # 3-D entities every `decimate` control steps; scalars at full rate
@@ -180,12 +209,6 @@ class SimConfig:
 @dataclass
 class TaskConfig:
     ramp_s: float = 0.0  # s; > 0: the desired features move from the initial ones to the goal (smoothstep)
-
-
-@dataclass
-class MetricsConfig:
-    convergence_tol: float = 1e-3
-    relaxed_nu2: float = 0.5
 
 
 @dataclass
@@ -229,30 +252,10 @@ def _plain(cfg: Any) -> dict[str, Any]:
     return cfg if isinstance(cfg, dict) else plain_config(cfg)
 
 
-def _proximity(c: dict[str, Any], key: str) -> ProximityParams:
-    try:
-        return ProximityParams(rho1=float(c["rho1"]), rho2=float(c["rho2"]), alpha=float(c["alpha"]), form=c["form"])
-    except ConfigError as e:
-        raise ConfigError(f"{key}: {str(e).removeprefix('proximity: ').removeprefix('proximity.')}") from None
-
-
 def controller_params(cfg: Any) -> ControllerParams:
     """ControllerParams from the composed config (``controller`` and ``gains`` nodes)."""
     cfg = _plain(cfg)
-    c, g = cfg["controller"], cfg["gains"]
-    if c["kind"] not in controller_names():
-        raise ConfigError(f"controller.kind: unknown controller {c['kind']!r} (valid: {', '.join(controller_names())})")
-    return ControllerParams(
-        kind=c["kind"], gains=Gains(gamma1=float(g["gamma1"]), gamma2=float(g["gamma2"])),
-        nu1=_proximity(c["nu1"], "controller.nu1"), nu2=_proximity(c["nu2"], "controller.nu2"),
-        repulsion=RepulsionParams(v_max=float(c["v_max"]), pivot=bool(c["pivot"])),
-        abandon_threshold=float(c["abandon_threshold"]), posture_gain=float(c["posture_gain"]),
-        anticipation_s=float(c["anticipation_s"]), joint_limit_gain=float(c["joint_limit_gain"]),
-        joint_limit_band=float(c["joint_limit_band"]), fov_guard_px=float(c["fov_guard_px"]),
-        pinv=DampedPinv(eps=float(c["pinv_eps"]), lambda_max=float(c["pinv_lambda_max"])),
-        barriers=BarrierParams(**{f.name: float(c["barriers"][f.name]) for f in fields(BarrierParams)}),
-        qp=QpWeights(**{f.name: float(c["qp"][f.name]) for f in fields(QpWeights)}),
-    )
+    return params_of(ControllerParams, cfg["controller"], "controller", gains=params_of(Gains, cfg["gains"], "gains"))
 
 
 def scene_spec(cfg: Any) -> SceneSpec:
@@ -352,18 +355,13 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
         ramp_s=float(cfg["task"]["ramp_s"]),
         seed=int(cfg["seed"]),
-        metrics=MetricSettings(convergence_tol=float(cfg["metrics"]["convergence_tol"]),
-                               relaxed_nu2=float(cfg["metrics"]["relaxed_nu2"])),
+        metrics=params_of(MetricSettings, cfg["metrics"], "metrics"),
     )
 
 
 def snapshot_settings(cfg: Any) -> SnapshotSettings:
     """The snapshot figure's instants and view (``record.snapshots``)."""
-    c = _plain(cfg)["record"]["snapshots"]
-    view = SnapshotView(lookat=tuple(float(x) for x in c["lookat"]), distance=float(c["distance"]),
-                        azimuth=float(c["azimuth"]), elevation=float(c["elevation"]), width=int(c["width"]),
-                        height=int(c["height"]))
-    return SnapshotSettings(times_s=tuple(float(t) for t in c["times_s"]), count=int(c["count"]), view=view)
+    return params_of(SnapshotSettings, _plain(cfg)["record"]["snapshots"], "record.snapshots")
 
 
 def compose_spec(preset: str | None = None, overrides: list[str] | tuple[str, ...] = ()) -> EpisodeSpec:
@@ -448,7 +446,6 @@ def validate(cfg: Any) -> None:
     for key in ("width", "height"):
         _check(target[key] > 0.0, f"target.{key}", f"must be positive, got {target[key]}")
     _check(cfg["task"]["ramp_s"] >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg['task']['ramp_s']}")
-    _check(cfg["metrics"]["convergence_tol"] > 0.0, "metrics.convergence_tol", "must be positive")
     obstacles_from_config(scenario["obstacles"])  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
         _check(len(robot[key]) > 0, f"robot.{key}", "is empty")
@@ -456,10 +453,6 @@ def validate(cfg: Any) -> None:
     for key, value, what in (("camera.offset", camera["offset"], "m, flange frame"),
                              ("target.center", target["center"], "m, world")):
         _check(len(value) == 3 and _numbers(value), key, f"needs 3 numbers ({what}), got {value}")
-    snap = record["snapshots"]
-    _check(len(snap["lookat"]) == 3 and _numbers(snap["lookat"]), "record.snapshots.lookat",
-           f"needs 3 numbers (m, world), got {snap['lookat']}")
-    _check(_numbers(snap["times_s"]), "record.snapshots.times_s",
-           f"must be a list of times (s), got {snap['times_s']}")
     controller_params(cfg)
+    params_of(MetricSettings, cfg["metrics"], "metrics")
     snapshot_settings(cfg)

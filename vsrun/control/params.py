@@ -1,5 +1,12 @@
 """What selects and tunes a controller: gains of eq. (25), ν1/ν2 of eq. (20), repulsion (eq. 21), the
-extensions of eq. (24), barrier and QP settings. Validated on construction (one-line ConfigError)."""
+extensions of eq. (24), barrier and QP settings. Validated on construction (one-line ConfigError).
+
+These classes are the one source of the ``controller`` and ``gains`` config keys: vsrun.app.config
+generates the Hydra schema (names, types, defaults) from their fields and builds them back from the
+composed config. A nested parameter class is a config node of its own, unless its field's metadata says
+``config_prefix`` (its fields then sit in the parent node, prefixed); ``config: False`` keeps a field out
+of the config (its default, or a value the app gives from another node).
+"""
 
 from __future__ import annotations
 
@@ -67,17 +74,17 @@ class ControllerParams:
     """
 
     kind: str = "paper"
-    gains: Gains = field(default_factory=Gains)
+    gains: Gains = field(default_factory=Gains, metadata={"config": False})  # the ``gains`` group
     nu1: ProximityParams = field(default_factory=ProximityParams)
     nu2: ProximityParams = field(default_factory=lambda: ProximityParams(rho1=0.35, rho2=0.10, alpha=7.0))
-    repulsion: RepulsionParams = field(default_factory=RepulsionParams)
+    repulsion: RepulsionParams = field(default_factory=RepulsionParams, metadata={"config_prefix": ""})
     abandon_threshold: float = 0.5  # `abandon`: visual task dropped while ν2 exceeds this
     posture_gain: float = 0.0  # 1/s; 0 = off (the paper's law). Lowest-priority posture term.
     anticipation_s: float = 0.0  # s; 0 = off (the paper's law). ν sees the distance this far ahead.
     joint_limit_gain: float = 0.0  # rad/s at a limit; 0 = off (the paper's law). Joint-limit avoidance.
     joint_limit_band: float = 0.35  # rad; the avoidance acts within this distance of a limit
     fov_guard_px: float = 0.0  # px; 0 = off (the paper's law). Below this FOV margin ν2 is scaled down.
-    pinv: DampedPinv = field(default_factory=DampedPinv)
+    pinv: DampedPinv = field(default_factory=DampedPinv, metadata={"config_prefix": "pinv_"})
     barriers: BarrierParams = field(default_factory=BarrierParams)  # `qp`, `evade`, `extended`
     qp: QpWeights = field(default_factory=QpWeights)
 

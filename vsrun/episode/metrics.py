@@ -7,11 +7,12 @@ never NaN or an infinity.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from vsrun.episode.timeseries import Timeseries
+from vsrun.errors import ConfigError
 
 __all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
 
@@ -31,7 +32,12 @@ METRIC_KEYS = (
 class MetricSettings:
     convergence_tol: float = 1e-3  # on ||s - s_des||
     relaxed_nu2: float = 0.5  # "relaxed" means nu2 above this
-    safety_distance_m: float = 0.05  # rho2 of nu1: the distance that must never be crossed
+    # rho2 of nu1: the distance that must never be crossed (the episode sets it from its controller)
+    safety_distance_m: float = field(default=0.05, metadata={"config": False})
+
+    def __post_init__(self) -> None:
+        if not self.convergence_tol > 0.0:
+            raise ConfigError(f"metrics.convergence_tol: must be positive, got {self.convergence_tol}")
 
 
 def convergence_time(t: np.ndarray, error: np.ndarray, tol: float) -> float | None:

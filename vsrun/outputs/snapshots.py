@@ -71,7 +71,7 @@ class SnapshotSettings:
 
     times_s: tuple[float, ...] = ()
     count: int = 4
-    view: SnapshotView = field(default_factory=SnapshotView)
+    view: SnapshotView = field(default_factory=SnapshotView, metadata={"config_prefix": ""})  # record.snapshots.*
 
     def __post_init__(self) -> None:
         if int(self.count) < 1:

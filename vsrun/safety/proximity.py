@@ -37,11 +37,11 @@ class ProximityParams:
 
     def __post_init__(self) -> None:
         if not (self.rho2 > 0.0 and self.rho1 > self.rho2):
-            raise ConfigError(f"proximity: need 0 < rho2 < rho1, got rho1={self.rho1}, rho2={self.rho2}")
+            raise ConfigError(f"need 0 < rho2 < rho1, got rho1={self.rho1}, rho2={self.rho2}")
         if not self.alpha > 0.0:
-            raise ConfigError(f"proximity.alpha must be positive, got {self.alpha}")
+            raise ConfigError(f"alpha must be positive, got {self.alpha}")
         if self.form not in NU_FORMS:
-            raise ConfigError(f"proximity.form: unknown form {self.form!r} (valid: {', '.join(NU_FORMS)})")
+            raise ConfigError(f"form: unknown form {self.form!r} (valid: {', '.join(NU_FORMS)})")
 
 
 def nu(d: float, p: ProximityParams) -> float:

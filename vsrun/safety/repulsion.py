@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -15,7 +15,8 @@ class RepulsionParams:
 
     v_max: float = 5.0
     pivot: bool = False
-    pivot_min_speed: float = 0.05  # m/s; slower obstacles give no reliable path direction
+    pivot_min_speed: float = field(default=0.05, metadata={"config": False})  # m/s; slower obstacles give no
+    # reliable path direction
 
 
 def pivot_direction(D: np.ndarray, obstacle_velocity: np.ndarray, min_speed: float) -> np.ndarray:
