@@ -14,7 +14,7 @@ from cli_helpers import run_vsrun, stderr_lines
 
 from vsrun import compose_spec
 from vsrun.app.campaign import resume_campaign, run_campaign
-from vsrun.app.campaign_worker import PassTask, environment_contact, run_pass, warm_worker
+from vsrun.campaign.worker import PassTask, environment_contact, run_pass, warm_worker
 from vsrun.errors import ConfigError
 from vsrun.outputs.campaign import finished_passes, part_path, wilson
 from vsrun.outputs.summarize import format_table, summarize
@@ -166,7 +166,7 @@ def test_passes_do_not_depend_on_the_jit_setting(tmp_path):
     import sys
 
     code = ("import hashlib; from vsrun.app.campaign import compose_campaign, make_plan\n"
-            "from vsrun.app.campaign_passes import passes_frame\n"
+            "from vsrun.campaign.passes import passes_frame\n"
             "cfg = compose_campaign('default', ['n=1000'])\n"
             "plan = make_plan(cfg, [])\n"
             "print(hashlib.sha256(passes_frame(plan.passes).to_csv().encode()).hexdigest())\n")

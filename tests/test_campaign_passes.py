@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vsrun.app.campaign import _generator, compose_campaign, make_plan
-from vsrun.app.campaign_passes import draw_pass, generate_passes, segment_distances
+from vsrun.campaign.passes import draw_pass, generate_passes, segment_distances
 
 
 @pytest.fixture(scope="module")

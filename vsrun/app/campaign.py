@@ -4,8 +4,8 @@ The campaign config (``conf/campaign/``, schema :class:`CampaignConfig`) and the
 preset plus the user's overrides, one composition per controller) are composed once here, with
 Hydra's compose API; workers only get typed :class:`vsrun.episode.spec.EpisodeSpec` objects. An
 obstacle-free dry run of the episode gives the configurations the passes aim at
-(:mod:`vsrun.app.campaign_passes`); each pass × controller is one episode
-(:mod:`vsrun.app.campaign_worker`). Each finished pass is one atomic ``parts/pass_*.json``, so a killed
+(:mod:`vsrun.campaign.passes`); each pass × controller is one episode
+(:mod:`vsrun.campaign.worker`). Each finished pass is one atomic ``parts/pass_*.json``, so a killed
 campaign resumes where it stopped and the merged tables are the same for any worker count or order.
 """
 
@@ -26,8 +26,8 @@ import yaml
 from omegaconf import OmegaConf
 
 from vsrun import jit
-from vsrun.app.campaign_passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
-from vsrun.app.campaign_worker import PassTask, episode_of, run_pass, warm_worker
+from vsrun.campaign.passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
+from vsrun.campaign.worker import PassTask, episode_of, run_pass, warm_worker
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
