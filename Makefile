@@ -47,8 +47,10 @@ test-latest: $(STAMP)
 	VIRTUAL_ENV=.venv-latest $(UV) pip install --quiet --upgrade -e '.[dev]'
 	.venv-latest/bin/python -m pytest -q; rc=$$?; rm -rf .venv-latest; exit $$rc
 
+# ruff, then the layering contracts of pyproject.toml ([tool.importlinter]).
 lint: $(STAMP)
 	$(BIN)/ruff check vsrun tests
+	$(BIN)/lint-imports --no-cache
 
 bench: $(STAMP)
 	$(BIN)/vsrun bench

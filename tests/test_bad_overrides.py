@@ -21,7 +21,7 @@ from omegaconf import OmegaConf
 from typer.testing import CliRunner
 
 from vsrun.app.cli import app
-from vsrun.app.inspect import compose_config
+from vsrun.app.config import compose_config
 
 EXAMPLES = int(os.environ.get("VSRUN_FUZZ_EXAMPLES", "200"))
 SHORT = ["scenario.duration_s=0.05", "record=off", "record.figures=false"]

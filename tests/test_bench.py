@@ -104,7 +104,7 @@ def spied_report():
 
 
 def bench_config():
-    from vsrun.app.inspect import compose_config
+    from vsrun.app.config import compose_config
 
     return compose_config("case1", [*SHORT, "record=off", "record.figures=false"])
 

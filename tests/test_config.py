@@ -8,8 +8,7 @@ from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
-from vsrun.app.config import controller_params, episode_spec, plain_config, register_configs, validate
-from vsrun.app.inspect import compose_config
+from vsrun.app.config import compose_config, controller_params, episode_spec, plain_config, register_configs, validate
 from vsrun.errors import ConfigError, VsrunError
 
 

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from vsrun.app.config import episode_spec
-from vsrun.app.inspect import compose_config
+from vsrun.app.config import compose_config, episode_spec
 from vsrun.episode.loop import run_episode
 
 

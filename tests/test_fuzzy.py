@@ -407,10 +407,10 @@ def test_invalid_rule_base_rejected(path, value, message):
 
 def test_off_is_disabled():
     with pytest.raises(PlannerError, match=r"^fuzzy.enabled: false"):
-        fuzzy_planner_from_config(OmegaConf.load(CONF / "off.yaml"))
+        fuzzy_planner_from_config(load("off"))
 
 
 def test_every_rule_set_loads_from_omegaconf():
     for path in CONF.glob("*.yaml"):
         if path.stem != "off":
-            assert isinstance(fuzzy_planner_from_config(OmegaConf.load(path)), FuzzyPlanner)
+            assert isinstance(fuzzy_planner_from_config(load(path.stem)), FuzzyPlanner)

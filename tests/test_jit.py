@@ -44,7 +44,7 @@ def test_a_second_process_loads_every_kernel_from_the_cache(tmp_path):
 
 def test_vsrun_jit_0_runs_an_episode_without_numba():
     code = (
-        "import sys; from vsrun.app.inspect import compose_config; from vsrun.app.config import episode_spec\n"
+        "import sys; from vsrun.app.config import compose_config; from vsrun.app.config import episode_spec\n"
         "from vsrun.episode.loop import run_episode\n"
         "import vsrun.vision.features as f, vsrun.control.pinv as p, vsrun.sim.world as w, vsrun.vision.camera as c\n"
         "r = run_episode(episode_spec(compose_config('case1', ['record=off', 'scenario.duration_s=0.5'])))\n"

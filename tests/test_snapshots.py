@@ -12,8 +12,7 @@ from conftest import make_episode
 from PIL import Image
 
 import vsrun
-from vsrun.app.config import snapshot_settings
-from vsrun.app.inspect import compose_config
+from vsrun.app.config import compose_config, snapshot_settings
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.figures import write_figures
 from vsrun.outputs.snapshots import (

@@ -329,7 +329,7 @@ def bench_sweep(overrides: list[str], duration_s: float, episodes_ref_s: float |
 
 def bench_memory(cfg_overrides: list[str], episodes: int = MEMORY_EPISODES) -> dict[str, Any]:
     """RSS of this process before and after ``episodes`` episodes built and run in a loop (case 1)."""
-    from vsrun.app.inspect import compose_config
+    from vsrun.app.config import compose_config
     from vsrun.episode.loop import run_episode
 
     cfg = compose_config("case1", cfg_overrides)
@@ -367,7 +367,7 @@ def run_bench(overrides: list[str], sweep: bool = False, repeats: int = DEFAULT_
               sweep_jobs: int = SWEEP_EPISODES, sweep_workers: int = SWEEP_WORKERS) -> dict[str, Any]:
     """The benchmark report (a JSON-ready dict): case-1 headline keys first, then ``cases``, ``peak_rss_mb``
     and, with ``sweep``, ``sweep`` (the sweep on joblib), ``memory`` and ``jit_load``."""
-    from vsrun.app.inspect import compose_config
+    from vsrun.app.config import compose_config
 
     overrides = list(overrides)
     composed = overrides if _user_sets_record(overrides) else ["record=off", *overrides]

@@ -123,8 +123,7 @@ def _table_box(spec: EpisodeSpec) -> tuple[np.ndarray, np.ndarray] | None:
 
 def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     """Compose each controller's spec, run the dry run, draw the passes (raises ConfigError on bad input)."""
-    from vsrun.app.config import episode_spec
-    from vsrun.app.inspect import compose_config
+    from vsrun.app.config import compose_config, episode_spec
     from vsrun.episode.loop import Episode
 
     known = _known_controllers()

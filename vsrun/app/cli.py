@@ -316,7 +316,8 @@ def inspect_cmd(
     """
     import json
 
-    from vsrun.app.inspect import compose_config, format_inspection, inspect_preset
+    from vsrun.app.config import compose_config
+    from vsrun.app.inspect import format_inspection, inspect_preset
 
     if preset not in PRESETS + ("none",):
         _fail(f"unknown preset {preset!r} (valid: {', '.join(PRESETS)}, none)")
@@ -377,7 +378,7 @@ def fuzzy_plot_cmd(
     """
     from datetime import datetime
 
-    from vsrun.app.inspect import compose_config
+    from vsrun.app.config import compose_config, plain_config
     from vsrun.planning.fuzzy import fuzzy_planner_from_config
     from vsrun.planning.plots import plot_fuzzy
 
@@ -391,7 +392,7 @@ def fuzzy_plot_cmd(
         overrides.append("fuzzy=on")
     with _errors(debug):
         cfg = compose_config(None, overrides)
-        paths = plot_fuzzy(fuzzy_planner_from_config(cfg.fuzzy), outdir)
+        paths = plot_fuzzy(fuzzy_planner_from_config(plain_config(cfg)["fuzzy"]), outdir)
     for p in paths:
         typer.echo(str(p))
 

@@ -22,6 +22,7 @@ import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
+from vsrun.control.controllers import controller_class
 from vsrun.control.params import ControllerParams, Gains
 from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
@@ -38,7 +39,7 @@ __all__ = [
     "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig", "RecordConfig", "SimConfig", "TaskConfig",
     "MetricsConfig", "VsrunConfig", "schema_of", "params_of", "register_configs", "plain_config",
     "controller_params", "validate", "scene_spec", "planner", "joint_configurations", "episode_spec",
-    "snapshot_settings", "compose_spec", "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
+    "snapshot_settings", "compose_config", "compose_spec", "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
 
 PLANNERS = ("auto", "hold", "fuzzy", "gradient")
@@ -255,7 +256,9 @@ def _plain(cfg: Any) -> dict[str, Any]:
 def controller_params(cfg: Any) -> ControllerParams:
     """ControllerParams from the composed config (``controller`` and ``gains`` nodes)."""
     cfg = _plain(cfg)
-    return params_of(ControllerParams, cfg["controller"], "controller", gains=params_of(Gains, cfg["gains"], "gains"))
+    params = params_of(ControllerParams, cfg["controller"], "controller", gains=params_of(Gains, cfg["gains"], "gains"))
+    controller_class(params.kind)  # an unknown controller.kind fails here, before an episode starts
+    return params
 
 
 def scene_spec(cfg: Any) -> SceneSpec:
@@ -364,10 +367,19 @@ def snapshot_settings(cfg: Any) -> SnapshotSettings:
     return params_of(SnapshotSettings, _plain(cfg)["record"]["snapshots"], "record.snapshots")
 
 
+def compose_config(preset: str | None, overrides: list[str]) -> Any:
+    """The composed, validated config of a preset (Hydra's compose API: no run directory is made)."""
+    from hydra import compose, initialize_config_module
+
+    register_configs()
+    with initialize_config_module("vsrun.conf", version_base="1.3"):
+        cfg = compose("config", overrides=([f"experiment={preset}"] if preset else []) + list(overrides))
+    validate(cfg)
+    return cfg
+
+
 def compose_spec(preset: str | None = None, overrides: list[str] | tuple[str, ...] = ()) -> EpisodeSpec:
     """Compose ``conf/`` like the CLI (``preset``: case1, case2 or None), validate, convert to a spec."""
-    from vsrun.app.inspect import compose_config
-
     return episode_spec(compose_config(preset, list(overrides)))
 
 

@@ -10,20 +10,7 @@ from vsrun.app.config import episode_spec
 from vsrun.episode.loop import Episode, camera_view
 from vsrun.episode.spec import resolve_model_path
 
-__all__ = ["compose_config", "inspect_preset", "format_inspection"]
-
-
-def compose_config(preset: str | None, overrides: list[str]) -> Any:
-    """The composed, validated config of a preset (Hydra's compose API: no run directory is made)."""
-    from hydra import compose, initialize_config_module
-
-    from vsrun.app.config import register_configs, validate
-
-    register_configs()
-    with initialize_config_module("vsrun.conf", version_base="1.3"):
-        cfg = compose("config", overrides=([f"experiment={preset}"] if preset else []) + list(overrides))
-    validate(cfg)
-    return cfg
+__all__ = ["inspect_preset", "format_inspection"]
 
 
 def inspect_preset(cfg: Any) -> dict[str, Any]:

@@ -88,12 +88,7 @@ class ControllerParams:
     barriers: BarrierParams = field(default_factory=BarrierParams)  # `qp`, `evade`, `extended`
     qp: QpWeights = field(default_factory=QpWeights)
 
-    def __post_init__(self) -> None:
-        from vsrun.control.controllers import controller_names
-
-        if self.kind not in controller_names():
-            raise ConfigError(f"controller.kind: unknown controller {self.kind!r} "
-                              f"(valid: {', '.join(controller_names())})")
+    def __post_init__(self) -> None:  # ``kind`` is checked by the registry (controllers.controller_class)
         if not 0.0 < self.abandon_threshold < 1.0:
             raise ConfigError(f"controller.abandon_threshold must be in (0, 1), got {self.abandon_threshold}")
         if self.posture_gain < 0.0:

@@ -50,7 +50,7 @@ class EpisodeResult:
 
     def frame(self):
         """The time series as a pandas DataFrame, one row per control step (the Parquet file's columns)."""
-        from vsrun.outputs.tables import timeseries_to_frame
+        from vsrun.episode.frame import timeseries_to_frame
 
         return timeseries_to_frame(self.timeseries, self.scene)
 

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from omegaconf import DictConfig, OmegaConf
 
 from vsrun import jit
 from vsrun.errors import PlannerError
@@ -294,13 +293,11 @@ _KEYS = (
 
 
 def fuzzy_planner_from_config(cfg: Mapping, key: str = "fuzzy") -> FuzzyPlanner:
-    """Build the planner from a ``conf/fuzzy/*.yaml`` node (a dict or an OmegaConf DictConfig).
+    """Build the planner from a ``conf/fuzzy/*.yaml`` node as plain containers (dicts, lists, numbers).
 
     Raises :class:`PlannerError` with one line naming the offending key; ``enabled: false`` (``off.yaml``)
     is an error here because a disabled fuzzy planner is the hold planner's job.
     """
-    if isinstance(cfg, DictConfig):
-        cfg = OmegaConf.to_container(cfg, resolve=True)
     if not isinstance(cfg, Mapping):
         raise PlannerError(f"{key}: expected a mapping, got {type(cfg).__name__}")
     if cfg.get("enabled") is False:

@@ -7,6 +7,8 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
+from vsrun.errors import ConfigError
+
 __all__ = ["register", "controller_names", "controller_class"]
 
 _REGISTRY: dict[str, type] = {}
@@ -34,5 +36,8 @@ def controller_names() -> tuple[str, ...]:
 
 
 def controller_class(name: str) -> type:
+    """The controller registered as ``name`` (the one check of ``controller.kind``)."""
     _discover()
+    if name not in _REGISTRY:
+        raise ConfigError(f"controller.kind: unknown controller {name!r} (valid: {', '.join(controller_names())})")
     return _REGISTRY[name]
