@@ -3,7 +3,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from vsrun.control.controllers import controller_names
+from vsrun.control.controllers import controller_class, controller_names
 from vsrun.control.controllers.base import ControllerContext, make_controller
 from vsrun.control.params import NEGLIGIBLE_NU, ControllerParams, Gains, negligible_beyond
 from vsrun.control.pinv import DampedPinv
@@ -179,10 +179,15 @@ def test_points_set_uses_gamma2_on_full_task():
     np.testing.assert_allclose(out.qd, np.linalg.pinv(A) @ (2.0 * (x.s_des - x.s)), atol=1e-9)
 
 
-@pytest.mark.parametrize("kw", [dict(kind="nope"), dict(abandon_threshold=1.5), dict(posture_gain=-1.0)])
+@pytest.mark.parametrize("kw", [dict(abandon_threshold=1.5), dict(posture_gain=-1.0)])
 def test_bad_params(kw):
     with pytest.raises(ConfigError):
         ControllerParams(**kw)
+
+
+def test_an_unknown_kind_is_refused_by_the_registry_naming_the_key():
+    with pytest.raises(ConfigError, match=r"controller\.kind: unknown controller 'nope' \(valid: .*paper"):
+        controller_class("nope")
 
 
 def test_bad_gain():
