@@ -67,7 +67,7 @@ def step_rows(n: int, stride: int) -> np.ndarray:
     return rows if rows[-1] == n - 1 else np.append(rows, n - 1)
 
 
-def _scene_metadata(scene: SceneInfo) -> bytes:
+def _scene_facts(scene: SceneInfo) -> bytes:
     facts = {
         "feature_names": scene.feature_names, "kept_names": scene.kept_names,
         "rho1": scene.rho1, "rho2": scene.rho2,
@@ -104,7 +104,7 @@ def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[s
     """
     cols = timeseries_columns(ts, scene)
     schema, float_names = _layout_schema(tuple((name, a.dtype.str) for name, a in cols))
-    schema = schema.with_metadata({**schema.metadata, _SCENE_METADATA_KEY: _scene_metadata(scene)})
+    schema = pa.schema(list(schema), metadata={**schema.metadata, _SCENE_METADATA_KEY: _scene_facts(scene)})
     # pa.array wraps a contiguous column without copying; the strided views (q[:, j], ...) are copied.
     table = pa.Table.from_arrays([pa.array(a) for _, a in cols], schema=schema)
     with atomic_path(path, overwrite=overwrite, sync_dir=sync_dir) as tmp:  # sync_dir: see vsrun.outputs.io
