@@ -20,7 +20,7 @@ def test_wheel_has_configs_and_model(wheel):
     names = set(wheel.namelist())
     for f in ("vsrun/conf/config.yaml", "vsrun/conf/experiment/case1.yaml", "vsrun/conf/fuzzy/on.yaml",
               "vsrun/conf/scenario/case2.yaml", "vsrun/conf/robot/lwr4.yaml", "vsrun/robot/assets/lwr4.xml",
-              "vsrun/conf/__init__.py"):
+              "vsrun/conf/__init__.py", "vsrun/campaign/passes.py", "vsrun/campaign/worker.py"):
         assert f in names, f
     entry = wheel.read([n for n in names if n.endswith("entry_points.txt")][0]).decode()
     assert "vsrun = vsrun.app.cli:main" in entry
