@@ -27,9 +27,10 @@ from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
+from omegaconf import OmegaConf
 
 from vsrun.app.progress import progress
-from vsrun.outputs.io import atomic_write_json, atomic_write_text, container_yaml
+from vsrun.outputs.io import atomic_write_json, atomic_write_text
 
 __all__ = ["FAILED_OUTPUTS", "run_job", "write_outputs", "LAST_RESULT"]
 
@@ -65,7 +66,7 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
             if timing:
                 timings[timing] = timings.get(timing, 0.0) + time.perf_counter() - t0
 
-    attempt("config.yaml", lambda: atomic_write_text(out / "config.yaml", container_yaml(plain), sync_dir=False))
+    attempt("config.yaml", lambda: atomic_write_text(out / "config.yaml", OmegaConf.to_yaml(plain), sync_dir=False))
 
     def parquet() -> None:
         from vsrun.outputs.tables import write_timeseries
