@@ -23,7 +23,14 @@ from vsrun.control.controllers import controller_names
 from vsrun.control.params import ControllerParams, Gains, QpWeights
 from vsrun.control.pinv import DampedPinv
 from vsrun.episode.metrics import MetricSettings
-from vsrun.episode.spec import CAMERA_SOURCES, EpisodeSpec, EstimatorSpec, SensorSpec, resolve_model_path
+from vsrun.episode.spec import (
+    CAMERA_FEATURES,
+    CAMERA_SOURCES,
+    EpisodeSpec,
+    EstimatorSpec,
+    SensorSpec,
+    resolve_model_path,
+)
 from vsrun.errors import ConfigError
 from vsrun.outputs.snapshots import SnapshotSettings, SnapshotView
 from vsrun.planning.base import Planner
@@ -33,6 +40,7 @@ from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.repulsion import RepulsionParams
 from vsrun.sim.obstacles import obstacles_from_config
 from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
+from vsrun.vision.camera_timing import CameraTiming
 
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
@@ -134,6 +142,15 @@ class CameraConfig:
     offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     source: str = "model"  # "model": analytic projection of the corners; "image": rendered frames
     pixel_noise_std: float = 0.0  # px, Gaussian noise on the measured corners (seeded)
+    features: str = "region"  # camera.source=image measures the target's "region" (pixel moments) or "markers"
+    rate_hz: float = 0.0  # frames per second; 0: one at every control step
+    latency_frames: int = 0  # whole frames from a frame's capture to its use
+    exposure_s: float = 0.0  # s, a frame averages the renders over its exposure (motion blur); 0: none
+    between_frames: str = "predict"  # features between frames: "predict" (s + L xi) or "hold"
+    focal_scale: float = 1.0  # assumed / true focal length (intrinsics error of the pipeline)
+    principal_offset_px: list[float] = field(default_factory=lambda: [0.0, 0.0])  # assumed - true (u, v)
+    occlusion_area_tol: float = 0.05  # a region this much smaller than predicted is occluded
+    occlusion_max_s: float = 2.0  # s, occluded longer: the target is lost
 
 
 @dataclass
@@ -267,7 +284,8 @@ def scene_spec(cfg: Any) -> SceneSpec:
     t, c = cfg["target"], cfg["camera"]
     return SceneSpec(
         target=TargetSpec(width=float(t["width"]), height=float(t["height"]), center=np.array(t["center"], dtype=float),
-                          yaw_deg=float(t["yaw_deg"]), corners=t["corners"] or None),
+                          yaw_deg=float(t["yaw_deg"]), corners=t["corners"] or None,
+                          markers=not (c["source"] == "image" and c["features"] == "region")),
         camera=CameraMount(offset=np.array(c["offset"], dtype=float), fovy_deg=float(c["fovy_deg"]),
                            width=int(c["width"]), height=int(c["height"])),
         obstacles=obstacles_from_config(cfg["scenario"]["obstacles"]),
@@ -352,7 +370,14 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
                                 z_des=float(cfg["target"]["depth_des"])),
         planner=planner(cfg, params),
         sensor=SensorSpec(source=c["source"], pixel_noise_std=float(c["pixel_noise_std"]),
-                          frame_stride=int(record["decimate"]) if record["mode"] != "off" else 0),
+                          frame_stride=int(record["decimate"]) if record["mode"] != "off" else 0,
+                          features=c["features"], focal_scale=float(c["focal_scale"]),
+                          principal_offset_px=tuple(float(v) for v in c["principal_offset_px"]),
+                          occlusion_area_tol=float(c["occlusion_area_tol"]),
+                          occlusion_max_s=float(c["occlusion_max_s"]),
+                          timing=CameraTiming(rate_hz=float(c["rate_hz"]), latency_frames=int(c["latency_frames"]),
+                                              exposure_s=float(c["exposure_s"]),
+                                              between_frames=c["between_frames"])),
         model=resolve_model_path(robot["model"]) if robot["name"] == "lwr4" else DEFAULT_MJCF,
         duration_s=float(cfg["scenario"]["duration_s"]),
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
@@ -439,6 +464,10 @@ def validate(cfg: Any) -> None:
         _check(0 < camera[key] <= MAX_IMAGE_PX, f"camera.{key}", f"must be in 1..{MAX_IMAGE_PX} px, "
                f"got {camera[key]}")
     _check(camera["pixel_noise_std"] >= 0.0, "camera.pixel_noise_std", "must be >= 0")
+    _check(camera["features"] in CAMERA_FEATURES, "camera.features",
+           f"unknown {camera['features']!r} (valid: {', '.join(CAMERA_FEATURES)})")
+    _check(len(camera["principal_offset_px"]) == 2 and _numbers(camera["principal_offset_px"]),
+           "camera.principal_offset_px", f"needs 2 numbers (u, v px), got {camera['principal_offset_px']}")
     _check(scenario["duration_s"] > 0.0, "scenario.duration_s", f"must be positive, got {scenario['duration_s']}")
     _check(sim["physics_dt"] > 0.0, "sim.physics_dt", f"must be positive, got {sim['physics_dt']}")
     _check(sim["control_rate_hz"] > 0.0, "sim.control_rate_hz", "must be positive")

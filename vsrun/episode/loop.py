@@ -20,6 +20,7 @@ import numpy as np
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import StepState
 from vsrun.episode.metrics import episode_metrics
+from vsrun.episode.sensor import ImageSensor, assumed_camera
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, FeatureError, VsrunError
@@ -29,7 +30,6 @@ from vsrun.robot.model import load_robot
 from vsrun.safety.environment import environment_boxes
 from vsrun.sim.world import World
 from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
-from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
 
@@ -134,11 +134,14 @@ class Episode:
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         self.feature_set = get_feature_set(spec.features)
+        self.rng = np.random.default_rng(spec.seed)
+        self.sensor = self._image_sensor() if spec.sensor.source == "image" else None
         self.desired = self.features_at(self.q_des)
         self.params = spec.controller
         est = spec.estimator
-        self.estimator = InteractionEstimator(self.feature_set, est.mode, est.depth, desired=self.desired,
-                                              z_des=est.z_des)
+        # a camera applies the depth source itself: its features carry the rows L̂ is built from
+        self.estimator = InteractionEstimator(self.feature_set, est.mode, "true" if self.sensor else est.depth,
+                                              desired=self.desired, z_des=est.z_des)
         # the features block's arrays, filled in place every step (observe, run): no allocation per step
         n_points = self.corners.shape[0]
         self.image_xy, self.image_Z = np.empty((n_points, 2)), np.empty(n_points)
@@ -154,16 +157,30 @@ class Episode:
             n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
         self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
-        self.rng = np.random.default_rng(spec.seed)
         self.pixel_noise = spec.sensor.pixel_noise_std
         self.ramp_s = spec.ramp_s
         self.plane_depth = est.depth == "plane"
         self.plane = np.empty(3)  # the target plane (A, B, C) of depth source "plane", refilled every step
         self.from_image = spec.sensor.source == "image"
-        # rendered frames kept for the recording (JPEG), at the decimated rate of its 3-D entities
-        self.frame_stride = spec.sensor.frame_stride if spec.sensor.frame_stride > 0 else self.steps + 1
-        if self.from_image and self.corners.shape[0] > 4:
+        self.measured: FeatureValue | None = None  # the camera's features of this step (camera.source=image)
+
+    def _image_sensor(self) -> ImageSensor:
+        """The rendering camera of ``camera.source=image`` (:mod:`vsrun.episode.sensor`)."""
+        spec, sensor = self.spec, self.spec.sensor
+        if sensor.features == "markers" and self.corners.shape[0] > 4:
             raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
+        if sensor.features == "region" and spec.features not in ("s", "s_prime"):
+            raise ConfigError(f"camera.features=region: features={spec.features} is not a function of moments "
+                              "(use s or s_prime, or camera.features=markers)")
+        dt = 1.0 / spec.control_rate_hz
+        return ImageSensor(
+            world=self.world, camera=self.camera,
+            assumed=assumed_camera(self.camera, sensor.focal_scale, sensor.principal_offset_px),
+            feature_set=self.feature_set, kind=sensor.features, timing=sensor.timing, depth=spec.estimator.depth,
+            z_des=spec.estimator.z_des, corners_world=self.corners, control_dt=dt,
+            steps=math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9), pixel_noise_std=sensor.pixel_noise_std,
+            rng=self.rng, occlusion_area_tol=sensor.occlusion_area_tol, occlusion_max_s=sensor.occlusion_max_s,
+            frame_stride=sensor.frame_stride)
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
@@ -175,9 +192,14 @@ class Episode:
         return q
 
     def features_at(self, q: np.ndarray) -> FeatureValue:
-        """Features of the target seen from configuration ``q`` (true depths)."""
+        """Features of the target seen from configuration ``q`` (true depths); rendered and measured there with
+        ``camera.source=image``."""
         self.robot.update(q)
-        xy, Z = camera_view(self.robot.camera_pose(), self.corners, self.camera)
+        T_wc = self.robot.camera_pose()
+        xy, Z = camera_view(T_wc, self.corners, self.camera)
+        if self.sensor is not None:
+            self.world.reset(q)
+            return self.sensor.snapshot(T_wc, Z)
         return self.feature_set.evaluate(points=xy, depths=Z)
 
     def scene_info(self) -> SceneInfo:
@@ -229,7 +251,9 @@ class Episode:
             try:
                 if margin == -np.inf:
                     raise FeatureError("the target is behind the camera")
-                fv = self.feature_set.evaluate_into(xy, Z, self.current_features)
+                fv = self.measured if self.sensor else self.feature_set.evaluate_into(xy, Z, self.current_features)
+                if fv is None:
+                    raise FeatureError("no measurement")
                 plane = target_plane(T_wc, self.corners, self.plane) if self.plane_depth else None
                 state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
                 state.s, state.s1 = fv.s, fv.s1
@@ -293,6 +317,8 @@ class Episode:
             settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
             early_status=early_status, early_reason=early_reason, environment_contact=contact,
         )
+        if self.sensor is not None:
+            metrics.update(self.sensor.metrics(metrics["converged"]))
         if phases is not None:
             phases = phases[: max(ts.n - 1, 0)]
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
@@ -314,24 +340,15 @@ class Episode:
             why = f"t = {self.world.time:.3f} s: {BEHIND_CAMERA}"
             return xy, Z, margin, mean_depth, why
         lost = ""
-        if self.from_image:
-            # Measured corners: colour markers in the rendered eye-in-hand frame; depths stay those of
-            # the range sensor (the analytic ones).
-            try:
-                image = self.world.render()
-                if step % self.frame_stride == 0:
-                    frame_times.append(self.world.time)
-                    frames.append(encode_jpeg(image))
-                xy[...] = camera.to_normalized(detect_markers(image, len(xy)))
-            except FeatureError as e:
-                lost = f"t = {self.world.time:.3f} s: {e}"
-        if self.pixel_noise > 0.0:
+        if self.sensor is not None:  # the camera's features (markers: its points into xy)
+            self.measured, lost = self.sensor.observe(step, T_wc, xy, Z, frame_times, frames)
+        elif self.pixel_noise > 0.0:
             noise = self.rng.normal(scale=self.pixel_noise, size=xy.shape)
             noise /= camera.intrinsics[:2]  # pixels → normalised coordinates
             xy += noise
         if self.from_image or self.pixel_noise > 0.0:
             margin = camera.fov_margin_px(xy)  # of the measured points
-        if margin < 0.0:
+        if margin < 0.0 and not lost:
             lost = f"a target corner left the field of view at t = {self.world.time:.3f} s"
         return xy, Z, margin, mean_depth, lost
 

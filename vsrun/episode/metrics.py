@@ -13,9 +13,12 @@ import numpy as np
 
 from vsrun.episode.timeseries import Timeseries
 
-__all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
+__all__ = ["METRIC_KEYS", "CAMERA_METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
 
 STATUSES = ("converged", "timeout", "lost_features", "collision", "diverged")
+
+# the camera's (vsrun.episode.sensor): None with camera.source=model
+CAMERA_METRIC_KEYS = ("camera_frames", "occluded_s", "occlusions", "max_feature_jump", "occlusion_recovered")
 
 METRIC_KEYS = (
     "status", "reason", "final_error", "converged", "convergence_time_s", "min_distance_m",
@@ -24,7 +27,7 @@ METRIC_KEYS = (
     "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "max_camera_approach_m",
     "final_posture_error_rad", "environment_contact", "first_violation_time_s", "qp_infeasible_steps",
     "qp_first_infeasible_s",
-)
+) + CAMERA_METRIC_KEYS
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,5 +120,6 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "first_violation_time_s": float(t[violated[0]]) if violated.size else None,
         "qp_infeasible_steps": int(infeasible.size),
         "qp_first_infeasible_s": float(t[infeasible[0]]) if infeasible.size else None,
+        **dict.fromkeys(CAMERA_METRIC_KEYS),  # the loop fills them in when a camera renders
     }
     return {key: _finite_or_none(value) for key, value in metrics.items()}

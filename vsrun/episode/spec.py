@@ -8,6 +8,7 @@ Specs are frozen and picklable, so process pools can ship them to workers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -20,10 +21,12 @@ from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
 from vsrun.sim.scene import SceneSpec
+from vsrun.vision.camera_timing import CameraTiming
 
-__all__ = ["CAMERA_SOURCES", "EstimatorSpec", "SensorSpec", "EpisodeSpec", "resolve_model_path"]
+__all__ = ["CAMERA_SOURCES", "CAMERA_FEATURES", "EstimatorSpec", "SensorSpec", "EpisodeSpec", "resolve_model_path"]
 
 CAMERA_SOURCES = ("model", "image")
+CAMERA_FEATURES = ("region", "markers")  # what camera.source=image measures
 
 
 def resolve_model_path(model: str | Path) -> Path:
@@ -48,19 +51,42 @@ class EstimatorSpec:
 
 @dataclass(frozen=True, slots=True)
 class SensorSpec:
-    """Where the image points come from: ``model`` (analytic projection) or ``image`` (markers detected in
-    the rendered frame); seeded Gaussian pixel noise; rendered frames kept every ``frame_stride`` steps
-    (0: none kept)."""
+    """Where the features come from: ``model`` (analytic projection of the corners) or ``image`` (rendered
+    frames, :mod:`vsrun.episode.sensor`: the target ``region``'s pixel moments or its corner ``markers``, at the
+    camera's ``timing``, through intrinsics off by ``focal_scale`` and ``principal_offset_px``, with the
+    occlusion rule's area tolerance and longest occlusion); seeded Gaussian pixel noise on the corners;
+    rendered frames kept every ``frame_stride`` steps (0: none kept)."""
 
     source: str = "model"
     pixel_noise_std: float = 0.0
     frame_stride: int = 0
+    features: str = "region"
+    timing: CameraTiming = field(default_factory=CameraTiming)
+    focal_scale: float = 1.0
+    principal_offset_px: tuple[float, float] = (0.0, 0.0)
+    occlusion_area_tol: float = 0.05
+    occlusion_max_s: float = 2.0
 
     def __post_init__(self) -> None:
         if self.source not in CAMERA_SOURCES:
             raise ConfigError(f"camera.source: unknown source {self.source!r} (valid: {', '.join(CAMERA_SOURCES)})")
         if not self.pixel_noise_std >= 0.0:
             raise ConfigError(f"camera.pixel_noise_std: must be >= 0, got {self.pixel_noise_std}")
+        if self.features not in CAMERA_FEATURES:
+            raise ConfigError(f"camera.features: unknown {self.features!r} (valid: {', '.join(CAMERA_FEATURES)})")
+        if not (math.isfinite(self.focal_scale) and self.focal_scale > 0.0):
+            raise ConfigError(f"camera.focal_scale: must be positive, got {self.focal_scale}")
+        if len(self.principal_offset_px) != 2 or not all(math.isfinite(v) for v in self.principal_offset_px):
+            raise ConfigError(f"camera.principal_offset_px: needs 2 numbers (u, v px), got {self.principal_offset_px}")
+        if not 0.0 < self.occlusion_area_tol < 1.0:
+            raise ConfigError(f"camera.occlusion_area_tol: must be in (0, 1), got {self.occlusion_area_tol}")
+        if not self.occlusion_max_s >= 0.0:
+            raise ConfigError(f"camera.occlusion_max_s: must be >= 0, got {self.occlusion_max_s}")
+        if self.source == "model" and (self.focal_scale != 1.0 or any(self.principal_offset_px)):
+            raise ConfigError("camera.focal_scale, camera.principal_offset_px: an intrinsics error needs "
+                              "camera.source=image (the model source projects exactly)")
+        if self.source == "image" and self.features == "region" and self.pixel_noise_std > 0.0:
+            raise ConfigError("camera.pixel_noise_std: corner noise (px) has no meaning for camera.features=region")
 
 
 @dataclass(frozen=True, slots=True)

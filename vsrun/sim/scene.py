@@ -29,12 +29,14 @@ __all__ = [
     "camera_pose_over_target",
     "CORNER_RGBA",
     "TARGET_RGBA",
+    "OBSTACLE_RGBA",
 ]
 
 ROBOTS = ("lwr4", "camera")
 # The free camera's body is attached from the arm's MJCF under this prefix (MjSpec attach needs one).
 _FREE_CAMERA_PREFIX = "free_"
 TARGET_RGBA = (0.1, 0.1, 0.6, 1.0)  # uniform face
+OBSTACLE_RGBA = (0.9, 0.2, 0.2, 1.0)  # opaque: in the eye-in-hand view it hides what is behind it, as a hand does
 CORNER_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (1.0, 1.0, 0.0, 1.0), (1.0, 0.0, 1.0, 1.0))
 _CORNER_MARKER_RADIUS = 0.008  # m, discs centred on the corners, for rendered-image features
 _TARGET_THICKNESS = 0.004  # m
@@ -58,7 +60,7 @@ class TargetSpec:
 
     By default a rectangle, long side ``width`` along its x axis. ``corners`` ((N, 2), target frame, in order
     around the boundary, N ≥ 3) makes it any simple polygon instead: the non-symmetric objects that the
-    feature set ``s`` (p_x, p_y of eq. 19) is meant for.
+    feature set ``s`` (p_x, p_y of eq. 19) is meant for. ``markers`` puts a coloured disc on every corner.
     """
 
     width: float = 0.16
@@ -66,6 +68,7 @@ class TargetSpec:
     center: np.ndarray = field(default_factory=lambda: np.array([0.55, 0.0, 0.30]))
     yaw_deg: float = 0.0
     corners: np.ndarray | None = None
+    markers: bool = True  # the coloured corner discs (camera.features=markers); off for a bare region
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3(self.center, "target.center"))
@@ -178,7 +181,7 @@ def _add_target(s: mujoco.MjSpec, target: TargetSpec) -> None:
                       pos=[0, 0, -_TARGET_THICKNESS / 2], rgba=TARGET_RGBA)
     else:
         _add_polygon_face(s, body, target.corners)
-    for i, (cx, cy) in enumerate(target.local_corners()):
+    for i, (cx, cy) in enumerate(target.local_corners() if target.markers else ()):
         # thin discs just above the face so they win the depth test
         body.add_geom(name=f"target_corner{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, contype=0, conaffinity=0,
                       size=[_CORNER_MARKER_RADIUS, 0.0002, 0], pos=[cx, cy, 0.0003],
@@ -231,5 +234,5 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     for i, obstacle in enumerate(spec.obstacles):
         body = world.add_body(name=f"obstacle{i}", mocap=True, pos=obstacle.position(0.0))
         body.add_geom(name=f"obstacle{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0],
-                      contype=0, conaffinity=0, rgba=[0.9, 0.2, 0.2, 0.6])
+                      contype=0, conaffinity=0, rgba=OBSTACLE_RGBA)
     return s.compile()

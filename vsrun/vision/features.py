@@ -588,6 +588,11 @@ class FeatureSet(ABC):
     def allocate(self, n_points: int) -> FeatureValue:
         """Arrays for :meth:`evaluate_into` of ``n_points`` (≥ 3) discrete points (values undefined)."""
 
+    def evaluate_moments(self, mom: Moments) -> FeatureValue:
+        """The features of given moments with rows (:class:`Moments`, e.g. a segmented region's); only the
+        moment sets have them."""
+        raise FeatureError(f"feature set {self.name!r} is not a function of moments: it needs discrete points")
+
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
         """The features of discrete ``points`` (N, 2) with ``depths`` (N,) written into ``out`` (from
         :meth:`allocate` with the same N) and returned: the control loop's evaluation, one compiled call
@@ -665,7 +670,10 @@ class _MomentSet(FeatureSet):
 
     def evaluate_general(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         """Through :class:`Moments` and the feature blocks: any object (points, polygon), any order."""
-        mom = object_moments(points, depths, polygon, plane)
+        return self.evaluate_moments(object_moments(points, depths, polygon, plane))
+
+    def evaluate_moments(self, mom: Moments) -> FeatureValue:
+        """The features of given moments with rows (e.g. a segmented region's pixel moments, eq. 5)."""
         parts = [block(mom) for block in self._blocks]
         s = np.concatenate([v for v, _ in parts])
         L = np.concatenate([r for _, r in parts])
