@@ -27,7 +27,7 @@ from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.estimator import target_plane
 from vsrun.vision.features import get_feature_set
 from vsrun.vision.moments import image_moments, polygon_moments
-from vsrun.vision.region import measure_region, region_margin_px, segment_region
+from vsrun.vision.region import convexity_defect, measure_region, region_margin_px, segment_region
 
 HEADLESS_GL = os.environ.get("MUJOCO_GL", "").lower() in ("egl", "osmesa")
 needs_gl = pytest.mark.skipif(not HEADLESS_GL, reason="rendering needs MUJOCO_GL=egl (the Makefile sets it)")
@@ -198,3 +198,18 @@ def test_an_obstacle_in_the_line_of_sight_hides_part_of_the_region():
     # the sphere's silhouette: a disc of angular radius asin(r/d), radius tan(that) in normalised units
     disc = np.pi * radius**2 / (distance**2 - radius**2)
     assert a_clear - a_hidden == pytest.approx(disc, rel=0.03)
+
+
+@pytest.mark.parametrize("polygon", [QUAD.corners, RECTANGLE.local_corners()])
+def test_a_convex_region_misses_no_hull_pixel_and_a_bite_is_counted(polygon):
+    cam = PinholeCamera.from_fovy(60.0, 160, 120)
+    xy = polygon @ np.array([[2.6, 0.4], [-0.3, 2.9]]) + [0.05, -0.03]
+    mask = _raster(cam.to_pixels(xy), cam)
+    assert convexity_defect(mask) == 0
+    holed = mask.copy()
+    holed[55:60, 75:80] = False  # a hole inside
+    assert convexity_defect(holed) == 25
+    bitten = mask.copy()
+    rows = np.flatnonzero(mask.any(axis=1))
+    bitten[rows[len(rows) // 2] - 3: rows[len(rows) // 2] + 3, : mask.argmax(axis=1)[rows[len(rows) // 2]] + 4] = False
+    assert convexity_defect(bitten) > 10  # a notch in the side

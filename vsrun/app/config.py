@@ -149,6 +149,7 @@ class CameraConfig:
     between_frames: str = "predict"  # features between frames: "predict" (s + L xi) or "hold"
     focal_scale: float = 1.0  # assumed / true focal length (intrinsics error of the pipeline)
     principal_offset_px: list[float] = field(default_factory=lambda: [0.0, 0.0])  # assumed - true (u, v)
+    occlusion_check: bool = True  # reject occluded frames (shape and area); false: take every frame found
     occlusion_area_tol: float = 0.05  # a region this much smaller than predicted is occluded
     occlusion_max_s: float = 2.0  # s, occluded longer: the target is lost
 
@@ -373,7 +374,7 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
                           frame_stride=int(record["decimate"]) if record["mode"] != "off" else 0,
                           features=c["features"], focal_scale=float(c["focal_scale"]),
                           principal_offset_px=tuple(float(v) for v in c["principal_offset_px"]),
-                          occlusion_area_tol=float(c["occlusion_area_tol"]),
+                          occlusion_check=bool(c["occlusion_check"]), occlusion_area_tol=float(c["occlusion_area_tol"]),
                           occlusion_max_s=float(c["occlusion_max_s"]),
                           timing=CameraTiming(rate_hz=float(c["rate_hz"]), latency_frames=int(c["latency_frames"]),
                                               exposure_s=float(c["exposure_s"]),

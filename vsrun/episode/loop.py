@@ -20,7 +20,7 @@ import numpy as np
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import StepState
 from vsrun.episode.metrics import episode_metrics
-from vsrun.episode.sensor import ImageSensor, assumed_camera
+from vsrun.episode.sensor import ImageSensor, assumed_camera, is_convex
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, FeatureError, VsrunError
@@ -177,10 +177,11 @@ class Episode:
             world=self.world, camera=self.camera,
             assumed=assumed_camera(self.camera, sensor.focal_scale, sensor.principal_offset_px),
             feature_set=self.feature_set, kind=sensor.features, timing=sensor.timing, depth=spec.estimator.depth,
-            z_des=spec.estimator.z_des, corners_world=self.corners, control_dt=dt,
+            z_des=spec.estimator.z_des, corners_world=self.corners,
+            convex=is_convex(spec.scene.target.local_corners()), control_dt=dt,
             steps=math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9), pixel_noise_std=sensor.pixel_noise_std,
-            rng=self.rng, occlusion_area_tol=sensor.occlusion_area_tol, occlusion_max_s=sensor.occlusion_max_s,
-            frame_stride=sensor.frame_stride)
+            rng=self.rng, occlusion_check=sensor.occlusion_check, occlusion_area_tol=sensor.occlusion_area_tol,
+            occlusion_max_s=sensor.occlusion_max_s, frame_stride=sensor.frame_stride)
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
@@ -253,7 +254,7 @@ class Episode:
                     raise FeatureError("the target is behind the camera")
                 fv = self.measured if self.sensor else self.feature_set.evaluate_into(xy, Z, self.current_features)
                 if fv is None:
-                    raise FeatureError("no measurement")
+                    raise FeatureError(lost)
                 plane = target_plane(T_wc, self.corners, self.plane) if self.plane_depth else None
                 state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
                 state.s, state.s1 = fv.s, fv.s1

@@ -18,10 +18,13 @@ Between frames, and during the latency, the features are the last accepted measu
 s ← s_k + L_k ξ, with ξ the camera's displacement since the frame's capture, known from the joint encoders
 through the kinematics (first order of eq. 2; L_k the measurement's own rows).
 
-Occlusion: a region measurement whose area m00 falls short of the area predicted from the last accepted one
-(m00_k + L_m00 ξ) by more than ``camera.occlusion_area_tol``, or a frame in which the region or a marker is not
-found at all, is rejected: the features go on being predicted (or held) from the last accepted frame. Occluded
-longer than ``camera.occlusion_max_s``, the target counts as lost.
+Occlusion: a region measurement is rejected when it no longer has the target's shape (for a convex target: more
+than a few pixels missing from its digital convex hull, :func:`vsrun.vision.region.convexity_defect`, which is 0
+for a convex object seen whole), when its area m00 falls short of the area predicted from the last accepted one
+(m00_k + L_m00 ξ) by more than ``camera.occlusion_area_tol``, or when the region or a marker is not found at
+all (``camera.occlusion_check=false`` takes every frame in which the region is found). The features then go on
+being predicted (or held) from the last accepted frame; occluded longer than ``camera.occlusion_max_s``, the
+target counts as lost.
 """
 
 from __future__ import annotations
@@ -43,9 +46,17 @@ from vsrun.vision.features import FeatureSet, FeatureValue
 from vsrun.vision.moments import plane_depths
 from vsrun.vision.region import measure_region, segment_region
 
-__all__ = ["Measurement", "ImageSensor", "assumed_camera", "overlay_region"]
+__all__ = ["Measurement", "ImageSensor", "assumed_camera", "overlay_region", "is_convex"]
 
 _OVERLAY = np.array([255, 160, 0], dtype=np.uint8)  # the segmented region's tint in recorded frames
+_DEFECT_PIXELS, _DEFECT_SHARE = 3, 0.002  # a convex target's region may miss this many hull pixels (ties, blur)
+
+
+def is_convex(polygon: np.ndarray) -> bool:
+    """Whether a simple polygon (N, 2), in order, is convex (every turn the same way)."""
+    d = np.roll(polygon, -1, axis=0) - polygon
+    turns = d[:, 0] * np.roll(d, -1, axis=0)[:, 1] - d[:, 1] * np.roll(d, -1, axis=0)[:, 0]
+    return bool(np.all(turns > 0.0) or np.all(turns < 0.0))
 
 
 def assumed_camera(true: PinholeCamera, focal_scale: float, principal_offset_px: tuple[float, float]) -> PinholeCamera:
@@ -81,17 +92,19 @@ class ImageSensor:
     """Renders, measures, and gives the controller its features at every control step."""
 
     def __init__(self, *, world: World, camera: PinholeCamera, assumed: PinholeCamera, feature_set: FeatureSet,
-                 kind: str, timing: CameraTiming, depth: str, z_des: float, corners_world: np.ndarray,
+                 kind: str, timing: CameraTiming, depth: str, z_des: float, corners_world: np.ndarray, convex: bool,
                  control_dt: float, steps: int, pixel_noise_std: float, rng: np.random.Generator,
-                 occlusion_area_tol: float, occlusion_max_s: float, frame_stride: int) -> None:
+                 occlusion_check: bool, occlusion_area_tol: float, occlusion_max_s: float,
+                 frame_stride: int) -> None:
         if kind not in CAMERA_FEATURES:
             raise FeatureError(f"camera.features: unknown {kind!r} (valid: {', '.join(CAMERA_FEATURES)})")
         self.world, self.camera, self.assumed = world, camera, assumed
         self.feature_set, self.kind, self.timing = feature_set, kind, timing
-        self.depth, self.z_des, self.corners = depth, z_des, corners_world
+        self.depth, self.z_des, self.corners, self.convex = depth, z_des, corners_world, convex
         self.dt = control_dt
         self.schedule = FrameSchedule(timing, control_dt, steps)
         self.noise, self.rng = pixel_noise_std, rng
+        self.check = occlusion_check
         self.area_tol, self.max_occluded_steps = occlusion_area_tol, occlusion_max_s / control_dt
         self.frame_stride = frame_stride
         n = corners_world.shape[0]
@@ -125,6 +138,8 @@ class ImageSensor:
             region = measure_region(mask, self.assumed, self._plane_of(T_wc))
             if region.margin_px <= 0.0:
                 raise FeatureError("the target region reaches the image border (its moments are truncated)")
+            if self.check and self.convex and region.defect > _DEFECT_PIXELS + _DEFECT_SHARE * region.pixels:
+                raise FeatureError(f"the target region is not convex ({region.defect} pixels missing: occluded)")
             value = self.feature_set.evaluate_moments(region.moments)
             return Measurement(step, T_wc.copy(), value, None, None, float(region.moments.m[0, 0]),
                                region.moments.L_m[0, 0].copy())
@@ -174,7 +189,6 @@ class ImageSensor:
         """The features for control step ``step`` (camera pose ``T_wc``; ``xy``, ``Z`` the corners' true view,
         overwritten with the measured or predicted points for markers), and why the target is lost ("" if not).
         """
-        t = step * self.dt
         if self._good is None:  # before the first step the camera, at rest, has seen the start view
             self._good = self.measure(self.world.render(), step, T_wc, Z)
             self._last_s = self._good.value.s.copy()
@@ -195,8 +209,7 @@ class ImageSensor:
         if self.occluded:
             self.occluded_steps += 1
             if self._occluded_for > self.max_occluded_steps:
-                return None, (f"t = {t:.3f} s: target occluded for {self._occluded_for * self.dt:.2f} s "
-                              f"({self._why})")
+                return None, f"target occluded for {self._occluded_for * self.dt:.2f} s ({self._why})"
             self._occluded_for += 1
         value = self._output(T_wc, xy)
         jump = float(np.linalg.norm(value.s - self._last_s))
@@ -207,7 +220,7 @@ class ImageSensor:
     def _receive(self, m: Measurement | None, why: str) -> None:
         """Accept a measurement, or reject it as occluded (not found, or an area short of the prediction)."""
         good = self._good
-        if m is not None and self.kind == "region":
+        if m is not None and self.kind == "region" and self.check:
             expected = good.area + float(good.area_row @ camera_displacement(good.T_wc, m.T_wc))
             if m.area < (1.0 - self.area_tol) * expected:
                 m, why = None, f"visible area {m.area / expected:.0%} of the expected"

@@ -54,8 +54,8 @@ class SensorSpec:
     """Where the features come from: ``model`` (analytic projection of the corners) or ``image`` (rendered
     frames, :mod:`vsrun.episode.sensor`: the target ``region``'s pixel moments or its corner ``markers``, at the
     camera's ``timing``, through intrinsics off by ``focal_scale`` and ``principal_offset_px``, with the
-    occlusion rule's area tolerance and longest occlusion); seeded Gaussian pixel noise on the corners;
-    rendered frames kept every ``frame_stride`` steps (0: none kept)."""
+    occlusion rule (on or off, its area tolerance, the longest occlusion bridged); seeded Gaussian pixel noise on
+    the corners; rendered frames kept every ``frame_stride`` steps (0: none kept)."""
 
     source: str = "model"
     pixel_noise_std: float = 0.0
@@ -64,6 +64,7 @@ class SensorSpec:
     timing: CameraTiming = field(default_factory=CameraTiming)
     focal_scale: float = 1.0
     principal_offset_px: tuple[float, float] = (0.0, 0.0)
+    occlusion_check: bool = True
     occlusion_area_tol: float = 0.05
     occlusion_max_s: float = 2.0
 

@@ -358,6 +358,9 @@ class World:
         if r is None or (r.width, r.height) != (width, height):
             if r is not None:
                 r.close()
+            # one sample per pixel, at its centre: the midpoint rule of the pixel moments (eq. 5), and on the CPU
+            # renderer several times cheaper than the 4 multisamples a model gets by default
+            self.model.vis.quality.offsamples = 0
             self._renderer = r = mujoco.Renderer(self.model, height=height, width=width)
         self._refresh()
         r.update_scene(self.data, camera=self._camera_id)

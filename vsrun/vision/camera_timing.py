@@ -53,14 +53,17 @@ class FrameSchedule:
             raise ConfigError(f"camera.rate_hz: {timing.rate_hz:g} Hz is faster than the control loop "
                               f"({1.0 / control_dt:g} Hz)")
         period = 1.0 / timing.rate_hz if timing.rate_hz else control_dt
+        if timing.exposure_s > period:
+            raise ConfigError(f"camera.exposure_s: {timing.exposure_s:g} s is longer than the frame period "
+                              f"({period:g} s)")
         self.period_s = period
         n_frames = int(math.floor((steps - 1) * control_dt / period + 1e-9)) + 1
         due = np.arange(n_frames) * period
         capture = np.ceil(due / control_dt - 1e-9).astype(int)
-        ready = np.ceil((capture * control_dt + timing.latency_frames * period) / control_dt - 1e-9).astype(int)
+        ready = np.ceil((capture * control_dt + timing.latency_frames * period) / control_dt - 1e-9)
         keep = capture < steps
         self.capture_steps = capture[keep]
-        self.ready_steps = ready[keep]
+        self.ready_steps = np.minimum(ready[keep], steps).astype(int)  # ``steps``: after the episode's end
         self.exposure_steps = max(1, round(timing.exposure_s / control_dt))
         self.renders = np.zeros(steps, dtype=bool)  # control steps that render (every step of an exposure)
         for k in self.capture_steps:

@@ -12,6 +12,7 @@ Only the colour image is read, never MuJoCo's segmentation buffer (the tests use
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,8 @@ from vsrun.errors import FeatureError
 from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.moments import Moments, image_moments
 
-__all__ = ["REGION_CONTRAST", "MIN_REGION_PIXELS", "Region", "segment_region", "region_margin_px", "measure_region"]
+__all__ = ["REGION_CONTRAST", "MIN_REGION_PIXELS", "Region", "segment_region", "region_margin_px", "convexity_defect",
+           "measure_region"]
 
 REGION_CONTRAST = 60  # grey levels: target pixels read about 120-150 here, table and floor below 20
 MIN_REGION_PIXELS = 30  # fewer: nothing to take moments of (out of view or covered)
@@ -29,12 +31,14 @@ _ORDER = 3  # the feature sets use moments of order <= 3 (their dense rows need 
 
 @dataclass(frozen=True)
 class Region:
-    """One segmented frame: the moments (with rows when the plane was given), the pixel count, and the
-    smallest distance (px) of a region pixel to the image border (0: the border cuts the region)."""
+    """One segmented frame: the moments (with rows when the plane was given), the pixel count, the
+    smallest distance (px) of a region pixel to the image border (0: the border cuts the region), and the
+    pixels missing from its convex hull (:func:`convexity_defect`)."""
 
     moments: Moments
     pixels: int
     margin_px: float
+    defect: int
 
 
 def segment_region(image: np.ndarray, contrast: int = REGION_CONTRAST) -> np.ndarray:
@@ -56,6 +60,44 @@ def region_margin_px(mask: np.ndarray) -> float:
     return float(min(rows[0], cols[0], h - 1 - rows[-1], w - 1 - cols[-1]))
 
 
+def _cross(o: tuple[int, int], a: tuple[int, int], b: tuple[int, int]) -> int:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def convexity_defect(mask: np.ndarray) -> int:
+    """Pixels missing from the region's digital convex hull: 0 for the point-sampled image of a convex object.
+
+    The pixels whose centres fall inside a convex object K are exactly the lattice points of the convex hull
+    H of those centres (H ⊂ K since K is convex), and Pick's theorem counts those: A(H) + B/2 + 1, B the lattice
+    points on H's boundary. A bite or a hole in the region (an occluder in front of a convex target) leaves
+    lattice points of H uncounted; the defect is their number. H is the hull of the rows' extreme pixels
+    (Andrew's monotone chain)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not rows.size:
+        return 0
+    sub = mask[rows]
+    left = sub.argmax(axis=1)
+    right = sub.shape[1] - 1 - sub[:, ::-1].argmax(axis=1)
+    points = sorted(set(zip(left.tolist(), rows.tolist(), strict=True))
+                    | set(zip(right.tolist(), rows.tolist(), strict=True)))
+    if len(points) < 3:
+        return int(max(0, len(points) and (max(right) - min(left) + 1) * rows.size - np.count_nonzero(mask)))
+    hull: list[tuple[int, int]] = []
+    for sweep in (points, points[::-1]):  # lower then upper chain
+        start = len(hull)
+        for p in sweep:
+            while len(hull) >= start + 2 and _cross(hull[-2], hull[-1], p) <= 0:
+                hull.pop()
+            hull.append(p)
+        hull.pop()  # each chain's last point starts the other
+    area2, boundary = 0, 0
+    for (x0, y0), (x1, y1) in zip(hull, hull[1:] + hull[:1], strict=True):
+        area2 += x0 * y1 - x1 * y0
+        boundary += math.gcd(abs(x1 - x0), abs(y1 - y0))
+    lattice = (abs(area2) + boundary) // 2 + 1  # Pick: A + B/2 + 1 (2A and B have the same parity)
+    return int(lattice - np.count_nonzero(mask))
+
+
 def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | None) -> Region:
     """Moments (eq. 5, order ≤ 3) of the region ``mask`` seen by ``camera`` (the intrinsics the pipeline
     assumes), with their rows for the object plane 1/Z = A x + B y + C when ``plane`` is given.
@@ -65,4 +107,4 @@ def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | 
     if pixels < MIN_REGION_PIXELS:
         raise FeatureError(f"target region not visible ({pixels} pixels)")
     mom = image_moments(mask.astype(float), camera, plane, order=_ORDER)
-    return Region(mom, pixels, region_margin_px(mask))
+    return Region(mom, pixels, region_margin_px(mask), convexity_defect(mask))

@@ -1,0 +1,103 @@
+"""The camera in the loop (camera.source=image): frames at the camera's rate, features held or predicted
+between frames, occlusion by the obstacle detected and bridged, through the episode as users run it."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from vsrun.app.config import compose_spec
+from vsrun.episode.loop import Episode, run_episode
+from vsrun.errors import ConfigError
+
+pytestmark = pytest.mark.skipif(os.environ.get("MUJOCO_GL", "").lower() not in ("egl", "osmesa"),
+                                reason="rendering needs MUJOCO_GL=egl (the Makefile sets it)")
+
+IMAGE = ["camera.source=image", "camera.width=160", "camera.height=120", "record=off"]
+Q_DES = "[0.55,0.0,0.5422,0.0,3.141592654,0.0]"  # the free camera over the target (conf/robot/camera.yaml)
+# a sphere crossing the camera-target line of sight 12 cm under the lens, at 0.4 m/s, from t = 0.2 s to 1.4 s
+CROSSING = "scenario.obstacles=[{radius:0.03,waypoints:[[0.2,0.55,-0.24,0.42],[1.4,0.55,0.24,0.42]]}]"
+
+
+def _crossing(*extra: str):
+    """The free camera at rest at its goal (controller ibvs: no avoidance), the sphere crossing its view."""
+    spec = compose_spec(None, ["robot=camera", f"robot.q_init={Q_DES}", "controller=ibvs", "scenario.duration_s=2.0",
+                               CROSSING, *IMAGE, "camera.rate_hz=30", *extra])
+    return run_episode(spec).metrics
+
+
+def test_frames_are_rendered_at_the_camera_rate_only():
+    spec = compose_spec("case1", [*IMAGE, "scenario.duration_s=1.0", "camera.rate_hz=30", "camera.latency_frames=1"])
+    episode = Episode(spec)
+    m = episode.run().metrics
+    renders = int(episode.sensor.schedule.renders.sum())
+    episode.close()
+    assert m["camera_frames"] == renders == 30  # frames 0 .. 29 of the first second, of 100 control steps
+    assert m["status"] == "timeout" and m["final_error"] < 0.5  # it servoed on them
+
+
+def test_desired_features_are_the_region_of_the_desired_view():
+    spec = compose_spec("case1", [*IMAGE])
+    episode = Episode(spec)
+    exact = episode.feature_set.evaluate(polygon=episode.camera.view(episode.robot.camera_pose(),
+                                                                     episode.corners)[0],
+                                         plane=[0, 0, 1 / 0.2422])
+    episode.close()
+    # the rendered desired view at 160 x 120 (the target 69 x 43 px): near the exact dense moments. features
+    np.testing.assert_allclose(episode.desired.s[[0, 1, 5]], exact.s[[0, 1, 5]], atol=5e-3)
+    assert episode.desired.s[2] == pytest.approx(exact.s[2], rel=0.08)  # half a pixel on each side: 5 %
+    # the area row of dense moments: 4/Z against the 2/Z of eq. (30)'s discrete corners (docs/derivations.md)
+    assert episode.desired.L[2, 2] * 0.2422 / episode.desired.s[2] == pytest.approx(4.0, rel=0.03)
+
+
+def test_an_occluding_pass_is_detected_and_bridged_by_prediction():
+    m = _crossing()
+    assert m["occlusions"] >= 1 and 0.1 < m["occluded_s"] < 1.0, m
+    assert m["occlusion_recovered"] is True and m["status"] == "converged", m
+    # the features stayed those of the target: no jump from a half-hidden region
+    assert m["max_feature_jump"] < 1e-3, m
+
+
+def test_without_the_occlusion_rule_the_features_jump():
+    m = _crossing("camera.occlusion_check=false")  # takes every frame in which the region is found
+    assert m["max_feature_jump"] > 1e-2 and m["occluded_s"] < 0.1, m
+
+
+def test_an_occlusion_longer_than_allowed_loses_the_target():
+    m = _crossing("camera.occlusion_max_s=0.05")
+    assert m["status"] == "lost_features" and "occluded" in m["reason"], m
+
+
+@pytest.mark.parametrize("between", ["predict", "hold"])
+def test_a_latency_converges_on_the_region(between):
+    spec = compose_spec("case1", [*IMAGE, "scenario=free", "scenario.duration_s=10", "camera.rate_hz=30",
+                                  "camera.latency_frames=1", f"camera.between_frames={between}"])
+    m = run_episode(spec).metrics
+    assert m["status"] == "converged", m
+
+
+def test_an_intrinsics_error_still_converges():
+    spec = compose_spec("case1", [*IMAGE, "scenario=free", "scenario.duration_s=10", "camera.rate_hz=30",
+                                  "camera.focal_scale=1.15", "camera.principal_offset_px=[4,-3]"])
+    m = run_episode(spec).metrics
+    assert m["status"] == "converged", m
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("camera.features=edges", "camera.features"),
+    ("camera.rate_hz=250", "camera.rate_hz"),
+    ("camera.exposure_s=0.5", "camera.exposure_s"),
+    ("camera.between_frames=guess", "camera.between_frames"),
+    ("features=points", "camera.features=region"),
+    ("camera.pixel_noise_std=0.5", "camera.pixel_noise_std"),
+])
+def test_bad_camera_settings_are_refused_by_name(override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        Episode(compose_spec("case1", [*IMAGE, "camera.rate_hz=30", override]))
+
+
+def test_an_intrinsics_error_needs_the_image_source():
+    with pytest.raises(ConfigError, match="camera.focal_scale"):
+        compose_spec("case1", ["camera.focal_scale=1.1"])
