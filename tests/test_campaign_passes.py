@@ -74,3 +74,27 @@ def test_coverage(plan):
         for o in p.obstacles:
             assert abs(o.normal @ o.direction) < 1e-12
             assert o.closest[2] > o.radius  # never inside the floor
+
+
+def test_an_occlusion_share_crosses_the_line_of_sight_and_leaves_the_other_passes_alone(plan):
+    from dataclasses import replace
+
+    dry, params = plan.dry, _generator(plan.cfg)
+    shared = replace(params, occlusion_share=0.5)
+    passes = [draw_pass(int(plan.cfg.seed), i, dry, shared) for i in range(40)]
+    occluding = [p for p in passes if p.occluding]
+    assert 10 <= len(occluding) <= 30 and all(p.row()["occluding"] for p in occluding)
+    for p in passes:
+        if not p.occluding:  # the same geometry as without the share
+            assert {k: v for k, v in p.row().items() if k != "occluding"} == \
+                {k: v for k, v in plan.passes[p.index].row().items() if k != "occluding"}
+            continue
+        o = p.obstacles[0]
+        k = int(np.flatnonzero(np.isclose(dry.t, o.t_close))[0])
+        camera, target = dry.sight[k]
+        # at its closest approach the centre is on the segment camera-target, between 30 and 70 % of the way
+        u = (o.closest - camera) @ (target - camera) / np.sum((target - camera) ** 2)
+        assert 0.3 - 1e-9 <= u <= 0.7 + 1e-9
+        np.testing.assert_allclose(o.closest, camera + u * (target - camera), atol=1e-9)
+        assert abs(o.direction @ (target - camera)) < 1e-6 * np.linalg.norm(target - camera)  # moving across it
+    assert not any(p.occluding for p in plan.passes)  # the default share is 0

@@ -26,6 +26,7 @@ generator:
   two_obstacle_share: 0.15
   second_offset_s: [-1.0, 1.0]
   camera_share: 0.1             # passes aimed at the camera body
+  occlusion_share: 0.0          # passes crossing the camera-target line of sight (they occlude camera.source=image)
   extent_m: 3.0                 # the path runs this far before and after the closest approach (out of the workspace)
   leave_distance_m: 0.5         # the episode lasts until the obstacle is this far past the closest point,
   resume_window_s: 3.0          # plus this for the resumption of the task,

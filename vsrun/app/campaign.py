@@ -161,7 +161,10 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     ts = result.timeseries.trimmed()
     dry = DryRun(t=ts.t.copy(), capsules=ts.capsules.copy(), capsule_radii=result.scene.capsule_radii,
                  capsule_names=tuple(result.scene.capsule_names), capsule_links=links,
-                 convergence_time_s=float(m["convergence_time_s"]), table=_table_box(dry_spec))
+                 convergence_time_s=float(m["convergence_time_s"]), table=_table_box(dry_spec),
+                 sight=np.stack([ts.camera_pose[:, :3, 3],
+                                 np.broadcast_to(result.scene.target_corners_world.mean(axis=0), (len(ts.t), 3))],
+                                axis=1))
     passes = generate_passes(int(cfg.n), int(cfg.seed), dry, g)
     episode_config = OmegaConf.to_container(configs[cfg.reference], resolve=True)
     return Plan(cfg=cfg, overrides=list(overrides), specs=specs, dry=dry, passes=passes,

@@ -48,6 +48,7 @@ class GeneratorParams:
     two_obstacle_share: float = 0.15
     second_offset_s: tuple[float, float] = (-1.0, 1.0)  # closest-approach time of the second obstacle
     camera_share: float = 0.1  # share of passes aimed at the camera body
+    occlusion_share: float = 0.0  # share of passes crossing the camera-target line of sight (occluding the view)
     extent_m: float = 3.0  # path length before and after the closest approach
     leave_distance_m: float = 0.5  # the episode lasts until the obstacle is this far past C ...
     resume_window_s: float = 3.0  # ... plus this, to measure the resumption of the task
@@ -60,7 +61,7 @@ class GeneratorParams:
                 raise ConfigError(f"campaign.generator.{key}: needs [low, high] with low <= high, got {[lo, hi]}")
         if not self.speed_mps[0] > 0.0 or not self.radius_m[0] > 0.0:
             raise ConfigError("campaign.generator.speed_mps/radius_m: must be positive")
-        for key in ("during_share", "two_obstacle_share", "camera_share"):
+        for key in ("during_share", "two_obstacle_share", "camera_share", "occlusion_share"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"campaign.generator.{key}: must be in [0, 1], got {getattr(self, key)}")
         for key in ("gap_max_m", "earliest_s", "after_window_s", "start_clearance_m", "start_distance_m", "extent_m",
@@ -82,6 +83,7 @@ class DryRun:
     capsule_links: tuple[int, ...]  # 1..7 arm links, 8 camera body
     convergence_time_s: float
     table: tuple[np.ndarray, np.ndarray] | None = None  # (centre (3,), half sizes (3,)) of the table box
+    sight: np.ndarray | None = None  # (T, 2, 3) camera position and target centre (world): the line of sight
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,6 +117,7 @@ class Pass:
     duration_s: float
     obstacles: tuple[ObstaclePass, ...]
     dry_min_distance_m: float  # surface distance the pass would reach if the robot ignored it
+    occluding: bool = False  # the first obstacle crosses the camera-target line of sight
 
     def obstacle_specs(self) -> list[ObstacleSpec]:
         return [o.spec(f"pass {self.index} obstacle {i}") for i, o in enumerate(self.obstacles)]
@@ -122,7 +125,8 @@ class Pass:
     def row(self) -> dict:
         """Flat, JSON-ready parameters (obstacle j's columns are ``o<j>_*``; absent ones are None)."""
         row: dict = {"pass": self.index, "phase": self.phase, "pass_duration_s": self.duration_s,
-                     "n_obstacles": len(self.obstacles), "dry_min_distance_m": self.dry_min_distance_m}
+                     "n_obstacles": len(self.obstacles), "dry_min_distance_m": self.dry_min_distance_m,
+                "occluding": self.occluding}
         for j in (1, 2):
             o = self.obstacles[j - 1] if j <= len(self.obstacles) else None
             p = f"o{j}_"
@@ -213,6 +217,39 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
     raise EpisodeError(f"campaign: no admissible pass geometry in {_MAX_DRAWS} draws (robot inside the table?)")
 
 
+def _draw_occluding(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_close: float) -> ObstaclePass:
+    """A pass whose centre crosses the line of sight at ``t_close``, 30-70 % of the way from the camera to the
+    target, moving across it; its threatened capsule is the one nearest that point."""
+    radius = rng.uniform(*g.radius_m)
+    speed = rng.uniform(*g.speed_mps)
+    t_close = max(t_close, g.earliest_s, g.start_clearance_m / speed)
+    k = min(int(np.searchsorted(dry.t, t_close - 1e-9)), len(dry.t) - 1)
+    t_close = float(dry.t[k])
+    ends, radii = dry.capsules[k], dry.capsule_radii
+    camera, target = dry.sight[k]
+    axis = _unit(target - camera)
+    for _ in range(_MAX_DRAWS):
+        C = camera + rng.uniform(0.3, 0.7) * (target - camera)
+        if C[2] < radius or _in_table(C, dry.table, radius):
+            continue
+        surface = segment_distances(C, ends) - radii
+        c = int(np.argmin(surface))
+        a, b = ends[c]
+        u = float(np.clip((C - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
+        n = _unit(C - (a + u * (b - a)))
+        across = np.cross(axis, n)
+        if np.linalg.norm(across) < 1e-6:  # the line of sight along the normal: any direction across it
+            across = _orthonormal(n)[0]
+        d = _unit(across) * (1.0 if rng.random() < 0.5 else -1.0)
+        start = C - d * speed * t_close
+        if np.min(segment_distances(start, dry.capsules[0]) - radii) - radius < g.start_distance_m:
+            continue
+        return ObstaclePass(capsule=c, capsule_name=dry.capsule_names[c], link=int(dry.capsule_links[c]),
+                            radius=float(radius), speed=float(speed), gap=float(surface[c] - radius),
+                            t_close=t_close, closest=C, normal=n, direction=d, extent=g.extent_m)
+    raise EpisodeError(f"campaign: no admissible occluding pass in {_MAX_DRAWS} draws")
+
+
 def check_pass(p: Pass, dry: DryRun, tol: float = 1e-6) -> None:
     """The generator's own check: at t_close, each centre is r + R + gap from its capsule's axis (dry run)."""
     for o in p.obstacles:
@@ -241,13 +278,18 @@ def draw_pass(seed: int, index: int, dry: DryRun, g: GeneratorParams) -> Pass:
     t1 = rng.uniform(g.earliest_s, max(t_conv, g.earliest_s)) if during else rng.uniform(
         t_conv, t_conv + g.after_window_s)
     first = _draw_obstacle(rng, dry, g, t1, camera=rng.random() < g.camera_share)
+    # drawn from generators of their own, so that the other passes keep their geometry whatever the share
+    occluding = dry.sight is not None and np.random.default_rng([seed, index, 1]).random() < g.occlusion_share
+    if occluding:
+        first = _draw_occluding(np.random.default_rng([seed, index, 2]), dry, g, first.t_close)
     obstacles = [first]
     if rng.random() < g.two_obstacle_share:
         obstacles.append(_draw_obstacle(rng, dry, g, first.t_close + rng.uniform(*g.second_offset_s), camera=False))
     end = max(o.t_close + g.leave_distance_m / o.speed for o in obstacles) + g.resume_window_s
     duration = min(g.max_duration_s, float(dry.t[-1]) + float(dry.t[1] - dry.t[0]), end)
     p = Pass(index=index, phase="during" if first.t_close < t_conv else "after", duration_s=round(duration, 2),
-             obstacles=tuple(obstacles), dry_min_distance_m=_dry_min_distance(tuple(obstacles), dry))
+             obstacles=tuple(obstacles), dry_min_distance_m=_dry_min_distance(tuple(obstacles), dry),
+             occluding=occluding)
     check_pass(p, dry)
     return p
 
