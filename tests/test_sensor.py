@@ -101,3 +101,29 @@ def test_bad_camera_settings_are_refused_by_name(override, key):
 def test_an_intrinsics_error_needs_the_image_source():
     with pytest.raises(ConfigError, match="camera.focal_scale"):
         compose_spec("case1", ["camera.focal_scale=1.1"])
+
+
+def _cli_metrics(tmp_path, *args: str) -> dict:
+    import json
+
+    from cli_helpers import run_vsrun
+
+    out = tmp_path / "run"
+    proc = run_vsrun(*args, "record=off", "record.figures=false", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert proc.returncode in (0, 1), proc.stderr
+    return json.loads((out / "metrics.json").read_text())
+
+
+def test_cli_image30_servos_on_the_region_through_the_obstacle_pass(tmp_path):
+    m = _cli_metrics(tmp_path, "case1", "camera=image30", "camera.width=160", "camera.height=120",
+                     "scenario.duration_s=6")
+    assert m["camera_frames"] == 180  # 30 Hz for 6 s, not 600
+    assert m["relaxed_time_s"] > 0.1 and m["min_distance_m"] > 0.05, m  # it reached the obstacle, and kept away
+    assert m["status"] == "timeout" and m["occluded_s"] == 0.0, m  # still relaxed at 6 s; the view stayed clear
+
+
+def test_cli_occlusion_scenario_is_bridged_and_recovers(tmp_path):
+    m = _cli_metrics(tmp_path, "case1", "camera=image30", "scenario=occlusion", "camera.width=160",
+                     "camera.height=120")
+    assert m["occlusions"] >= 1 and m["occluded_s"] > 0.1, m
+    assert m["status"] == "converged" and m["occlusion_recovered"] is True, m
