@@ -70,10 +70,11 @@ def test_an_occlusion_longer_than_allowed_loses_the_target():
     assert m["status"] == "lost_features" and "occluded" in m["reason"], m
 
 
-@pytest.mark.parametrize("between", ["predict", "hold"])
-def test_a_latency_converges_on_the_region(between):
+@pytest.mark.parametrize("extra", [["camera.between_frames=predict"], ["camera.between_frames=hold"],
+                                   ["camera.exposure_s=0.02"]], ids=["predict", "hold", "exposure-blur"])
+def test_a_latency_converges_on_the_region(extra):
     spec = compose_spec("case1", [*IMAGE, "scenario=free", "scenario.duration_s=10", "camera.rate_hz=30",
-                                  "camera.latency_frames=1", f"camera.between_frames={between}"])
+                                  "camera.latency_frames=1", *extra])
     m = run_episode(spec).metrics
     assert m["status"] == "converged", m
 
@@ -127,3 +128,18 @@ def test_cli_occlusion_scenario_is_bridged_and_recovers(tmp_path):
                      "camera.height=120")
     assert m["occlusions"] >= 1 and m["occluded_s"] > 0.1, m
     assert m["status"] == "converged" and m["occlusion_recovered"] is True, m
+
+
+def test_recorded_frames_show_the_segmented_region():
+    import io
+
+    from PIL import Image
+
+    spec = compose_spec("case1", [*IMAGE[:-1], "scenario.duration_s=1.0", "camera.rate_hz=30", "record.decimate=10"])
+    result = run_episode(spec)
+    times, jpegs = result.frames
+    assert len(jpegs) == len(times) >= 9 and np.all(np.diff(times) >= 0.1 - 1e-9)  # at most one per 10 steps
+    image = np.asarray(Image.open(io.BytesIO(jpegs[0]))).astype(int)
+    tinted = (image[..., 0] > image[..., 2] + 30) & (image[..., 0] > 120)  # the region, tinted orange
+    plain = (image[..., 2] > image[..., 0] + 60)  # target blue left untinted
+    assert tinted.sum() > 500 and plain.sum() < 20, (tinted.sum(), plain.sum())
