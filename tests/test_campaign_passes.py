@@ -92,9 +92,9 @@ def test_an_occlusion_share_crosses_the_line_of_sight_and_leaves_the_other_passe
         o = p.obstacles[0]
         k = int(np.flatnonzero(np.isclose(dry.t, o.t_close))[0])
         camera, target = dry.sight[k]
-        # at its closest approach the centre is on the segment camera-target, between 30 and 70 % of the way
+        # at its closest approach the centre is on the segment camera-target, between 45 and 80 % of the way
         u = (o.closest - camera) @ (target - camera) / np.sum((target - camera) ** 2)
-        assert 0.3 - 1e-9 <= u <= 0.7 + 1e-9
+        assert 0.45 - 1e-9 <= u <= 0.8 + 1e-9
         np.testing.assert_allclose(o.closest, camera + u * (target - camera), atol=1e-9)
         assert abs(o.direction @ (target - camera)) < 1e-6 * np.linalg.norm(target - camera)  # moving across it
     assert not any(p.occluding for p in plan.passes)  # the default share is 0

@@ -218,7 +218,7 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
 
 
 def _draw_occluding(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_close: float) -> ObstaclePass:
-    """A pass whose centre crosses the line of sight at ``t_close``, 30-70 % of the way from the camera to the
+    """A pass whose centre crosses the line of sight at ``t_close``, 45-80 % of the way from the camera to the
     target, moving across it; its threatened capsule is the one nearest that point."""
     radius = rng.uniform(*g.radius_m)
     speed = rng.uniform(*g.speed_mps)
@@ -229,7 +229,7 @@ def _draw_occluding(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t
     camera, target = dry.sight[k]
     axis = _unit(target - camera)
     for _ in range(_MAX_DRAWS):
-        C = camera + rng.uniform(0.3, 0.7) * (target - camera)
+        C = camera + rng.uniform(0.45, 0.8) * (target - camera)
         if C[2] < radius or _in_table(C, dry.table, radius):
             continue
         surface = segment_distances(C, ends) - radii
