@@ -26,7 +26,10 @@ def test_30_hz_frames_at_the_first_step_after_each_due_instant_with_one_frame_of
     t_cap = s.capture_steps * DT
     assert np.all(t_cap >= due - 1e-12) and np.all(t_cap - due < DT)
     t_ready = s.ready_steps * DT
-    assert np.all(t_ready >= t_cap + 1 / 30.0 - 1e-12) and np.all(t_ready - t_cap - 1 / 30.0 < DT)
+    inside = s.ready_steps < 150  # the others are ready after the episode (marked 150)
+    assert inside.sum() == 44 and s.ready_steps[-1] == 150
+    assert np.all(t_ready[inside] >= t_cap[inside] + 1 / 30.0 - 1e-12)
+    assert np.all(t_ready[inside] - t_cap[inside] - 1 / 30.0 < DT)
     assert s.renders.sum() == 45  # no exposure: one render per frame
 
 
