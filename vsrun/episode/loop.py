@@ -135,6 +135,8 @@ class Episode:
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         self.feature_set = get_feature_set(spec.features)
         self.rng = np.random.default_rng(spec.seed)
+        self.control_dt = 1.0 / spec.control_rate_hz
+        self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
         self.sensor = self._image_sensor() if spec.sensor.source == "image" else None
         self.desired = self.features_at(self.q_des)
         self.params = spec.controller
@@ -149,14 +151,12 @@ class Episode:
         n, k = self.desired.s.shape[0], self.desired.s1.shape[0]
         self.partitioned = tuple(self.desired.names1) == tuple(self.desired.names[:k])
         self.planner = spec.planner
-        self.control_dt = 1.0 / spec.control_rate_hz
         self.controller = make_controller(self.params, ControllerContext(
             n_features=n, n_kept=k, partitioned=self.partitioned, q_posture=self.q_des, q_min=self.robot.q_min,
             q_max=self.robot.q_max, qd_max=self.robot.qd_max, dt=self.control_dt, camera=self.camera,
             boxes=environment_boxes(self.world.model), n_obstacles=self.radii.shape[0],
             n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
-        self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
         self.pixel_noise = spec.sensor.pixel_noise_std
         self.ramp_s = spec.ramp_s
         self.plane_depth = est.depth == "plane"
@@ -172,14 +172,13 @@ class Episode:
         if sensor.features == "region" and spec.features not in ("s", "s_prime"):
             raise ConfigError(f"camera.features=region: features={spec.features} is not a function of moments "
                               "(use s or s_prime, or camera.features=markers)")
-        dt = 1.0 / spec.control_rate_hz
         return ImageSensor(
             world=self.world, camera=self.camera,
             assumed=assumed_camera(self.camera, sensor.focal_scale, sensor.principal_offset_px),
             feature_set=self.feature_set, kind=sensor.features, timing=sensor.timing, depth=spec.estimator.depth,
             z_des=spec.estimator.z_des, corners_world=self.corners,
-            convex=is_convex(spec.scene.target.local_corners()), control_dt=dt,
-            steps=math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9), pixel_noise_std=sensor.pixel_noise_std,
+            convex=is_convex(spec.scene.target.local_corners()), control_dt=self.control_dt, steps=self.steps,
+            pixel_noise_std=sensor.pixel_noise_std,
             rng=self.rng, occlusion_check=sensor.occlusion_check, occlusion_area_tol=sensor.occlusion_area_tol,
             occlusion_max_s=sensor.occlusion_max_s, frame_stride=sensor.frame_stride)
 
