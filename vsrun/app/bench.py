@@ -11,10 +11,11 @@ Everything is a median over ``repeats`` episodes (or over all their control step
 now: the machine is shared and noisy, so compare ratios and medians of one run, not absolute times
 across runs. ``record=save`` adds the cost of writing the Rerun recording and the Parquet table (into a
 temporary directory); ``camera.source=image`` adds the cost of rendering the eye-in-hand image at the
-configured size and the camera's rate (``camera=image30``: 30 Hz), and of measuring it. ``sweep=True`` adds the throughput of a 16-episode multirun (``sweep_jobs``) on 2
-workers (``sweep_workers``), on the vsrun launcher and on joblib (each a ``vsrun`` subprocess in a
-temporary directory), what each of its jobs costs against its own episode (:func:`job_costs`), and the
-resident-memory growth of this process over a 100-episode in-process loop.
+configured size and the camera's rate (``camera=image30``: 30 Hz), and of measuring it. ``sweep=True`` adds
+the throughput of a 16-episode multirun (``sweep_jobs``) on 2 workers (``sweep_workers``), on the vsrun
+launcher and on joblib (each a ``vsrun`` subprocess in a temporary directory), what each of its jobs costs
+against its own episode (:func:`job_costs`), and the resident-memory growth of this process over a
+100-episode in-process loop.
 """
 
 from __future__ import annotations
