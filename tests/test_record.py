@@ -141,7 +141,7 @@ def test_cli_connect_to_nothing_names_the_recording_and_keeps_the_episode(tmp_pa
 def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):
     import numpy as np
 
-    from vsrun.episode.loop import encode_jpeg
+    from vsrun.episode.sensor import encode_jpeg
 
     ts, scene = synthetic_episode
     rng = np.random.default_rng(0)
