@@ -2,8 +2,10 @@
 
 Keys are those of the real composed config (every leaf of ``vsrun run fuzzy=on scenario=case1``, and
 every config group); values are of every kind (numbers, huge numbers, non-finite numbers, strings, lists,
-dicts, nested, empty, garbage). Every example must end without a traceback, with exit code 0 or 1 (the
-episode ran) or 2 (bad input) and, on 2, an error line that names the key. Exit 3 means a vsrun bug.
+dicts, nested, empty, garbage); overrides of every form (``key=value``, deletions ``~key`` and
+``~key=value``, appends ``+key=value`` and ``++key=value``, also of unknown keys), one or two per run. Every
+example must end without a traceback, with exit code 0 or 1 (the episode ran) or 2 (bad input) and, on 2,
+one error line that names a key of the run's overrides. Exit 3 means a vsrun bug.
 """
 
 from __future__ import annotations
@@ -79,8 +81,9 @@ def _names_key(key: str, message: str) -> bool:
     return key in message or (parts[0] in message and re.sub(r"\[\d+\]$", "", parts[-1]) in message)
 
 
-def invoke(override: str, run_dir: Path):
-    return CliRunner().invoke(app, ["run", *SHORT, f"hydra.run.dir={run_dir}", override])
+def invoke(override: str | list[str], run_dir: Path):
+    overrides = [override] if isinstance(override, str) else override
+    return CliRunner().invoke(app, ["run", *SHORT, f"hydra.run.dir={run_dir}", *overrides])
 
 
 @pytest.fixture(scope="module")
@@ -89,32 +92,48 @@ def run_dirs(tmp_path_factory):
     return (root / str(i) for i in itertools.count())
 
 
+_keys = st.sampled_from(KEYS)
+_override = st.one_of(
+    st.tuples(st.just(""), _keys, _values),
+    st.tuples(st.just("~"), _keys, st.none()),
+    st.tuples(st.just("~"), _keys, _values),
+    st.tuples(st.sampled_from(["+", "++"]), st.one_of(_keys, st.sampled_from(["nope", "scenario.nope", "a.b.c"])),
+              _values),
+)
+
+
+def _text(prefix: str, key: str, value: str | None) -> str:
+    return f"{prefix}{key}" if value is None else f"{prefix}{key}={value}"
+
+
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(key=st.sampled_from(KEYS), value=_values)
-def test_generated_override_is_a_clean_outcome(run_dirs, key, value):
-    if _costly(key, value):
+@given(overrides=st.lists(_override, min_size=1, max_size=2))
+def test_generated_overrides_are_a_clean_outcome(run_dirs, overrides):
+    if any(value is not None and _costly(key, value) for _, key, value in overrides):
         return
-    override = f"{key}={value}"
-    res = invoke(override, next(run_dirs))
-    assert res.exception is None or isinstance(res.exception, SystemExit), (override, repr(res.exception))
-    assert "Traceback" not in res.output, (override, res.output)
-    assert res.exit_code in (0, 1, 2), (override, res.output)
+    texts = [_text(*o) for o in overrides]
+    res = invoke(texts, next(run_dirs))
+    assert res.exception is None or isinstance(res.exception, SystemExit), (texts, repr(res.exception))
+    assert "Traceback" not in res.output, (texts, res.output)
+    assert res.exit_code in (0, 1, 2), (texts, res.output)
     if res.exit_code == 2:
         errors = [line for line in res.stderr.splitlines() if line.startswith("vsrun: error:")]
-        assert len(errors) == 1, (override, res.stderr)
-        assert _names_key(key, errors[0]), (override, errors[0])
+        assert len(errors) == 1, (texts, res.stderr)
+        assert any(_names_key(key, errors[0]) for _, key, _ in overrides), (texts, errors[0])
 
 
 @pytest.mark.parametrize("override", [
     "features=1e308", "features=[0,0,0,0,0,0,0]", "robot.q_init=[{radius:0.05}]", "camera.width=99999999999",
     "scenario.duration_s=1e308", "controller.v_max=nan", "seed=-1",
+    "~gains=-1", "~features=[1]", "~seed", "~scenario.obstacles", "~controller.nu1.rho2=0.1", "+seed=1", "+nope=1",
+    "++scenario.nope=1", "~nope",
 ])
 def test_reported_bad_overrides_are_exit_2_naming_the_key(tmp_path, override):
     res = invoke(override, tmp_path / "run")
     assert res.exit_code == 2, res.output
     [line] = [line for line in res.stderr.splitlines() if line.startswith("vsrun: error:")]
-    assert _names_key(override.partition("=")[0], line), line
+    assert _names_key(override.partition("=")[0].lstrip("+~"), line), line
     assert not (tmp_path / "run").exists()
 
 

@@ -14,6 +14,7 @@ import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -95,9 +96,31 @@ def config_groups() -> dict[str, list[str]]:
             for d in root.iterdir() if d.is_dir() and not d.name.startswith("_") and d.name != "campaign"}
 
 
-def _check_overrides(overrides: list[str]) -> None:
+def _schema_key(key: str) -> str | None:
+    """Whether ``key`` is in the episode schema: "typed" (a field of the dataclasses), "free" (inside a
+    field typed as a free dict, ``fuzzy``), or None (unknown)."""
+    import dataclasses
+    import typing
+
+    from vsrun.app.config import VsrunConfig
+
+    node: Any = VsrunConfig
+    for part in key.split("[")[0].split("."):
+        fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else None
+        if fields is None:
+            return "free" if typing.get_origin(node) is dict else "typed"  # below a list or a leaf
+        if part not in fields:
+            return None
+        node = typing.get_type_hints(node)[part]
+    return "typed"
+
+
+def _check_overrides(overrides: list[str], roots: tuple[str, ...] = ()) -> None:
     """Refuse, naming the key, what Hydra's parser rejects or would pass on to the internals: unparsable
-    values, and config groups given something other than option names (numbers, booleans, dicts)."""
+    values, config groups given something other than option names (numbers, booleans, dicts, also in a
+    deletion ``~group=value``), deleting a key every episode needs (``~seed``), adding a key the schema
+    does not have (``+foo=1``). ``roots``: top-level keys beyond the episode schema that the command composes
+    itself (the campaign's ``campaign.*``)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
@@ -112,13 +135,22 @@ def _check_overrides(overrides: list[str]) -> None:
             _fail(f"{key}: cannot parse {text!r}: {str(e).splitlines()[0]}")
         except Exception:  # interval sweeps have no iterator; Hydra checks them itself
             continue
-        if o.key_or_group not in groups or o.is_delete():
+        key = o.key_or_group
+        if key not in groups:
+            if key.split(".")[0].split("/")[0] in ("hydra", *roots) or "/" in key:
+                continue  # Hydra's own keys and group paths: Hydra checks them
+            kind = _schema_key(key)
+            if o.is_delete() and kind == "typed":
+                _fail(f"{key}: cannot be deleted (every episode needs it; set a value instead)")
+            if (o.is_add() or o.is_force_add() or o.is_delete()) and kind is None:
+                _fail(f"{key}: unknown key")
             continue
+        if o.is_delete() and values == [None]:
+            continue  # ~group: back to the schema's defaults
         for v in values:
             names = v if isinstance(v, list) else [v]
             if not names or not all(isinstance(n, str) for n in names):
-                _fail(f"{o.key_or_group}: takes an option name (valid: {', '.join(groups[o.key_or_group])}), "
-                      f"got {v!r}")
+                _fail(f"{key}: takes an option name (valid: {', '.join(groups[key])}), got {v!r}")
 
 
 def covering_jobs(batch: list[list[str]]) -> list[list[str]]:
@@ -276,7 +308,7 @@ def campaign_cmd(
                 for o in ctx.args:
                     if o.startswith("-"):
                         _fail(f"unknown option {o!r} (overrides look like key=value)")
-                _check_overrides(list(ctx.args))
+                _check_overrides(list(ctx.args), roots=("campaign",))
                 names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers else None
                 outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
                                        backend=backend, address=address, on_start=where.append)

@@ -443,7 +443,7 @@ def validate(cfg: Any) -> None:
     _check(sim["physics_dt"] > 0.0, "sim.physics_dt", f"must be positive, got {sim['physics_dt']}")
     _check(sim["control_rate_hz"] > 0.0, "sim.control_rate_hz", "must be positive")
     steps = scenario["duration_s"] * sim["control_rate_hz"]
-    _check(steps <= MAX_CONTROL_STEPS, "scenario.duration_s",
+    _check(steps <= MAX_CONTROL_STEPS, "scenario.duration_s * sim.control_rate_hz",
            f"{steps:.3g} control steps is too long (at most {MAX_CONTROL_STEPS:.0e}: the timeseries is preallocated)")
     ratio = 1.0 / (sim["control_rate_hz"] * sim["physics_dt"])
     _check(abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1, "sim.control_rate_hz, sim.physics_dt",
