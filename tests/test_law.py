@@ -73,10 +73,24 @@ class Law:
 
 
 
+def nu_eq20(d: float, p: ProximityParams) -> float:
+    """ν of eq. (20) in vsrun's reading (docs/derivations.md), written out here, independent of
+    vsrun.safety.proximity: 1 / (1 + exp(α (2 (d − ρ2)/(ρ1 − ρ2) − 1)))."""
+    return 1.0 / (1.0 + np.exp(p.alpha * (2.0 * (d - p.rho2) / (p.rho1 - p.rho2) - 1.0)))
+
+
+def test_independent_nu_has_the_documented_values():
+    """ν(ρ2) = 0.9991 and ν(ρ1) = 0.0009 for α = 7, with either parameter set of the paper."""
+    for p in (ProximityParams(rho1=0.3, rho2=0.05), ProximityParams(rho1=0.25, rho2=0.1)):
+        assert nu_eq20(p.rho2, p) == pytest.approx(0.9991, abs=5e-5)
+        assert nu_eq20(p.rho1, p) == pytest.approx(0.0009, abs=5e-5)
+        assert nu_eq20((p.rho1 + p.rho2) / 2, p) == pytest.approx(0.5, abs=1e-12)
+
+
 def literal_eq24(x, params):
-    """Eq. (24) exactly as printed, with plain pseudo-inverses, and ν of eq. (20) computed here."""
+    """Eq. (24) exactly as printed, with plain pseudo-inverses, and ν of eq. (20) from its formula."""
     d = float(x.distances[0])
-    nu1, nu2 = nu(d, params.nu1), nu(d, params.nu2)
+    nu1, nu2 = nu_eq20(d, params.nu1), nu_eq20(d, params.nu2)
     g = params.gains
     A = x.L_hat @ x.J
     A1, A2 = x.L1_hat @ x.J, x.L_hat[K:] @ x.J
