@@ -1,27 +1,38 @@
-"""The campaign end to end: bit-identical with 1 or 2 workers (and on Ray), resume after an interruption,
-error rows, the CLI with a tiny campaign, summarize of a campaign dir, Wilson intervals."""
+"""The campaign end to end: bit-identical with 1 or 2 workers (and on Ray), resume after an interruption
+(also after kill -9 of a 2-worker run), the pass labels, error rows, the CLI with a tiny campaign,
+summarize of a campaign dir, Wilson intervals.
+
+The fixture's passes interact: aimed within 5 cm of the robot's surface, so the controllers differ and
+evade (the default reference) labels some of them unavoidable."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from cli_helpers import run_vsrun, stderr_lines
+from cli_helpers import VSRUN, run_vsrun, stderr_lines, vsrun_env
 
 from vsrun import compose_spec
 from vsrun.app.campaign import resume_campaign, run_campaign
 from vsrun.app.campaign_worker import PassTask, environment_contact, run_pass, warm_worker
 from vsrun.errors import ConfigError
-from vsrun.outputs.campaign import finished_passes, part_path, wilson
+from vsrun.outputs.campaign import finished_passes, part_path, summary_table, wilson
 from vsrun.outputs.summarize import format_table, summarize
 
-# short passes (and a short dry run) keep each episode well under a second
-TINY = ["campaign.reference=abandon", "campaign.worst=1", "campaign.generator.max_duration_s=5",
-        "campaign.generator.after_window_s=1.5", "campaign.generator.resume_window_s=1"]
+# short passes (and a short dry run) keep each episode well under a second; every pass aimed at most 5 cm
+# off the robot's surface. Seed 7 gives two avoidable passes and an unavoidable one.
+TINY = ["campaign.worst=1", "campaign.generator.max_duration_s=5", "campaign.generator.after_window_s=1.5",
+        "campaign.generator.resume_window_s=1", "campaign.generator.gap_max_m=0.05"]
+N, SEED, CONTROLLERS = 3, 7, ["abandon", "ibvs"]
+RHO1 = 0.3  # nu1's rho1 (conf/controller): beyond it no controller reacts
 
 
 def _files(root: Path) -> dict[str, bytes]:
@@ -33,18 +44,80 @@ def _files(root: Path) -> dict[str, bytes]:
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory):
     root = tmp_path_factory.mktemp("serial")
-    return run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], workers=1, root=root)
+    return run_campaign(TINY, n=N, seed=SEED, controllers=CONTROLLERS, workers=1, root=root)
 
 
 def test_serial_outputs(serial):
     results = pd.read_parquet(serial.directory / "results.parquet")
-    assert list(results["controller"]) == ["abandon", "ibvs"] * 3  # reference first in every pass
-    assert set(results["label"]) <= {"avoidable", "unavoidable"}
+    assert list(results["controller"]) == ["evade", "abandon", "ibvs"] * N  # the default reference first
+    assert set(results["label"]) == {"avoidable", "unavoidable"}
     for col in ("environment_contact", "first_violation_time_s", "min_distance_link", "o1_speed_mps",
                 "status", "safety_violated", "resume_time_s"):
         assert col in results.columns
     assert sorted(p.name for p in (serial.directory / "worst").glob("*.rrd"))  # worst passes recorded
     assert len(list((serial.directory / "figures").glob("*.png"))) == 3
+
+
+def test_fixture_passes_interact(serial):
+    """The passes come within reach of the controllers, and the controllers answer them differently: a
+    campaign whose controllers all give the same rows would compare nothing."""
+    results = pd.read_parquet(serial.directory / "results.parquet")
+    assert (results["min_distance_m"] < RHO1).all()
+    by = results.pivot(index="pass", columns="controller", values="min_distance_m")
+    avoidable = results.loc[results["label"] == "avoidable", "pass"].unique()
+    assert (by["abandon"] != by["ibvs"])[avoidable].all() and (by["evade"] != by["ibvs"])[avoidable].all()
+    assert results["relaxed_time_s"].gt(0).any()  # ν2 relaxed the task
+
+
+def test_labels_follow_the_reference(serial):
+    """A pass is unavoidable exactly where the reference (evade) broke ρ2; the avoidable rates leave those
+    passes out."""
+    results = pd.read_parquet(serial.directory / "results.parquet")
+    ref = results[results["controller"] == "evade"].set_index("pass")
+    labels = results.groupby("pass")["label"].agg(set)
+    assert labels.map(len).eq(1).all()  # one label per pass, on every row
+    assert {p: lab.pop() for p, lab in labels.items()} == \
+        {p: "unavoidable" if v else "avoidable" for p, v in ref["safety_violated"].items()}
+    summary = pd.read_csv(serial.directory / "summary.csv")
+    avoidable = int((ref["safety_violated"] == False).sum())  # noqa: E712 - a column of bools
+    assert summary.set_index(["controller", "passes"]).loc[("ibvs", "avoidable"), "n"] == avoidable < N
+    assert (summary["unavoidable"] == N - avoidable).all()
+
+
+def test_reference_error_labels_the_pass_unknown():
+    """An episode of the reference that fails (here: it cannot start) leaves the pass unknown, on every
+    row: it is neither avoidable nor unavoidable, and the summary of avoidable passes leaves it out."""
+    good = compose_spec("case1", ["record=off"])
+    bad = good.with_(q_init=np.full(7, 10.0))  # outside the joint limits
+    rows = run_pass(PassTask(index=0, duration_s=0.3, obstacles=()), {"evade": bad, "ibvs": good}, "evade")
+    assert [r["controller"] for r in rows] == ["evade", "ibvs"]
+    assert rows[0]["status"] == "error" and rows[1]["status"] != "error"
+    assert {r["label"] for r in rows} == {"unknown"}
+    table = pd.DataFrame([{**r, "pass": 0} for r in rows])
+    summary = summary_table(table).set_index(["controller", "passes"])
+    assert summary.loc[("ibvs", "all"), "n"] == 1 and summary.loc[("ibvs", "avoidable"), "n"] == 0
+
+
+def test_resume_after_kill_9_is_byte_identical(serial, tmp_path):
+    """kill -9 of a running 2-worker campaign (every process of it, as a lost machine), then --resume: the
+    same files as the uninterrupted run, byte for byte."""
+    args = ["campaign", "--n", str(N), "--seed", str(SEED), "--workers", "2", "--controllers", ",".join(CONTROLLERS),
+            *TINY]
+    proc = subprocess.Popen([str(VSRUN), *args], cwd=tmp_path, env=vsrun_env(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 600
+        while not list(tmp_path.glob("outputs/campaigns/*/*/parts/pass_*.json")):
+            assert proc.poll() is None and time.monotonic() < deadline, "the campaign ended before a pass finished"
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    (d,) = tmp_path.glob("outputs/campaigns/*/*")
+    assert 1 <= len(finished_passes(d)) < N and not (d / "results.parquet").exists()  # killed mid-campaign
+    resumed = run_vsrun("campaign", "--resume", str(d), cwd=tmp_path)
+    assert resumed.returncode == 0, resumed.stderr
+    assert _files(d) == _files(serial.directory)
 
 
 def test_resume_runs_only_the_missing_passes(serial, tmp_path):
@@ -55,7 +128,7 @@ def test_resume_runs_only_the_missing_passes(serial, tmp_path):
     for name in ("results.parquet", "results.csv", "summary.csv"):
         (d / name).unlink()
     outcome = resume_campaign(d)
-    assert outcome.episodes_run == 2  # one pass × (reference + ibvs)
+    assert outcome.episodes_run == 3  # one pass × (reference + abandon + ibvs)
     assert finished_passes(d) == {0, 1, 2}
     assert _files(d) == _files(serial.directory)
 
@@ -91,13 +164,13 @@ def test_wilson_known_values():
 
 def test_ray_backend_matches_joblib(serial, tmp_path):
     pytest.importorskip("ray")
-    on_ray = run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], workers=1, backend="ray", root=tmp_path)
+    on_ray = run_campaign(TINY, n=N, seed=SEED, controllers=CONTROLLERS, workers=1, backend="ray", root=tmp_path)
     assert _files(on_ray.directory) == _files(serial.directory)
 
 
 def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
-    proc = run_vsrun("campaign", "--n", "3", "--seed", "5", "--workers", "2", "--controllers", "ibvs", *TINY,
-                     cwd=tmp_path)
+    proc = run_vsrun("campaign", "--n", str(N), "--seed", str(SEED), "--workers", "2", "--controllers",
+                     ",".join(CONTROLLERS), *TINY, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "obstacle collision" in proc.stdout and "ibvs" in proc.stdout
     line = next(s for s in proc.stdout.splitlines() if s.startswith("campaign: "))
@@ -105,9 +178,9 @@ def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
     assert d.parent.parent == tmp_path / "outputs" / "campaigns"
     assert _files(d) == _files(serial.directory)  # 2 worker processes = 1 in-process worker, bit for bit
     stored = json.loads((d / "parts" / "pass_000002.json").read_text())
-    assert [r["controller"] for r in stored] == ["abandon", "ibvs"]
+    assert [r["controller"] for r in stored] == ["evade", "abandon", "ibvs"]
     summary = pd.read_csv(d / "summary.csv")
-    assert list(summary["controller"]) == ["abandon", "abandon", "ibvs", "ibvs"]
+    assert list(summary["controller"]) == ["evade", "evade", "abandon", "abandon", "ibvs", "ibvs"]
     assert {"obstacle_collision_lo", "converged_hi", "min_distance_p5_m", "resume_time_median_s"} <= set(summary)
 
     table, csv, _ = summarize(d)  # the library call the CLI makes
