@@ -71,3 +71,85 @@ def test_undefined_features_never_count_as_converged():
     t = np.arange(4.0)
     assert convergence_time(t, np.array([1.0, 1e-4, 1e-4, np.nan]), 1e-3) is None  # target lost at the end
     assert convergence_time(t, np.array([1.0, np.nan, 1e-4, 1e-4]), 1e-3) == 2.0
+
+
+# Fast straight passes (tests/passes.py, seeds 16, 66, 71, 41 and 33 on case 1), stored so that the test
+# does not pay the generator's dry run: (speed m/s, time of the closest approach s, radius m, waypoints).
+FAST_PASSES = {
+    16: (0.919, 7.23, 0.04232182786916863, [
+        [5.989528829228058, 0.5449659685021372, -0.865246584970187, 1.3929843519912706],
+        [8.475143345703378, 0.06488210776628131, 0.7117946690836996, -0.18839631532900314],
+    ]),
+    66: (0.907, 1.10, 0.05006973063492317, [
+        [0.024605057681892584, -0.7320288165391914, 0.12824164756703507, 0.6250152739859508],
+        [2.1764349449593663, 1.2147502151608107, 0.1326376671486075, 0.7477943486632442],
+    ]),
+    71: (0.974, 6.95, 0.05906313379027839, [
+        [6.176906800360909, 0.1882489287268724, 0.2025674132007575, -0.06245090319311619],
+        [7.724577994880269, 0.21502937535225822, 0.08167292955387413, 1.4403916660568759],
+    ]),
+    41: (0.821, 3.04, 0.06996926204212744, [
+        [2.063987038452316, -0.03487611180141115, -0.15050391175492975, 1.2864623936957096],
+        [4.017866352969664, 1.0134928942534966, 0.42344483279139555, 0.21776229270972347],
+    ]),
+}
+# Two links squeezed (elbow and wrist side, 0.87 m/s): no command within the speed limits keeps every
+# barrier, the QP is infeasible on some steps.
+SQUEEZE = (0.865, 4.51, 0.07768921023384881, [
+    [3.7316629451288668, 0.9017419648539374, -0.12121812635629739, 0.9322230184667508],
+    [5.29250784420065, -0.38115686529964654, 0.2610146238179869, 0.7583355268551233],
+])
+MARGIN = 0.01  # d_s = rho2 + 1 cm (README, controller=qp)
+
+
+def _on_pass(controller: str, p) -> vsrun.EpisodeResult:
+    from dataclasses import replace
+
+    from vsrun.sim.obstacles import ObstacleSpec
+
+    speed, t_pass, radius, waypoints = p
+    spec = vsrun.compose_spec("case1", [f"controller={controller}", "record=off"])
+    spec = spec.with_(scene=replace(spec.scene, obstacles=[ObstacleSpec(radius=radius, waypoints=waypoints)]),
+                      duration_s=round(t_pass + 1.0, 2))  # one second past the closest approach
+    return vsrun.run_episode(spec)
+
+
+@pytest.mark.parametrize("seed", list(FAST_PASSES))
+def test_qp_keeps_its_barrier_on_fast_passes(seed):
+    """At 0.8-1 m/s the damper acts on the obstacle's velocity of the previous control step: the distance
+    may undershoot d_s by one control period of the obstacle's travel, no more; the QP stays feasible."""
+    speed, *_ = FAST_PASSES[seed]
+    r = _on_pass("qp", FAST_PASSES[seed])
+    m, c = r.metrics, r.spec.controller
+    assert speed >= 0.8
+    assert m["qp_infeasible_steps"] == 0 and not r.timeseries.trimmed().qp_infeasible.any()
+    d_s = c.nu1.rho2 + MARGIN
+    period = 1.0 / r.spec.control_rate_hz
+    assert d_s - speed * period <= m["min_distance_m"] < d_s + 0.02, m["min_distance_m"]
+    assert m["status"] != "collision" and not m["safety_violated"]
+
+
+def test_qp_barrier_is_what_keeps_the_fast_pass_away():
+    """The same fast pass without the barrier: ibvs comes well inside d_s (the test above is not vacuous)."""
+    m = _on_pass("ibvs", FAST_PASSES[71]).metrics
+    assert m["min_distance_m"] < 0.03
+
+
+def test_qp_infeasible_step_falls_back_to_evade():
+    """Where no command keeps every barrier the step falls back to evade: counted and timed in the metrics,
+    flagged in the time series; evade keeps the joint speed limits and the environment barriers and moves
+    away, so the obstacle never touches the arm and the distance stays within a control period's travel
+    of d_s."""
+    from vsrun.episode.loop import build_robot
+
+    speed, t_pass, *_ = SQUEEZE
+    r = _on_pass("qp", SQUEEZE)
+    m, ts = r.metrics, r.timeseries.trimmed()
+    fallback = np.flatnonzero(ts.qp_infeasible)
+    assert fallback.size > 0 and m["qp_infeasible_steps"] == fallback.size
+    assert m["qp_first_infeasible_s"] == pytest.approx(ts.t[fallback[0]]) and abs(ts.t[fallback[0]] - t_pass) < 0.5
+    qd_max = build_robot(r.spec).qd_max
+    assert (np.abs(ts.qd[fallback]) <= qd_max * (1 + 1e-9)).all()  # the bounds hold on the fallback steps
+    assert m["environment_contact"] in ("", None) and m["status"] != "collision"
+    d_s = r.spec.controller.nu1.rho2 + MARGIN
+    assert m["min_distance_m"] >= d_s - speed / r.spec.control_rate_hz
