@@ -17,7 +17,7 @@ export MUJOCO_GL ?= egl
 # own (editable) sources: where Python may not write __pycache__ (PYTHONDONTWRITEBYTECODE, a read-only
 # tree) every process, each sweep or campaign worker included, would otherwise recompile numba, pandas,
 # matplotlib... from source: 7 s of CPU per process, 3 s with the bytecode (issue 13).
-$(STAMP): pyproject.toml uv.lock Makefile
+$(STAMP): pyproject.toml setup.py uv.lock Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)
 	$(UV) sync --frozen --inexact --extra dev --quiet --compile-bytecode
