@@ -109,7 +109,7 @@ def test_impossible_values_name_their_key(override, key):
     ["camera.pixel_noise_std=-1"], ["camera.offset=[0,0]"], ["target.width=0"], ["target.depth_des=0"],
     ["target.corners=[[0,0],[1,0]]"], ["task.ramp_s=-1"], ["metrics.convergence_tol=0"],
     ["controller.anticipation_s=-1"], ["gains.gamma2=inf"], ["fuzzy.gain=nan"], ["fuzzy.gain=-1"],
-    ["fuzzy.enabled=1"], ["fuzzy=off", "planner=fuzzy"], ["robot.name=ur5"], ["robot.model=nope.xml"],
+    ["fuzzy.enabled=1"], ["fuzzy=off", "planner=fuzzy"], ["robot.name=''"], ["robot.model=nope.xml"],
     ["robot.q_des=[]"], ["record.snapshots.lookat=[1,2]"], ["record.snapshots.count=0"],
     ["scenario.obstacles=[{radius:0.05,waypoints:[[0,1,2]]}]"], ["scenario.obstacles=[{radius:0.05,waypoints:[]}]"],
     ["scenario.obstacles=[{radius:0.05,waypoints:[[0,1,2,x]]}]"],

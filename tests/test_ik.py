@@ -5,9 +5,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vsrun.robot.model import load_robot
-from vsrun.sim.ik import ELBOW_UP_SEED, case_study_poses, solve_camera_pose
+from vsrun.sim.ik import case_study_poses, solve_camera_pose
 from vsrun.sim.scene import CameraMount, TargetSpec, target_corners
+
+from robots import CONFIGS, arm, arms
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -16,33 +17,36 @@ def _yaml(*parts):
     return yaml.safe_load((CONF.joinpath(*parts)).read_text())
 
 
-def test_ik_reaches_a_reachable_pose_within_limits():
-    robot = load_robot((0.0, 0.0, 0.06))
-    q_goal = ELBOW_UP_SEED + np.array([0.3, 0.2, -0.3, -0.2, 0.4, 0.3, -0.5])
+@arms
+def test_ik_reaches_a_reachable_pose_within_limits(name):
+    robot = arm(name)
+    seed = np.array(CONFIGS[name]["ik_seed"])
+    q_goal = seed + np.array([0.3, 0.2, -0.3, -0.2, 0.4, 0.3, -0.5])[: robot.nq]
     robot.update(q_goal)
     T = robot.camera_pose()
-    res = solve_camera_pose(robot, T, ELBOW_UP_SEED)
+    res = solve_camera_pose(robot, T, seed)
     assert res.converged and res.error < 1e-9
     assert np.all(res.q >= robot.q_min) and np.all(res.q <= robot.q_max)
     robot.update(res.q)
     np.testing.assert_allclose(robot.camera_pose(), T, atol=1e-9)
 
 
-def test_stored_case_study_configurations():
-    """conf/robot/lwr4.yaml reproduces the desired and initial camera poses.
+@arms
+def test_stored_case_study_configurations(name):
+    """conf/robot/<arm>.yaml reproduces the desired and initial camera poses, well inside the joint limits.
 
     Regenerate them with ``python -m vsrun.sim.ik``.
     """
-    t, cam, arm, free = _yaml("target", "rectangle.yaml"), _yaml("camera", "default.yaml"), \
-        _yaml("robot", "lwr4.yaml"), _yaml("robot", "camera.yaml")
+    t, cam, free = _yaml("target", "rectangle.yaml"), _yaml("camera", "default.yaml"), _yaml("robot", "camera.yaml")
     target = TargetSpec(width=t["width"], height=t["height"], center=t["center"], yaw_deg=t["yaw_deg"])
     assert t["depth_des"] == 0.2422
     T_des, T_init = case_study_poses(target, t["depth_des"])
-    robot = load_robot(cam["offset"])
+    robot = arm(name, cam["offset"])
     for key, T in (("q_des", T_des), ("q_init", T_init)):
-        q = np.array(arm[key])
-        assert np.all(np.abs(q) < 0.85 * robot.q_max), key  # well inside the limits
-        assert abs(np.degrees(q[6])) < 150.0, key  # q7 far from 180 deg (docs/derivations.md)
+        q = np.array(CONFIGS[name][key])
+        # well inside the limits: in the middle 85 % of each joint's range
+        margin = np.minimum(q - robot.q_min, robot.q_max - q) / (robot.q_max - robot.q_min)
+        assert np.all(margin > 0.075), (key, margin)
         robot.update(q)
         np.testing.assert_allclose(robot.camera_pose(), T, atol=1e-7)
     np.testing.assert_allclose(np.array(free["q_des"])[:3], T_des[:3, 3], atol=1e-8)

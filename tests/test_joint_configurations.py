@@ -63,7 +63,7 @@ def test_unreachable_target_names_the_keys():
 
 def test_arm_reaches_the_solved_pose():
     spec = compose_spec("case1", ["camera.offset=[0,0.02,0.07]", "target.yaw_deg=150"])
-    robot = load_robot(spec.scene.camera.offset, spec.model)
+    robot = load_robot(spec.scene.camera.offset, spec.scene.model)
     T_des, _ = case_study_poses(spec.scene.target, spec.estimator.z_des)
     robot.update(spec.q_des)
     np.testing.assert_allclose(robot.camera_pose(), T_des, atol=1e-7)

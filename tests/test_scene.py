@@ -73,7 +73,8 @@ def test_camera_pose_over_target():
 
 
 @pytest.mark.parametrize(("build", "message"), [
-    (lambda: SceneSpec(robot="ur5"), "scene.robot"),
+    (lambda: SceneSpec(robot=""), "robot.name"),
+    (lambda: SceneSpec(robot="ur5", model="/nonexistent/ur5.xml"), "robot.model"),
     (lambda: SceneSpec(physics_dt=0.0), "scene.physics_dt"),
     (lambda: TargetSpec(width=-1.0), "target.width"),
     (lambda: TargetSpec(width=0.1, height=0.1), "square"),

@@ -4,3 +4,15 @@ name: camera
 model: free_camera
 q_des: [0.550000000, 0.000000000, 0.542200000, 0.000000000, 3.141592654, 0.000000000]
 q_init: [0.500000000, 0.030000000, 0.622200000, 0.651375620, 2.989978289, -0.243620858]
+# The camera flies the LWR 4's camera path: its case studies are the LWR 4's passes (conf/robot/lwr4.yaml).
+cases:
+  case1:
+    - radius: 0.06
+      waypoints:
+        - [3.0, 0.16, -0.9, 0.822]
+        - [8.0, 0.16, 0.9, 0.822]
+  case2:
+    - radius: 0.06
+      waypoints:
+        - [3.0, 0.67, -0.9, 0.57]
+        - [8.0, 0.67, 0.9, 0.57]

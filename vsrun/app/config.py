@@ -32,7 +32,7 @@ from vsrun.robot.model import DEFAULT_MJCF
 from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.repulsion import RepulsionParams
 from vsrun.sim.obstacles import obstacles_from_config
-from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
+from vsrun.sim.scene import FREE_CAMERA, CameraMount, SceneSpec, TargetSpec
 
 __all__ = [
     "ProximityConfig", "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig",
@@ -120,10 +120,16 @@ class ScenarioConfig:
 
 @dataclass
 class RobotConfig:
+    """conf/robot/<name>.yaml: the arm's model file, its case-study configurations, the IK seed posture they
+    are solved from and the obstacles of its case studies (``cases.case1``: conf/scenario/case1.yaml reads
+    them), placed for its geometry."""
+
     name: str = "lwr4"
     model: str = "lwr4.xml"
     q_des: list[float] = field(default_factory=list)
     q_init: list[float] = field(default_factory=list)
+    ik_seed: list[float] = field(default_factory=list)
+    cases: dict[str, list[ObstacleConfig]] = field(default_factory=dict)
 
 
 @dataclass
@@ -273,7 +279,13 @@ def scene_spec(cfg: Any) -> SceneSpec:
         obstacles=obstacles_from_config(cfg["scenario"]["obstacles"]),
         physics_dt=float(cfg["sim"]["physics_dt"]),
         robot=cfg["robot"]["name"],
+        model=_model_path(cfg["robot"]),
     )
+
+
+def _model_path(robot: dict[str, Any]):
+    """The arm's MJCF (the default model for the free camera, whose housing it supplies)."""
+    return DEFAULT_MJCF if robot["name"] == FREE_CAMERA else resolve_model_path(robot["model"])
 
 
 def planner(cfg: Any, params: ControllerParams) -> Planner:
@@ -314,22 +326,27 @@ def joint_configurations(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     cfg = _plain(cfg)
     robot = cfg["robot"]
     given = np.array(robot["q_des"], dtype=float), np.array(robot["q_init"], dtype=float)
-    if robot["name"] not in ("lwr4", "camera"):
-        return given
     t, stored_t = cfg["target"], _conf_yaml("target", "rectangle")
     pose = (tuple(float(v) for v in t["center"]), float(t["yaw_deg"]), float(t["depth_des"]))
     offset = tuple(float(v) for v in cfg["camera"]["offset"])
     moved = pose != (tuple(stored_t["center"]), stored_t["yaw_deg"], stored_t["depth_des"])
-    if robot["name"] == "lwr4":
+    arm = robot["name"] != FREE_CAMERA
+    if arm:
         moved |= offset != tuple(_conf_yaml("camera", "default")["offset"])
-    stored_q = _conf_yaml("robot", robot["name"])
-    own = robot["q_des"] != stored_q["q_des"] or robot["q_init"] != stored_q["q_init"]
+    try:
+        stored_q = _conf_yaml("robot", robot["name"])
+        own = robot["q_des"] != stored_q["q_des"] or robot["q_init"] != stored_q["q_init"]
+    except FileNotFoundError:  # a robot config from outside conf/: its q are for the default pose too
+        own = False
     if not moved or own:
         return given
     from vsrun.sim.ik import case_study_configurations
 
-    model = str(resolve_model_path(robot["model"])) if robot["name"] == "lwr4" else None
-    q_des, q_init = case_study_configurations(robot["name"], pose[0], pose[1], pose[2], offset, model)
+    if arm and not robot["ik_seed"]:
+        raise ConfigError("robot.ik_seed: is empty; the moved target or camera needs it to solve robot.q_des")
+    model = str(resolve_model_path(robot["model"])) if arm else None
+    seed = tuple(float(v) for v in robot["ik_seed"]) if arm else None
+    q_des, q_init = case_study_configurations(robot["name"], pose[0], pose[1], pose[2], offset, model, seed)
     return np.array(q_des), np.array(q_init)
 
 
@@ -337,9 +354,7 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
     """The one conversion of a composed config (a DictConfig, or :func:`plain_config` of one) to the typed
     episode the core runs."""
     cfg = _plain(cfg)
-    robot, c, record = cfg["robot"], cfg["camera"], cfg["record"]
-    if robot["name"] not in ROBOTS:
-        raise ConfigError(f"robot.name: unknown robot {robot['name']!r} (valid: {', '.join(ROBOTS)})")
+    c, record = cfg["camera"], cfg["record"]
     params = controller_params(cfg)
     q_des, q_init = joint_configurations(cfg)
     return EpisodeSpec(
@@ -353,7 +368,6 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         planner=planner(cfg, params),
         sensor=SensorSpec(source=c["source"], pixel_noise_std=float(c["pixel_noise_std"]),
                           frame_stride=int(record["decimate"]) if record["mode"] != "off" else 0),
-        model=resolve_model_path(robot["model"]) if robot["name"] == "lwr4" else DEFAULT_MJCF,
         duration_s=float(cfg["scenario"]["duration_s"]),
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
         ramp_s=float(cfg["task"]["ramp_s"]),
@@ -459,6 +473,7 @@ def validate(cfg: Any) -> None:
     for key in ("q_des", "q_init"):
         _check(len(robot[key]) > 0, f"robot.{key}", "is empty")
         _check(_numbers(robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {robot[key]}")
+    _check(_numbers(robot["ik_seed"]), "robot.ik_seed", f"must be a list of numbers (rad), got {robot['ik_seed']}")
     for key, value, what in (("camera.offset", camera["offset"], "m, flange frame"),
                              ("target.center", target["center"], "m, world")):
         _check(len(value) == 3 and _numbers(value), key, f"needs 3 numbers ({what}), got {value}")

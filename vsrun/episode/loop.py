@@ -57,11 +57,11 @@ class EpisodeResult:
 
 def build_robot(spec: EpisodeSpec):
     """The kinematics of the spec's robot: the arm (Pinocchio, with its camera mount) or the free camera."""
-    if spec.scene.robot == "camera":
+    if not spec.scene.is_arm:
         from vsrun.robot.camera_robot import CameraRobot
 
         return CameraRobot()
-    return load_robot(camera_offset=list(spec.scene.camera.offset), path=spec.model)
+    return load_robot(camera_offset=list(spec.scene.camera.offset), path=spec.scene.model)
 
 
 def camera_view(T_wc: np.ndarray, corners_world: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.ndarray]:

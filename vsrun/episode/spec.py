@@ -65,7 +65,8 @@ class SensorSpec:
 
 @dataclass(frozen=True, slots=True)
 class EpisodeSpec:
-    """One episode. ``q_des`` is the goal configuration (its view defines s*), ``q_init`` the start."""
+    """One episode. ``q_des`` is the goal configuration (its view defines s*), ``q_init`` the start; the
+    robot and its model file are the scene's (``scene.robot``, ``scene.model``)."""
 
     scene: SceneSpec
     q_des: np.ndarray
@@ -75,7 +76,6 @@ class EpisodeSpec:
     estimator: EstimatorSpec = field(default_factory=EstimatorSpec)
     planner: Planner = field(default_factory=HoldPlanner)
     sensor: SensorSpec = field(default_factory=SensorSpec)
-    model: Path = DEFAULT_MJCF
     duration_s: float = 10.0
     control_rate_hz: float = 100.0
     ramp_s: float = 0.0  # s; > 0: desired features follow a smoothstep from the initial ones (eq. 25)

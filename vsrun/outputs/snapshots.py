@@ -127,7 +127,7 @@ def render_snapshots(ts: Timeseries, spec: SceneSpec, instants: list[Snapshot],
     obstacles = np.array([model.body_mocapid[model.body(f"obstacle{i}").id] for i in range(len(spec.obstacles))],
                          dtype=np.int64)
     radii = np.array([o.radius for o in spec.obstacles])
-    camera_mocap = model.body_mocapid[model.body("camera_free").id] if spec.robot == "camera" else -1
+    camera_mocap = model.body_mocapid[model.body("camera_free").id] if not spec.is_arm else -1
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
     cam.lookat[:] = view.lookat

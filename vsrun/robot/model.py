@@ -54,14 +54,25 @@ def _model_file(path: str | Path | None) -> Path:
 
 def robot_spec(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
                path: str | Path | None = None) -> mujoco.MjSpec:
-    """The robot's MjSpec with the camera mount placed at ``camera_offset`` in the flange frame."""
+    """The robot's MjSpec with the camera mount placed at ``camera_offset`` in the flange frame.
+
+    The file places body ``camera_mount`` at the flange (pose of the flange in the last link); the offset is
+    added in that frame, so that a model whose flange is not its last link's origin needs no extra body.
+    """
     path = _model_file(path)
     spec = mujoco.MjSpec.from_file(str(path))
     mount = spec.body(CAMERA_MOUNT)
     if mount is None:
         raise ModelError(f"{path}: no body {CAMERA_MOUNT!r}")
-    mount.pos = _offset(camera_offset)
+    mount.pos = np.asarray(mount.pos, dtype=float) + _mount_shift(mount, _offset(camera_offset))
     return spec
+
+
+def _mount_shift(mount: mujoco.MjsBody, offset: np.ndarray) -> np.ndarray:
+    """``offset`` (flange frame) in the frame of the mount's parent body."""
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, np.asarray(mount.quat, dtype=float) / np.linalg.norm(mount.quat))
+    return rot.reshape(3, 3) @ offset
 
 
 def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
@@ -78,9 +89,8 @@ def _built(path: str, camera_offset: tuple[float, ...], mtime_ns: int) -> tuple[
     """The two models of :func:`load_robot`, built once per file, version and mount offset in a process: a
     sweep builds every job's robot again (2.5 ms a job), from models RobotModel only reads."""
     spec = robot_spec(camera_offset, path)
-    file_mount_pos = np.array(mujoco.MjSpec.from_file(path).body(CAMERA_MOUNT).pos, dtype=float)
     model = pin.buildModelFromMJCF(path)
-    _move_camera_mount(model, np.array(camera_offset) - file_mount_pos)
+    _move_camera_mount(model, _mount_shift(mujoco.MjSpec.from_file(path).body(CAMERA_MOUNT), np.array(camera_offset)))
     return model, spec.compile()
 
 
@@ -113,11 +123,13 @@ class Capsule:
     name: str
     body: str
     radius: float
-    ends: np.ndarray  # (2, 3), ordered along the chain (body z): end 1 is nearer the flange / lens
+    ends: np.ndarray  # (2, 3), ordered along the chain: end 1 is nearer the flange / lens
 
 
 def capsule_table(mj_model: mujoco.MjModel) -> list[Capsule]:
-    """Every capsule geom of ``mj_model``, in geom order."""
+    """Every capsule geom of ``mj_model``, in geom order. A capsule's ends are in the order of its MJCF
+    ``fromto``, which a model file runs towards the tip of the chain (the compiled geom's +z axis points from
+    the second point to the first)."""
     table = []
     for g in range(mj_model.ngeom):
         if mj_model.geom_type[g] != mujoco.mjtGeom.mjGEOM_CAPSULE:
@@ -125,9 +137,7 @@ def capsule_table(mj_model: mujoco.MjModel) -> list[Capsule]:
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, mj_model.geom_quat[g])
         half = rot.reshape(3, 3)[:, 2] * mj_model.geom_size[g, 1]
-        ends = np.stack([mj_model.geom_pos[g] - half, mj_model.geom_pos[g] + half])
-        if ends[0, 2] > ends[1, 2]:  # order along the chain, not along MuJoCo's fromto
-            ends = ends[::-1]
+        ends = np.stack([mj_model.geom_pos[g] + half, mj_model.geom_pos[g] - half])  # fromto order: see above
         table.append(Capsule(
             name=mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_GEOM, g),
             body=mujoco.mj_id2name(mj_model, mujoco.mjtObj.mjOBJ_BODY, mj_model.geom_bodyid[g]),

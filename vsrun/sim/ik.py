@@ -3,8 +3,8 @@
 :func:`case_study_configurations` gives (q_des, q_init) for any target pose and camera mount (cached in
 memory, keyed by those values); the config conversion calls it when a run moves the target or the camera
 away from the defaults that conf/robot/*.yaml was solved for. ``python -m vsrun.sim.ik`` solves the
-defaults from conf/target/rectangle.yaml and conf/camera/default.yaml and rewrites conf/robot/lwr4.yaml
-and conf/robot/camera.yaml.
+defaults from conf/target/rectangle.yaml and conf/camera/default.yaml for every conf/robot/*.yaml (an arm
+from its ``ik_seed``) and rewrites their ``q_des`` and ``q_init`` lines.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import yaml
 
 from vsrun.errors import ConfigError
 from vsrun.robot.camera_robot import pose_to_q
-from vsrun.robot.model import RobotModel, load_robot
+from vsrun.robot.model import DEFAULT_MJCF, RobotModel, load_robot
 
 __all__ = ["IKResult", "solve_camera_pose", "InitialDisplacement", "case_study_poses", "case_study_configurations",
            "main"]
@@ -81,11 +81,6 @@ class InitialDisplacement:
         return T
 
 
-# Elbow-up posture, reaching forward and down (q2 < 0, q4 > 0, q6 < 0; docs/derivations.md), joints well
-# inside the limits.
-ELBOW_UP_SEED = np.array([0.0, -0.5, 0.0, 1.5, 0.0, -1.1, 0.0])
-
-
 def case_study_poses(target, depth: float, displacement: InitialDisplacement = InitialDisplacement()):
     """(T_des, T_init) world poses of the vision frame for the case studies."""
     from vsrun.sim.scene import camera_pose_over_target  # sim depends on robot, not the reverse
@@ -96,26 +91,29 @@ def case_study_poses(target, depth: float, displacement: InitialDisplacement = I
 
 @functools.lru_cache(maxsize=128)
 def case_study_configurations(robot: str, center: tuple[float, float, float], yaw_deg: float, depth: float,
-                              offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                              model: str | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
+                              offset: tuple[float, float, float] = (0.0, 0.0, 0.0), model: str | None = None,
+                              seed: tuple[float, ...] | None = None) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(q_des, q_init) of the case studies for a target at ``center``/``yaw_deg`` seen from ``depth``.
 
-    ``lwr4``: IK of the desired camera pose from the elbow-up seed, then of the initial pose from q_des
-    (camera mount ``offset`` on the flange, arm from ``model``); ``camera``: the two poses as free-camera
-    coordinates. Tuples, so the cache cannot be mutated through a result.
+    An arm (``model``, its MJCF; camera mount ``offset`` on the flange): IK of the desired camera pose from
+    the posture ``seed`` (``robot.ik_seed``: the arm's comfortable posture over the table), then of the
+    initial pose from q_des; ``camera``: the two poses as free-camera coordinates. Tuples, so the cache
+    cannot be mutated through a result.
 
     Raises:
         ConfigError: the arm cannot put the camera at one of the poses (naming the keys that set it).
     """
-    from vsrun.sim.scene import TargetSpec  # sim depends on robot, not the reverse
+    from vsrun.sim.scene import FREE_CAMERA, TargetSpec  # sim depends on robot, not the reverse
 
     # The pose over the target depends on its centre and yaw only, not on its size or shape.
     target = TargetSpec(width=0.16, height=0.10, center=np.array(center, dtype=float), yaw_deg=yaw_deg)
     T_des, T_init = case_study_poses(target, depth)
-    if robot == "camera":
+    if robot == FREE_CAMERA:
         return tuple(pose_to_q(T_des)), tuple(pose_to_q(T_init))
     arm = load_robot(offset, model)
-    des = solve_camera_pose(arm, T_des, ELBOW_UP_SEED)
+    if seed is None or len(seed) != arm.nq:
+        raise ConfigError(f"robot.ik_seed: needs {arm.nq} joint angles (rad) for robot {robot}, got {seed!r}")
+    des = solve_camera_pose(arm, T_des, np.array(seed))
     init = solve_camera_pose(arm, T_init, des.q)
     for name, res in (("q_des", des), ("q_init", init)):
         if not res.converged:
@@ -128,6 +126,17 @@ def _fmt(q) -> str:
     return "[" + ", ".join(f"{v:.9f}" for v in q) + "]"
 
 
+def _replace_line(text: str, key: str, value: str) -> str:
+    """``text`` with its top-level ``key:`` line set to ``key: value`` (comments after it kept)."""
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith(f"{key}:"):
+            comment = line[line.index("#"):].rstrip("\n") if "#" in line else ""
+            lines[i] = f"{key}: {value}" + (f"  {comment}" if comment else "") + "\n"
+            return "".join(lines)
+    raise ConfigError(f"{key}: no such line to regenerate")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--conf", type=Path, default=Path(__file__).resolve().parents[2] / "conf")
@@ -135,26 +144,18 @@ def main(argv: list[str] | None = None) -> None:
     t_cfg = yaml.safe_load((args.conf / "target" / "rectangle.yaml").read_text())
     c_cfg = yaml.safe_load((args.conf / "camera" / "default.yaml").read_text())
     pose = (tuple(t_cfg["center"]), float(t_cfg["yaw_deg"]), float(t_cfg["depth_des"]))
-    q_des, q_init = case_study_configurations("lwr4", *pose, tuple(c_cfg["offset"]))
-    c_des, c_init = case_study_configurations("camera", *pose)
-    command = "python -m vsrun.sim.ik"
-    (args.conf / "robot" / "lwr4.yaml").write_text(
-        f"# KUKA LWR 4 with the eye-in-hand camera. q_des / q_init: generated by `{command}` (IK on the\n"
-        "# camera pose from conf/target/rectangle.yaml and conf/camera/default.yaml); do not edit by hand.\n"
-        "# A run that moves the target or the camera mount gets them solved again (vsrun.sim.ik).\n"
-        "name: lwr4\n"
-        "model: vsrun/robot/assets/lwr4.xml\n"
-        f"q_des: {_fmt(q_des)}  # rad\n"
-        f"q_init: {_fmt(q_init)}  # rad\n")
-    (args.conf / "robot" / "camera.yaml").write_text(
-        f"# Free-flying camera: q = (position m, rotation vector rad) of the vision frame in the world.\n"
-        f"# Generated by `{command}` from the same desired / initial camera poses as lwr4.yaml.\n"
-        "name: camera\n"
-        "model: free_camera\n"
-        f"q_des: {_fmt(c_des)}\n"
-        f"q_init: {_fmt(c_init)}\n")
-    print(f"q_des  = {_fmt(np.degrees(q_des))} deg")
-    print(f"q_init = {_fmt(np.degrees(q_init))} deg")
+    for path in sorted((args.conf / "robot").glob("*.yaml")):
+        text = path.read_text()
+        robot = yaml.safe_load(text)
+        if robot["name"] == "camera":
+            q_des, q_init = case_study_configurations("camera", *pose)
+        else:
+            q_des, q_init = case_study_configurations(robot["name"], *pose, tuple(c_cfg["offset"]),
+                                                      str(DEFAULT_MJCF.parent / Path(robot["model"]).name),
+                                                      tuple(robot["ik_seed"]))
+        text = _replace_line(_replace_line(text, "q_des", _fmt(q_des)), "q_init", _fmt(q_init))
+        path.write_text(text)
+        print(f"{robot['name']}: q_des = {_fmt(np.degrees(q_des))} deg, q_init = {_fmt(np.degrees(q_init))} deg")
 
 
 if __name__ == "__main__":

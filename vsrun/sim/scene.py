@@ -9,16 +9,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from vsrun.errors import ConfigError
-from vsrun.robot.model import CAMERA_MOUNT, robot_spec
+from vsrun.robot.model import CAMERA_MOUNT, DEFAULT_MJCF, robot_spec
 from vsrun.sim.obstacles import ObstacleSpec
 
 __all__ = [
-    "ROBOTS",
+    "FREE_CAMERA",
     "TargetSpec",
     "CameraMount",
     "SceneSpec",
@@ -31,7 +32,7 @@ __all__ = [
     "TARGET_RGBA",
 ]
 
-ROBOTS = ("lwr4", "camera")
+FREE_CAMERA = "camera"  # robot name of the free-flying camera; any other name is an arm from its MJCF
 # The free camera's body is attached from the arm's MJCF under this prefix (MjSpec attach needs one).
 _FREE_CAMERA_PREFIX = "free_"
 TARGET_RGBA = (0.1, 0.1, 0.6, 1.0)  # uniform face
@@ -119,22 +120,33 @@ class CameraMount:
 
 @dataclass(frozen=True)
 class SceneSpec:
+    """``robot``: the arm's name (its model is the MJCF ``model``), or :data:`FREE_CAMERA`, the free camera
+    (whose housing is the default model's camera body)."""
+
     target: TargetSpec = field(default_factory=TargetSpec)
     camera: CameraMount = field(default_factory=CameraMount)
     obstacles: list[ObstacleSpec] = field(default_factory=list)
     physics_dt: float = 0.001
     robot: str = "lwr4"
+    model: Path = DEFAULT_MJCF
 
     def __post_init__(self) -> None:
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"scene.robot: must be one of {ROBOTS}, got {self.robot!r}")
+        if not isinstance(self.robot, str) or not self.robot:
+            raise ConfigError(f"robot.name: must be a robot name, got {self.robot!r}")
+        object.__setattr__(self, "model", Path(self.model))
+        if self.is_arm and not self.model.is_file():
+            raise ConfigError(f"robot.model: no such model file {str(self.model)!r}")
         if not float(self.physics_dt) > 0.0:
             raise ConfigError(f"scene.physics_dt: must be positive, got {self.physics_dt!r}")
+
+    @property
+    def is_arm(self) -> bool:
+        return self.robot != FREE_CAMERA
 
 
 def name_prefix(robot: str) -> str:
     """Prefix of the camera's site/camera/geom names in the compiled scene of ``robot``."""
-    return _FREE_CAMERA_PREFIX if robot == "camera" else ""
+    return _FREE_CAMERA_PREFIX if robot == FREE_CAMERA else ""
 
 
 def target_pose(target: TargetSpec) -> np.ndarray:
@@ -210,8 +222,8 @@ def _add_polygon_face(s: mujoco.MjSpec, body: mujoco.MjsBody, corners: np.ndarra
 
 def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     """Compile the scene of ``spec`` (robot joints first, so qpos[:nq] is the robot's q)."""
-    if spec.robot == "lwr4":
-        s = robot_spec(spec.camera.offset)
+    if spec.is_arm:
+        s = robot_spec(spec.camera.offset, spec.model)
     else:
         s = mujoco.MjSpec()
         arm = robot_spec()

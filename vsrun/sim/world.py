@@ -141,7 +141,7 @@ def _place_obstacles_kernel(times, points, starts, t, out):
 
 
 class World:
-    """One episode's MuJoCo world. ``q``, ``qd`` are the robot's (``nq`` = 7 arm joints or 6 camera DOF)."""
+    """One episode's MuJoCo world. ``q``, ``qd`` are the robot's (``nq``: the arm's joints, or 6 camera DOF)."""
 
     def __init__(self, spec: SceneSpec) -> None:
         self.spec = spec
@@ -154,7 +154,7 @@ class World:
         self._obstacle_mocap = np.array(
             [self.model.body_mocapid[self.model.body(f"obstacle{i}").id] for i in range(len(spec.obstacles))],
             dtype=np.int64)
-        if spec.robot == "lwr4":
+        if spec.is_arm:
             self.nq = self.model.nu
             self.q_min = self.model.jnt_range[: self.nq, 0].copy()
             self.q_max = self.model.jnt_range[: self.nq, 1].copy()
