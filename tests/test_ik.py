@@ -4,11 +4,10 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from robots import CONFIGS, arm, arms
 
 from vsrun.sim.ik import case_study_poses, solve_camera_pose
 from vsrun.sim.scene import CameraMount, TargetSpec, target_corners
-
-from robots import CONFIGS, arm, arms
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 

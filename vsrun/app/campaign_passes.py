@@ -79,7 +79,7 @@ class DryRun:
     capsules: np.ndarray  # (T, K, 2, 3) world end points
     capsule_radii: np.ndarray  # (K,)
     capsule_names: tuple[str, ...]
-    capsule_links: tuple[int, ...]  # 1..7 arm links, 8 camera body
+    capsule_links: tuple[int, ...]  # 1..nq arm links, nq + 1 camera body
     convergence_time_s: float
     table: tuple[np.ndarray, np.ndarray] | None = None  # (centre (3,), half sizes (3,)) of the table box
 

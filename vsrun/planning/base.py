@@ -30,7 +30,7 @@ class PlanningContext:
     O: np.ndarray  # (3,) obstacle centre
     D: np.ndarray  # (3,) unit vector from the obstacle towards P (repulsion direction, eq. 21)
     obstacle_velocity: np.ndarray  # (3,) m/s
-    link: int  # index of the exposed link (1..7 arm links, 8 = camera body, 0 = base)
+    link: int  # index of the exposed link (1..nq arm links, nq + 1 = camera body, 0 = base)
     link_direction: np.ndarray  # (3,) unit vector along the exposed link (towards the tip)
     joint_axis: np.ndarray  # (3,) unit axis of the joint that moves the exposed link
     q: np.ndarray  # (nq,)

@@ -9,7 +9,7 @@ Four crisp inputs are computed from the vector joining the control point P to th
    obstacle is above the link as drawn in Figs. 2 and 4, 180° below. When the link is parallel to its
    joint axis (LWR joints 1, 3, 5, 7 turn about their own link) the cross product vanishes and h is the
    world vertical made perpendicular to the link; if that vanishes too, side = 90° (neither).
-3. ``link`` (index, as ctx.link: 0 base, 1..7 arm links, 8 camera body): which link is exposed.
+3. ``link`` (index, as ctx.link: 0 base, 1..nq arm links, nq + 1 camera body): which link is exposed.
 4. ``config`` (normalised, Fig. 7): how retracting the camera moves the exposed link in the current
    posture, c = clip(h · J_P (L̂1J)⁺ (−e_var) / lever_scale, −1, 1), where −e_var is a unit relative
    *decrease* of the desired variance (camera retraction, eq. 28). c > 0: retraction lifts the link (moves

@@ -224,7 +224,7 @@ def _point_jacobian_kernel(J_world_T, support, k, p, out):
 class RobotModel:
     """Pinocchio kinematics of the arm + the capsule geometry of its MuJoCo twin.
 
-    Capsule ``k`` belongs to ``capsule_link[k]`` (1..7 = arm links, 8 = camera body); its two end
+    Capsule ``k`` belongs to ``capsule_link[k]`` (1..nq = arm links, nq + 1 = camera body); its two end
     points are ordered along the chain (end 1 is nearer the flange), so :meth:`link_direction` points
     towards the tip.
 

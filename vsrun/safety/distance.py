@@ -39,7 +39,7 @@ class Proximity:
     O: np.ndarray  # (3,) obstacle centre
     D: np.ndarray  # (3,) unit vector from the obstacle towards P
     capsule: int  # index into the robot's capsules
-    link: int  # robot link carrying P (1..7 arm links, 8 = camera body)
+    link: int  # robot link carrying P (1..nq arm links, nq + 1 = camera body)
     J_P: np.ndarray | None  # (3, nq) translational Jacobian of P, eq. (22); None when not asked for
 
 
