@@ -1,8 +1,13 @@
 """Barriers of the control step against finite differences of the real motion: move q (Pinocchio
-kinematics of the LWR 4), move the obstacle, move the camera; and the barrier QPs keep their rows."""
+kinematics of every arm of conf/robot/), move the obstacle, move the camera; and the barrier QPs keep their
+rows."""
+
+import functools
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from robots import ARMS
 
 import vsrun
 from vsrun.control.barriers import ENVIRONMENT, FOV, OBSTACLE, BarrierParams, BarrierSet, joint_bounds
@@ -10,66 +15,91 @@ from vsrun.control.controllers.base import ControllerContext, make_controller
 from vsrun.control.state import StepState
 from vsrun.episode.loop import Episode, build_robot, camera_view
 from vsrun.errors import ConfigError
-from vsrun.safety.environment import Box, capsule_box_distances
+from vsrun.safety.environment import Box, capsule_box_distances, environment_boxes
 from vsrun.sim.world import World
 
-SPEC = vsrun.compose_spec("case1", [])
-ROBOT = build_robot(SPEC)
-WORLD = World(SPEC.scene)
-EPISODE = Episode(SPEC)
-CAMERA = EPISODE.camera
-from vsrun.safety.environment import environment_boxes  # noqa: E402
-
-BOXES = environment_boxes(WORLD.model)
 RADII = np.array([0.06])
-Q = np.array(SPEC.q_des, dtype=float)
 
 
-def state_at(q, centers, velocity, t=0.0):
-    s = StepState(ROBOT, centers.shape[0], 0.01)
+@dataclass(frozen=True)
+class Arm:
+    """One arm's case-1 episode, built once: its kinematics, world, camera and environment boxes."""
+
+    robot: object
+    world: World
+    episode: Episode
+    boxes: list
+    q: np.ndarray
+
+    @property
+    def camera(self):
+        return self.episode.camera
+
+
+@functools.cache
+def arm_context(name: str) -> Arm:
+    spec = vsrun.compose_spec("case1", [f"robot={name}"])
+    world = World(spec.scene)
+    return Arm(build_robot(spec), world, Episode(spec), environment_boxes(world.model),
+               np.array(spec.q_des, dtype=float))
+
+
+LWR = arm_context("lwr4")
+SPEC, ROBOT, WORLD, EPISODE = LWR.episode.spec, LWR.robot, LWR.world, LWR.episode
+CAMERA, BOXES, Q = LWR.camera, LWR.boxes, LWR.q
+
+
+def state_at(q, centers, velocity, t=0.0, arm=LWR):
+    s = StepState(arm.robot, centers.shape[0], 0.01)
     s.update_kinematics(t, q)
-    xy, Z = camera_view(ROBOT.camera_pose(), EPISODE.corners, CAMERA)
-    s.xy, s.Z, s.fov_margin_px = xy, Z, CAMERA.fov_margin_px(xy)
+    xy, Z = camera_view(arm.robot.camera_pose(), arm.episode.corners, arm.camera)
+    s.xy, s.Z, s.fov_margin_px = xy, Z, arm.camera.fov_margin_px(xy)
     s.update_obstacles(centers, RADII[: centers.shape[0]], velocity)
     return s
 
 
-def barrier_set(params=None):
-    return BarrierSet(params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), 0.05, ROBOT.nq, 1,
-                      len(ROBOT.capsule_radii), 4, BOXES, CAMERA)
+def barrier_set(params=None, arm=LWR):
+    return BarrierSet(params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), 0.05, arm.robot.nq, 1,
+                      len(arm.robot.capsule_radii), 4, arm.boxes, arm.camera)
 
 
-def rows_of(state, params=None):
-    rows = barrier_set(params).fill(state)
+def rows_of(state, params=None, arm=LWR):
+    rows = barrier_set(params, arm).fill(state)
     n = rows.n
     return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), rows.kind[:n].copy()
 
 
-def near_elbow():
+def near_elbow(arm=LWR):
     """An obstacle 4 cm (surface) off the elbow capsule at q_des, moving."""
-    ROBOT.update(Q)
-    ends = ROBOT.capsules()
+    robot = arm.robot
+    robot.update(arm.q)
+    ends = robot.capsules()
     mid = ends[3].mean(axis=0)
-    centre = mid + np.array([0.0, 1.0, 0.0]) * (ROBOT.capsule_radii[3] + RADII[0] + 0.04)
+    centre = mid + np.array([0.0, 1.0, 0.0]) * (robot.capsule_radii[3] + RADII[0] + 0.04)
     return centre[None], np.array([[0.1, -0.3, 0.05]])
 
 
+@pytest.mark.parametrize("name", ARMS)
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_barrier_jacobians_match_finite_differences_of_the_motion(seed):
+def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
+    arm = arm_context(name)
     rng = np.random.default_rng(seed)
-    centers, v = near_elbow()
-    base = state_at(Q, centers, v)
-    h0, G, rate, kind = rows_of(base)
+    centers, v = near_elbow(arm)
+    # off q_des: there the Panda's and the UR5e's wrist capsules lie exactly level, a kink of their distance
+    # to the table and the floor (a whole segment is closest), where no derivative exists
+    q = arm.q + rng.normal(scale=0.02, size=arm.robot.nq)
+    base = state_at(q, centers, v, arm=arm)
+    h0, G, rate, kind = rows_of(base, arm=arm)
     assert {OBSTACLE, ENVIRONMENT, FOV} <= set(kind.tolist())
-    dq = rng.normal(size=ROBOT.nq)
+    dq = rng.normal(size=arm.robot.nq)
     eps = 1e-6
-    h_plus = rows_of(state_at(Q + eps * dq, centers, v))[0]
-    h_minus = rows_of(state_at(Q - eps * dq, centers, v))[0]
+    h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), arm=arm)[0]
+    h_minus = rows_of(state_at(q - eps * dq, centers, v, arm=arm), arm=arm)[0]
     assert h_plus.shape == h0.shape  # the same rows (nothing crossed a detection distance)
     np.testing.assert_allclose((h_plus - h_minus) / (2 * eps), G @ dq, rtol=1e-4, atol=1e-6)
     # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
     dt = 1e-6
-    moved = rows_of(state_at(Q, centers + v * dt, v))[0]
+    moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), arm=arm)[0]
     obstacle = kind == OBSTACLE
     np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
     assert not rate[~obstacle].any()
