@@ -19,8 +19,9 @@ def wheel(tmp_path_factory):
 def test_wheel_has_configs_and_model(wheel):
     names = set(wheel.namelist())
     for f in ("vsrun/conf/config.yaml", "vsrun/conf/experiment/case1.yaml", "vsrun/conf/fuzzy/on.yaml",
-              "vsrun/conf/scenario/case2.yaml", "vsrun/conf/robot/lwr4.yaml", "vsrun/robot/assets/lwr4.xml",
-              "vsrun/conf/__init__.py"):
+              "vsrun/conf/scenario/case2.yaml", "vsrun/conf/__init__.py",
+              *(f for r in ("lwr4", "panda", "ur5e")
+                for f in (f"vsrun/conf/robot/{r}.yaml", f"vsrun/robot/assets/{r}.xml"))):
         assert f in names, f
     entry = wheel.read([n for n in names if n.endswith("entry_points.txt")][0]).decode()
     assert "vsrun = vsrun.app.cli:main" in entry
