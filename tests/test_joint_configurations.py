@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from robots import arms
 from typer.testing import CliRunner
 
 from vsrun.app.cli import app
@@ -61,8 +62,9 @@ def test_unreachable_target_names_the_keys():
     assert res.exit_code == 2 and "target.center" in res.stderr
 
 
-def test_arm_reaches_the_solved_pose():
-    spec = compose_spec("case1", ["camera.offset=[0,0.02,0.07]", "target.yaw_deg=150"])
+@arms
+def test_arm_reaches_the_solved_pose(name):
+    spec = compose_spec("case1", [f"robot={name}", "camera.offset=[0,0.02,0.07]", "target.yaw_deg=150"])
     robot = load_robot(spec.scene.camera.offset, spec.scene.model)
     T_des, _ = case_study_poses(spec.scene.target, spec.estimator.z_des)
     robot.update(spec.q_des)
