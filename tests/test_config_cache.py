@@ -47,7 +47,7 @@ JOBS = [
 def _types(node, path="") -> dict:
     """The object type of every container node (the structured schema's dataclasses), by path."""
     out = {path: (type(node).__name__, OmegaConf.get_type(node), OmegaConf.is_struct(node))}
-    if node._is_none() or node._is_missing():
+    if node._is_none() or node._is_missing() or node._is_interpolation():  # e.g. case1's ${robot.cases.case1}
         return out
     items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else enumerate(node)
     for k, v in items:
