@@ -174,7 +174,8 @@ def _tree(node, path="") -> dict:
     from omegaconf import DictConfig, ListConfig, OmegaConf
 
     out = {}
-    if isinstance(node, DictConfig | ListConfig) and not node._is_none() and not node._is_missing():
+    if (isinstance(node, DictConfig | ListConfig) and not node._is_none() and not node._is_missing()
+            and not node._is_interpolation()):  # e.g. case1's obstacles, ${robot.cases.case1}
         items = node.items_ex(resolve=False) if isinstance(node, DictConfig) else enumerate(node)
         for k, v in items:
             child = node._get_node(k)
