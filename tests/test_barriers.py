@@ -218,7 +218,7 @@ def test_joint_bounds_and_relax_kernels_equal_numpy():
     from vsrun.control.controllers import qp as qp_module
     from vsrun.control.controllers.qp import relax_unkeepable
 
-    if qp_module._relax_kernel is None:
+    if jit.kernel_of(qp_module.relax_unkeepable) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(3)
     p = BarrierParams()
@@ -244,7 +244,7 @@ def test_qp_objective_kernel_equals_numpy(nu2):
     from vsrun import jit
     from vsrun.control.controllers import qp as qp_module
 
-    if qp_module._objective_kernel is None:
+    if jit.kernel_of(qp_module.task_objective) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     centers, v = near_elbow()
     ctl = _controller("qp")

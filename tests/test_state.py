@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vsrun import jit
 from vsrun.control.controllers.base import ControllerContext, make_controller
 from vsrun.control.params import ControllerParams
 from vsrun.control.state import StepState
@@ -99,7 +100,7 @@ def test_obstacle_velocity_by_finite_differences():
         np.testing.assert_array_equal(state.obstacle_velocity, expected)
         np.testing.assert_array_equal(state.centers, centers)
         previous = centers
-    kernel = state_mod._finite_difference_kernel
+    kernel = jit.kernel_of(state_mod._finite_difference_same_shape)
     if kernel is None:
         return  # VSRUN_JIT=0: the reference ran above
     for _ in range(100):

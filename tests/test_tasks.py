@@ -19,7 +19,7 @@ def test_feature_command_is_eq25_with_or_without_buffer():
 
 
 def test_command_kernel_equals_numpy():
-    if tasks._command_kernel is None:
+    if jit.kernel_of(tasks._feature_command_into) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(1)
     for n in (3, 4, 6, 8):

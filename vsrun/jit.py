@@ -1,29 +1,28 @@
 """Compiled hot kernels (numba), switchable: ``VSRUN_JIT=0`` runs the numpy references instead.
 
 A kernel is a small function written in plain Python loops beside the numpy function it replaces (its
-reference); :func:`kernel` compiles it eagerly for the given signatures with ``cache=True``, so a process
+reference). :func:`kernel` pairs the two and returns the one function callers call:
+
+    def joint_bounds_numpy(q, ..., lb, ub): ...          # the reference, any arrays
+
+    @jit.kernel("void(float64[::1], ...)", reference=joint_bounds_numpy)
+    def joint_bounds(q, ..., lb, ub): ...                 # the loops; callers call joint_bounds
+
+``joint_bounds`` then runs the compiled kernel, or the reference when none of the kernel's signatures takes
+the arguments (another dtype, a non-contiguous or read-only array where the signature wants a C-contiguous
+writable one, a list): numba's dispatcher raises :class:`Mismatch` before running anything, and this is the
+one place that catches it. With ``VSRUN_JIT=0`` (and inside :func:`disabled`) it is the reference itself.
+The compiled function is ``joint_bounds.kernel``, the plain loops ``joint_bounds.py_func``: the kernel
+equality tests compare those with the reference. The check is numba's own type dispatch, which every call
+pays anyway (a ``try`` is free in Python 3.11). An error raised inside a kernel keeps its own type (a
+TypeError included) and is never taken for a mismatch. Shapes are not part of a signature: a caller whose
+arrays may have the wrong shape still checks them (kernels do not check bounds).
+
+Kernels compile eagerly for the given signatures with ``cache=True`` on their first call, so a process
 loads the machine code from the on-disk cache instead of compiling it. With explicit signatures numba
 disables further compilation: a call with other argument types never compiles inside a sweep worker.
-``make install`` runs ``python -m vsrun.jit --warm``, which fills the cache once.
-
-Calling a kernel: the one way. Its module global is None when ``VSRUN_JIT=0`` (and inside :func:`disabled`);
-else the call either runs the kernel or, when none of its signatures takes the arguments (another dtype, a
-non-contiguous or read-only array where the signature wants a C-contiguous writable one, a list), raises
-:class:`Mismatch` from numba's dispatcher before running anything. The caller then runs the numpy reference:
-
-    if _name_kernel is not None:
-        try:
-            return _name_kernel(a, b, out)
-        except jit.Mismatch:  # not the arrays the signature takes: the reference takes any
-            pass
-    return name_numpy(a, b, out)
-
-A caller whose arguments are all buffers it allocated itself need not catch it: a mismatch there is a bug,
-and it propagates. The check is numba's own type dispatch, which every call pays anyway, so the fast path
-costs nothing more (a ``try`` is free in Python 3.11) and no per-call ``isinstance``/flags tests are needed.
-An error raised inside a kernel keeps its own type (a TypeError included) and is never taken for a
-mismatch. Shapes are not part of a signature: a caller whose arrays may have the wrong shape still checks
-them (kernels do not check bounds).
+Every module of the package that defines a kernel is found by :func:`kernel_modules` (no list to keep);
+``make install`` runs ``python -m vsrun.jit --warm``, which imports them and fills the cache once.
 
 The cache lives where numba can write it: ``NUMBA_CACHE_DIR`` if set, else numba's default beside the
 sources when the package directory is writable (a checkout), else ``$XDG_CACHE_HOME/vsrun/numba``
@@ -41,33 +40,12 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ENABLED", "KERNEL_MODULES", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernels",
+__all__ = ["ENABLED", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernel_modules", "kernel_of", "kernels",
            "mismatches", "plain", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 ENABLED: bool = os.environ.get("VSRUN_JIT", "1").strip().lower() not in ("0", "false", "no", "off")
-
-# Modules defining kernels: importing them compiles (or loads from the cache) every kernel.
-KERNEL_MODULES = (
-    "vsrun.control.barriers",
-    "vsrun.control.controllers.qp",
-    "vsrun.control.pinv",
-    "vsrun.control.solvers.qp",
-    "vsrun.control.state",
-    "vsrun.control.tasks",
-    "vsrun.planning.fuzzy",
-    "vsrun.planning.reference",
-    "vsrun.robot.camera_robot",
-    "vsrun.robot.model",
-    "vsrun.safety.distance",
-    "vsrun.safety.environment",
-    "vsrun.safety.proximity",
-    "vsrun.sim.world",
-    "vsrun.vision.camera",
-    "vsrun.vision.estimator",
-    "vsrun.vision.features",
-)
 
 _KERNELS: list[Any] = []
 
@@ -77,8 +55,7 @@ class Mismatch(TypeError):
     before the call (so nothing was written), never from inside a kernel. The caller runs the reference.
 
     It is not cheap: before giving up, numba's dispatcher searches the signatures for conversions of the
-    arguments' types (about 70 µs for a kernel of seven arguments; numba's message, 20 µs more, is built
-    only when the exception is printed). So a call site must not mismatch at every step: :func:`mismatches`
+    arguments' types (numba's message is built only when the exception is printed). So a call site must not mismatch at every step: :func:`mismatches`
     counts them per kernel, and tests/test_jit.py runs the case studies with none."""
 
     def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
@@ -159,14 +136,17 @@ class _Helper:
 
 class _Kernel:
     """Stands in for a kernel until its first call (or :func:`warm`), which loads it from the cache
-    (compiling it when the cache lacks it) and rebinds the module global of the same name to the compiled
-    dispatcher, so that later calls go straight to it. Importing vsrun thus never imports numba; only a
-    process that runs a kernel pays numba's start-up."""
+    (compiling it when the cache lacks it). Importing vsrun thus never imports numba; only a process that
+    runs a kernel pays numba's start-up. ``active`` is what its callers run: this stand-in, then the compiled
+    dispatcher, None inside :func:`disabled`. A kernel without a reference is also its module's global of
+    the same name, rebound to the dispatcher once loaded (or None) so that its callers reach it directly."""
 
-    def __init__(self, fn: Callable[..., Any], signatures: tuple[str, ...]) -> None:
+    def __init__(self, fn: Callable[..., Any], signatures: tuple[str, ...], bind: bool = True) -> None:
         self.py_func = fn
         self.signatures = signatures
+        self.bind = bind
         self.dispatcher: Any = None
+        self.active: Any = self
 
     def __call__(self, *args: Any) -> Any:
         return self.load()(*args)
@@ -180,23 +160,58 @@ class _Kernel:
             self.dispatcher = _numba().njit(list(self.signatures), cache=True, nogil=True,
                                             error_model="numpy")(self.py_func)
             self.dispatcher._explain_matching_error = _raise_mismatch(self.dispatcher)
-            module[self.py_func.__name__] = self.dispatcher
+            self.active = self.dispatcher
+            if self.bind:
+                module[self.py_func.__name__] = self.dispatcher
         return self.dispatcher
 
+    def set_active(self, value: Any) -> None:
+        self.active = value
+        if self.bind:
+            vars(sys.modules[self.py_func.__module__])[self.py_func.__name__] = value
 
-def kernel(*signatures: str) -> Callable[[F], F | None]:
-    """Compile the decorated function for ``signatures`` (cached, on first use); None when
-    ``VSRUN_JIT=0``, so the caller picks its numpy reference (the module docstring shows the call). The
-    plain function is ``.py_func``."""
 
-    def wrap(fn: F) -> F | None:
+def _paired(k: _Kernel, reference: Callable[..., Any]) -> Callable[..., Any]:
+    """The function callers call: ``k`` when it takes the arguments, else ``reference`` (the one policy)."""
+
+    def call(*args: Any) -> Any:
+        fn = k.active
+        if fn is not None:
+            try:
+                return fn(*args)
+            except Mismatch:  # not the arrays the signature takes: the reference takes any
+                pass
+        return reference(*args)
+
+    call.__name__, call.__qualname__, call.__doc__ = k.py_func.__name__, k.py_func.__qualname__, k.py_func.__doc__
+    call.__module__ = k.py_func.__module__
+    call.kernel, call.py_func, call.reference = k, k.py_func, reference  # type: ignore[attr-defined]
+    return call
+
+
+def kernel(*signatures: str, reference: Callable[..., Any] | None = None) -> Callable[[F], Any]:
+    """Compile the decorated loops for ``signatures`` (cached, on first use).
+
+    With ``reference`` (the numpy function of the same arguments): the function callers call, which runs
+    the kernel or, on :class:`Mismatch`, the reference; the reference itself when ``VSRUN_JIT=0``.
+    Without: the kernel alone (None when ``VSRUN_JIT=0``), for a caller that picks between the kernel and
+    its reference itself. The plain loops are ``.py_func`` either way."""
+
+    def wrap(fn: F) -> Any:
         if not ENABLED:
-            return None
-        k = _Kernel(fn, signatures)
+            return reference
+        k = _Kernel(fn, signatures, bind=reference is None)
         _KERNELS.append(k)
-        return k  # type: ignore[return-value]
+        return k if reference is None else _paired(k, reference)
 
     return wrap
+
+
+def kernel_of(fn: Callable[..., Any]) -> Any:
+    """The kernel of a function :func:`kernel` paired with its reference (it loads on first call); None
+    when the kernels are off (``VSRUN_JIT=0``: ``fn`` is the reference itself, or inside :func:`disabled`)."""
+    k = getattr(fn, "kernel", None)
+    return None if k is None or k.active is None else k
 
 
 def helper(fn: F) -> F:
@@ -214,28 +229,38 @@ def plain(*arrays: object) -> bool:
     return True
 
 
+def kernel_modules() -> list[str]:
+    """The modules of the package that define a kernel: those whose source holds a ``jit.kernel(``
+    decorator (so a new kernel module needs no list to be added to)."""
+    root = Path(__file__).parent
+    names = []
+    for path in sorted(root.rglob("*.py")):
+        if path != Path(__file__) and "@jit.kernel(" in path.read_text(encoding="utf-8"):
+            parts = path.relative_to(root.parent).with_suffix("").parts
+            names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return names
+
+
 def _import_kernel_modules() -> None:
     import importlib
 
-    for name in KERNEL_MODULES:
+    for name in kernel_modules():
         importlib.import_module(name)
 
 
 @contextmanager
 def disabled() -> Iterator[None]:
-    """Within the block every kernel's module global is None, so each caller takes its numpy reference: the
-    VSRUN_JIT=0 path in this process (the golden test of the case studies runs there)."""
+    """Within the block every kernel is off, so each call takes its numpy reference: the VSRUN_JIT=0 path in
+    this process (the golden test of the case studies runs there)."""
     _import_kernel_modules()  # kernels defined inside the block would otherwise stay on
-    saved = []
-    for k in _KERNELS:
-        module = vars(sys.modules[k.py_func.__module__])
-        saved.append((module, k.py_func.__name__, module[k.py_func.__name__]))
-        module[k.py_func.__name__] = None
+    saved = [(k, k.active) for k in _KERNELS]
+    for k, _ in saved:
+        k.set_active(None)
     try:
         yield
     finally:
-        for module, name, value in saved:
-            module[name] = value
+        for k, active in saved:
+            k.set_active(active)
 
 
 def kernels() -> list[Any]:

@@ -15,17 +15,6 @@ from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances
 __all__ = ["Interaction", "StepState", "finite_difference", "finite_difference_numpy"]
 
 
-def finite_difference(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
-    """``rate`` = (current − previous) / dt, then ``previous`` = current (``previous`` and ``rate`` of one
-    shape, ``current`` anything of it)."""
-    if _finite_difference_kernel is not None and np.shape(current) == previous.shape:  # what the kernel reads
-        try:
-            return _finite_difference_kernel(current, previous, dt, rate)
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
-    finite_difference_numpy(current, previous, dt, rate)
-
-
 def finite_difference_numpy(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
     """:func:`finite_difference` in numpy (the reference of its kernel, and the VSRUN_JIT=0 path)."""
     np.subtract(current, previous, out=rate)
@@ -34,12 +23,22 @@ def finite_difference_numpy(current: np.ndarray, previous: np.ndarray, dt: float
 
 
 # ``current`` may be read-only (World's view of the obstacle centres); writable arrays match it too
-@jit.kernel("void(Array(float64, 2, 'C', readonly=True), float64[:, ::1], float64, float64[:, ::1])")
-def _finite_difference_kernel(current, previous, dt, rate):
+@jit.kernel("void(Array(float64, 2, 'C', readonly=True), float64[:, ::1], float64, float64[:, ::1])",
+            reference=finite_difference_numpy)
+def _finite_difference_same_shape(current, previous, dt, rate):
     for i in range(current.shape[0]):
         for j in range(current.shape[1]):
             rate[i, j] = (current[i, j] - previous[i, j]) / dt
             previous[i, j] = current[i, j]
+
+
+def finite_difference(current: np.ndarray, previous: np.ndarray, dt: float, rate: np.ndarray) -> None:
+    """``rate`` = (current − previous) / dt, then ``previous`` = current (``previous`` and ``rate`` of one
+    shape, ``current`` anything of it)."""
+    if np.shape(current) == previous.shape:  # what the kernel reads (it does not broadcast)
+        _finite_difference_same_shape(current, previous, dt, rate)
+    else:
+        finite_difference_numpy(current, previous, dt, rate)
 
 
 @dataclass(slots=True)

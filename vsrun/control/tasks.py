@@ -12,11 +12,19 @@ import numpy as np
 
 from vsrun import jit
 
-__all__ = ["feature_command", "posture_velocity", "joint_limit_velocity"]
+__all__ = ["feature_command", "feature_command_numpy", "posture_velocity", "joint_limit_velocity"]
 
 
-@jit.kernel("void(float64[:], float64[:], float64[:], float64[:], float64[::1])")
-def _command_kernel(s, s_des, s_des_dot, gain, out):
+def feature_command_numpy(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gain: np.ndarray | float,
+                          out: np.ndarray) -> None:
+    """ṡ* + γ (s* − s) into ``out`` in numpy (the reference of :func:`_feature_command_into`)."""
+    np.subtract(s_des, s, out=out)
+    out *= gain
+    out += s_des_dot
+
+
+@jit.kernel("void(float64[:], float64[:], float64[:], float64[:], float64[::1])", reference=feature_command_numpy)
+def _feature_command_into(s, s_des, s_des_dot, gain, out):
     """:func:`feature_command` into ``out`` in one loop (numpy needs three calls)."""
     for i in range(out.shape[0]):
         out[i] = s_des_dot[i] + gain[i] * (s_des[i] - s[i])
@@ -27,15 +35,7 @@ def feature_command(s: np.ndarray, s_des: np.ndarray, s_des_dot: np.ndarray, gai
     """ṡ_com = ṡ* + γ (s* − s), eq. (25); ``gain`` per row or scalar; into ``out`` if given."""
     if out is None:
         return s_des_dot + gain * (s_des - s)
-    if _command_kernel is not None:
-        try:
-            _command_kernel(s, s_des, s_des_dot, gain, out)
-            return out
-        except jit.Mismatch:  # a scalar gain, or not the arrays the signature takes: numpy takes any
-            pass
-    np.subtract(s_des, s, out=out)
-    out *= gain
-    out += s_des_dot
+    _feature_command_into(s, s_des, s_des_dot, gain, out)
     return out
 
 

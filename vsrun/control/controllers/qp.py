@@ -79,25 +79,22 @@ class BarrierProgram:
 SLACK_BOUND = 1e6  # px/s: the FOV slack's upper bound (daqp wants finite bounds); never binds
 
 
-def relax_unkeepable(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, hard: np.ndarray) -> int:
-    """Hard rows that no q̇ within the bounds can keep on its own (a pair the joints cannot pull apart fast
-    enough, like link 1 next to the base) are relaxed to the best the bounds allow: min over the box of
-    G_r q̇ (the fastest escape of that pair). Kept as they are, they would make every step infeasible
-    without any command being able to help them. Returns how many rows were relaxed."""
-    if _relax_kernel is not None:
-        try:
-            return _relax_kernel(G, h, lb, ub, hard)
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
+def relax_unkeepable_numpy(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, hard: np.ndarray) -> int:
+    """:func:`relax_unkeepable` in numpy (its reference)."""
     best = np.minimum(G * lb, G * ub).sum(axis=1)  # min of G_r q̇ over lb ≤ q̇ ≤ ub, row by row
     unkeepable = hard & (best > h)
     h[unkeepable] = best[unkeepable] + 1e-9 * (1.0 + np.abs(best[unkeepable]))
     return int(np.count_nonzero(unkeepable))
 
 
-@jit.kernel("int64(float64[:, :], float64[::1], float64[::1], float64[::1], boolean[::1])")
-def _relax_kernel(G, h, lb, ub, hard):
-    """:func:`relax_unkeepable` row by row (G may be a column slice: any layout)."""
+@jit.kernel("int64(float64[:, :], float64[::1], float64[::1], float64[::1], boolean[::1])",
+            reference=relax_unkeepable_numpy)
+def relax_unkeepable(G, h, lb, ub, hard):
+    """Hard rows that no q̇ within the bounds can keep on its own (a pair the joints cannot pull apart fast
+    enough, like link 1 next to the base) are relaxed to the best the bounds allow: min over the box of
+    G_r q̇ (the fastest escape of that pair). Kept as they are, they would make every step infeasible
+    without any command being able to help them. Returns how many rows were relaxed (G may be a column
+    slice: any layout)."""
     relaxed = 0
     for r in range(G.shape[0]):
         if not hard[r]:
@@ -125,43 +122,43 @@ class QpController(Controller):
     def objective(self, state: StepState, nu2: float) -> None:
         """H and f of the weighted task sum (the module docstring)."""
         w, qp = self.params.qp, self.program.qp
-        nq = self.program.nq
         b1 = self.kept_command(state)
+        b = self.full_command(state) if nu2 < 1.0 else b1  # b unused at ν2 = 1
         gain = self.params.posture_gain
-        if _objective_kernel is not None:
-            b = self.full_command(state) if nu2 < 1.0 else b1  # b unused at ν2 = 1
-            posture = posture_velocity(state.q, self.ctx.q_posture, gain) if gain > 0.0 else self._no_posture
-            try:
-                return _objective_kernel(state.L1_hat, state.J, b1, state.L_hat, b, nu2, w.kept,
-                                         w.posture + w.damping, w.posture, posture, qp.H, qp.f)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        A1 = state.L1_hat @ state.J
-        H = qp.H[:nq, :nq]
-        f = qp.f[:nq]
-        np.matmul(A1.T, A1, out=H)
-        H *= w.kept
-        np.matmul(A1.T, b1, out=f)
-        f *= -w.kept
-        if nu2 < 1.0:
-            A = state.L_hat @ state.J
-            b = self.full_command(state)
-            H += (1.0 - nu2) * (A.T @ A)
-            f -= (1.0 - nu2) * (A.T @ b)
-        H[np.diag_indices(nq)] += w.posture + w.damping
-        if gain > 0.0:
-            f -= w.posture * posture_velocity(state.q, self.ctx.q_posture, gain)
+        posture = posture_velocity(state.q, self.ctx.q_posture, gain) if gain > 0.0 else self._no_posture
+        task_objective(state.L1_hat, state.J, b1, state.L_hat, b, nu2, w.kept, w.posture + w.damping, w.posture,
+                       posture, qp.H, qp.f)
 
     def compute(self, state: StepState) -> ControlOutput:
         self.objective(state, state.interaction.nu2)
         return self.program.solve(state)
 
 
+def task_objective_numpy(L1: np.ndarray, J: np.ndarray, b1: np.ndarray, L: np.ndarray, b: np.ndarray, nu2: float,
+                         kept: float, diagonal: float, posture_weight: float, posture: np.ndarray, H: np.ndarray,
+                         f: np.ndarray) -> None:
+    """:func:`task_objective` in numpy (its reference)."""
+    nq = J.shape[1]
+    A1 = L1 @ J
+    Hq, fq = H[:nq, :nq], f[:nq]
+    np.matmul(A1.T, A1, out=Hq)
+    Hq *= kept
+    np.matmul(A1.T, b1, out=fq)
+    fq *= -kept
+    if nu2 < 1.0:
+        A = L @ J
+        Hq += (1.0 - nu2) * (A.T @ A)
+        fq -= (1.0 - nu2) * (A.T @ b)
+    Hq[np.diag_indices(nq)] += diagonal
+    fq -= posture_weight * posture
+
+
 @jit.kernel("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64, float64, "
-            "float64, float64, float64[::1], float64[:, ::1], float64[::1])")
-def _objective_kernel(L1, J, b1, L, b, nu2, kept, diagonal, posture_weight, posture, H, f):
-    """:meth:`QpController.objective` in loops, into the q̇ block of H and f (the same sums in the same
-    grouping): H = w_k A1ᵀA1 (+ (1 − ν2) AᵀA) + (w_p + w_d) I, f = −w_k A1ᵀb1 (− (1 − ν2) Aᵀb) − w_p posture."""
+            "float64, float64, float64[::1], float64[:, ::1], float64[::1])", reference=task_objective_numpy)
+def task_objective(L1, J, b1, L, b, nu2, kept, diagonal, posture_weight, posture, H, f):
+    """The q̇ block of H and f of :meth:`QpController.objective`: H = w_k A1ᵀA1 (+ (1 − ν2) AᵀA) + (w_p + w_d) I,
+    f = −w_k A1ᵀb1 (− (1 − ν2) Aᵀb) − w_p posture, with A1 = L1 J, A = L J (the same sums in the same
+    grouping in loops and in numpy)."""
     nq = J.shape[1]
     A1 = _task_jacobian(L1, J)
     full = nu2 < 1.0
