@@ -5,11 +5,13 @@ import numpy as np
 import pytest
 
 import vsrun
-from vsrun.control.barriers import ENVIRONMENT, FOV, OBSTACLE, BarrierParams, BarrierSet, joint_bounds
+from vsrun.control.barriers import BarrierParams, BarrierSet, barrier_classes, joint_bounds
 from vsrun.control.controllers.base import ControllerContext, make_controller
+from vsrun.control.params import ControllerParams
 from vsrun.control.state import StepState
 from vsrun.episode.loop import Episode, build_robot, camera_view
 from vsrun.errors import ConfigError
+from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.environment import Box, capsule_box_distances
 from vsrun.sim.world import World
 
@@ -34,15 +36,33 @@ def state_at(q, centers, velocity, t=0.0):
     return s
 
 
-def barrier_set(params=None):
-    return BarrierSet(params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), 0.05, ROBOT.nq, 1,
-                      len(ROBOT.capsule_radii), 4, BOXES, CAMERA)
+def barrier_set(params=None, without=()):
+    params = ControllerParams(kind="qp", nu1=ProximityParams(rho2=0.05),
+                              barriers=params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0))
+    return BarrierSet.of(params, ControllerContext(
+        n_features=6, n_kept=3, partitioned=True, q_posture=Q, q_min=ROBOT.q_min, q_max=ROBOT.q_max,
+        qd_max=ROBOT.qd_max, dt=0.01, camera=CAMERA, boxes=BOXES, n_obstacles=1,
+        n_capsules=len(ROBOT.capsule_radii), n_points=4), without=without)
 
 
 def rows_of(state, params=None):
-    rows = barrier_set(params).fill(state)
+    """Values, Jacobians, rates, and the name of the barrier of each row."""
+    barriers = barrier_set(params)
+    rows = barriers.fill(state)
     n = rows.n
-    return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), rows.kind[:n].copy()
+    kind = np.empty(n, dtype=object)
+    for b in barriers.barriers:
+        kind[barriers.span(b.name)] = b.name
+    return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), kind
+
+
+def test_every_barrier_module_registers_its_barrier():
+    """The barriers found in the package, in the order of their rows, each with its row bound."""
+    assert [(b.name, b.soft) for b in barrier_classes()] == [("obstacle", False), ("environment", False),
+                                                              ("fov", True)]
+    K = len(ROBOT.capsule_radii)
+    assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4
+    assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment"]
 
 
 def near_elbow():
@@ -60,7 +80,7 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed):
     centers, v = near_elbow()
     base = state_at(Q, centers, v)
     h0, G, rate, kind = rows_of(base)
-    assert {OBSTACLE, ENVIRONMENT, FOV} <= set(kind.tolist())
+    assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=ROBOT.nq)
     eps = 1e-6
     h_plus = rows_of(state_at(Q + eps * dq, centers, v))[0]
@@ -70,7 +90,7 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed):
     # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
     dt = 1e-6
     moved = rows_of(state_at(Q, centers + v * dt, v))[0]
-    obstacle = kind == OBSTACLE
+    obstacle = kind == "obstacle"
     np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
     assert not rate[~obstacle].any()
 
@@ -146,7 +166,8 @@ def test_barrier_qp_keeps_every_hard_row(kind):
     rows = ctl.program.barriers.rows
     G, h = np.zeros((rows.n, ROBOT.nq)), np.zeros(rows.n)
     rows.constraint(G, h)
-    hard = rows.kind[: rows.n] != FOV
+    hard = rows.hard[: rows.n]
+    assert not hard[ctl.program.barriers.span("fov")].any() and hard[ctl.program.barriers.span("obstacle")].all()
     assert (G[hard] @ out.qd <= h[hard] + 1e-7).all()
     assert (np.abs(out.qd) <= ROBOT.qd_max + 1e-9).all()
     # the damper row of the elbow: the distance rate n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s)
@@ -176,9 +197,7 @@ def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
 def _filled(state, params):
     rows = barrier_set(params).fill(state)
     n = rows.n
-    obstacle = rows.kind[:n] == OBSTACLE
-    return n, {**{name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "kind")},
-               "pair": rows.pair[:n][obstacle].copy()}
+    return n, {name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "hard")}
 
 
 def _kernel_states():
@@ -192,9 +211,9 @@ def _kernel_states():
 @pytest.mark.parametrize("params", [BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), BarrierParams()])
 def test_barrier_row_kernels_equal_numpy(params):
     from vsrun import jit
-    from vsrun.control import barriers
+    from vsrun.control.barriers import fov
 
-    if barriers._fov_rows_kernel is None:
+    if jit.kernel_of(fov._fov_rows) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     for state in _kernel_states():
         n, got = _filled(state, params)
@@ -284,11 +303,11 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
     params = BarrierParams(env_detect_m=1.0)
     for _ in range(6):
         state = state_at(Q + rng.normal(scale=0.3, size=ROBOT.nq), np.zeros((0, 3)), np.zeros((0, 3)))
-        rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+        rows = barrier_set(params, without=("obstacle", "fov")).fill(state)
         got = rows.n, rows.value[: rows.n].copy(), rows.jacobian[: rows.n].copy()
         with monkeypatch.context() as m:
             m.setattr(ROBOT, "capsule_fixed_axis", (-1,) * len(ROBOT.capsule_radii))
-            rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+            rows = barrier_set(params, without=("obstacle", "fov")).fill(state)
         assert got[0] == rows.n and rows.n > 0
         np.testing.assert_array_equal(got[1], rows.value[: rows.n])
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])

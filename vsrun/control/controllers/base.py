@@ -5,46 +5,19 @@ and the lowest-priority posture and joint-limit terms."""
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
-from vsrun.control.barriers import BarrierSet
+from vsrun.control.context import ControllerContext
 from vsrun.control.params import ControllerParams, negligible_beyond
 from vsrun.control.state import Interaction, StepState
 from vsrun.control.tasks import feature_command, joint_limit_velocity, posture_velocity
-from vsrun.safety.environment import Box
 from vsrun.safety.proximity import proximities
 from vsrun.safety.repulsion import joint_repulsion, repulsive_velocity
-from vsrun.vision.camera import PinholeCamera
 
 __all__ = ["ControllerContext", "ControlOutput", "Controller", "make_controller"]
-
-
-@dataclass(frozen=True, slots=True)
-class ControllerContext:
-    """What a controller knows of its episode besides the per-step state."""
-
-    n_features: int
-    n_kept: int
-    partitioned: bool  # the kept features are the first rows of the full vector (sets s, s_prime)
-    q_posture: np.ndarray
-    q_min: np.ndarray
-    q_max: np.ndarray
-    qd_max: np.ndarray
-    dt: float
-    camera: PinholeCamera
-    boxes: list[Box] = field(default_factory=list)  # the environment (table, floor)
-    n_obstacles: int = 0
-    n_capsules: int = 0
-    n_points: int = 0  # target corners in the image
-
-    def barrier_set(self, params: ControllerParams) -> BarrierSet:
-        """The barriers of this episode (buffers sized for it), γΔt ≤ 1 checked."""
-        params.barriers.check_period(self.dt)
-        return BarrierSet(params.barriers, params.nu1.rho2, self.q_min.shape[0], self.n_obstacles, self.n_capsules,
-                          self.n_points, self.boxes, self.camera)
 
 
 @dataclass(slots=True)

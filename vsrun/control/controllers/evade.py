@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vsrun.control.barriers import joint_bounds
+from vsrun.control.barriers import BarrierSet, joint_bounds
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
 from vsrun.control.solvers.qp import DenseQP
@@ -36,7 +36,7 @@ class EvadeController(Controller):
     def __init__(self, params, ctx) -> None:
         super().__init__(params, ctx)
         nq = ctx.q_min.shape[0]
-        self.barriers = ctx.barrier_set(params)
+        self.barriers = BarrierSet.of(params, ctx, without=("obstacle", "fov"))  # its own obstacle rows
         self.qp = DenseQP(nq + 1, ctx.n_obstacles * ctx.n_capsules + self.barriers.rows.value.shape[0])
         self.qp.H[np.diag_indices(nq + 1)] = EPSILON
         self.qp.f[nq] = -1.0
@@ -59,9 +59,9 @@ class EvadeController(Controller):
             qp.G[r, nq] = 1.0
             qp.h[r] = -float(n @ state.obstacle_velocity[m]) + p.gamma * (float(pairs.surface[m, k]) - d_min)
             r += 1
-        rows = self.barriers.fill(state, obstacles=False, environment=True, fov=False)
+        rows = self.barriers.fill(state)
         # whole rows of G (C-contiguous, what the compiled constraint takes), t's column 0: the "slack" column
-        # of BarrierRows.constraint, which is 0 on every row but FOV ones (none here)
+        # of BarrierRows.constraint, which is 0 on every hard row (all of them here)
         rows.constraint(qp.G[r:], qp.h[r:], slack=0.0)
         r += rows.n
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, p, qp.lb[:nq], qp.ub[:nq])

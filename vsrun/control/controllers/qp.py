@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from vsrun import jit
-from vsrun.control.barriers import FOV, joint_bounds
+from vsrun.control.barriers import BarrierSet, joint_bounds
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
 from vsrun.control.controllers.evade import EvadeController
@@ -51,7 +51,7 @@ class BarrierProgram:
         params, ctx = controller.params, controller.ctx
         self.params, self.ctx = params, ctx
         self.nq = nq = ctx.q_min.shape[0]
-        self.barriers = ctx.barrier_set(params)
+        self.barriers = BarrierSet.of(params, ctx)
         self.qp = DenseQP(nq + 1, self.barriers.rows.value.shape[0])
         self.qp.lb[nq], self.qp.ub[nq] = 0.0, SLACK_BOUND
         self.lb, self.ub = self.qp.lb[:nq], self.qp.ub[:nq]  # the bounds on q̇ (views)
@@ -66,7 +66,7 @@ class BarrierProgram:
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, self.params.barriers,
                      self.lb, self.ub)
         if rows.n:
-            relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], self.lb, self.ub, rows.kind[: rows.n] != FOV)
+            relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], self.lb, self.ub, rows.hard[: rows.n])
         nu1 = it.nu1_max
         if qp.solve(rows.n):
             return ControlOutput(qd=qp.x[:nq], nu1=nu1, nu2=it.nu2, visual_task_active=visual_task_active,

@@ -1,0 +1,163 @@
+"""The barrier interface, the preallocated rows the barriers fill, and the set that fills them."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from vsrun import jit
+from vsrun.control.state import StepState
+from vsrun.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vsrun.control.context import ControllerContext
+    from vsrun.control.params import ControllerParams
+
+__all__ = ["Barrier", "BarrierParams", "BarrierRows", "BarrierSet"]
+
+
+@dataclass(frozen=True, slots=True)
+class BarrierParams:
+    """Barrier settings (m, 1/s, px, rad). Defaults: d_s = ρ2 + 1 cm, γΔt = 0.1 at 100 Hz."""
+
+    detect_m: float = 0.3
+    margin_m: float = 0.01
+    gamma: float = 10.0
+    env_detect_m: float = 0.15
+    env_margin_m: float = 0.005
+    env_gamma: float = 10.0
+    fov_detect_px: float = 120.0
+    fov_margin_px: float = 10.0
+    fov_gamma: float = 5.0
+    joint_margin_rad: float = 0.02
+    joint_gamma: float = 10.0
+
+    def __post_init__(self) -> None:
+        for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+            if not getattr(self, key) > 0.0:
+                raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad"):
+            if getattr(self, key) < 0.0:
+                raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
+
+    def check_period(self, dt: float) -> None:
+        """γΔt ≤ 1 for every barrier gain: otherwise the discrete barrier promises nothing."""
+        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+            if getattr(self, key) * dt > 1.0:
+                raise ConfigError(f"controller.barriers.{key}: γ·Δt = {getattr(self, key) * dt:g} > 1 at the "
+                                  f"control period {dt:g} s")
+
+
+@dataclass(slots=True)
+class BarrierRows:
+    """Preallocated rows h ≥ 0: value h, Jacobian ∂h/∂q, time derivative ∂h/∂t, gain γ, and whether the row
+    is hard (kept by the QP) or soft (relaxed through a slack); ``n`` rows in use."""
+
+    value: np.ndarray
+    jacobian: np.ndarray
+    rate: np.ndarray
+    gain: np.ndarray
+    hard: np.ndarray  # (max_rows,) bool
+    scalars: np.ndarray  # (3, max_rows): value, rate and gain are its rows (one argument for the kernels)
+    n: int = 0
+
+    @classmethod
+    def allocate(cls, max_rows: int, nq: int) -> BarrierRows:
+        scalars = np.zeros((3, max_rows))
+        return cls(value=scalars[0], jacobian=np.zeros((max_rows, nq)), rate=scalars[1], gain=scalars[2],
+                   hard=np.ones(max_rows, dtype=bool), scalars=scalars)
+
+    def clear(self) -> None:
+        self.n = 0
+
+    def append(self, value: float, rate: float, gain: float) -> np.ndarray:
+        """A new row's scalars; its Jacobian row, for the caller to fill."""
+        i = self.n
+        self.value[i], self.rate[i], self.gain[i] = value, rate, gain
+        self.n = i + 1
+        return self.jacobian[i]
+
+    def constraint(self, G: np.ndarray, h: np.ndarray, slack: float = 0.0) -> None:
+        """Fill ``G x ≤ h`` (first ``n`` rows): G = −∂h/∂q, h = γ h + ∂h/∂t. A G of one column more (for a
+        slack variable) gets ``slack`` there on the soft rows, 0 on the hard ones."""
+        if self.n:
+            _constraint(self.scalars, self.jacobian, self.hard, self.n, slack, G, h)
+
+
+def _constraint_numpy(scalars: np.ndarray, jacobian: np.ndarray, hard: np.ndarray, n: int, slack: float,
+                      G: np.ndarray, h: np.ndarray) -> None:
+    """:meth:`BarrierRows.constraint` in numpy (the reference of :func:`_constraint`)."""
+    nq = jacobian.shape[1]
+    np.negative(jacobian[:n], out=G[:n, :nq])
+    np.multiply(scalars[2, :n], scalars[0, :n], out=h[:n])
+    h[:n] += scalars[1, :n]
+    if G.shape[1] > nq:
+        G[:n, nq] = np.where(hard[:n], 0.0, slack)
+
+
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], boolean[::1], int64, float64, float64[:, ::1], float64[::1])",
+            reference=_constraint_numpy)
+def _constraint(scalars, jacobian, hard, n, slack, G, h):
+    """:meth:`BarrierRows.constraint` in one pass over the rows (a slack column when G has one more)."""
+    nq = jacobian.shape[1]
+    for i in range(n):
+        for j in range(nq):
+            G[i, j] = -jacobian[i, j]
+        if G.shape[1] > nq:
+            G[i, nq] = 0.0 if hard[i] else slack
+        h[i] = scalars[2, i] * scalars[0, i] + scalars[1, i]
+
+
+class Barrier(ABC):
+    """One kind of barrier: built once per episode (its buffers sized for it), it appends its rows for a step
+    state to :class:`BarrierRows`, at most :attr:`max_rows` of them."""
+
+    name: ClassVar[str]
+    order: ClassVar[int]  # rows of a lower order come first (a fixed stacking: reruns are bit-identical)
+    soft: ClassVar[bool] = False  # relaxed through the QP's slack instead of kept
+
+    max_rows: int
+
+    @abstractmethod
+    def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None: ...
+
+    @abstractmethod
+    def fill(self, state: StepState, rows: BarrierRows) -> None:
+        """Append this step's rows (those within the barrier's detection distance)."""
+
+
+class BarrierSet:
+    """The barriers of one controller with their rows: :meth:`fill` stacks the rows of each for a step."""
+
+    def __init__(self, barriers: Iterable[Barrier], nq: int) -> None:
+        self.barriers = tuple(barriers)
+        self.rows = BarrierRows.allocate(sum(b.max_rows for b in self.barriers), nq)
+        self._ends = [0] * len(self.barriers)  # the row after each barrier's last, this step
+
+    @classmethod
+    def of(cls, params: ControllerParams, ctx: ControllerContext, without: tuple[str, ...] = ()) -> BarrierSet:
+        """Every registered barrier but those named in ``without``, for this episode (γΔt ≤ 1 checked)."""
+        from vsrun.control.barriers import barrier_classes
+
+        params.barriers.check_period(ctx.dt)
+        return cls((b(params, ctx) for b in barrier_classes() if b.name not in without), ctx.nq)
+
+    def fill(self, state: StepState) -> BarrierRows:
+        rows = self.rows
+        rows.clear()
+        for i, barrier in enumerate(self.barriers):
+            start = rows.n
+            barrier.fill(state, rows)
+            if rows.n > start:
+                rows.hard[start: rows.n] = not barrier.soft
+            self._ends[i] = rows.n
+        return rows
+
+    def span(self, name: str) -> slice:
+        """The rows of barrier ``name`` at the last :meth:`fill`."""
+        i = next(i for i, b in enumerate(self.barriers) if b.name == name)
+        return slice(self._ends[i - 1] if i else 0, self._ends[i])
