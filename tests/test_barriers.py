@@ -11,8 +11,8 @@ from vsrun.control.params import ControllerParams
 from vsrun.control.state import StepState
 from vsrun.episode.loop import Episode, build_robot, camera_view
 from vsrun.errors import ConfigError
-from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.environment import Box, capsule_box_distances
+from vsrun.safety.proximity import ProximityParams
 from vsrun.sim.world import World
 
 SPEC = vsrun.compose_spec("case1", [])
@@ -234,10 +234,10 @@ def test_barrier_row_kernels_equal_numpy(params):
 
 def test_joint_bounds_and_relax_kernels_equal_numpy():
     from vsrun import jit
-    from vsrun.control.controllers import qp as qp_module
-    from vsrun.control.controllers.qp import relax_unkeepable
+    from vsrun.control import programs
+    from vsrun.control.programs import relax_unkeepable
 
-    if jit.kernel_of(qp_module.relax_unkeepable) is None:
+    if jit.kernel_of(programs.relax_unkeepable) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(3)
     p = BarrierParams()

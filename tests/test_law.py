@@ -216,11 +216,11 @@ def test_joint_limit_avoidance_pushes_away_inside_the_band_only():
     x = make_input(np.random.default_rng(0), 1.0)
     x.q[:] = 0.0
     x.q[0], x.q[1], x.q[2] = -0.9, 0.95, 0.5  # 0.1 above the lower limit, 0.05 below the upper one, far
-    v = ctl.joint_limit_term(x)
+    v = ctl.law.tasks.joint_limits.command(x)
     np.testing.assert_allclose(v[:3], [1.0, -1.5, 0.0])
     assert not v[3:].any()
     off = controller(ControllerParams(), q_limits=(lo, hi))
-    assert not off.joint_limit_term(x).any()
+    assert not off.law.tasks.joint_limits.command(x).any()
 
 
 @pytest.mark.parametrize("distance", [10.0, -1.0])

@@ -52,11 +52,13 @@ _KERNELS: list[Any] = []
 
 class Mismatch(TypeError):
     """A kernel was called with arguments that none of its signatures takes: raised by numba's dispatcher
-    before the call (so nothing was written), never from inside a kernel. The caller runs the reference.
+    before the call (so nothing was written), never from inside a kernel. The pair of :func:`kernel` then
+    runs the reference.
 
     It is not cheap: before giving up, numba's dispatcher searches the signatures for conversions of the
-    arguments' types (numba's message is built only when the exception is printed). So a call site must not mismatch at every step: :func:`mismatches`
-    counts them per kernel, and tests/test_jit.py runs the case studies with none."""
+    arguments' types (numba's message is built only when the exception is printed). So a call site must
+    not mismatch at every step: :func:`mismatches` counts them per kernel, and tests/test_jit.py runs the
+    case studies with none."""
 
     def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
         super().__init__(dispatcher.py_func.__qualname__)

@@ -41,7 +41,8 @@ def _obstacle_scalars_numpy(surface: np.ndarray, normal: np.ndarray, velocity: n
     """:func:`_obstacle_scalars` in numpy (its reference)."""
     for c, (m, k) in enumerate(zip(*np.nonzero(surface < detect), strict=True)):
         m, k = int(m), int(k)
-        scalars[0, n], scalars[1, n], scalars[2, n] = float(surface[m, k]) - d_s, -float(normal[m, k] @ velocity[m]), gamma
+        value, rate = float(surface[m, k]) - d_s, -float(normal[m, k] @ velocity[m])
+        scalars[0, n], scalars[1, n], scalars[2, n] = value, rate, gamma
         pair[c] = m, k
         n += 1
     return n

@@ -1,9 +1,9 @@
 """``extended``: vsrun's extension of eq. (24) (anticipation, pivot repulsion, posture and joint-limit terms),
 passed through a barrier filter: the command closest to the extended law's that keeps the hard obstacle
 and environment barriers and the joint bounds, with the FOV soft (``qp``'s constraints and feasibility
-policy: an infeasible step falls back to ``evade``):
+policy: an infeasible step falls back to the fastest escape):
 
-    min ‖q̇ − q̇_law‖² + w_f σ²   s.t. the barriers of :class:`~vsrun.control.controllers.qp.BarrierProgram`.
+    min ‖q̇ − q̇_law‖² + w_f σ²   s.t. the barriers of :class:`~vsrun.control.programs.BarrierProgram`.
 
 Where no barrier is active the command is the extended law's, unchanged.
 """
@@ -13,25 +13,28 @@ from __future__ import annotations
 import numpy as np
 
 from vsrun.control.controllers import register
-from vsrun.control.controllers.base import ControlOutput
-from vsrun.control.controllers.paper import PaperController
-from vsrun.control.controllers.qp import BarrierProgram
+from vsrun.control.controllers.base import Controller, ControlOutput
+from vsrun.control.laws import BlendedLaw, Tasks
+from vsrun.control.programs import BarrierProgram, EscapeFallback
 from vsrun.control.state import StepState
 from vsrun.robot.limits import scale_to_speed_limits
 
 
 @register
-class ExtendedController(PaperController):
+class ExtendedController(Controller):
     name = "extended"
+    uses_planner = True
 
     def __init__(self, params, ctx) -> None:
         super().__init__(params, ctx)
-        self.program = BarrierProgram(self)
+        self.law = BlendedLaw(Tasks.of(params, ctx), params.pinv)
+        self.program = BarrierProgram(params, ctx, fallback=EscapeFallback(params, ctx))
         nq = self.program.nq
         self.program.qp.H[:nq, :nq] = np.eye(nq)
 
     def compute(self, state: StepState) -> ControlOutput:
-        law = self.blended(state)
+        law = self.output(state)
+        self.law.solve(state, law.qd)
         program = self.program
         # the law's command as the velocity interface would apply it (uniform speed scaling), then filtered
         np.negative(scale_to_speed_limits(law.qd, self.ctx.qd_max), out=program.qp.f[: program.nq])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
+from vsrun.control.laws import TaskLaw, Tasks
 from vsrun.control.state import StepState
 
 
@@ -12,10 +13,11 @@ class IbvsController(Controller):
     name = "ibvs"
     repulsion = False
 
+    def __init__(self, params, ctx) -> None:
+        super().__init__(params, ctx)
+        self.law = TaskLaw(Tasks.of(params, ctx), params.pinv)
+
     def compute(self, state: StepState) -> ControlOutput:
         out = self.output(state)
-        self.full_task(state, self.full_command(state), out=out.qd)
-        q_sec = self.secondary(state, self.joint_limit_term(state))
-        if q_sec is not None:
-            out.qd += q_sec
+        self.law.solve(state, out.qd)
         return out
