@@ -12,13 +12,13 @@ import io
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
-from vsrun.control.state import StepState
+from vsrun.control.state import Interaction, StepState
 from vsrun.episode.metrics import episode_metrics
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
@@ -33,7 +33,7 @@ from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
 
-__all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "build_robot", "camera_view", "target_plane"]
+__all__ = ["PHASES", "EpisodeResult", "Episode", "Run", "run_episode", "build_robot", "camera_view", "target_plane"]
 
 PHASES = ("kinematics", "features", "distance", "planner", "controller", "physics", "logging")
 PLANNER_NU2_MIN = 1e-3  # below this ν2 there is no interaction: the planner is idle
@@ -120,6 +120,28 @@ class DesiredFeatures:
         state.s1_des, state.s1_des_dot = self.s1_des, self.s1_des_dot
 
 
+@dataclass(slots=True)
+class Run:
+    """What changes over one run of an episode: its outputs, its step state, and what a step hands the next
+    phase (the camera pose, the mean depth, the command)."""
+
+    ts: Timeseries
+    depth: np.ndarray  # (steps,) mean depth of the target per step
+    desired: DesiredFeatures
+    state: StepState
+    s_des_nominal: np.ndarray
+    error: np.ndarray  # s − s_des of the nominal task, for the divergence check (scratch)
+    frame_times: list[float] = field(default_factory=list)
+    frames: list[bytes] = field(default_factory=list)
+    early_status: str | None = None
+    early_reason: str = ""
+    contact: str | None = None
+    T_wc: np.ndarray | None = None
+    mean_depth: float = 0.0
+    interaction: Interaction | None = None
+    out: ControlOutput | None = None
+
+
 class Episode:
     """Everything one episode needs, built once from the composed config."""
 
@@ -164,6 +186,11 @@ class Episode:
         self.frame_stride = spec.sensor.frame_stride if spec.sensor.frame_stride > 0 else self.steps + 1
         if self.from_image and self.corners.shape[0] > 4:
             raise ConfigError("camera.source=image: the target has colour markers for 4 corners at most")
+        # (column of PHASES, phase) in the order they run: the log of a step comes before its physics, and a
+        # phase that returns False ends the episode there
+        self._phases: tuple[tuple[int, Callable[[Run, int], bool | None]], ...] = (
+            (0, self._kinematics), (1, self._features), (2, self._distance), (3, self._planner),
+            (4, self._controller), (6, self._log), (5, self._physics))
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
@@ -195,108 +222,138 @@ class Episode:
         )
 
     def run(self, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
-        """The control loop; ``on_progress(t)`` (if given) is called once per step with the simulated time."""
-        robot, world, ctl = self.robot, self.world, self.controller
-        steps, nq, M = self.steps, robot.nq, self.radii.shape[0]
-        s_des_nominal = self.desired.s
-        n = s_des_nominal.shape[0]
-        ts = Timeseries.allocate(steps, nq, n, self.corners.shape[0], M, len(robot.capsule_radii))
-        depth = np.zeros(steps)
-        phases = np.zeros((steps, len(PHASES))) if profile else None
-        clock = time.perf_counter if profile else float  # float() = 0.0: phases are timed only when profiled
+        """The control loop: :meth:`step` until the duration or a stop; ``on_progress(t)`` (if given) is called
+        once per step with the simulated time. ``profile`` times every phase of every step (:data:`PHASES`)."""
+        run = self.start()
+        phases = np.zeros((self.steps, len(PHASES))) if profile else None
+        for k in range(self.steps):
+            if not self.step(run, k, None if phases is None else phases[k]):
+                break
+            if on_progress is not None:
+                on_progress(self.world.time)
+        return self.finish(run, phases)
 
+    def start(self) -> Run:
+        """A fresh run: the world and controller reset, the time series and the step state allocated."""
+        robot = self.robot
+        s_des_nominal = self.desired.s
+        n, M = s_des_nominal.shape[0], self.radii.shape[0]
         start = self.features_at(self.q_init)
         desired = DesiredFeatures(FeatureReference(start.s, s_des_nominal, self.ramp_s),
                                   FeatureReference(start.s1, self.desired.s1, self.ramp_s),
                                   self.params.gains.gamma1, self.control_dt, self.partitioned)
-        world.reset(self.q_init)
-        ctl.reset()
-        state = StepState(robot, M, self.control_dt)
-        centres, q_now = world.obstacle_centres_view, world.q_view
-        error = np.empty(n)  # s − s_des of the nominal task, for the divergence check
-        early_status, early_reason, contact = None, "", None
-        frame_times: list[float] = []
-        frames: list[bytes] = []
+        self.world.reset(self.q_init)
+        self.controller.reset()
+        return Run(ts=Timeseries.allocate(self.steps, robot.nq, n, self.corners.shape[0], M,
+                                          len(robot.capsule_radii)),
+                   depth=np.zeros(self.steps), desired=desired, state=StepState(robot, M, self.control_dt),
+                   s_des_nominal=s_des_nominal, error=np.empty(n))
 
-        for step in range(steps):
+    def step(self, run: Run, k: int, seconds: np.ndarray | None = None) -> bool:
+        """Control step ``k``: its phases in order; False when the episode ends at it. With ``seconds`` (a row
+        of len(PHASES)), the wall time of each phase is written there."""
+        if seconds is None:
+            for _, phase in self._phases:
+                if phase(run, k) is False:
+                    return False
+            return True
+        clock = time.perf_counter
+        for column, phase in self._phases:
             t0 = clock()
-            state.update_kinematics(world.time, q_now)
-            T_wc = robot.camera_pose(out=ts.camera_pose[step])  # logged where it is written
-            t1 = clock()
+            go = phase(run, k)
+            seconds[column] = clock() - t0
+            if go is False:
+                return False
+        return True
 
-            xy, Z, margin, mean_depth, lost = self.observe(T_wc, step, frame_times, frames)
-            state.xy, state.Z, state.fov_margin_px = xy, Z, margin
-            try:
-                if margin == -np.inf:
-                    raise FeatureError("the target is behind the camera")
-                fv = self.feature_set.evaluate_into(xy, Z, self.current_features)
-                plane = target_plane(T_wc, self.corners, self.plane) if self.plane_depth else None
-                state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
-                state.s, state.s1 = fv.s, fv.s1
-            except FeatureError as e:
-                lost = f"features undefined at t = {world.time:.3f} s: {e}"
-                state.s = state.s1 = None
-            if lost and ctl.needs_features and early_status is None:
-                early_status, early_reason = "lost_features", lost
-            t2 = clock()
+    def _kinematics(self, run: Run, k: int) -> None:
+        run.state.update_kinematics(self.world.time, self.world.q_view)
+        run.T_wc = self.robot.camera_pose(out=run.ts.camera_pose[k])  # logged where it is written
 
-            state.update_obstacles(centres, self.radii)  # the obstacle velocity from their positions (V̇_rep)
-            interaction = ctl.prepare(state)
-            t3 = clock()
+    def _features(self, run: Run, k: int) -> None:
+        state = run.state
+        xy, Z, margin, run.mean_depth, lost = self.observe(run.T_wc, k, run.frame_times, run.frames)
+        state.xy, state.Z, state.fov_margin_px = xy, Z, margin
+        try:
+            if margin == -np.inf:
+                raise FeatureError("the target is behind the camera")
+            fv = self.feature_set.evaluate_into(xy, Z, self.current_features)
+            plane = target_plane(run.T_wc, self.corners, self.plane) if self.plane_depth else None
+            state.L_hat, state.L1_hat = self.estimator.estimate(fv, xy, Z, plane)
+            state.s, state.s1 = fv.s, fv.s1
+        except FeatureError as e:
+            lost = f"features undefined at t = {self.world.time:.3f} s: {e}"
+            state.s = state.s1 = None
+        if lost and self.controller.needs_features and run.early_status is None:
+            run.early_status, run.early_reason = "lost_features", lost
 
-            planning = (state.features_valid and ctl.uses_planner and interaction.nu2 > PLANNER_NU2_MIN)
-            desired.update(state, self.planner,
-                           (lambda s1, d=mean_depth: self.planning_context(state, d, s1)) if planning else None)
-            t4 = clock()
+    def _distance(self, run: Run, k: int) -> None:
+        run.state.update_obstacles(self.world.obstacle_centres_view, self.radii)  # v_obs from positions (V̇_rep)
+        run.interaction = self.controller.prepare(run.state)
 
-            if state.features_valid or not ctl.needs_features:
-                out = ctl.compute(state)
-            else:
-                out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
-            t5 = clock()
+    def _planner(self, run: Run, k: int) -> None:
+        state, ctl, depth = run.state, self.controller, run.mean_depth
+        planning = state.features_valid and ctl.uses_planner and run.interaction.nu2 > PLANNER_NU2_MIN
+        run.desired.update(state, self.planner,
+                           (lambda s1: self.planning_context(state, depth, s1)) if planning else None)
 
-            self.log(ts, step, state, out, s_des_nominal, error)
-            depth[step] = mean_depth
-            t6 = clock()
+    def _controller(self, run: Run, k: int) -> None:
+        state, ctl = run.state, self.controller
+        if state.features_valid or not ctl.needs_features:
+            run.out = ctl.compute(state)
+        else:
+            run.out = ControlOutput(qd=np.zeros(self.robot.nq), nu1=0.0, nu2=run.interaction.nu2,
+                                    visual_task_active=False)
 
-            if early_status is None:
-                if M and ts.distance[step] < 0.0:
-                    early_status = "collision"
-                    early_reason = (f"robot link {ts.control_link[step]} touched obstacle "
-                                    f"{int(state.distances.argmin())} at t = {world.time:.3f} s")
-                elif ctl.needs_features and state.features_valid and ts.feature_error[step] > 1e3:
-                    early_status = "diverged"
-            if early_status is not None:
-                if early_status == "diverged":
-                    early_reason = _diverged(world.time)
-                break
-            try:  # a non-finite command is refused here, before it reaches the simulator
-                n_contacts = world.advance(out.qd, self.substeps)
-            except VsrunError as e:
-                early_status = "diverged"
-                early_reason = str(e) if np.isfinite(out.qd).all() else _diverged(world.time)
-                break
-            if n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
-                pairs = world.contacts()
-                contact = environment_of(pairs)
-                touching = ", ".join(f"{a}/{b}" for a, b in pairs)
-                early_status, early_reason = "collision", f"contact {touching} at t = {world.time:.3f} s"
-            t7 = clock()
-            if on_progress is not None:
-                on_progress(world.time)
-            if phases is not None:
-                phases[step] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t7 - t6, t6 - t5)
+    def _log(self, run: Run, k: int) -> bool:
+        """The step's row of the time series, then the stop check: False once a stop is due."""
+        ts, state = run.ts, run.state
+        self.log(ts, k, state, run.out, run.s_des_nominal, run.error)
+        run.depth[k] = run.mean_depth
+        if run.early_status is None:
+            if state.n_obstacles and ts.distance[k] < 0.0:
+                run.early_status = "collision"
+                run.early_reason = (f"robot link {ts.control_link[k]} touched obstacle "
+                                    f"{int(state.distances.argmin())} at t = {self.world.time:.3f} s")
+            elif self.controller.needs_features and state.features_valid and ts.feature_error[k] > 1e3:
+                run.early_status = "diverged"
+        if run.early_status is not None:
+            if run.early_status == "diverged":
+                run.early_reason = _diverged(self.world.time)
+            return False
+        return True
 
+    def _physics(self, run: Run, k: int) -> bool:
+        """The command to the simulator; False when it refuses it. A contact stops the episode at the next
+        step's check (that step is still logged)."""
+        world, qd = self.world, run.out.qd
+        try:  # a non-finite command is refused here, before it reaches the simulator
+            n_contacts = world.advance(qd, self.substeps)
+        except VsrunError as e:
+            run.early_status = "diverged"
+            run.early_reason = str(e) if np.isfinite(qd).all() else _diverged(world.time)
+            return False
+        if n_contacts:  # the arm hit the table, the floor or itself: the command no longer moves it
+            pairs = world.contacts()
+            run.contact = environment_of(pairs)
+            touching = ", ".join(f"{a}/{b}" for a, b in pairs)
+            run.early_status, run.early_reason = "collision", f"contact {touching} at t = {world.time:.3f} s"
+        return True
+
+    def finish(self, run: Run, phases: np.ndarray | None) -> EpisodeResult:
+        """The metrics of the run and its result."""
+        robot, ts = self.robot, run.ts
         metrics = episode_metrics(
             ts, q_min=robot.q_min, q_max=robot.q_max, qd_max=robot.qd_max, q_posture=self.q_des,
-            camera_depth=depth[: ts.n],
+            camera_depth=run.depth[: ts.n],
             settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
-            early_status=early_status, early_reason=early_reason, environment_contact=contact,
+            early_status=run.early_status, early_reason=run.early_reason, environment_contact=run.contact,
         )
-        if phases is not None:
+        if phases is not None:  # the steps that ran every phase
             phases = phases[: max(ts.n - 1, 0)]
+        frames = run.frames
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
-                             frames=(np.array(frame_times), frames) if frames else None, spec=self.spec)
+                             frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec)
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, float, str]:
