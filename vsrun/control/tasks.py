@@ -81,9 +81,12 @@ class FeatureTask:
 
     def command(self, state: StepState) -> np.ndarray:
         """b = ṡ* + Γ (s* − s) (eq. 25)."""
+        b = self._b
         if self.kept:
-            return feature_command(state.s1, state.s1_des, state.s1_des_dot, self.gain, out=self._b)
-        return feature_command(state.s, state.s_des, state.s_des_dot, self.gain, out=self._b)
+            _feature_command_into(state.s1, state.s1_des, state.s1_des_dot, self.gain, b)
+        else:
+            _feature_command_into(state.s, state.s_des, state.s_des_dot, self.gain, b)
+        return b
 
 
 class PostureTask:

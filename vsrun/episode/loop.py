@@ -258,10 +258,11 @@ class Episode:
                     return False
             return True
         clock = time.perf_counter
+        t0 = clock()
         for column, phase in self._phases:
-            t0 = clock()
             go = phase(run, k)
-            seconds[column] = clock() - t0
+            t1 = clock()
+            seconds[column], t0 = t1 - t0, t1
             if go is False:
                 return False
         return True
