@@ -100,14 +100,15 @@ def test_mean_kernel_equals_numpy():
     from vsrun import jit
     from vsrun.vision import estimator
 
-    if estimator._mean_kernel is None:
+    if jit.kernel_of(estimator._mean) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(2)
     for shape in ((6, 6), (8, 6), (4, 6)):
         a, b = rng.normal(size=shape) * 10.0 ** rng.integers(-6, 6, size=shape), rng.normal(size=shape)
-        compiled = estimator._mean(a, b, np.empty(shape))
+        compiled, reference = np.empty(shape), np.empty(shape)
+        estimator._mean(a, b, compiled)
         with jit.disabled():
-            reference = estimator._mean(a, b, np.empty(shape))
+            estimator._mean(a, b, reference)
         np.testing.assert_allclose(compiled, reference, rtol=1e-12, atol=0.0)
         assert np.array_equal(compiled, reference)  # the same two roundings
 

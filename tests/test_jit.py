@@ -261,5 +261,5 @@ def test_call_sites_give_the_reference_for_arrays_their_kernels_do_not_take():
         for got, want in zip(calls(convert), reference, strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
         if jit.ENABLED:  # these went through the fallback (the others take any layout, or convert first)
-            assert {"_pair_distances_kernel", "_joint_bounds_kernel", "_proximities_kernel",
+            assert {"_pair_distances_kernel", "_joint_bounds", "_proximities_kernel",
                     "_moment_features_kernel"} <= set(jit.mismatches())

@@ -40,7 +40,7 @@ def test_return_to_nominal_kernel_equals_numpy():
     from vsrun import jit
     from vsrun.planning import reference
 
-    if reference._return_kernel is None:
+    if jit.kernel_of(reference.return_to_nominal) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(5)
     for k in (3, 4):

@@ -54,24 +54,21 @@ class FeatureReference:
         s_dot *= sigma_dot
 
 
-@jit.kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64, float64)")
-def _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt):
-    """:func:`return_to_nominal` in loops: one dispatch instead of five numpy calls."""
-    for i in range(s1_des.shape[0]):
-        rate = s1_nom_dot[i] - gamma * (s1_des[i] - s1_nom[i])
-        s1_des_dot[i] = rate
-        s1_des[i] += rate * dt
-
-
-def return_to_nominal(s1_des: np.ndarray, s1_des_dot: np.ndarray, s1_nom: np.ndarray, s1_nom_dot: np.ndarray,
-                      gamma: float, dt: float) -> None:
-    """In place: ṡ1_des = ṡ1_nom − γ1 (s1_des − s1_nom), then s1_des += ṡ1_des dt (arrays of one length)."""
-    if _return_kernel is not None:
-        try:
-            return _return_kernel(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt)
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
+def return_to_nominal_numpy(s1_des: np.ndarray, s1_des_dot: np.ndarray, s1_nom: np.ndarray, s1_nom_dot: np.ndarray,
+                            gamma: float, dt: float) -> None:
+    """:func:`return_to_nominal` in numpy (its reference)."""
     np.subtract(s1_des, s1_nom, out=s1_des_dot)
     s1_des_dot *= gamma
     np.subtract(s1_nom_dot, s1_des_dot, out=s1_des_dot)
     s1_des += s1_des_dot * dt
+
+
+@jit.kernel("void(float64[::1], float64[::1], float64[::1], float64[::1], float64, float64)",
+            reference=return_to_nominal_numpy)
+def return_to_nominal(s1_des, s1_des_dot, s1_nom, s1_nom_dot, gamma, dt):
+    """In place: ṡ1_des = ṡ1_nom − γ1 (s1_des − s1_nom), then s1_des += ṡ1_des dt (arrays of one length); in
+    loops, one dispatch instead of five numpy calls."""
+    for i in range(s1_des.shape[0]):
+        rate = s1_nom_dot[i] - gamma * (s1_des[i] - s1_nom[i])
+        s1_des_dot[i] = rate
+        s1_des[i] += rate * dt

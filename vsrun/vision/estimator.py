@@ -23,23 +23,16 @@ ESTIMATOR_MODES: tuple[str, ...] = ("desired", "current", "mean")
 DEPTH_SOURCES: tuple[str, ...] = ("true", "desired", "plane")
 
 
-def _mean(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """½ (a + b) into ``out``: the "mean" of eq. (29) (compiled: one call where numpy takes two, 0.3 against
-    0.7 µs for 6 × 6)."""
-    if _mean_kernel is not None:
-        try:
-            _mean_kernel(a, b, out)
-            return out
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
+def _mean_numpy(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_mean` in numpy (its reference)."""
     np.add(a, b, out=out)
     out *= 0.5
-    return out
 
 
-@jit.kernel("void(float64[:, ::1], float64[:, ::1], float64[:, ::1])")
-def _mean_kernel(a, b, out):
-    """:func:`_mean` in loops (the same bits: ½ (a + b) and (a + b) · ½ round alike)."""
+@jit.kernel("void(float64[:, ::1], float64[:, ::1], float64[:, ::1])", reference=_mean_numpy)
+def _mean(a, b, out):
+    """½ (a + b) into ``out``: the "mean" of eq. (29), in loops where numpy takes two calls (the same bits:
+    ½ (a + b) and (a + b) · ½ round alike)."""
     for i in range(a.shape[0]):
         for j in range(a.shape[1]):
             out[i, j] = (a[i, j] + b[i, j]) * 0.5
@@ -194,7 +187,7 @@ class InteractionEstimator:
         now = self._current(current, points, depths, plane)
         if self.mode == "current":
             return now.L, now.L1
-        L = _mean(self.desired.L, now.L, self._L)
-        if self._kept_rows_lead:  # L1 = L[:k] (moment sets): one mean, the same bits
-            return L, self._L1
-        return L, _mean(self.desired.L1, now.L1, self._L1)
+        _mean(self.desired.L, now.L, self._L)
+        if not self._kept_rows_lead:  # else L1 = L[:k] (moment sets): one mean, the same bits
+            _mean(self.desired.L1, now.L1, self._L1)
+        return self._L, self._L1

@@ -124,7 +124,7 @@ def task_objective(L1, J, b1, L, b, nu2, kept, diagonal, posture_weight, posture
 
 @jit.helper
 def _task_jacobian(L, J):
-    """L J (rows of the interaction matrix times the camera Jacobian), for :func:`_objective_kernel`."""
+    """L J (rows of the interaction matrix times the camera Jacobian), for :func:`task_objective`."""
     A = np.empty((L.shape[0], J.shape[1]))
     for r in range(L.shape[0]):
         for j in range(J.shape[1]):
