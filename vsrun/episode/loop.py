@@ -140,6 +140,7 @@ class Run:
     mean_depth: float = 0.0
     interaction: Interaction | None = None
     out: ControlOutput | None = None
+    stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
 
 
 class Episode:
@@ -257,14 +258,17 @@ class Episode:
                 if phase(run, k) is False:
                     return False
             return True
-        clock = time.perf_counter
-        t0 = clock()
-        for column, phase in self._phases:
+        clock, stamps = time.perf_counter, run.stamps
+        stamps[0] = clock()
+        i = 0
+        for _, phase in self._phases:
             go = phase(run, k)
-            t1 = clock()
-            seconds[column], t0 = t1 - t0, t1
+            i += 1
+            stamps[i] = clock()
             if go is False:
                 return False
+        for i, (column, _) in enumerate(self._phases):  # after the step: the stores are not timed
+            seconds[column] = stamps[i + 1] - stamps[i]
         return True
 
     def _kinematics(self, run: Run, k: int) -> None:
