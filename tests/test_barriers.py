@@ -10,12 +10,14 @@ import pytest
 from robots import ARMS
 
 import vsrun
-from vsrun.control.barriers import ENVIRONMENT, FOV, OBSTACLE, BarrierParams, BarrierSet, joint_bounds
+from vsrun.control.barriers import BarrierParams, BarrierSet, barrier_classes, joint_bounds
 from vsrun.control.controllers.base import ControllerContext, make_controller
+from vsrun.control.params import ControllerParams
 from vsrun.control.state import StepState
 from vsrun.episode.loop import Episode, build_robot, camera_view
 from vsrun.errors import ConfigError
 from vsrun.safety.environment import Box, capsule_box_distances, environment_boxes
+from vsrun.safety.proximity import ProximityParams
 from vsrun.sim.world import World
 
 RADII = np.array([0.06])
@@ -58,15 +60,34 @@ def state_at(q, centers, velocity, t=0.0, arm=LWR):
     return s
 
 
-def barrier_set(params=None, arm=LWR):
-    return BarrierSet(params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), 0.05, arm.robot.nq, 1,
-                      len(arm.robot.capsule_radii), 4, arm.boxes, arm.camera)
+def barrier_set(params=None, without=(), arm=LWR):
+    params = ControllerParams(kind="qp", nu1=ProximityParams(rho2=0.05),
+                              barriers=params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0))
+    robot = arm.robot
+    return BarrierSet.of(params, ControllerContext(
+        n_features=6, n_kept=3, partitioned=True, q_posture=arm.q, q_min=robot.q_min, q_max=robot.q_max,
+        qd_max=robot.qd_max, dt=0.01, camera=arm.camera, boxes=arm.boxes, n_obstacles=1,
+        n_capsules=len(robot.capsule_radii), n_points=4), without=without)
 
 
 def rows_of(state, params=None, arm=LWR):
-    rows = barrier_set(params, arm).fill(state)
+    """Values, Jacobians, rates, and the name of the barrier of each row."""
+    barriers = barrier_set(params, arm=arm)
+    rows = barriers.fill(state)
     n = rows.n
-    return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), rows.kind[:n].copy()
+    kind = np.empty(n, dtype=object)
+    for b in barriers.barriers:
+        kind[barriers.span(b.name)] = b.name
+    return rows.value[:n].copy(), rows.jacobian[:n].copy(), rows.rate[:n].copy(), kind
+
+
+def test_every_barrier_module_registers_its_barrier():
+    """The barriers found in the package, in the order of their rows, each with its row bound."""
+    assert [(b.name, b.soft) for b in barrier_classes()] == [("obstacle", False), ("environment", False),
+                                                              ("fov", True)]
+    K = len(ROBOT.capsule_radii)
+    assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4
+    assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment"]
 
 
 def near_elbow(arm=LWR):
@@ -90,7 +111,7 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     q = arm.q + rng.normal(scale=0.02, size=arm.robot.nq)
     base = state_at(q, centers, v, arm=arm)
     h0, G, rate, kind = rows_of(base, arm=arm)
-    assert {OBSTACLE, ENVIRONMENT, FOV} <= set(kind.tolist())
+    assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=arm.robot.nq)
     eps = 1e-6
     h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), arm=arm)[0]
@@ -100,7 +121,7 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
     dt = 1e-6
     moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), arm=arm)[0]
-    obstacle = kind == OBSTACLE
+    obstacle = kind == "obstacle"
     np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
     assert not rate[~obstacle].any()
 
@@ -176,7 +197,8 @@ def test_barrier_qp_keeps_every_hard_row(kind):
     rows = ctl.program.barriers.rows
     G, h = np.zeros((rows.n, ROBOT.nq)), np.zeros(rows.n)
     rows.constraint(G, h)
-    hard = rows.kind[: rows.n] != FOV
+    hard = rows.hard[: rows.n]
+    assert not hard[ctl.program.barriers.span("fov")].any() and hard[ctl.program.barriers.span("obstacle")].all()
     assert (G[hard] @ out.qd <= h[hard] + 1e-7).all()
     assert (np.abs(out.qd) <= ROBOT.qd_max + 1e-9).all()
     # the damper row of the elbow: the distance rate n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s)
@@ -206,9 +228,7 @@ def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
 def _filled(state, params):
     rows = barrier_set(params).fill(state)
     n = rows.n
-    obstacle = rows.kind[:n] == OBSTACLE
-    return n, {**{name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "kind")},
-               "pair": rows.pair[:n][obstacle].copy()}
+    return n, {name: getattr(rows, name)[:n].copy() for name in ("value", "jacobian", "rate", "gain", "hard")}
 
 
 def _kernel_states():
@@ -222,9 +242,9 @@ def _kernel_states():
 @pytest.mark.parametrize("params", [BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), BarrierParams()])
 def test_barrier_row_kernels_equal_numpy(params):
     from vsrun import jit
-    from vsrun.control import barriers
+    from vsrun.control.barriers import fov
 
-    if barriers._fov_rows_kernel is None:
+    if jit.kernel_of(fov._fov_rows) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     for state in _kernel_states():
         n, got = _filled(state, params)
@@ -245,10 +265,10 @@ def test_barrier_row_kernels_equal_numpy(params):
 
 def test_joint_bounds_and_relax_kernels_equal_numpy():
     from vsrun import jit
-    from vsrun.control.controllers import qp as qp_module
-    from vsrun.control.controllers.qp import relax_unkeepable
+    from vsrun.control import programs
+    from vsrun.control.programs import relax_unkeepable
 
-    if qp_module._relax_kernel is None:
+    if jit.kernel_of(programs.relax_unkeepable) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(3)
     p = BarrierParams()
@@ -274,7 +294,7 @@ def test_qp_objective_kernel_equals_numpy(nu2):
     from vsrun import jit
     from vsrun.control.controllers import qp as qp_module
 
-    if qp_module._objective_kernel is None:
+    if jit.kernel_of(qp_module.task_objective) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     centers, v = near_elbow()
     ctl = _controller("qp")
@@ -314,11 +334,11 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
     params = BarrierParams(env_detect_m=1.0)
     for _ in range(6):
         state = state_at(Q + rng.normal(scale=0.3, size=ROBOT.nq), np.zeros((0, 3)), np.zeros((0, 3)))
-        rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+        rows = barrier_set(params, without=("obstacle", "fov")).fill(state)
         got = rows.n, rows.value[: rows.n].copy(), rows.jacobian[: rows.n].copy()
         with monkeypatch.context() as m:
             m.setattr(ROBOT, "capsule_fixed_axis", (-1,) * len(ROBOT.capsule_radii))
-            rows = barrier_set(params).fill(state, obstacles=False, fov=False)
+            rows = barrier_set(params, without=("obstacle", "fov")).fill(state)
         assert got[0] == rows.n and rows.n > 0
         np.testing.assert_array_equal(got[1], rows.value[: rows.n])
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])
