@@ -16,7 +16,7 @@ export MUJOCO_GL ?= egl
 # (--inexact keeps pip and uv themselves). Bytecode is compiled at install, for the libraries and vsrun's
 # own (editable) sources: where Python may not write __pycache__ (PYTHONDONTWRITEBYTECODE, a read-only
 # tree) every process, each sweep or campaign worker included, would otherwise recompile numba, pandas,
-# matplotlib... from source: 7 s of CPU per process, 3 s with the bytecode (issue 13).
+# matplotlib... from source (docs/performance.md measures it).
 $(STAMP): pyproject.toml setup.py uv.lock Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check uv==$(UV_VERSION)

@@ -23,9 +23,9 @@ _MAX_DEVICES = 16
 
 def egl_works() -> bool:
     """libEGL has the entry points MuJoCo's EGL context opens its display with (EGL_EXT_device_enumeration,
-    EGL_EXT_platform_device) and at least one device. Initialising a display is left to MuJoCo: it costs
-    0.3 s (Mesa loads its rasteriser), the enumeration 50 ms, paid once per process tree (workers inherit
-    the variable)."""
+    EGL_EXT_platform_device) and at least one device. Initialising a display is left to MuJoCo (Mesa loads
+    its rasteriser then, which costs more than the enumeration); either is paid once per process tree
+    (workers inherit the variable)."""
     try:
         egl = ctypes.CDLL("libEGL.so.1")
     except OSError:

@@ -1,4 +1,4 @@
-# The camera in the loop: rendered 320 x 240 frames at 30 Hz, each used one frame (33 ms) after its capture,
+# The camera in the loop: rendered 320 x 240 frames at 30 Hz, each used one frame after its capture,
 # the target's region segmented and its pixel moments servoed on, the features predicted between frames.
 defaults:
   - default

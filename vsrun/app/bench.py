@@ -1,4 +1,4 @@
-"""``vsrun bench``: how fast the experiment runs, measured in this process (issue 7).
+"""``vsrun bench``: how fast the experiment runs, measured in this process.
 
 For case 1 and case 2 (headless, ``record=off`` unless the overrides choose a record mode) it reports the
 episode wall time, simulated time, real-time factor, control steps per second, the median cost per control

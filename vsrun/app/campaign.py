@@ -146,7 +146,7 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     dry_spec = dry_spec.with_(scene=replace(dry_spec.scene, obstacles=[]), duration_s=g.max_duration_s)
     # On the numpy path whatever VSRUN_JIT says: the generator aims at the dry run's configuration, and the
     # kernels' last-bit rounding (a convergence time one step apart, a capsule draw at a boundary) would
-    # otherwise give some passes another geometry (8 of 1000 in the campaign of issue 13).
+    # otherwise give some passes another geometry.
     with jit.disabled():
         dry_episode = Episode(dry_spec)
         try:
@@ -199,7 +199,7 @@ def _results(tasks: list[PassTask], specs: dict[str, EpisodeSpec], reference: st
 
 
 def _start_workers(workers: int, backend: str):
-    """Start the joblib worker processes now, with their imports and kernels (about 3 s of CPU each),
+    """Start the joblib worker processes now, with their imports and kernels,
     while the parent composes the configs and runs the dry run; the campaign's ``Parallel`` then reuses
     them (joblib keeps one process pool for calls with the same settings). Returns what to wait on."""
     if backend != "joblib" or workers < 2:

@@ -439,5 +439,5 @@ def main() -> None:
         app()
     finally:
         # Python's last collection at exit walks every object of the loaded kernels (numba's types and
-        # LLVM handles): 0.8-1 s of every vsrun process's exit, for memory the OS frees anyway.
+        # LLVM handles): a noticeable share of every vsrun process's exit, for memory the OS frees anyway.
         gc.freeze()

@@ -265,7 +265,7 @@ def register_configs() -> None:
 def plain_config(cfg: Any) -> dict[str, Any]:
     """The composed config as plain, resolved Python containers, without Hydra's own ``hydra`` node: the
     one input of :func:`validate`, :func:`episode_spec` and the conversions below (item access on plain
-    dicts costs a fraction of OmegaConf's ~3-5 µs per attribute). A missing value (``???``) or a broken
+    dicts costs a fraction of OmegaConf's attribute access). A missing value (``???``) or a broken
     interpolation raises OmegaConf's error naming its key, as composing does."""
     # Top by top: resolving the ``hydra`` node (present in callbacks' configs) would need a running job.
     return {key: OmegaConf.to_container(value, resolve=True, throw_on_missing=True)

@@ -3,7 +3,7 @@
 ``metrics.json`` is written last: it is the commit mark of a run, so a directory without it is a job that
 did not finish (``vsrun summarize`` reports it as ``incomplete``). Every file is fsynced before it is
 renamed into place; the directory is fsynced once, after ``metrics.json`` (which makes the earlier
-renames in it durable too), not after each file (3-4 ms each, about 7 % of a case-1 episode).
+renames in it durable too), not after each file.
 
 An output that fails (a figure, the snapshots without an OpenGL platform, the recording, the table)
 never costs the episode's result: the other outputs are still written, ``metrics.json`` keeps the
@@ -50,7 +50,7 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
     on one line: a writer that raises costs its own output only, never the episode's result or the others.
 
     Each writer is imported only when it runs: a sweep worker with ``record=off`` and no figures never
-    loads rerun or matplotlib (about a second of start-up per worker, issue 13).
+    loads rerun or matplotlib.
     """
     out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}

@@ -164,7 +164,7 @@ def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarra
         except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
             pass
     gram = A @ A.T
-    gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal (np.diag_indices_from costs ~10 µs)
+    gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal, in place
     return A.T @ _spd_solve(gram, b)
 
 

@@ -55,8 +55,8 @@ def _save(fig: Figure, path: Path, overwrite: bool) -> Path:
 
 
 def _grid(bottom: float, left: float, top: float, right: float, hspace: float, wspace: float = 0.2) -> dict:
-    """Fixed margins (figure fractions) for these known layouts: matplotlib's constrained layout cost
-    about 60% of the drawing time, measuring every label's extent (issue 13)."""
+    """Fixed margins (figure fractions) for these known layouts: matplotlib's constrained layout spent
+    most of the drawing time measuring every label's extent."""
     return {"bottom": bottom, "left": left, "top": top, "right": right, "hspace": hspace, "wspace": wspace}
 
 

@@ -5,7 +5,7 @@ file system, so the final rename is atomic), fsyncs it, and only then moves it i
 the directory (the rename itself). Writers that need a path rather than bytes (Parquet, Rerun's
 ``save``) use :func:`atomic_path`. A writer of several files in one directory may pass
 ``sync_dir=False`` to all but the last: the last directory fsync makes every earlier rename in that
-directory durable too (a sweep job: one directory fsync instead of four, 3-4 ms each on this machine).
+directory durable too (a sweep job: one directory fsync instead of four).
 """
 
 from __future__ import annotations

@@ -4,10 +4,8 @@ Everything is sent column-wise (``send_columns``: one call per entity over all s
 makes a 15 000-step episode cheap to record; a per-step ``log`` loop would dominate the run time.
 Scalars keep the full control rate. 3-D and image entities are decimated (``decimate``, default
 :data:`DEFAULT_DECIMATE`: every 10th control step, 100 Hz at 1 kHz control, still above the viewer's
-frame rate); the last step is always included, so the final configuration is shown exactly. Measured on
-a synthetic 15 s episode at 1 kHz (7 joints, 4 corners, 1 obstacle, 9 capsules): 35 ms and 3.4 MB at
-the default, 78 ms and 7.1 MB at full rate, so the default is about file size and viewer memory, not
-write time.
+frame rate); the last step is always included, so the final configuration is shown exactly. The
+decimation is about file size and viewer memory, not write time.
 
 Entity tree (world frame z up, metres; timeline ``time`` in seconds):
 ``world/robot`` link capsules, ``world/target`` target outline, ``world/obstacles`` spheres,

@@ -111,7 +111,7 @@ def write_timeseries(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[s
         # Buffered: the writer's ~200 small writes and seeks (a few per column) become one write at close.
         with pa.output_stream(tmp, compression=None, buffer_size=_WRITE_BUFFER_BYTES) as sink:
             # Byte-stream-split floats (their exponent bytes side by side) compress well even with fast
-            # LZ4: for case 1, 2.5 x faster to write than zstd level 3 on plain floats, and 15 % smaller.
+            # LZ4, which writes faster than zstd (docs/performance.md).
             # Dictionaries would not pay: float columns hardly repeat a value.
             pq.write_table(table, sink, compression="lz4", use_dictionary=False,
                            use_byte_stream_split=float_names, write_statistics=True)

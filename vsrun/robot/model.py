@@ -87,7 +87,7 @@ def load_robot(camera_offset: Sequence[float] = (0.0, 0.0, 0.0),
 @functools.lru_cache(maxsize=16)
 def _built(path: str, camera_offset: tuple[float, ...], mtime_ns: int) -> tuple[pin.Model, mujoco.MjModel]:
     """The two models of :func:`load_robot`, built once per file, version and mount offset in a process: a
-    sweep builds every job's robot again (2.5 ms a job), from models RobotModel only reads."""
+    sweep builds every job's robot again, from models RobotModel only reads."""
     spec = robot_spec(camera_offset, path)
     model = pin.buildModelFromMJCF(path)
     _move_camera_mount(model, _mount_shift(mujoco.MjSpec.from_file(path).body(CAMERA_MOUNT), np.array(camera_offset)))
@@ -422,7 +422,7 @@ class RobotModel:
     def link_direction(self, capsule_index: int) -> np.ndarray:
         """(3,) unit vector along the capsule, towards the tip of the chain."""
         d = self._ends[capsule_index, 1] - self._ends[capsule_index, 0]
-        return d / math.sqrt(d.dot(d))  # np.linalg.norm's value, without its ~1 µs of dispatch
+        return d / math.sqrt(d.dot(d))  # np.linalg.norm's value, without its dispatch
 
     def joint_axis(self, capsule_index: int) -> np.ndarray:
         """(3,) unit world axis of the joint that moves this capsule's body."""

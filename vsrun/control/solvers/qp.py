@@ -5,9 +5,9 @@
 Buffers are preallocated for the largest problem; a step fills the first ``rows`` rows.
 
 Most steps constrain nothing: the unconstrained minimiser −H⁻¹f keeps every bound and row, and is then the
-solution. With the compiled kernels that case is one Cholesky solve and a check (about 1 µs) instead of
-daqp's call (about 4 µs, most of it in its Python wrapper: buffer conversions, result arrays and dict);
-daqp solves the others. ``VSRUN_JIT=0`` calls daqp on every step.
+solution. With the compiled kernels that case is one Cholesky solve and a check instead of daqp's call
+(most of whose cost is its Python wrapper: buffer conversions, result arrays and dict); daqp solves the
+others. ``VSRUN_JIT=0`` calls daqp on every step.
 """
 
 from __future__ import annotations
