@@ -26,6 +26,9 @@ task:
 metrics:
   convergence_tol: 1.0e-3
   relaxed_nu2: 0.5
+  pose_tol_m: 5.0e-3    # pose_reached: final camera pose within these of the desired one (modulo symmetry)
+  pose_tol_deg: 1.0
+  noise_window_s: 0.5   # camera.pixel_noise_std > 0: convergence by the windowed median (vsrun.vision.noise)
 
 hydra:
   run:

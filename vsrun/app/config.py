@@ -186,6 +186,9 @@ class TaskConfig:
 class MetricsConfig:
     convergence_tol: float = 1e-3
     relaxed_nu2: float = 0.5
+    pose_tol_m: float = 5e-3  # pose_reached: final camera position error at most this
+    pose_tol_deg: float = 1.0  # ... and rotation error at most this (modulo the target's symmetry)
+    noise_window_s: float = 0.5  # with camera.pixel_noise_std > 0: window of the median error (vsrun.vision.noise)
 
 
 @dataclass
@@ -358,8 +361,8 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
         ramp_s=float(cfg["task"]["ramp_s"]),
         seed=int(cfg["seed"]),
-        metrics=MetricSettings(convergence_tol=float(cfg["metrics"]["convergence_tol"]),
-                               relaxed_nu2=float(cfg["metrics"]["relaxed_nu2"])),
+        metrics=MetricSettings(**{k: float(cfg["metrics"][k]) for k in (
+            "convergence_tol", "relaxed_nu2", "pose_tol_m", "pose_tol_deg", "noise_window_s")}),
     )
 
 
@@ -454,7 +457,8 @@ def validate(cfg: Any) -> None:
     for key in ("width", "height"):
         _check(target[key] > 0.0, f"target.{key}", f"must be positive, got {target[key]}")
     _check(cfg["task"]["ramp_s"] >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg['task']['ramp_s']}")
-    _check(cfg["metrics"]["convergence_tol"] > 0.0, "metrics.convergence_tol", "must be positive")
+    for key in ("convergence_tol", "pose_tol_m", "pose_tol_deg", "noise_window_s"):
+        _check(cfg["metrics"][key] > 0.0, f"metrics.{key}", "must be positive")
     obstacles_from_config(scenario["obstacles"])  # every waypoint row, naming the bad one
     for key in ("q_des", "q_init"):
         _check(len(robot[key]) > 0, f"robot.{key}", "is empty")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -69,6 +70,7 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path, figures: bool =
 def run_job(cfg: Any) -> dict[str, Any]:
     from vsrun.app.config import episode_spec, plain_config, validate
     from vsrun.episode.loop import run_episode
+    from vsrun.vision.symmetry import feature_target_note, symmetry_order
 
     hc = HydraConfig.get()
     out = Path(hc.runtime.output_dir)
@@ -80,8 +82,12 @@ def run_job(cfg: Any) -> dict[str, Any]:
         t0 = time.perf_counter()
         name = plain["experiment_name"]
         label = name if not sweeping else f"{name} #{hc.job.num}"
+        spec = episode_spec(plain)
+        note = feature_target_note(spec.features, symmetry_order(spec.scene.target.local_corners()))
+        if note:
+            print(note, file=sys.stderr)
         with progress(float(plain["scenario"]["duration_s"]), label) as tick:
-            result = run_episode(episode_spec(plain), on_progress=tick)
+            result = run_episode(spec, on_progress=tick)
         wall = time.perf_counter() - t0
         # record.figures unset (None): drawn for a single run, not per job of a sweep, where they cost
         # several times the episode (3.1 s against 0.62 s for case 1); the sweep draws one figure after.

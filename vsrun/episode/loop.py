@@ -32,6 +32,8 @@ from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
+from vsrun.vision.noise import feature_covariance, noise_tolerance, points_jacobian
+from vsrun.vision.symmetry import symmetry_order, symmetry_rotations
 
 __all__ = ["PHASES", "EpisodeResult", "Episode", "run_episode", "build_robot", "camera_view", "target_plane"]
 
@@ -133,8 +135,18 @@ class Episode:
         self.radii = np.array([o.radius for o in spec.scene.obstacles], dtype=float)
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
-        self.feature_set = get_feature_set(spec.features)
-        self.desired = self.features_at(self.q_des)
+        xy_des, Z_des = self.view_at(self.q_des)
+        # sets normalised by the desired view (a*, Z*, the orientation reference of "tc") bind it here
+        self.feature_set = get_feature_set(spec.features).referenced(xy_des, Z_des)
+        self.desired = self.feature_set.evaluate(points=xy_des, depths=Z_des)
+        self.symmetry_order = symmetry_order(spec.scene.target.local_corners())
+        # the desired camera poses that see the desired image, one per symmetry rotation of the target
+        self.goals = symmetry_rotations(self.corners, self.symmetry_order) @ self.robot.camera_pose()
+        self.noise_tolerance = None  # with pixel noise: the error bound of vsrun.vision.noise
+        if spec.sensor.pixel_noise_std > 0.0:
+            sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
+            cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
+            self.noise_tolerance = noise_tolerance(spec.metrics.convergence_tol, cov)
         self.params = spec.controller
         est = spec.estimator
         self.estimator = InteractionEstimator(self.feature_set, est.mode, est.depth, desired=self.desired,
@@ -174,10 +186,14 @@ class Episode:
             raise ConfigError(f"{key}: outside the joint limits")
         return q
 
+    def view_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Image points and depths of the target seen from configuration ``q`` (the robot is left at ``q``)."""
+        self.robot.update(q)
+        return camera_view(self.robot.camera_pose(), self.corners, self.camera)
+
     def features_at(self, q: np.ndarray) -> FeatureValue:
         """Features of the target seen from configuration ``q`` (true depths)."""
-        self.robot.update(q)
-        xy, Z = camera_view(self.robot.camera_pose(), self.corners, self.camera)
+        xy, Z = self.view_at(q)
         return self.feature_set.evaluate(points=xy, depths=Z)
 
     def scene_info(self) -> SceneInfo:
@@ -292,6 +308,7 @@ class Episode:
             camera_depth=depth[: ts.n],
             settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
             early_status=early_status, early_reason=early_reason, environment_contact=contact,
+            noise_tolerance=self.noise_tolerance, goals=self.goals,
         )
         if phases is not None:
             phases = phases[: max(ts.n - 1, 0)]

@@ -11,9 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun.episode.pose import pose_error
 from vsrun.episode.timeseries import Timeseries
 
-__all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time"]
+__all__ = ["METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time",
+           "median_convergence_time"]
 
 STATUSES = ("converged", "timeout", "lost_features", "collision", "diverged")
 
@@ -23,7 +25,8 @@ METRIC_KEYS = (
     "peak_speed_ratio", "min_joint_limit_margin_rad", "duration_s", "steps", "interaction_start_s",
     "interaction_end_s", "min_distance_link", "max_camera_retraction_m", "max_camera_approach_m",
     "final_posture_error_rad", "environment_contact", "first_violation_time_s", "qp_infeasible_steps",
-    "qp_first_infeasible_s",
+    "qp_first_infeasible_s", "convergence_rule", "noise_tolerance", "converged_fixed_tol",
+    "convergence_time_fixed_tol_s", "target_symmetry_order", "pose_error_m", "pose_error_deg", "pose_reached",
 )
 
 
@@ -32,6 +35,9 @@ class MetricSettings:
     convergence_tol: float = 1e-3  # on ||s - s_des||
     relaxed_nu2: float = 0.5  # "relaxed" means nu2 above this
     safety_distance_m: float = 0.05  # rho2 of nu1: the distance that must never be crossed
+    pose_tol_m: float = 5e-3  # pose_reached: final camera position within this of a desired pose
+    pose_tol_deg: float = 1.0  # ... and its rotation within this angle
+    noise_window_s: float = 0.5  # with pixel noise: the window of the median error (vsrun.vision.noise)
 
 
 def convergence_time(t: np.ndarray, error: np.ndarray, tol: float) -> float | None:
@@ -46,6 +52,18 @@ def convergence_time(t: np.ndarray, error: np.ndarray, tol: float) -> float | No
     return float(t[0]) if outside.size == 0 else float(t[outside[-1] + 1])
 
 
+def median_convergence_time(t: np.ndarray, error: np.ndarray, bound: float, window: int) -> float | None:
+    """The convergence rule under noise: the first time after which the median of ``error`` over the last
+    ``window`` steps stays within ``bound`` to the end (the time is the end of that first window), or None.
+
+    A single noisy sample cannot decide it either way, as it does for :func:`convergence_time`; a window
+    holding a non-finite error (features lost) is never within the bound."""
+    if error.size < window:
+        return None
+    med = np.median(np.lib.stride_tricks.sliding_window_view(error, window), axis=1)
+    return convergence_time(t[window - 1:], med, bound)
+
+
 def _finite_or_none(value):
     """The one place that turns a metric without a value (NaN, ±inf) into None."""
     if isinstance(value, float | np.floating):
@@ -56,15 +74,23 @@ def _finite_or_none(value):
 def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
                     q_posture: np.ndarray, camera_depth: np.ndarray, settings: MetricSettings,
                     early_status: str | None = None, early_reason: str = "",
-                    environment_contact: str | None = None) -> dict:
+                    environment_contact: str | None = None, noise_tolerance: float | None = None,
+                    goals: np.ndarray | None = None) -> dict:
     """Metrics of a finished (or stopped) episode; ``camera_depth`` (T,) is the target depth per step;
-    ``environment_contact``: what the robot touched besides the obstacles ("table", "floor", "self")."""
+    ``environment_contact``: what the robot touched besides the obstacles ("table", "floor", "self").
+
+    ``noise_tolerance`` (with pixel noise): convergence is judged by :func:`median_convergence_time` against
+    it instead of by the fixed tolerance, whose verdict is reported beside (``converged_fixed_tol``).
+    ``goals`` (K, 4, 4): the desired camera poses equivalent under the target's K-fold symmetry; the final
+    camera pose is compared with the nearest (:func:`vsrun.episode.pose.pose_error`)."""
     ts = ts.trimmed()
     t = ts.t
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     err = ts.feature_error
     tol = settings.convergence_tol
-    t_conv = convergence_time(t, err, tol)
+    t_fixed = convergence_time(t, err, tol)
+    n_window = max(1, round(settings.noise_window_s / dt)) if dt > 0.0 else 1
+    t_conv = t_fixed if noise_tolerance is None else median_convergence_time(t, err, noise_tolerance, n_window)
     relaxed = ts.nu2 > settings.relaxed_nu2
     idx = np.flatnonzero(relaxed)
     t_start = float(t[idx[0]]) if idx.size else None
@@ -86,11 +112,21 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
 
     if early_status is not None:
         status, reason = early_status, early_reason
+    elif t_conv is not None and noise_tolerance is not None:
+        status = "converged"
+        reason = f"median ||s - s_des|| over {n_window} steps <= {noise_tolerance:.3g} (noise) from t = {t_conv:.3f} s"
     elif t_conv is not None:
         status, reason = "converged", f"||s - s_des|| <= {tol:g} from t = {t_conv:.3f} s"
+    elif noise_tolerance is not None and err.size >= n_window:
+        status = "timeout"
+        reason = (f"median ||s - s_des|| over the last {n_window} steps = {np.median(err[-n_window:]):.3g} > "
+                  f"{noise_tolerance:.3g} (noise) at the end")
     else:
         status = "timeout"
         reason = f"||s - s_des|| = {err[-1]:.3g} > {tol:g} at the end" if err.size else "no step ran"
+    pose_m = pose_deg = None
+    if goals is not None and ts.n:
+        pose_m, pose_deg = pose_error(ts.camera_pose[-1], goals)
     metrics = {
         "status": status,
         "reason": reason,
@@ -117,5 +153,13 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "first_violation_time_s": float(t[violated[0]]) if violated.size else None,
         "qp_infeasible_steps": int(infeasible.size),
         "qp_first_infeasible_s": float(t[infeasible[0]]) if infeasible.size else None,
+        "convergence_rule": "fixed" if noise_tolerance is None else "noise",
+        "noise_tolerance": noise_tolerance,
+        "converged_fixed_tol": early_status is None and t_fixed is not None,
+        "convergence_time_fixed_tol_s": t_fixed,
+        "target_symmetry_order": None if goals is None else int(goals.shape[0]),
+        "pose_error_m": pose_m,
+        "pose_error_deg": pose_deg,
+        "pose_reached": pose_m is not None and pose_m <= settings.pose_tol_m and pose_deg <= settings.pose_tol_deg,
     }
     return {key: _finite_or_none(value) for key, value in metrics.items()}

@@ -26,7 +26,7 @@ Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
 # the rates of the summary, each with its 95 % Wilson interval (defined in _flags)
 RATES = ("obstacle_collision", "environment_contact", "rho2_violated", "fov_lost", "converged", "timeout",
-         "resumed")
+         "resumed", "pose_reached")
 
 
 def is_campaign_dir(root: str | Path) -> bool:
@@ -89,6 +89,8 @@ def _flags(rows: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         "timeout": (status == "timeout", ran),
         # of the passes where the task was relaxed, the share where it converged again afterwards
         "resumed": (resumed & interacted, ran & interacted),
+        # the camera at the desired pose (modulo the target's symmetry) at the end, by the metric's tolerances
+        "pose_reached": (get("pose_reached"), ran),
     }
 
 
@@ -104,6 +106,10 @@ def _summary_row(rows: pd.DataFrame) -> dict:
     out["min_distance_median_m"] = float(d.median()) if len(d) else math.nan
     out["min_distance_p5_m"] = float(d.quantile(0.05)) if len(d) else math.nan
     out["resume_time_median_s"] = float(r.median()) if len(r) else math.nan
+    # the final pose error, median over the episodes that report it
+    for key, col in (("pose_error_median_m", "pose_error_m"), ("pose_error_median_deg", "pose_error_deg")):
+        v = rows[col].dropna().astype(float) if col in rows else pd.Series(dtype=float)
+        out[key] = float(v.median()) if len(v) else math.nan
     return out
 
 
@@ -133,9 +139,16 @@ def format_summary(summary: pd.DataFrame) -> str:
         "min d med": summary["min_distance_median_m"].map(lambda x: f"{x:.3f}"),
         "min d p5": summary["min_distance_p5_m"].map(lambda x: f"{x:.3f}"),
         "resume med": summary["resume_time_median_s"].map(lambda x: "-" if not np.isfinite(x) else f"{x:.2f}"),
+        "pose err med": [_pose(r) for _, r in summary.iterrows()],
     })
-    return ("rates in % of the episodes with their 95 % Wilson intervals; min distance in m, resume time in s\n"
+    return ("rates in % of the episodes with their 95 % Wilson intervals; min distance in m, resume time in s, "
+            "final pose error in mm / deg\n"
             + shown.to_string(index=False))
+
+
+def _pose(r) -> str:
+    m, deg = r.get("pose_error_median_m", math.nan), r.get("pose_error_median_deg", math.nan)
+    return "-" if not (np.isfinite(m) and np.isfinite(deg)) else f"{1e3 * m:.1f} / {deg:.2f}"
 
 
 def _write_frame(table: pd.DataFrame, path: Path) -> None:

@@ -21,8 +21,9 @@ from vsrun.outputs.io import atomic_path
 __all__ = ["collect_runs", "summarize", "format_table", "failed_rows", "SUMMARY_COLUMNS", "FAILED_STATUSES"]
 
 # Shown first in the printed table; every metric is in the files.
-SUMMARY_COLUMNS = ("status", "final_error", "convergence_time_s", "min_distance_m", "safety_violated",
-                   "relaxed_time_s", "resume_time_s", "min_fov_margin_px", "peak_speed_ratio")
+SUMMARY_COLUMNS = ("status", "final_error", "convergence_time_s", "pose_error_m", "pose_error_deg", "pose_reached",
+                   "min_distance_m", "safety_violated", "relaxed_time_s", "resume_time_s", "min_fov_margin_px",
+                   "peak_speed_ratio")
 
 # A job with one of these statuses did not run to the end (an exception, or no readable metrics.json);
 # every other status (converged, timeout, lost_features, collision, diverged) is an episode outcome.

@@ -588,6 +588,11 @@ class FeatureSet(ABC):
     def allocate(self, n_points: int) -> FeatureValue:
         """Arrays for :meth:`evaluate_into` of ``n_points`` (≥ 3) discrete points (values undefined)."""
 
+    def referenced(self, points=None, depths=None, polygon=None, plane=None) -> FeatureSet:
+        """This set bound to a reference view (the desired one), for sets normalised by it (``tc``);
+        arguments as for :meth:`evaluate`. The paper's sets need none: themselves."""
+        return self
+
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
         """The features of discrete ``points`` (N, 2) with ``depths`` (N,) written into ``out`` (from
         :meth:`allocate` with the same N) and returned: the control loop's evaluation, one compiled call
@@ -751,6 +756,11 @@ _SETS: dict[str, FeatureSet] = {
         _PointSet(),
     )
 }
+
+# The orientation-complete set of Tahri & Chaumette 2005 lives in its own module, built on the blocks above.
+from vsrun.vision.features_tc import TahriChaumetteSet  # noqa: E402
+
+_SETS[TahriChaumetteSet.name] = TahriChaumetteSet()
 
 FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)
 

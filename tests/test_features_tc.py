@@ -1,0 +1,116 @@
+"""Feature set ``tc`` (Tahri & Chaumette 2005): analytic rows against a moving pinhole camera, α over (−π, π],
+the normalisation by the reference view, and symmetric objects."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+from test_camera import assert_rows_close, fd_interaction, plane_of, project
+
+from vsrun.vision.features import evaluate, get_feature_set
+from vsrun.vision.features_tc import CANONICAL, TahriChaumetteSet
+
+Z_DES = 0.2422
+QUAD = np.array([[-0.08, -0.05], [0.075, -0.035], [0.05, 0.06], [-0.055, 0.04]])  # conf/target/quad.yaml
+RECT = np.array([[-0.08, -0.05], [0.08, -0.05], [0.08, 0.05], [-0.08, 0.05]])
+
+
+def camera_points(corners: np.ndarray, rotvec, t) -> np.ndarray:
+    """Camera-frame points of the planar object (z = 0 of its frame) seen by a camera whose pose in the desired
+    camera frame (parallel, at Z_DES over the object's origin) is (rotvec, t)."""
+    P = np.column_stack([corners, np.full(len(corners), Z_DES)])  # in the desired camera frame
+    R = Rotation.from_rotvec(rotvec).as_matrix()
+    return (P - np.asarray(t)) @ R  # R^T (P − t)
+
+
+def desired_set(corners=QUAD, kind="points") -> TahriChaumetteSet:
+    return get_feature_set("tc").referenced(**_args(camera_points(corners, [0, 0, 0], [0, 0, 0]), kind))
+
+
+def _args(Q: np.ndarray, kind: str) -> dict:
+    xy, Z = project(Q)
+    if kind == "points":
+        return {"points": xy, "depths": Z}
+    if kind == "on_plane":
+        return {"points": xy, "plane": plane_of(Q)}
+    return {"polygon": xy, "plane": plane_of(Q)}
+
+
+def _wrapped(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """α taken modulo 2π nearest to ``ref``: its one jump is half a turn from the reference."""
+    out = values.copy()
+    out[5] = ref[5] + math.remainder(values[5] - ref[5], 2.0 * math.pi)
+    return out
+
+
+poses = st.tuples(
+    st.lists(st.floats(-0.6, 0.6), min_size=3, max_size=3).map(np.array),  # tilt and turn, rad
+    st.floats(-math.pi, math.pi),  # extra turn about the optical axis
+    st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3).map(np.array),  # offset, m
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane", "polygon"]))
+def test_rows_against_a_moving_camera(pose, kind):
+    """L of every feature equals the central difference of s under a real camera motion (eq. 2), for points
+    with depths, points on their plane and the dense polygon, at tilted, offset and turned views."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    fs = desired_set(kind=kind)
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    L_fd = fd_interaction(lambda P: _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s), Q)
+    assert_rows_close(fv.L, L_fd, fv.s)
+    assert np.array_equal(fv.L1, fv.L[:3]) and fv.names1 == ("x_n", "y_n", "a_n")
+
+
+@pytest.mark.parametrize("deg", [-179.0, -120.0, -30.0, 0.0, 45.0, 90.0, 150.0, 179.0, 180.0])
+def test_alpha_follows_a_turn_about_the_optical_axis_over_the_whole_circle(deg):
+    """A camera turned by θ about its optical axis sees α − α* = −θ over (−π, π] (the second-order angle alone
+    would give it modulo π): the 180° turn of Chaumette's conundrum is a feature error of π, not 0."""
+    fs = desired_set()
+    fv = fs.evaluate(**_args(camera_points(QUAD, [0, 0, math.radians(deg)], [0, 0, 0]), "points"))
+    turn = fv.s[5] - fs.reference.alpha
+    assert abs(math.remainder(turn + math.radians(deg), 2 * math.pi)) < 1e-12
+    assert abs(turn) <= math.pi + 1e-12  # at exactly 180° either end of the jump, by rounding
+    assert fv.s[2] == pytest.approx(Z_DES, rel=1e-12)  # a turn about the axis keeps the area
+    assert np.allclose(fv.s[3:5], fs.evaluate(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points")).s[3:5])
+
+
+def test_normalised_by_the_reference_view():
+    """a_n = Z* √(a*/a): Z* at the desired view, the true depth of any parallel view, and x_n, y_n, a_n move with
+    v_x, v_y, v_z alone at rate −1 there (Tahri & Chaumette 2005's decoupling)."""
+    fs = desired_set()
+    for dz in (0.0, 0.05, -0.1):
+        Q = camera_points(QUAD, [0, 0, 0], [0.01, -0.02, dz])
+        fv = fs.evaluate(**_args(Q, "points"))
+        assert fv.s[2] == pytest.approx(Z_DES - dz, rel=1e-12)
+        xy, _ = project(Q)
+        assert np.allclose(fv.s[:2], fv.s[2] * xy.mean(axis=0), rtol=1e-12)
+        assert np.allclose(fv.L[:3, :3], -np.eye(3), atol=1e-12)
+
+
+def test_unbound_set_uses_the_canonical_reference():
+    xy, Z = project(camera_points(QUAD, [0.1, -0.2, 0.3], [0.01, 0.0, 0.02]))
+    fv = evaluate("tc", points=xy, depths=Z)
+    d = xy - xy.mean(axis=0)
+    assert get_feature_set("tc").reference == CANONICAL
+    assert fv.s[2] == pytest.approx(1.0 / math.sqrt((d * d).sum()), rel=1e-12)
+    z = d[:, 0] + 1j * d[:, 1]
+    c21 = np.sum(np.abs(z) ** 2 * z)
+    assert (c21 * np.exp(-1j * fv.s[5])).real > 0.0  # the half turn that points c21 along +x
+
+
+def test_symmetric_object_keeps_alpha_modulo_pi():
+    """The rectangle's third-order moments vanish: its reference says so, and a half turn is not seen."""
+    fs = desired_set(RECT)
+    assert fs.reference.symmetric and not desired_set(QUAD).reference.symmetric
+    at_goal = fs.evaluate(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points")).s
+    turned = fs.evaluate(**_args(camera_points(RECT, [0, 0, math.pi], [0, 0, 0]), "points")).s
+    assert np.allclose(turned, at_goal, atol=1e-12)
