@@ -114,3 +114,21 @@ def test_symmetric_object_keeps_alpha_modulo_pi():
     at_goal = fs.evaluate(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points")).s
     turned = fs.evaluate(**_args(camera_points(RECT, [0, 0, math.pi], [0, 0, 0]), "points")).s
     assert np.allclose(turned, at_goal, atol=1e-12)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane"]))
+def test_tc_points_rows_against_a_moving_camera(pose, kind):
+    """``tc_points`` stacks tc over the points of eq. (3): every row against the moving camera too."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    fs = get_feature_set("tc_points").referenced(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points"))
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    assert fv.s.shape == (14,) and fv.names[6:8] == ("x_1", "y_1")
+    assert np.array_equal(fv.s[6:], project(Q)[0].ravel())
+    L_fd = fd_interaction(lambda P: _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s), Q)
+    assert_rows_close(fv.L, L_fd, fv.s)
+    if kind == "points":  # the loop's call: into preallocated arrays
+        out = fs.allocate(4)
+        assert fs.evaluate_into(*project(Q), out) is out and np.array_equal(out.L, fv.L)

@@ -758,9 +758,9 @@ _SETS: dict[str, FeatureSet] = {
 }
 
 # The orientation-complete set of Tahri & Chaumette 2005 lives in its own module, built on the blocks above.
-from vsrun.vision.features_tc import TahriChaumetteSet  # noqa: E402
+from vsrun.vision.features_tc import TahriChaumetteSet, TCPointsSet  # noqa: E402
 
-_SETS[TahriChaumetteSet.name] = TahriChaumetteSet()
+_SETS.update((fs.name, fs) for fs in (TahriChaumetteSet(), TCPointsSet()))
 
 FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)
 

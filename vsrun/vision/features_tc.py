@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vsrun.errors import FeatureError
+from vsrun.vision.camera import point_interaction_matrix
 from vsrun.vision.features import (
     FeatureSet,
     FeatureValue,
@@ -48,7 +49,7 @@ from vsrun.vision.features import (
 )
 from vsrun.vision.moments import Moments, check_plane, plane_depths
 
-__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "reference_of", "third_order"]
+__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "reference_of", "third_order"]
 
 NAMES = ("x_n", "y_n", "a_n", "P_x", "P_y", "alpha")
 N_KEPT = 3  # s1 = (x_n, y_n, a_n): centroid and area, the kept task of eq. (23)
@@ -161,3 +162,44 @@ def _checked_depths(points, depths) -> np.ndarray | None:
 def _checked_plane(plane) -> np.ndarray | None:
     return None if plane is None else check_plane(plane)
 
+
+
+class TCPointsSet(FeatureSet):
+    """``tc_points``: the six features of ``tc`` stacked over the image points of eq. (3), a redundant set
+    (6 + 2N rows) servoed through the pseudo-inverse of eq. (27).
+
+    ``tc`` alone is not one-to-one: P_x, P_y take the same values at two tilts, so it can stop with zero error
+    at a tilted pose (docs/poses.md). The points are one-to-one near the goal for a non-degenerate planar object,
+    and ``tc``'s α keeps the in-plane turn unambiguous where the points alone would retreat along the axis
+    (Chaumette's 180° case). The rows are those of the two sets; the kept task is ``tc``'s (x_n, y_n, a_n)."""
+
+    name = "tc_points"
+    kept_names = NAMES[:N_KEPT]
+    variance_index: tuple[int, ...] = ()
+
+    def __init__(self, tc: TahriChaumetteSet | None = None) -> None:
+        self.tc = tc or TahriChaumetteSet()
+
+    def names(self, n_points: int = 4) -> tuple[str, ...]:
+        return NAMES + tuple(f"{c}_{k}" for k in range(1, n_points + 1) for c in ("x", "y"))
+
+    def referenced(self, points=None, depths=None, polygon=None, plane=None) -> TCPointsSet:
+        return TCPointsSet(self.tc.referenced(points, depths, polygon, plane))
+
+    def allocate(self, n_points: int) -> FeatureValue:
+        if n_points < 3:
+            raise FeatureError(f"points: need at least 3, got {n_points}")
+        n = 6 + 2 * n_points
+        s, L = np.empty(n), np.empty((n, 6))
+        return FeatureValue(s, L, self.names(n_points), s[:N_KEPT], L[:N_KEPT], self.kept_names)
+
+    def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        if polygon is not None or points is None:
+            raise FeatureError("feature set 'tc_points' needs discrete points, not a polygon")
+        xy = np.asarray(points, dtype=float)
+        if depths is None:
+            depths = plane_depths(xy, check_plane(plane))
+        moments = self.tc.evaluate(points=xy, depths=depths)
+        s = np.concatenate((moments.s, xy.ravel()))
+        L = np.vstack((moments.L, point_interaction_matrix(xy, np.asarray(depths, dtype=float))))
+        return FeatureValue(s, L, self.names(xy.shape[0]), s[:N_KEPT], L[:N_KEPT], self.kept_names)
