@@ -6,7 +6,7 @@ then θu in degrees) with the desired cdMo = (0, 0, Z_d), and scaled to our desi
 times Z*/Z_d): the object frame is the desired camera frame moved to the target's centre.
 
     MUJOCO_GL=egl .venv/bin/python experiments/large_displacements.py [--sets tc,s,s_prime,points]
-        [--poses name,...] [--duration S] [--markdown] [OVERRIDES...]
+        [--poses name,...] [--random N [--seed S]] [--duration S] [--markdown] [OVERRIDES...]
 
 prints one row per start pose and feature set (status, final feature error, final pose error) and, with
 ``--markdown``, the table of docs/poses.md.
@@ -22,6 +22,8 @@ from scipy.spatial.transform import Rotation
 
 import vsrun
 from vsrun.robot.camera_robot import pose_to_q, q_to_pose
+from vsrun.sim.scene import target_pose
+from vsrun.vision.camera import PinholeCamera
 
 # name: (cMo translation (m), θu (deg), desired depth Z_d of the source (m), where it comes from)
 POSES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], float, str]] = {
@@ -52,6 +54,35 @@ def start_q(name: str, z_star: float, q_des: np.ndarray) -> np.ndarray:
     return pose_to_q(q_to_pose(q_des) @ cdMo @ np.linalg.inv(cMo))
 
 
+def random_poses(n: int, seed: int, tilt_max: float, offset_max: float, overrides: list[str]) -> list[str]:
+    """``n`` random starts added to :data:`POSES` (turn uniform over ±180°, tilt up to ``tilt_max`` degrees, offset
+    up to ``offset_max`` m and depth 0.8–1.6 Z_d at ViSP's scale Z_d = 0.75 m), each with every corner at least
+    20 px inside the image."""
+    rng = np.random.default_rng(seed)
+    probe = vsrun.compose_spec(None, BASE + overrides)
+    mount, target = probe.scene.camera, probe.scene.target
+    camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
+    flat = target.local_corners()
+    local = np.column_stack([flat, np.zeros(len(flat)), np.ones(len(flat))])
+    corners = (local @ target_pose(target).T)[:, :3]
+    names = []
+    while len(names) < n:
+        axis = rng.normal(size=2)
+        tilt = np.radians(rng.uniform(0.0, tilt_max)) * axis / np.linalg.norm(axis)
+        turn = rng.uniform(-np.pi, np.pi)
+        theta_u = (Rotation.from_rotvec([0.0, 0.0, turn]) * Rotation.from_rotvec([*tilt, 0.0])).as_rotvec()
+        t = (*rng.uniform(-offset_max, offset_max, size=2), 0.75 * rng.uniform(0.8, 1.6))
+        name = f"random {len(names) + 1}"
+        POSES[name] = (t, tuple(np.degrees(theta_u)), 0.75, f"seed {seed}")
+        T = q_to_pose(start_q(name, probe.estimator.z_des, np.asarray(probe.q_des)))
+        xy, Z = camera.view(T, corners)
+        if (Z > 0).all() and camera.fov_margin_px(xy) >= 20.0:
+            names.append(name)
+        else:
+            del POSES[name]
+    return names
+
+
 def run(name: str, features: str, duration: float, overrides: list[str]) -> dict:
     probe = vsrun.compose_spec(None, BASE + overrides)
     q0 = start_q(name, probe.estimator.z_des, np.asarray(probe.q_des))
@@ -67,8 +98,14 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--poses", default=",".join(POSES))
     ap.add_argument("--duration", type=float, default=15.0)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--random", type=int, default=0, help="run N random starts instead of --poses")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tilt-max", type=float, default=40.0, help="random starts: largest tilt (deg)")
+    ap.add_argument("--offset-max", type=float, default=0.15, help="random starts: largest offset (m, ViSP scale)")
     args, overrides = ap.parse_known_args(argv)
-    sets, poses = args.sets.split(","), args.poses.split(",")
+    sets = args.sets.split(",")
+    poses = (random_poses(args.random, args.seed, args.tilt_max, args.offset_max, overrides) if args.random
+             else args.poses.split(","))
     results: dict[tuple[str, str], dict] = {}
     for name in poses:
         for features in sets:
@@ -77,6 +114,11 @@ def main(argv: list[str]) -> None:
             err = "-" if m["final_error"] is None else f"{m['final_error']:.2g}"
             print(f"{name:20s} {features:8s} {m['status']:14s} |s-s*| {err:8s} pose {1e3 * m['pose_error_m']:8.1f} mm "
                   f"{m['pose_error_deg']:7.2f} deg  reached={m['pose_reached']}", flush=True)
+    if args.random:
+        print("\nreached the pose: " + ", ".join(
+            f"{f} {sum(results[p, f]['pose_reached'] for p in poses)}/{len(poses)}" for f in sets))
+        both_fail = [p for p in poses if not any(results[p, f]["pose_reached"] for f in sets)]
+        print(f"reached by none of the sets: {', '.join(both_fail) or 'none'}")
     if args.markdown:
         print("\n| start pose | " + " | ".join(sets) + " |\n|---|" + "---|" * len(sets))
         for name in poses:

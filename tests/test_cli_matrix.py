@@ -25,6 +25,8 @@ NEEDS_DISPLAY = {("record", "spawn")}
 OPTIONS = [(g, o) for g, opts in sorted(config_groups().items()) for o in opts if (g, o) not in NEEDS_DISPLAY]
 COMBINATIONS = {
     "quad-target-s-features": ["target=quad", "features=s"],
+    "quad-target-tc-features": ["target=quad", "features=tc", "experiment=case1"],
+    "quad-target-tc-points-features": ["target=quad", "features=tc_points", "planner=gradient", "experiment=case2"],
     "image-source": ["camera.source=image", "camera.width=320", "camera.height=240"],
     "free-camera-case1": ["robot=camera", "experiment=case1"],
     "free-camera-case2": ["robot=camera", "experiment=case2"],

@@ -48,7 +48,7 @@ def noise_tolerance(tol: float, covariance: np.ndarray, factor: float = NOISE_FA
     """The error bound under noise: √(tol² + factor · tr Σ_s).
 
     At convergence ‖s − s*‖² ≈ ‖δs‖², whose mean is tr Σ_s and whose median is below its mean (a sum of
-    weighted χ²₁ terms); a windowed median of ‖s − s*‖ under √(2 tr Σ_s) then fails by chance with a
-    probability far below 1e-6 per window of 50 steps, while a true error ‖Δ‖ is flagged once
+    weighted χ²₁ terms); the bound with factor 2 lies many standard deviations of a 50-step windowed median above
+    its mean (docs/derivations.md, "Convergence under pixel noise"), while a true error ‖Δ‖ is flagged once
     ‖Δ‖² exceeds about tol² + tr Σ_s: the resolution the noise allows."""
     return math.sqrt(tol * tol + factor * float(np.trace(covariance)))
