@@ -38,6 +38,8 @@ KEYS = {
     "planner-gradient": ["planner=gradient"],
     "planner-fuzzy-aggressive": ["planner=fuzzy", "fuzzy=aggressive"],
     "depth-desired": ["estimator.depth=desired"],
+    "quad-target-tc-features": ["target=quad", "features=tc"],
+    "quad-target-tc-points-features": ["target=quad", "features=tc_points"],
     "depth-plane": ["estimator.depth=plane"],
     "image-source": ["camera.source=image", "camera.width=160", "camera.height=120"],
     "pixel-noise": ["camera.pixel_noise_std=0.5"],

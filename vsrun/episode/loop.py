@@ -31,6 +31,8 @@ from vsrun.sim.world import World
 from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.estimator import InteractionEstimator, target_plane
 from vsrun.vision.features import FeatureValue, get_feature_set
+from vsrun.vision.noise import feature_covariance, noise_tolerance, points_jacobian
+from vsrun.vision.symmetry import symmetry_order, symmetry_rotations
 
 __all__ = ["PHASES", "EpisodeResult", "Episode", "Run", "run_episode", "build_robot", "camera_view", "target_plane"]
 
@@ -155,12 +157,22 @@ class Episode:
         self.radii = np.array([o.radius for o in spec.scene.obstacles], dtype=float)
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
-        self.feature_set = get_feature_set(spec.features)
+        xy_des, Z_des = self.view_at(self.q_des)
+        # sets normalised by the desired view (a*, Z*, the orientation reference of "tc") bind it here
+        self.feature_set = get_feature_set(spec.features).referenced(xy_des, Z_des)
         self.rng = np.random.default_rng(spec.seed)
         self.control_dt = 1.0 / spec.control_rate_hz
         self.steps = math.ceil(spec.duration_s * spec.control_rate_hz - 1e-9)
         self.sensor = self._image_sensor() if spec.sensor.source == "image" else None
         self.desired = self.features_at(self.q_des)
+        self.symmetry_order = symmetry_order(spec.scene.target.local_corners())
+        # the desired camera poses that see the desired image, one per symmetry rotation of the target
+        self.goals = symmetry_rotations(self.corners, self.symmetry_order) @ self.robot.camera_pose()
+        self.noise_tolerance = None  # with pixel noise: the error bound of vsrun.vision.noise
+        if spec.sensor.pixel_noise_std > 0.0:
+            sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
+            cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
+            self.noise_tolerance = noise_tolerance(spec.metrics.convergence_tol, cov)
         self.params = spec.controller
         est = spec.estimator
         # a camera applies the depth source itself: its features carry the rows L̂ is built from
@@ -218,15 +230,18 @@ class Episode:
             raise ConfigError(f"{key}: outside the joint limits")
         return q
 
+    def view_at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Image points and depths of the target seen from configuration ``q`` (the robot is left at ``q``)."""
+        self.robot.update(q)
+        return camera_view(self.robot.camera_pose(), self.corners, self.camera)
+
     def features_at(self, q: np.ndarray) -> FeatureValue:
         """Features of the target seen from configuration ``q`` (true depths); rendered and measured there with
         ``camera.source=image``."""
-        self.robot.update(q)
-        T_wc = self.robot.camera_pose()
-        xy, Z = camera_view(T_wc, self.corners, self.camera)
+        xy, Z = self.view_at(q)
         if self.sensor is not None:
             self.world.reset(q)
-            return self.sensor.snapshot(T_wc, Z)
+            return self.sensor.snapshot(self.robot.camera_pose(), Z)
         return self.feature_set.evaluate(points=xy, depths=Z)
 
     def scene_info(self) -> SceneInfo:
@@ -376,6 +391,7 @@ class Episode:
             camera_depth=run.depth[: ts.n],
             settings=replace(self.spec.metrics, safety_distance_m=self.params.nu1.rho2),
             early_status=run.early_status, early_reason=run.early_reason, environment_contact=run.contact,
+            noise_tolerance=self.noise_tolerance, goals=self.goals,
         )
         if self.sensor is not None:
             metrics.update(self.sensor.metrics(metrics["converged"]))

@@ -593,6 +593,11 @@ class FeatureSet(ABC):
         moment sets have them."""
         raise FeatureError(f"feature set {self.name!r} is not a function of moments: it needs discrete points")
 
+    def referenced(self, points=None, depths=None, polygon=None, plane=None) -> FeatureSet:
+        """This set bound to a reference view (the desired one), for sets normalised by it (``tc``);
+        arguments as for :meth:`evaluate`. The paper's sets need none: themselves."""
+        return self
+
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
         """The features of discrete ``points`` (N, 2) with ``depths`` (N,) written into ``out`` (from
         :meth:`allocate` with the same N) and returned: the control loop's evaluation, one compiled call
@@ -759,6 +764,11 @@ _SETS: dict[str, FeatureSet] = {
         _PointSet(),
     )
 }
+
+# The orientation-complete set of Tahri & Chaumette 2005 lives in its own module, built on the blocks above.
+from vsrun.vision.features_tc import TahriChaumetteSet, TCPointsSet  # noqa: E402
+
+_SETS.update((fs.name, fs) for fs in (TahriChaumetteSet(), TCPointsSet()))
 
 FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)
 

@@ -1,0 +1,134 @@
+"""Large displacements of the free camera (``robot=camera``, ``target=quad``) from the literature: does each
+feature set reach the desired pose (``pose_reached``: 5 mm, 1°) or stop elsewhere with zero feature error?
+
+Start poses are written as ViSP writes them, the pose cMo of the object in the start camera frame (translation,
+then θu in degrees) with the desired cdMo = (0, 0, Z_d), and scaled to our desired depth Z* (each translation
+times Z*/Z_d): the object frame is the desired camera frame moved to the target's centre.
+
+    MUJOCO_GL=egl .venv/bin/python experiments/large_displacements.py [--sets tc,s,s_prime,points]
+        [--poses name,...] [--random N [--seed S]] [--duration S] [--markdown] [OVERRIDES...]
+
+prints one row per start pose and feature set (status, final feature error, final pose error) and, with
+``--markdown``, the table of docs/poses.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import vsrun
+from vsrun.robot.camera_robot import pose_to_q, q_to_pose
+from vsrun.sim.scene import target_pose
+from vsrun.vision.camera import PinholeCamera
+
+# name: (cMo translation (m), θu (deg), desired depth Z_d of the source (m), where it comes from)
+POSES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], float, str]] = {
+    **{f"turn {d}": ((0.0, 0.0, 0.75), (0.0, 0.0, float(d)), 0.75, "pure rotation about the optical axis")
+       for d in (30, 60, 90, 120, 150, 170, 180)},
+    "ibvs-4pts": ((0.15, -0.1, 1.0), (10.0, -10.0, 50.0), 0.75, "ViSP tutorial-ibvs-4pts start"),
+    "ibvs-4pts turn 150": ((0.15, -0.1, 1.0), (10.0, -10.0, 150.0), 0.75, "the same, turned 150°"),
+    "servoMomentPoints": ((0.05, 0.1, 1.5), (30.0, 20.0, -15.0), 1.0, "ViSP example servoMomentPoints start"),
+    "tilt 35 offset": ((0.1, 0.05, 0.9), (35.0, 0.0, 0.0), 0.75, "tilt 35° about x, offset"),
+    "tilt 30 turn 120": ((-0.08, 0.1, 0.85), (0.0, 30.0, 120.0), 0.75, "tilt 30° about y, turn 120°"),
+    "ibvs-4pts turn 180": ((0.15, -0.1, 1.0), (10.0, -10.0, 180.0), 0.75, "ViSP's start turned 180°"),
+    "tilt 45 offset": ((0.15, 0.1, 1.0), (45.0, 0.0, 0.0), 0.75, "tilt 45° about x, offset"),
+    "tilt 35 turn 170": ((0.1, -0.1, 0.9), (30.0, 20.0, 170.0), 0.75, "tilt 35°, turn 170°, offset"),
+}
+SETS = ("s", "s_prime", "points", "tc", "tc_points")
+BASE = ["robot=camera", "target=quad", "controller=ibvs", "record=off", "record.figures=false"]
+
+
+def start_q(name: str, z_star: float, q_des: np.ndarray) -> np.ndarray:
+    """The free camera's q = (position, rotation vector) at start pose ``name``: T_wc = T_wO · cMo⁻¹, with the
+    object frame T_wO = T_wc* · cdMo (cdMo = translation (0, 0, Z*))."""
+    t, theta_u, z_d, _ = POSES[name]
+    cMo = np.eye(4)
+    cMo[:3, :3] = Rotation.from_rotvec(np.radians(theta_u)).as_matrix()
+    cMo[:3, 3] = np.asarray(t) * (z_star / z_d)
+    cdMo = np.eye(4)
+    cdMo[2, 3] = z_star
+    return pose_to_q(q_to_pose(q_des) @ cdMo @ np.linalg.inv(cMo))
+
+
+def random_poses(n: int, seed: int, tilt_max: float, offset_max: float, overrides: list[str]) -> list[str]:
+    """``n`` random starts added to :data:`POSES` (turn uniform over ±180°, tilt up to ``tilt_max`` degrees, offset
+    up to ``offset_max`` m and depth 0.8–1.6 Z_d at ViSP's scale Z_d = 0.75 m), each with every corner at least
+    20 px inside the image."""
+    rng = np.random.default_rng(seed)
+    probe = vsrun.compose_spec(None, BASE + overrides)
+    mount, target = probe.scene.camera, probe.scene.target
+    camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
+    flat = target.local_corners()
+    local = np.column_stack([flat, np.zeros(len(flat)), np.ones(len(flat))])
+    corners = (local @ target_pose(target).T)[:, :3]
+    names = []
+    while len(names) < n:
+        axis = rng.normal(size=2)
+        tilt = np.radians(rng.uniform(0.0, tilt_max)) * axis / np.linalg.norm(axis)
+        turn = rng.uniform(-np.pi, np.pi)
+        theta_u = (Rotation.from_rotvec([0.0, 0.0, turn]) * Rotation.from_rotvec([*tilt, 0.0])).as_rotvec()
+        t = (*rng.uniform(-offset_max, offset_max, size=2), 0.75 * rng.uniform(0.8, 1.6))
+        name = f"random {len(names) + 1}"
+        POSES[name] = (t, tuple(np.degrees(theta_u)), 0.75, f"seed {seed}")
+        T = q_to_pose(start_q(name, probe.estimator.z_des, np.asarray(probe.q_des)))
+        xy, Z = camera.view(T, corners)
+        if (Z > 0).all() and camera.fov_margin_px(xy) >= 20.0:
+            names.append(name)
+        else:
+            del POSES[name]
+    return names
+
+
+def run(name: str, features: str, duration: float, overrides: list[str]) -> dict:
+    probe = vsrun.compose_spec(None, BASE + overrides)
+    q0 = start_q(name, probe.estimator.z_des, np.asarray(probe.q_des))
+    q_init = "robot.q_init=[" + ",".join(f"{v:.12f}" for v in q0) + "]"
+    spec = vsrun.compose_spec(None, BASE + [f"features={features}", q_init, f"scenario.duration_s={duration}"]
+                              + overrides)
+    return vsrun.run_episode(spec).metrics
+
+
+def main(argv: list[str]) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sets", default=",".join(SETS))
+    ap.add_argument("--poses", default=",".join(POSES))
+    ap.add_argument("--duration", type=float, default=15.0)
+    ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--random", type=int, default=0, help="run N random starts instead of --poses")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tilt-max", type=float, default=40.0, help="random starts: largest tilt (deg)")
+    ap.add_argument("--offset-max", type=float, default=0.15, help="random starts: largest offset (m, ViSP scale)")
+    args, overrides = ap.parse_known_args(argv)
+    sets = args.sets.split(",")
+    poses = (random_poses(args.random, args.seed, args.tilt_max, args.offset_max, overrides) if args.random
+             else args.poses.split(","))
+    results: dict[tuple[str, str], dict] = {}
+    for name in poses:
+        for features in sets:
+            m = run(name, features, args.duration, overrides)
+            results[name, features] = m
+            err = "-" if m["final_error"] is None else f"{m['final_error']:.2g}"
+            print(f"{name:20s} {features:8s} {m['status']:14s} |s-s*| {err:8s} pose {1e3 * m['pose_error_m']:8.1f} mm "
+                  f"{m['pose_error_deg']:7.2f} deg  reached={m['pose_reached']}", flush=True)
+    if args.random:
+        print("\nreached the pose: " + ", ".join(
+            f"{f} {sum(results[p, f]['pose_reached'] for p in poses)}/{len(poses)}" for f in sets))
+        both_fail = [p for p in poses if not any(results[p, f]["pose_reached"] for f in sets)]
+        print(f"reached by none of the sets: {', '.join(both_fail) or 'none'}")
+    if args.markdown:
+        print("\n| start pose | " + " | ".join(sets) + " |\n|---|" + "---|" * len(sets))
+        for name in poses:
+            cells = []
+            for features in sets:
+                m = results[name, features]
+                mark = "**reached**" if m["pose_reached"] else m["status"]
+                cells.append(f"{mark}: {1e3 * m['pose_error_m']:.1f} mm, {m['pose_error_deg']:.1f}°")
+            print(f"| {name} ({POSES[name][3]}) | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
