@@ -113,3 +113,95 @@ def test_pair_distances_kernel_equals_numpy():
             np.testing.assert_allclose(getattr(got, name), getattr(ref, name), rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(got.closest, ref.closest)
         np.testing.assert_array_equal(got.closest, got.surface.argmin(axis=1))
+
+
+# ---------------------------------------------------------------- capsule obstacles
+from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances  # noqa: E402
+from vsrun.sim.obstacles import HumanArmSpec  # noqa: E402
+
+ARM = HumanArmSpec(shoulder=[0.5, -0.6, 0.9], rest=[0.5, -0.45, 0.45], goal=[0.5, -0.15, 0.65], t_start=0.0)
+ARM_SCENE = build_scene(SceneSpec(camera=CameraMount(offset=OFFSET), arms=[ARM]))
+ARM_DATA = mujoco.MjData(ARM_SCENE)
+FOREARM = ARM_SCENE.geom("arm0_forearm").id
+FOREARM_MOCAP = ARM_SCENE.body_mocapid[ARM_SCENE.body("arm0_forearm").id]
+direction = st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)).filter(
+    lambda v: np.linalg.norm(v) > 0.1)
+
+
+def _segment_pairs(ends, radii, segments, obstacle_radii):
+    M, K = len(segments), len(ends)
+    out = PairDistances.allocate(M, K)
+    return segment_pair_distances(ends, radii, segments, obstacle_radii, out, np.zeros((M, K, 3)),
+                                  np.zeros((M, K)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(unit, point, direction)
+def test_capsule_distances_match_mujoco_geom_distance(u, center, axis):
+    """A capsule obstacle (the arm's forearm geom, any pose) against every link: MuJoCo's own distance."""
+    q = (ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)) * 0.9
+    ROBOT.update(q)
+    ARM_DATA.qpos[:7] = q
+    axis = np.asarray(axis) / np.linalg.norm(axis)
+    half = ARM.lengths[1] / 2
+    ARM_DATA.mocap_pos[FOREARM_MOCAP] = center
+    mujoco.mju_quatZ2Vec(ARM_DATA.mocap_quat[FOREARM_MOCAP], axis)
+    mujoco.mj_forward(ARM_SCENE, ARM_DATA)
+    segment = np.array([[np.asarray(center) - half * axis, np.asarray(center) + half * axis]])
+    pairs = _segment_pairs(ROBOT.capsules(), ROBOT.capsule_radii, segment, np.array([ARM.radii[1]]))
+    fromto = np.zeros(6)
+    mj = [mujoco.mj_geomDistance(ARM_SCENE, ARM_DATA, ARM_SCENE.geom(n).id, FOREARM, 10.0, fromto)
+          for n in ROBOT.capsule_names]
+    np.testing.assert_allclose(pairs.surface[0], mj, atol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(unit, st.lists(point, min_size=1, max_size=3))
+def test_points_as_segments_give_the_sphere_distances(u, centers):
+    """A sphere is a capsule of zero length: the segment path equals the sphere path."""
+    q = (ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)) * 0.9
+    ROBOT.update(q)
+    ends, radii = ROBOT.capsules(), ROBOT.capsule_radii
+    c = np.array(centers, dtype=float)
+    r = np.full(len(c), 0.07)
+    sphere = pair_distances(ends, radii, c, r)
+    seg = _segment_pairs(ends, radii, np.stack([c, c], axis=1), r)
+    np.testing.assert_allclose(seg.surface, sphere.surface, atol=1e-12)
+    np.testing.assert_allclose(seg.normal, sphere.normal, atol=1e-9)
+    np.testing.assert_allclose(seg.point, sphere.point, atol=1e-12)
+    assert (seg.closest == sphere.closest).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(unit, point, direction)
+def test_capsule_distance_gradient_is_the_normal_through_J_P(u, center, axis):
+    """d(distance)/dq = Dᵀ J_P (eqs. 21–22) and d(distance)/d(obstacle shift) = −D, by central differences of the
+    real motion, at the closest pair of a capsule obstacle."""
+    q = (ROBOT.q_min + np.asarray(u) * (ROBOT.q_max - ROBOT.q_min)) * 0.9
+    axis = np.asarray(axis) / np.linalg.norm(axis)
+    segment = np.array([[np.asarray(center) - 0.1 * axis, np.asarray(center) + 0.1 * axis]])
+    r = np.array([0.04])
+
+    def dist(qq, shift=np.zeros(3)):
+        ROBOT.update(qq)
+        p = _segment_pairs(ROBOT.capsules(), ROBOT.capsule_radii, segment + shift, r)
+        return p
+
+    base = dist(q)
+    m, k = 0, int(base.closest[0])
+    if base.surface[0, k] < 0.0 or np.partition(base.surface[0], 1)[1] - base.surface[0, k] < 1e-3:
+        return  # overlapping, or two capsules tied: the minimum is not differentiable there
+    J_P = ROBOT.point_jacobian(k, base.point[m, k].copy())
+    grad = base.normal[m, k] @ J_P
+    h = 1e-6
+    for j in range(7):
+        e = np.zeros(7)
+        e[j] = h
+        fd = (dist(q + e).surface[0, k] - dist(q - e).surface[0, k]) / (2 * h)
+        assert abs(fd - grad[j]) < 1e-5, (j, fd, grad[j])
+    dist(q)
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        fd = (dist(q, e).surface[0, k] - dist(q, -e).surface[0, k]) / (2 * h)
+        assert abs(fd + base.normal[m, k, j]) < 1e-5

@@ -110,3 +110,38 @@ def test_obstacle_velocity_by_finite_differences():
         kernel(current, prev, 0.004, rate)
         np.testing.assert_array_equal(rate, rate_ref)
         np.testing.assert_array_equal(prev, prev_ref)
+
+
+def test_capsule_obstacles_velocity_of_the_closest_axis_point():
+    """update_obstacle_segments: O is the obstacle's axis point closest to the robot, and its velocity that of
+    the segment's material point there, (1 − u) v_a + u v_b: the derivative of that point of the real motion
+    (a rotating, translating capsule, by central differences), given or by finite differences."""
+    q = 0.5 * (ROBOT.q_min + ROBOT.q_max)
+    state = StepState(ROBOT, 2, 0.01)
+    state.update_kinematics(0.0, q)
+    w, v = np.array([0.0, 0.3, 2.0]), np.array([0.4, -0.2, 0.1])
+
+    def axes(t):
+        c, s = np.cos(w[2] * t), np.sin(w[2] * t)
+        a = np.array([0.4, -0.3, 0.8]) + v * t
+        segs = np.array([[a, a + 0.25 * np.array([c, s, 0.3])], [[0.1, 0.5, 0.5]] * 2])  # a capsule, a sphere
+        return segs
+
+    def ends_velocity(t, h=1e-6):
+        return (axes(t + h) - axes(t - h)) / (2 * h)
+
+    state.update_obstacle_segments(axes(0.2), RADII, ends_velocity(0.2))
+    u = state._axis_param[np.arange(2), state.closest_capsule]
+    point = lambda t: (1 - u[0]) * axes(t)[0, 0] + u[0] * axes(t)[0, 1]  # noqa: E731
+    np.testing.assert_allclose(state.centers[0], point(0.2), atol=1e-12)
+    np.testing.assert_allclose(state.obstacle_velocity[0], (point(0.2 + 1e-6) - point(0.2 - 1e-6)) / 2e-6, atol=1e-6)
+    np.testing.assert_allclose(state.obstacle_velocity[1], 0.0)
+    np.testing.assert_allclose(state.centers[1], [0.1, 0.5, 0.5])
+    # finite differences: zero at the first call, then (ends − last ends) / dt per end
+    fd = StepState(ROBOT, 2, 0.01)
+    fd.update_kinematics(0.0, q)
+    fd.update_obstacle_segments(axes(0.19), RADII)
+    np.testing.assert_array_equal(fd.obstacle_velocity, 0.0)
+    fd.update_obstacle_segments(axes(0.2), RADII)
+    np.testing.assert_allclose(fd.segment_velocity, (axes(0.2) - axes(0.19)) / 0.01, atol=1e-12)
+    np.testing.assert_allclose(fd.obstacle_velocity[0], state.obstacle_velocity[0], atol=0.05)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vsrun import jit
-from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances
+from vsrun.safety.distance import KinematicModel, PairDistances, pair_distances, segment_pair_distances
 
 __all__ = ["Interaction", "StepState", "finite_difference", "finite_difference_numpy"]
 
@@ -90,10 +90,16 @@ class StepState:
     distances: np.ndarray = field(default=None)  # (M,) closest capsule per obstacle
     closest_capsule: np.ndarray = field(default=None)  # (M,) int
     D: np.ndarray = field(default=None)  # (M, 3) normal at the closest capsule
+    obstacle_position_std: float = 0.0  # m, the sensed obstacle positions' standard deviation per axis
     interaction: Interaction = field(default=None)  # filled by the controller's prepare()
     _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
     _J_P_valid: set[tuple[int, int]] = field(default_factory=set)  # the (m, k) cached this step
     _tracking: bool = False  # update_obstacles has seen the centres once (finite differences from there)
+    # capsule obstacles (update_obstacle_segments): their axes, end velocities, and the closest axis points
+    segments: np.ndarray = field(default=None)  # (M, 2, 3)
+    segment_velocity: np.ndarray = field(default=None)  # (M, 2, 3)
+    _axis_point: np.ndarray = field(default=None)  # (M, K, 3)
+    _axis_param: np.ndarray = field(default=None)  # (M, K)
 
     def __post_init__(self) -> None:
         robot, M = self.robot, self.n_obstacles
@@ -105,6 +111,8 @@ class StepState:
         self.closest_capsule = self.pairs.closest
         self.interaction = Interaction.allocate(M)
         self._J_P = np.zeros((M, K, 3, nq))
+        self.segments, self.segment_velocity = np.zeros((M, 2, 3)), np.zeros((M, 2, 3))
+        self._axis_point, self._axis_param = np.zeros((M, K, 3)), np.zeros((M, K))
 
     def update_kinematics(self, t: float, q: np.ndarray) -> None:
         """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache."""
@@ -128,6 +136,31 @@ class StepState:
         else:
             finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
         pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
+
+    def update_obstacle_segments(self, segments: np.ndarray, radii: np.ndarray,
+                                 velocity: np.ndarray | None = None) -> None:
+        """:meth:`update_obstacles` for capsule obstacles: axes ``segments`` (M, 2, 3) (a sphere has both ends at its
+        centre), end velocities ``velocity`` (M, 2, 3) or None for the finite difference since the last call.
+
+        ``centers`` is then each obstacle's axis point closest to the robot (O of eq. 21) and
+        ``obstacle_velocity`` the velocity of that point of the segment, (1 − u) v_a + u v_b."""
+        flat_now, flat_then = self.segments.reshape(-1, 3), self.segment_velocity.reshape(-1, 3)
+        if velocity is not None:
+            self.segments[:] = segments
+            self.segment_velocity[:] = velocity
+        elif not self._tracking:
+            self.segments[:] = segments
+            self.segment_velocity[:] = 0.0
+            self._tracking = True
+        else:
+            finite_difference(np.reshape(segments, (-1, 3)), flat_now, self.dt, flat_then)
+        segment_pair_distances(self.ends, self.robot.capsule_radii, self.segments, radii, self.pairs,
+                               self._axis_point, self._axis_param)
+        rows = np.arange(self.n_obstacles)
+        u = self._axis_param[rows, self.closest_capsule][:, None]
+        self.centers[:] = self._axis_point[rows, self.closest_capsule]
+        np.multiply(1.0 - u, self.segment_velocity[:, 0], out=self.obstacle_velocity)
+        self.obstacle_velocity += u * self.segment_velocity[:, 1]
 
     def pair_jacobian(self, m: int, k: int) -> np.ndarray:
         """(3, nq) J_P of eq. (22) at the closest point of capsule ``k`` to obstacle ``m`` (cached)."""

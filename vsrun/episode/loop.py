@@ -26,7 +26,9 @@ from vsrun.errors import ConfigError, FeatureError, VsrunError
 from vsrun.planning.base import Planner, PlanningContext
 from vsrun.planning.reference import FeatureReference, return_to_nominal
 from vsrun.robot.model import load_robot
+from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
 from vsrun.safety.environment import environment_boxes
+from vsrun.sensing import ObstacleEstimate, make_sensor
 from vsrun.sim.world import World
 from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.detect import detect_markers
@@ -130,7 +132,9 @@ class Episode:
         mount = spec.scene.camera
         self.camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
         self.corners = self.world.target_corners_world
-        self.radii = np.array([o.radius for o in spec.scene.obstacles], dtype=float)
+        arms = spec.scene.arms  # after the spheres, three capsules each
+        self.radii = np.array([o.radius for o in spec.scene.obstacles] + [r for a in arms for r in a.radii], dtype=float)
+        self.capsule_obstacles = bool(arms)  # every obstacle as a capsule axis, the spheres as points
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         self.feature_set = get_feature_set(spec.features)
@@ -213,6 +217,10 @@ class Episode:
         ctl.reset()
         state = StepState(robot, M, self.control_dt)
         centres, q_now = world.obstacle_centres_view, world.q_view
+        truth = (world.obstacle_segments_view if self.capsule_obstacles else centres).reshape(-1, 3)
+        sensor = make_sensor(self.spec.sensing, truth.shape[0], self.spec.seed)
+        sensor.reset(truth)
+        true_pairs = None if self.spec.sensing.oracle else TruePairs(M, len(robot.capsule_radii))
         error = np.empty(n)  # s − s_des of the nominal task, for the divergence check
         early_status, early_reason, contact = None, "", None
         frame_times: list[float] = []
@@ -240,7 +248,10 @@ class Episode:
                 early_status, early_reason = "lost_features", lost
             t2 = clock()
 
-            state.update_obstacles(centres, self.radii)  # the obstacle velocity from their positions (V̇_rep)
+            sensed = self.sense(state, sensor, truth)
+            if true_pairs is not None:  # the safety verdicts read the true geometry, the controller the sensed
+                true_pairs.update(state.ends, robot.capsule_radii, world.obstacle_segments_view
+                                  if self.capsule_obstacles else centres, self.radii, self.capsule_obstacles)
             interaction = ctl.prepare(state)
             t3 = clock()
 
@@ -255,15 +266,16 @@ class Episode:
                 out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
             t5 = clock()
 
-            self.log(ts, step, state, out, s_des_nominal, error)
+            self.log(ts, step, state, out, s_des_nominal, error, true_pairs, sensed)
             depth[step] = mean_depth
             t6 = clock()
 
             if early_status is None:
                 if M and ts.distance[step] < 0.0:
                     early_status = "collision"
-                    early_reason = (f"robot link {ts.control_link[step]} touched obstacle "
-                                    f"{int(state.distances.argmin())} at t = {world.time:.3f} s")
+                    touched = (state.pairs if true_pairs is None else true_pairs.pairs).closest_surface.argmin()
+                    early_reason = (f"robot link {ts.control_link[step]} touched obstacle {int(touched)} "
+                                    f"at t = {world.time:.3f} s")
                 elif ctl.needs_features and state.features_valid and ts.feature_error[step] > 1e3:
                     early_status = "diverged"
             if early_status is not None:
@@ -297,6 +309,22 @@ class Episode:
             phases = phases[: max(ts.n - 1, 0)]
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(frame_times), frames) if frames else None, spec=self.spec)
+
+    def sense(self, state: StepState, sensor, truth: np.ndarray) -> ObstacleEstimate:
+        """The obstacles as the sensor knows them now, into the step state (distances of eqs. 20–21, the
+        obstacle velocity of V̇_rep: the sensor's, or the finite difference of its positions)."""
+        t = state.t
+        if sensor.due(t):
+            sensor.measure(t, truth)
+        estimate = sensor.estimate(t)
+        if self.capsule_obstacles:
+            M = self.radii.shape[0]
+            v = None if estimate.velocity is None else estimate.velocity.reshape(M, 2, 3)
+            state.update_obstacle_segments(estimate.points.reshape(M, 2, 3), self.radii, v)
+        else:
+            state.update_obstacles(estimate.points, self.radii, estimate.velocity)
+        state.obstacle_position_std = estimate.position_std
+        return estimate
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, float, str]:
@@ -351,9 +379,11 @@ class Episode:
         )
 
     def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray,
-            error: np.ndarray) -> None:
+            error: np.ndarray, true_pairs: TruePairs | None = None, sensed: ObstacleEstimate | None = None) -> None:
         """Row ``step`` of the time series: the state this command was computed from, and the command
-        (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics."""
+        (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics. The
+        distances are the true ones (``true_pairs``; None: the state's, which are then exact) beside the
+        sensed ones."""
         ts.t[step] = state.t
         ts.q[step] = state.q
         ts.qd[step] = out.qd
@@ -369,11 +399,16 @@ class Episode:
         ts.nu2[step] = out.nu2
         if state.n_obstacles:
             m = int(state.distances.argmin()) if state.n_obstacles > 1 else 0
-            c = state.closest_capsule[m]
-            ts.distance[step] = state.distances[m]
+            ts.sensed_distance[step] = state.distances[m]
+            pairs, centers = (state.pairs, state.centers) if true_pairs is None else (true_pairs.pairs,
+                                                                                      true_pairs.centers)
+            if true_pairs is not None:
+                m = int(pairs.closest_surface.argmin())
+            c = pairs.closest[m]
+            ts.distance[step] = pairs.closest_surface[m]
             ts.control_link[step] = self.robot.capsule_link[c]
-            ts.control_point[step] = state.pairs.point[m, c]
-            ts.obstacle_pos[step] = state.centers
+            ts.control_point[step] = pairs.point[m, c]
+            ts.obstacle_pos[step] = centers
         ts.image_points[step] = state.xy
         ts.fov_margin_px[step] = state.fov_margin_px
         ts.capsules[step] = state.ends
@@ -384,6 +419,27 @@ class Episode:
 
     def close(self) -> None:
         self.world.close()
+
+
+class TruePairs:
+    """The obstacle × capsule distances of the true geometry, when the controller sees sensed obstacles."""
+
+    def __init__(self, n_obstacles: int, n_capsules: int) -> None:
+        M, K = n_obstacles, n_capsules
+        self.pairs = PairDistances.allocate(M, K)
+        self.centers = np.zeros((M, 3))  # the centres, or each capsule's axis point closest to the robot
+        self._axis_point, self._axis_param = np.zeros((M, K, 3)), np.zeros((M, K))
+
+    def update(self, ends: np.ndarray, capsule_radii: np.ndarray, obstacles: np.ndarray, radii: np.ndarray,
+               capsules: bool) -> None:
+        """From the robot's capsules ``ends`` and the true obstacles (centres (M, 3), or axes (M, 2, 3))."""
+        if capsules:
+            segment_pair_distances(ends, capsule_radii, obstacles, radii, self.pairs, self._axis_point,
+                                   self._axis_param)
+            self.centers[:] = self._axis_point[np.arange(len(radii)), self.pairs.closest]
+        else:
+            pair_distances(ends, capsule_radii, obstacles, radii, out=self.pairs)
+            self.centers[:] = obstacles
 
 
 def _diverged(t: float) -> str:

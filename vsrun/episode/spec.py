@@ -19,6 +19,7 @@ from vsrun.errors import ConfigError
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
+from vsrun.sensing.params import SensingParams
 from vsrun.sim.scene import SceneSpec
 
 __all__ = ["CAMERA_SOURCES", "EstimatorSpec", "SensorSpec", "EpisodeSpec", "resolve_model_path"]
@@ -75,6 +76,7 @@ class EpisodeSpec:
     estimator: EstimatorSpec = field(default_factory=EstimatorSpec)
     planner: Planner = field(default_factory=HoldPlanner)
     sensor: SensorSpec = field(default_factory=SensorSpec)
+    sensing: SensingParams = field(default_factory=SensingParams)  # how the controller sees the obstacles
     model: Path = DEFAULT_MJCF
     duration_s: float = 10.0
     control_rate_hz: float = 100.0

@@ -51,13 +51,14 @@ class Timeseries:
     feature_error: np.ndarray  # (T,) ||s - s_des|| of the full task
     nu1: np.ndarray  # (T,) repulsion activation, eq. (20)
     nu2: np.ndarray  # (T,) task relaxation, eq. (20)
-    distance: np.ndarray  # (T,) m, min surface distance robot-obstacles (inf when none)
-    control_link: np.ndarray  # (T,) int, link carrying the closest point (-1 when none)
-    control_point: np.ndarray  # (T, 3) closest point P
+    distance: np.ndarray  # (T,) m, min surface distance robot-obstacles, true geometry (inf when none)
+    sensed_distance: np.ndarray  # (T,) m, the same as the controller sees it (the sensed obstacles)
+    control_link: np.ndarray  # (T,) int, link carrying the closest point (-1 when none), true geometry
+    control_point: np.ndarray  # (T, 3) closest point P, true geometry
     image_points: np.ndarray  # (T, N, 2) normalised image coordinates of the target corners
     fov_margin_px: np.ndarray  # (T,)
     camera_pose: np.ndarray  # (T, 4, 4) world pose of the camera (x right, y down, z optical axis)
-    obstacle_pos: np.ndarray  # (T, M, 3)
+    obstacle_pos: np.ndarray  # (T, M, 3) true centres (capsules: the axis point closest to the robot)
     capsules: np.ndarray  # (T, K, 2, 3) world end points of the robot's link capsules
     active_barriers: np.ndarray  # (T,) int, barrier rows active at the QP solution (0 without a QP)
     max_slack: np.ndarray  # (T,) largest soft-barrier slack (FOV, px)
@@ -71,7 +72,7 @@ class Timeseries:
         return cls(
             t=z(steps), q=z((steps, nq)), qd=z((steps, nq)), s=z((steps, n_features)),
             s_des=z((steps, n_features)), feature_error=z(steps), nu1=z(steps), nu2=z(steps),
-            distance=np.full(steps, np.inf), control_link=np.full(steps, -1, dtype=np.int64),
+            distance=np.full(steps, np.inf), sensed_distance=np.full(steps, np.inf), control_link=np.full(steps, -1, dtype=np.int64),
             control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
             camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
             capsules=z((steps, n_capsules, 2, 3)), active_barriers=np.zeros(steps, dtype=np.int64),

@@ -15,7 +15,8 @@ import numpy as np
 
 from vsrun import jit
 
-__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy", "closest_points"]
+__all__ = ["Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy", "closest_points",
+           "segment_pair_distances"]
 
 
 class KinematicModel(Protocol):
@@ -173,3 +174,52 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
             capsule=k, link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P) if jacobians else None,
         ))
     return result
+
+
+def segment_pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, segments: np.ndarray, radii: np.ndarray,
+                           out: PairDistances, axis_point: np.ndarray, axis_param: np.ndarray) -> PairDistances:
+    """:func:`pair_distances` for capsule obstacles: ``segments`` (M, 2, 3) with ``radii`` (M,), a sphere being a
+    segment of zero length. The closest points of every pair of axes (robot capsule k, obstacle m) by the
+    clamped segment–segment solution (Ericson, Real-Time Collision Detection, 5.1.9), vectorised over all pairs;
+    D (eq. 21) points from the obstacle's axis point towards the robot's.
+
+    Also fills ``axis_point`` (M, K, 3), the closest point on obstacle m's axis, and ``axis_param`` (M, K), its
+    parameter along the segment (0 at the first end), from which the obstacle's velocity there follows."""
+    p1, d1 = ends[None, :, 0], (ends[:, 1] - ends[:, 0])[None]  # robot axes (1, K, 3)
+    p2, d2 = segments[:, None, 0], (segments[:, 1] - segments[:, 0])[:, None]  # obstacle axes (M, 1, 3)
+    r = p1 - p2  # (M, K, 3)
+    a = (d1 * d1).sum(-1)  # (1, K), > 0: robot capsules have a length
+    e = (d2 * d2).sum(-1)  # (M, 1), 0 for a sphere
+    f = (d2 * r).sum(-1)
+    c = (d1 * r).sum(-1)
+    b = (d1 * d2).sum(-1)
+    denom = a * e - b * b
+    point_like = e <= 1e-18
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(point_like, -c / a, np.where(denom > 1e-18 * a * e, (b * f - c * e) / denom, 0.0))
+        s = np.clip(s, 0.0, 1.0)
+        t = np.where(point_like, 0.0, (b * s + f) / np.where(point_like, 1.0, e))
+        s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    on_robot = p1 + s[..., None] * d1  # (M, K, 3)
+    np.add(p2, t[..., None] * d2, out=axis_point)
+    axis_param[:] = t
+    delta = np.subtract(on_robot, axis_point, out=out.normal)
+    axis_dist = np.sqrt((delta * delta).sum(-1))
+    np.subtract(axis_dist, capsule_radii, out=out.surface)
+    out.surface -= radii.reshape(-1, 1)
+    degenerate = axis_dist <= 1e-12
+    np.maximum(axis_dist, 1e-12, out=axis_dist)
+    delta /= axis_dist[..., None]
+    for m, k in zip(*degenerate.nonzero(), strict=True):  # axes that cross: any normal of the robot's axis
+        ab = d1[0, k]
+        helper = [1.0, 0.0, 0.0] if abs(ab[0]) < 0.9 * np.linalg.norm(ab) else [0.0, 1.0, 0.0]
+        n = np.cross(ab, helper)
+        out.normal[m, k] = n / np.linalg.norm(n)
+    np.multiply(out.normal, capsule_radii[:, None], out=out.point)
+    np.subtract(on_robot, out.point, out=out.point)
+    out.surface.argmin(axis=1, out=out.closest)
+    rows = np.arange(segments.shape[0])
+    out.closest_surface[:] = out.surface[rows, out.closest]
+    out.closest_normal[:] = out.normal[rows, out.closest]
+    return out

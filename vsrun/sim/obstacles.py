@@ -1,5 +1,6 @@
-"""Moving spherical obstacles: piecewise-linear waypoint trajectories (held before the first waypoint and
-after the last), moved kinematically in the MuJoCo world (mocap bodies, they never push the robot).
+"""Moving obstacles: spheres on piecewise-linear waypoint trajectories (held before the first waypoint and
+after the last), and human arms (three capsules from a shoulder) in minimum-jerk reaches; both moved
+kinematically in the MuJoCo world (mocap bodies, they never push the robot).
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 
-__all__ = ["ObstacleSpec", "obstacles_from_config"]
+__all__ = ["ObstacleSpec", "obstacles_from_config", "minimum_jerk", "ARM_PARTS", "HumanArmSpec",
+           "human_arms_from_config"]
 
 
 @dataclass(frozen=True)
@@ -86,3 +88,147 @@ def obstacles_from_config(items: Sequence[Mapping[str, Any]] | None,
                 raise ConfigError(f"{where}.{name}: missing")
         obstacles.append(ObstacleSpec(radius=item["radius"], waypoints=item["waypoints"], key=where))
     return obstacles
+
+
+def minimum_jerk(tau: float) -> tuple[float, float]:
+    """Flash and Hogan's minimum-jerk profile: s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and ds/dτ (τ clamped to [0, 1]).
+
+    A reach of length D in time T then peaks at 1.875 D / T at mid-motion (Flash and Hogan, 1985)."""
+    tau = min(max(tau, 0.0), 1.0)
+    t2 = tau * tau
+    return t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau)), 30.0 * t2 * (1.0 - tau) * (1.0 - tau)
+
+
+ARM_PARTS = ("upper_arm", "forearm", "hand")
+
+
+@dataclass(frozen=True)
+class HumanArmSpec:
+    """A human arm reaching from a fixed ``shoulder``: upper arm, forearm and hand as three capsules.
+
+    The wrist rests at ``rest`` until ``t_start``, reaches ``goal`` on a straight minimum-jerk path whose peak
+    speed is ``peak_speed_mps`` (the duration follows: T = 1.875 D / v_peak), holds there ``hold_s`` and comes
+    back the same way. The elbow solves the two-link arm in the plane that holds the shoulder, the wrist and
+    ``elbow_hint`` (the elbow falls towards it, as under gravity); the hand continues the forearm.
+    """
+
+    shoulder: np.ndarray
+    rest: np.ndarray
+    goal: np.ndarray
+    t_start: float
+    peak_speed_mps: float = 1.0
+    hold_s: float = 0.5
+    lengths: tuple[float, float, float] = (0.30, 0.28, 0.18)  # upper arm, forearm, hand (m)
+    radii: tuple[float, float, float] = (0.05, 0.04, 0.045)  # m
+    elbow_hint: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    key: str = field(default="arm", compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name in ("shoulder", "rest", "goal", "elbow_hint"):
+            try:
+                v = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError):
+                raise ConfigError(f"{self.key}.{name}: must be 3 numbers") from None
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise ConfigError(f"{self.key}.{name}: must be 3 finite numbers, got {getattr(self, name)!r}")
+            v.setflags(write=False)
+            object.__setattr__(self, name, v)
+        for name in ("lengths", "radii"):
+            v = tuple(float(x) for x in getattr(self, name))
+            if len(v) != 3 or not all(np.isfinite(x) and x > 0.0 for x in v):
+                raise ConfigError(f"{self.key}.{name}: must be 3 positive numbers (upper arm, forearm, hand)")
+            object.__setattr__(self, name, v)
+        if not 0.0 < float(self.peak_speed_mps) <= 2.0:
+            raise ConfigError(f"{self.key}.peak_speed_mps: must be in (0, 2], got {self.peak_speed_mps!r}")
+        if not float(self.hold_s) >= 0.0 or not np.isfinite(float(self.t_start)):
+            raise ConfigError(f"{self.key}: hold_s must be >= 0 and t_start finite")
+        if np.linalg.norm(self.goal - self.rest) < 1e-6:
+            raise ConfigError(f"{self.key}: goal and rest coincide")
+        l1, l2 = self.lengths[:2]
+        d = self.reach_distances()
+        if d.max() > l1 + l2 + 1e-9 or d.min() < abs(l1 - l2) - 1e-9:
+            raise ConfigError(f"{self.key}: the wrist path leaves the arm's reach "
+                              f"[{abs(l1 - l2):.3f}, {l1 + l2:.3f}] m from the shoulder "
+                              f"(from {d.min():.3f} to {d.max():.3f} m)")
+
+    def reach_distances(self) -> np.ndarray:
+        """Shoulder–wrist distances at both ends of the path and its point nearest the shoulder."""
+        ab = self.goal - self.rest
+        u = min(max(float((self.shoulder - self.rest) @ ab / (ab @ ab)), 0.0), 1.0)
+        points = np.array([self.rest, self.goal, self.rest + u * ab])
+        return np.linalg.norm(points - self.shoulder, axis=1)
+
+    @property
+    def reach_s(self) -> float:
+        """Duration of one reach (out or back)."""
+        return 1.875 * float(np.linalg.norm(self.goal - self.rest)) / float(self.peak_speed_mps)
+
+    @property
+    def t_goal(self) -> float:
+        """When the wrist arrives at the goal."""
+        return float(self.t_start) + self.reach_s
+
+    @property
+    def t_end(self) -> float:
+        """When the wrist is back at rest."""
+        return self.t_goal + float(self.hold_s) + self.reach_s
+
+    def wrist(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(3,) wrist position and (3,) velocity at ``t``."""
+        T = self.reach_s
+        back = float(t) > self.t_goal + float(self.hold_s)
+        tau = ((float(t) - self.t_goal - float(self.hold_s)) if back else (float(t) - float(self.t_start))) / T
+        s, ds = minimum_jerk(tau)
+        a, b = (self.goal, self.rest) if back else (self.rest, self.goal)
+        return a + s * (b - a), (ds / T) * (b - a)
+
+    def joints(self, t: float) -> np.ndarray:
+        """(4, 3) shoulder, elbow, wrist and hand tip at ``t``."""
+        S, (W, _) = self.shoulder, self.wrist(t)
+        l1, l2, l3 = self.lengths
+        sw = W - S
+        d = float(np.linalg.norm(sw))
+        e = sw / d
+        a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)  # elbow's projection on the shoulder–wrist line
+        h = np.sqrt(max(l1 * l1 - a * a, 0.0))
+        side = self.elbow_hint - (self.elbow_hint @ e) * e
+        n = float(np.linalg.norm(side))
+        if n < 1e-9:  # hint along the line: any perpendicular
+            side = np.cross(e, [1.0, 0.0, 0.0] if abs(e[0]) < 0.9 else [0.0, 1.0, 0.0])
+            n = float(np.linalg.norm(side))
+        E = S + a * e + (h / n) * side
+        fore = (W - E) / l2
+        return np.array([S, E, W, W + l3 * fore])
+
+    def segments(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        """(3, 2, 3) capsule end points (upper arm, forearm, hand) at ``t``."""
+        j = self.joints(t)
+        if out is None:
+            out = np.empty((3, 2, 3))
+        out[:, 0], out[:, 1] = j[:3], j[1:]
+        return out
+
+
+def human_arms_from_config(items: Sequence[Mapping[str, Any]] | None,
+                           key: str = "scenario.arms") -> list[HumanArmSpec]:
+    """Arms from a list of :class:`HumanArmSpec` field mappings (the scenario YAML)."""
+    if items is None:
+        return []
+    names = {"shoulder", "rest", "goal", "t_start", "peak_speed_mps", "hold_s", "lengths", "radii", "elbow_hint"}
+    arms = []
+    for i, item in enumerate(items):
+        where = f"{key}[{i}]"
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"{where}: must be a mapping with keys {sorted(names)}")
+        unknown = set(item) - names
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}")
+        for name in ("shoulder", "rest", "goal", "t_start"):
+            if name not in item:
+                raise ConfigError(f"{where}.{name}: missing")
+        try:
+            arms.append(HumanArmSpec(**{k: (list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v)
+                                        for k, v in item.items()}, key=where))
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{where}: {e}") from None
+    return arms

@@ -1,5 +1,5 @@
 """The MuJoCo scene of an episode, built with MjSpec: robot (arm or free camera), floor, table, the planar
-rectangle target and one kinematic (mocap) sphere per obstacle.
+rectangle target, one kinematic (mocap) sphere per obstacle and one mocap capsule per part of each human arm.
 
 Obstacle spheres and the target have contype = conaffinity = 0: they are seen, never felt, so an obstacle
 can pass through the arm without pushing it (the proximity code measures the distance, eqs. 20–22).
@@ -15,7 +15,7 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 from vsrun.robot.model import CAMERA_MOUNT, robot_spec
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import ARM_PARTS, HumanArmSpec, ObstacleSpec
 
 __all__ = [
     "ROBOTS",
@@ -122,6 +122,7 @@ class SceneSpec:
     target: TargetSpec = field(default_factory=TargetSpec)
     camera: CameraMount = field(default_factory=CameraMount)
     obstacles: list[ObstacleSpec] = field(default_factory=list)
+    arms: list[HumanArmSpec] = field(default_factory=list)  # after the spheres in the obstacle order
     physics_dt: float = 0.001
     robot: str = "lwr4"
 
@@ -232,4 +233,9 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
         body = world.add_body(name=f"obstacle{i}", mocap=True, pos=obstacle.position(0.0))
         body.add_geom(name=f"obstacle{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0],
                       contype=0, conaffinity=0, rgba=[0.9, 0.2, 0.2, 0.6])
+    for i, arm in enumerate(spec.arms):
+        for part, radius, length in zip(ARM_PARTS, arm.radii, arm.lengths, strict=True):
+            body = world.add_body(name=f"arm{i}_{part}", mocap=True)
+            body.add_geom(name=f"arm{i}_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, length / 2, 0],
+                          contype=0, conaffinity=0, rgba=[0.9, 0.6, 0.4, 0.7])
     return s.compile()

@@ -42,6 +42,7 @@ from vsrun import jit
 from vsrun.errors import EpisodeError
 from vsrun.robot.camera_robot import SPEED_LIMITS, CameraRobot, q_to_pose
 from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
+from vsrun.sim.obstacles import ARM_PARTS
 from vsrun.sim.scene import SceneSpec, build_scene, name_prefix, target_corners
 
 __all__ = ["POSITION_GAIN", "World", "time_bare_step"]
@@ -183,6 +184,12 @@ class World:
             self._centres_in_place = False
         self.obstacle_centres_view = self._centres.view()  # read-only, follows every step and reset
         self.obstacle_centres_view.flags.writeable = False
+        self._arm_mocap = np.array([self.model.body_mocapid[self.model.body(f"arm{i}_{part}").id]
+                                    for i in range(len(spec.arms)) for part in ARM_PARTS], dtype=np.int64)
+        # every obstacle as a capsule axis (a sphere's two ends at its centre): spheres first, then the arms
+        self._segments = np.zeros((len(spec.obstacles) + self._arm_mocap.size, 2, 3))
+        self.obstacle_segments_view = self._segments.view()  # read-only, follows every step and reset
+        self.obstacle_segments_view.flags.writeable = False
         self._q_ref = np.zeros(self.nq)
         self._qd = np.zeros(self.nq)
         # q without a copy, read-only, for the control loop: it follows every step and reset
@@ -335,6 +342,8 @@ class World:
 
     def _place_obstacles(self, t: float) -> None:
         """Every obstacle centre at time ``t`` (:func:`place_obstacles`), written into MjData."""
+        if self._arm_mocap.size:
+            self._place_arms(t)
         if not self._obstacle_mocap.size:
             return
         if _place_obstacles_kernel is not None:
@@ -343,6 +352,19 @@ class World:
             place_obstacles(*self._waypoints, t, self._centres)
         if not self._centres_in_place:
             self.data.mocap_pos[self._obstacle_mocap] = self._centres
+        if self._arm_mocap.size:
+            self._segments[: self._centres.shape[0], 0] = self._centres
+            self._segments[: self._centres.shape[0], 1] = self._centres
+
+    def _place_arms(self, t: float) -> None:
+        """The arms' capsules at ``t`` into MjData (centre and the z axis along the capsule), and every obstacle's
+        axis into :attr:`obstacle_segments_view` (the spheres' from their centres, placed after this)."""
+        n = len(self.spec.obstacles)
+        for i, arm in enumerate(self.spec.arms):
+            arm.segments(t, out=self._segments[n + 3 * i: n + 3 * i + 3])
+        for row, mocap in zip(self._segments[n:], self._arm_mocap, strict=True):
+            self.data.mocap_pos[mocap] = 0.5 * (row[0] + row[1])
+            mujoco.mju_quatZ2Vec(self.data.mocap_quat[mocap], row[1] - row[0])
 
     def _place_camera(self) -> None:
         T = q_to_pose(self._q_ref)
