@@ -13,6 +13,7 @@ defaults:
   - target: rectangle
   - record: save
   - sim: default
+  - sensing: oracle
   - _self_
   - optional experiment: null
 

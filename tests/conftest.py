@@ -34,6 +34,7 @@ def make_episode(steps: int, dt: float = 1e-3, nq: int = 7, n_obstacles: int = 1
     ts.s_des[:] = 0.0
     ts.feature_error[:] = np.linalg.norm(ts.s - ts.s_des, axis=1)
     ts.distance[:] = 0.2 + 0.15 * np.cos(2.0 * t)
+    ts.sensed_distance[:] = ts.distance
     ts.nu1[:] = np.clip((0.3 - ts.distance) / 0.25, 0.0, 1.0)
     ts.nu2[:] = ts.nu1
     ts.control_link[:] = 3

@@ -121,3 +121,66 @@ def test_two_obstacles_published_law_drives_the_wrist_into_the_table():
     assert not m["safety_violated"]
     m = episode(TWO_PASSES, "controller=extended", preset="case1").metrics
     assert m["status"] == "converged" and not m["safety_violated"] and not m["features_left_fov"]
+
+
+def _arm_run(sensing, controller="qp", extra=()):
+    spec = episode_spec(compose_config("case1", ["scenario=arm_reach", f"controller={controller}",
+                                                 f"sensing={sensing}", *extra]))
+    return spec, run_episode(spec)
+
+
+def _true_distances(spec, ts):
+    """The robot–arm surface distance of every logged step, from the logged capsules and the arm's own motion
+    (independent of the loop's distance code)."""
+    from vsrun.app.campaign_passes import segment_distances
+
+    robot = run_episode.__globals__["build_robot"](spec)
+    arm = spec.scene.arms[0]
+    out = []
+    for k in range(ts.n):
+        segs = arm.segments(ts.t[k])
+        # sample each arm capsule's axis densely: the min over samples converges to the segment distance
+        u = np.linspace(0.0, 1.0, 401)[:, None]
+        best = np.inf
+        for (a, b), r in zip(segs, arm.radii, strict=True):
+            pts = a + u * (b - a)
+            best = min(best, float((segment_distances(pts, ts.capsules[k]) - robot.capsule_radii - r).min()))
+        out.append(best)
+    return np.array(out)
+
+
+def test_arm_reach_is_judged_on_the_true_geometry_under_every_sensing():
+    """An arm reaching for the target: under oracle the controller's distance is the true one; under tracked
+    sensing (30 Hz, 50 ms, 1 cm) it is not, and the logged distance, the metrics and the stop on contact read
+    the true one, recomputed here from the arm's motion and the logged capsules."""
+    spec, oracle = _arm_run("oracle")
+    ts = oracle.timeseries
+    np.testing.assert_array_equal(ts.sensed_distance[: ts.n], ts.distance[: ts.n])
+    assert ts.distance[: ts.n].min() < 0.2  # the reach came close
+    spec, tracked = _arm_run("tracked")
+    ts = tracked.timeseries
+    true = _true_distances(spec, ts)
+    np.testing.assert_allclose(ts.distance[: ts.n], true, atol=2e-5)
+    assert tracked.metrics["min_distance_m"] == pytest.approx(true.min(), abs=2e-5)
+    gap = np.abs(ts.sensed_distance[: ts.n] - ts.distance[: ts.n])
+    assert 0.003 < np.median(gap[ts.distance[: ts.n] < 0.3]) < 0.05  # noisy, late, but a reading of the arm
+
+
+def test_tracked_sensing_through_the_cli_logs_both_distances(tmp_path):
+    from cli_helpers import run_vsrun
+    import pandas as pd
+
+    proc = run_vsrun("case1", "scenario=arm_reach", "sensing=tracked", "sensing.latency_s=0.1",
+                     "sensing.model=ca", "scenario.duration_s=5", "record=off", "record.figures=false",
+                     f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert proc.returncode == 0 or "status timeout" in proc.stderr, proc.stderr  # 5 s: the task may not converge
+    frame = pd.read_parquet(tmp_path / "timeseries.parquet")
+    near = frame["distance_m"] < 0.3
+    assert near.any() and (frame["sensed_distance_m"][near] != frame["distance_m"][near]).all()
+    import yaml
+
+    sensing = yaml.safe_load((tmp_path / "config.yaml").read_text())["sensing"]
+    assert sensing["latency_s"] == 0.1 and sensing["model"] == "ca" and sensing["kind"] == "tracked"
+    bad = run_vsrun("case1", "sensing=tracked", "sensing.dropout=1.5", "record=off", cwd=tmp_path)
+    assert bad.returncode != 0 and "sensing.dropout: must be in [0, 1)" in bad.stderr
+    assert "Traceback" not in bad.stderr

@@ -31,7 +31,8 @@ from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
 from vsrun.safety.proximity import ProximityParams
 from vsrun.safety.repulsion import RepulsionParams
-from vsrun.sim.obstacles import obstacles_from_config
+from vsrun.sensing.params import SensingParams
+from vsrun.sim.obstacles import human_arms_from_config, obstacles_from_config
 from vsrun.sim.scene import ROBOTS, CameraMount, SceneSpec, TargetSpec
 
 __all__ = [
@@ -65,6 +66,7 @@ def _schema_of(params: type, name: str) -> type:
 
 BarriersConfig = _schema_of(BarrierParams, "BarriersConfig")  # vsrun.control.barriers.BarrierParams
 QpConfig = _schema_of(QpWeights, "QpConfig")  # vsrun.control.params.QpWeights
+SensingConfig = _schema_of(SensingParams, "SensingConfig")  # vsrun.sensing.params.SensingParams
 
 
 @dataclass
@@ -116,6 +118,7 @@ class ScenarioConfig:
     name: str = "free"
     duration_s: float = 10.0
     obstacles: list[ObstacleConfig] = field(default_factory=list)
+    arms: list[Any] = field(default_factory=list)  # human arms (vsrun.sim.obstacles.HumanArmSpec fields)
 
 
 @dataclass
@@ -204,6 +207,7 @@ class VsrunConfig:
     record: RecordConfig = field(default_factory=RecordConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
 
@@ -271,6 +275,7 @@ def scene_spec(cfg: Any) -> SceneSpec:
         camera=CameraMount(offset=np.array(c["offset"], dtype=float), fovy_deg=float(c["fovy_deg"]),
                            width=int(c["width"]), height=int(c["height"])),
         obstacles=obstacles_from_config(cfg["scenario"]["obstacles"]),
+        arms=human_arms_from_config(cfg["scenario"]["arms"]),
         physics_dt=float(cfg["sim"]["physics_dt"]),
         robot=cfg["robot"]["name"],
     )
@@ -358,6 +363,7 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
         ramp_s=float(cfg["task"]["ramp_s"]),
         seed=int(cfg["seed"]),
+        sensing=SensingParams(**cfg["sensing"]),
         metrics=MetricSettings(convergence_tol=float(cfg["metrics"]["convergence_tol"]),
                                relaxed_nu2=float(cfg["metrics"]["relaxed_nu2"])),
     )
@@ -456,6 +462,8 @@ def validate(cfg: Any) -> None:
     _check(cfg["task"]["ramp_s"] >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg['task']['ramp_s']}")
     _check(cfg["metrics"]["convergence_tol"] > 0.0, "metrics.convergence_tol", "must be positive")
     obstacles_from_config(scenario["obstacles"])  # every waypoint row, naming the bad one
+    human_arms_from_config(scenario["arms"])
+    SensingParams(**cfg["sensing"])
     for key in ("q_des", "q_init"):
         _check(len(robot[key]) > 0, f"robot.{key}", "is empty")
         _check(_numbers(robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {robot[key]}")

@@ -74,6 +74,8 @@ def _distance_nu(ts: Timeseries, scene: SceneInfo) -> Figure:
     fig, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 5), gridspec_kw=_grid(0.1, 0.11, 0.97, 0.98, 0.08))
     finite = np.isfinite(ts.distance)
     top.plot(ts.t[finite], ts.distance[finite], label="‖D(P, O)‖ min")
+    if not np.array_equal(ts.sensed_distance, ts.distance):  # what the controller saw, under a sensor
+        top.plot(ts.t[finite], ts.sensed_distance[finite], ":", label="sensed")
     top.axhline(scene.rho1, color="tab:orange", ls="--", label=f"ρ1 = {scene.rho1:g} m")
     top.axhline(scene.rho2, color="tab:red", ls="--", label=f"ρ2 = {scene.rho2:g} m")
     top.set_ylabel("distance [m]")

@@ -150,6 +150,8 @@ def _send_series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.n
 def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> None:
     finite = np.isfinite(ts.distance)  # inf means no obstacle: nothing to plot
     _send_series(rec, "plots/distance/distance", ts.t[finite], ts.distance[finite, None], ["‖D‖ min"])
+    if not np.array_equal(ts.sensed_distance, ts.distance):  # what the controller saw, under a sensor
+        _send_series(rec, "plots/distance/sensed", ts.t[finite], ts.sensed_distance[finite, None], ["‖D‖ sensed"])
     # Constant thresholds need two points only.
     ends = ts.t[[0, -1]]
     _send_series(rec, "plots/distance/rho", ends, np.tile([scene.rho1, scene.rho2], (2, 1)), ["ρ1", "ρ2"])

@@ -114,7 +114,7 @@ def timeseries_columns(ts: Timeseries, scene: SceneInfo) -> list[tuple[str, np.n
     cols += [(f"s_{name}", ts.s[:, i]) for i, name in enumerate(scene.feature_names)]
     cols += [(f"s_des_{name}", ts.s_des[:, i]) for i, name in enumerate(scene.feature_names)]
     cols += [("feature_error", ts.feature_error), ("nu1", ts.nu1), ("nu2", ts.nu2), ("distance_m", ts.distance),
-             ("control_link", ts.control_link)]
+             ("sensed_distance_m", ts.sensed_distance), ("control_link", ts.control_link)]
     cols += [(f"control_point_{axis}_m", ts.control_point[:, a]) for a, axis in enumerate("xyz")]
     px = image_points_px(ts.image_points, scene)
     for c in range(ts.image_points.shape[1]):

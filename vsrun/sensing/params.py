@@ -32,7 +32,7 @@ class SensingParams:
     noise_std_m: float = 0.01
     dropout: float = 0.0
     model: str = "cv"
-    process_noise: float = 50.0
+    process_noise: float = 5.0
     initial_speed_std_mps: float = 1.0
 
     def __post_init__(self) -> None:
