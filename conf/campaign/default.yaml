@@ -12,6 +12,7 @@ preset: case1                   # the episode's scene, start and goal (case1 | c
 controllers: [paper, ibvs, abandon, additive, extended]
 reference: evade                # run first on every pass: where it breaks rho2 the pass is `unavoidable`
 dry_run_controller: ibvs        # the obstacle-free run whose configurations the passes aim at
+sensing: [oracle]                # every controller under each (conf/sensing/); runs named controller@sensing
 worst: 2                        # recordings (worst/*.rrd) of the passes with the smallest distance, per controller
 
 generator:

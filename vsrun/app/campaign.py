@@ -49,6 +49,7 @@ class CampaignConfig:
     reference: str = "evade"
     dry_run_controller: str = "ibvs"
     worst: int = 2
+    sensing: list[str] = field(default_factory=lambda: ["oracle"])  # every controller under each (conf/sensing/)
     generator: GeneratorParams = field(default_factory=GeneratorParams)
 
 
@@ -137,10 +138,20 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
         raise ConfigError(f"campaign.preset: unknown preset {cfg.preset!r} (valid: case1, case2, none)")
     if cfg.worst < 0:
         raise ConfigError(f"campaign.worst: must be >= 0, got {cfg.worst}")
+    from vsrun.sensing import SENSING_KINDS
+
+    for s in cfg.sensing:
+        if s not in SENSING_KINDS:
+            raise ConfigError(f"--sensing: unknown sensing {s!r} (valid: {', '.join(SENSING_KINDS)})")
     g = _generator(cfg)
     preset = None if cfg.preset == "none" else cfg.preset
     base = [*overrides, "record=off", "record.figures=false"]
-    configs = {name: compose_config(preset, [*base, f"controller={name}"]) for name in names}
+    # the reference under oracle sensing first (it labels the passes), then every controller under each sensing;
+    # a run under another sensing is named controller@sensing
+    runs = [(name, "oracle") for name in names] if "oracle" in cfg.sensing else [(cfg.reference, "oracle")]
+    runs += [(name, s) for s in dict.fromkeys(cfg.sensing) if s != "oracle" for name in names]
+    configs = {run_name(name, s): compose_config(preset, [*base, f"controller={name}", f"sensing={s}"])
+               for name, s in runs}
     specs = {name: episode_spec(c) for name, c in configs.items()}
     dry_spec = episode_spec(compose_config(preset, [*base, f"controller={cfg.dry_run_controller}"]))
     dry_spec = dry_spec.with_(scene=replace(dry_spec.scene, obstacles=[]), duration_s=g.max_duration_s)
@@ -166,6 +177,11 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     episode_config = OmegaConf.to_container(configs[cfg.reference], resolve=True)
     return Plan(cfg=cfg, overrides=list(overrides), specs=specs, dry=dry, passes=passes,
                 episode_config=episode_config)
+
+
+def run_name(controller: str, sensing: str) -> str:
+    """The campaign's name of a controller's run under a sensing: the controller's own under oracle."""
+    return controller if sensing == "oracle" else f"{controller}@{sensing}"
 
 
 def _results(tasks: list[PassTask], specs: dict[str, EpisodeSpec], reference: str, workers: int,
@@ -291,15 +307,15 @@ def new_directory(root: Path = ROOT) -> Path:
 
 
 def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int | None = None,
-                 controllers: list[str] | None = None, workers: int = 1, backend: str = "joblib",
-                 address: str | None = None, root: Path = ROOT,
+                 controllers: list[str] | None = None, sensing: list[str] | None = None, workers: int = 1,
+                 backend: str = "joblib", address: str | None = None, root: Path = ROOT,
                  on_start: Callable[[Path], None] | None = None) -> CampaignOutcome:
     """A new campaign in ``root/<date>/<time>/``; ``overrides`` are episode and ``campaign.*`` overrides.
     ``on_start(directory)`` is called once the directory exists (the CLI names it, for ``--resume``)."""
     _check_execution(workers, backend)
     preset, mine, episode = split_overrides(list(overrides))
     cfg = compose_campaign(preset, mine)
-    for key, value in (("n", n), ("seed", seed), ("controllers", controllers)):
+    for key, value in (("n", n), ("seed", seed), ("controllers", controllers), ("sensing", sensing)):
         if value is not None:
             cfg[key] = value
     warming = _start_workers(workers, backend)

@@ -68,7 +68,7 @@ def run_pass(task: PassTask, specs: dict[str, EpisodeSpec], reference: str) -> l
             row = outcome_row(run_episode(episode_of(spec, task)), spec.controller.nu1.rho2)
         except Exception as e:  # one broken episode must not cost the campaign: a row says why
             row = {"status": "error", "reason": f"{type(e).__name__}: {e}"}
-        rows.append({"pass": task.index, "controller": name, **row})
+        rows.append({"pass": task.index, "controller": name, "sensing": spec.sensing.kind, **row})
     ref = rows[0]
     label = ("unknown" if ref["status"] == "error" else
              "unavoidable" if ref.get("safety_violated") else "avoidable")

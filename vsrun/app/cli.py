@@ -246,6 +246,8 @@ def campaign_cmd(
     n: int | None = typer.Option(None, "--n", help="Number of passes (default: campaign.n)."),
     seed: int | None = typer.Option(None, "--seed", help="Seed of the passes (default: campaign.seed)."),
     controllers: str | None = typer.Option(None, "--controllers", help="Comma list, e.g. paper,ibvs,extended."),
+    sensing: str | None = typer.Option(None, "--sensing", help="Comma list of sensings, e.g. oracle,tracked: "
+                                       "every controller under each (runs named controller@sensing)."),
     workers: int = typer.Option(1, "--workers", help="Parallel worker processes (or Ray CPUs)."),
     backend: str = typer.Option("joblib", "--backend", help="joblib (process pool) or ray."),
     address: str | None = typer.Option(None, "--address", help="Ray cluster address (default: a local one)."),
@@ -261,6 +263,8 @@ def campaign_cmd(
 
       vsrun campaign --n 50 --controllers paper,extended features=points campaign.generator.speed_mps=[0.1,0.4]
 
+      vsrun campaign --n 200 --sensing oracle,tracked --controllers qp,extended sensing.latency_s=0.1
+
       vsrun campaign --resume outputs/campaigns/2026-12-16/03-00-00-000000
     """
     from vsrun.app.campaign import report, resume_campaign, run_campaign
@@ -269,8 +273,9 @@ def campaign_cmd(
     try:
         with _errors(debug):
             if resume is not None:
-                if ctx.args or n is not None or seed is not None or controllers is not None:
-                    _fail("--resume takes no overrides, --n, --seed or --controllers (they are in campaign.yaml)")
+                if ctx.args or n is not None or seed is not None or controllers is not None or sensing is not None:
+                    _fail("--resume takes no overrides, --n, --seed, --controllers or --sensing (they are in "
+                          "campaign.yaml)")
                 outcome = resume_campaign(resume, workers=workers, backend=backend, address=address)
             else:
                 for o in ctx.args:
@@ -278,7 +283,9 @@ def campaign_cmd(
                         _fail(f"unknown option {o!r} (overrides look like key=value)")
                 _check_overrides(list(ctx.args))
                 names = [c.strip() for c in controllers.split(",") if c.strip()] if controllers else None
-                outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, workers=workers,
+                sensings = [s.strip() for s in sensing.split(",") if s.strip()] if sensing else None
+                outcome = run_campaign(list(ctx.args), n=n, seed=seed, controllers=names, sensing=sensings,
+                                       workers=workers,
                                        backend=backend, address=address, on_start=where.append)
     except KeyboardInterrupt:
         hint = f": finished passes are kept, go on with vsrun campaign --resume {where[0]}" if where else ""

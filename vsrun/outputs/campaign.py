@@ -114,8 +114,9 @@ def summary_table(results: pd.DataFrame) -> pd.DataFrame:
     for controller in dict.fromkeys(results["controller"]):
         mine = results[results["controller"] == controller]
         for subset, part in (("all", mine), ("avoidable", mine[mine["label"] == "avoidable"])):
-            rows.append({"controller": controller, "passes": subset, "unavoidable": int(unavoidable),
-                         **_summary_row(part)})
+            sensing = mine["sensing"].iloc[0] if "sensing" in mine and mine["sensing"].notna().any() else "oracle"
+            rows.append({"controller": controller.partition("@")[0], "sensing": sensing, "passes": subset,
+                         "unavoidable": int(unavoidable), **_summary_row(part)})
     return pd.DataFrame(rows)
 
 
@@ -127,7 +128,8 @@ def format_summary(summary: pd.DataFrame) -> str:
         return f"{100 * r[name]:.1f} [{100 * r[name + '_lo']:.1f}, {100 * r[name + '_hi']:.1f}]"
 
     shown = pd.DataFrame({
-        "controller": summary["controller"], "passes": summary["passes"], "n": summary["n"],
+        "controller": summary["controller"], "sensing": summary["sensing"], "passes": summary["passes"],
+        "n": summary["n"],
         "unavoid.": summary["unavoidable"], "errors": summary["errors"],
         **{name.replace("_", " "): [rate(r, name) for _, r in summary.iterrows()] for name in RATES},
         "min d med": summary["min_distance_median_m"].map(lambda x: f"{x:.3f}"),
