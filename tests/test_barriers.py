@@ -1,6 +1,8 @@
 """Barriers of the control step against finite differences of the real motion: move q (Pinocchio
 kinematics of the LWR 4), move the obstacle, move the camera; and the barrier QPs keep their rows."""
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -189,7 +191,9 @@ def _kernel_states():
         yield state_at(q, centers + rng.normal(scale=0.03, size=(1, 3)), v + rng.normal(scale=0.1, size=(1, 3)))
 
 
-@pytest.mark.parametrize("params", [BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), BarrierParams()])
+@pytest.mark.parametrize("params", [BarrierParams(fov_detect_px=1e4, env_detect_m=1.0), BarrierParams(),
+                                    BarrierParams(sp_age=1.0, sp_periods=1.0, sp_reaction_s=0.03, sp_accel_mps2=5.0,
+                                                  sp_sigma=3.0)])
 def test_barrier_row_kernels_equal_numpy(params):
     from vsrun import jit
     from vsrun.control import barriers
@@ -292,3 +296,36 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
         assert got[0] == rows.n and rows.n > 0
         np.testing.assert_array_equal(got[1], rows.value[: rows.n])
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])
+
+
+@pytest.mark.parametrize("jit_on", [True, False])
+def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(jit_on):
+    """d_s = ρ2 + margin + max(0, n̂ᵀ v_obs) T + ½ a T² + k (σ_p + σ_v T), T = age + n Δt + T_r (S_p, ISO/TS 15066):
+    an approaching obstacle pushes h down by its speed × T, a receding one does not; with every sp_* term at 0 the
+    rows are those of d_s = ρ2 + margin exactly."""
+    from vsrun import jit
+
+    centers, _ = near_elbow()
+    ROBOT.update(Q)
+    p = BarrierParams(sp_age=1.0, sp_periods=1.0, sp_reaction_s=0.03, sp_accel_mps2=4.0, sp_sigma=3.0)
+    for sign in (1.0, -1.0):
+        base = state_at(Q, centers, np.zeros((1, 3)))
+        k = int(base.closest_capsule[0])
+        v = sign * 0.8 * base.pairs.normal[0, k][None]  # along n̂ (obstacle → robot): approaching for sign > 0
+        state = state_at(Q, centers, v)
+        state.obstacle_age_s, state.obstacle_position_std, state.obstacle_speed_std = 0.05, 0.004, 0.1
+        with jit.disabled() if not jit_on else contextlib.nullcontext():
+            plain, *_ = rows_of(state, BarrierParams())
+            value, _, rate, kind = rows_of(state, p)
+        obstacle = kind == OBSTACLE
+        T = 0.05 + 1.0 * 0.01 + 0.03
+        extra = 0.5 * 4.0 * T * T + 3.0 * (0.004 + 0.1 * T)
+        approach = np.maximum(0.0, -rate[obstacle]) * T
+        np.testing.assert_allclose(plain[obstacle] - value[obstacle], extra + approach, rtol=1e-12, atol=1e-15)
+        pair = int(np.flatnonzero(obstacle)[np.argmax(np.abs(rate[obstacle]))])
+        assert np.isclose(approach[pair - np.flatnonzero(obstacle)[0]], 0.8 * T if sign > 0 else 0.0)
+    zero = state_at(Q, centers, np.array([[0.2, 0.5, -0.1]]))
+    np.testing.assert_array_equal(rows_of(zero, BarrierParams())[0],
+                                  rows_of(zero, BarrierParams(sp_reaction_s=0.0, sp_sigma=0.0))[0])
+    with pytest.raises(ConfigError, match="controller.barriers.sp_sigma must be >= 0"):
+        BarrierParams(sp_sigma=-1.0)

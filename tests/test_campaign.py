@@ -124,6 +124,7 @@ def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
     ({"overrides": ["controller=extended"]}, "controller=extended"),
     ({"overrides": ["campaign.generator.speed_mps=[1.0,0.1]"]}, "campaign.generator.speed_mps"),
     ({"controllers": ["paper", "nope"]}, "--controllers"),
+    ({"sensing": ["oracle", "depth"]}, "--sensing"),
 ])
 def test_bad_input_names_the_key(tmp_path, kwargs, key):
     overrides = kwargs.pop("overrides", [])
@@ -178,3 +179,22 @@ def test_passes_do_not_depend_on_the_jit_setting(tmp_path):
         assert proc.returncode == 0, proc.stderr
         digests.append(proc.stdout.strip().splitlines()[-1])
     assert digests[0] == digests[1]
+
+
+def test_campaign_across_sensing(tmp_path):
+    """--sensing oracle,tracked: every controller under each; the reference under oracle labels the pass (its
+    label on every row), the summary has a sensing column, and the tracked runs see another world."""
+    out = run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], sensing=["oracle", "tracked"], workers=1,
+                       root=tmp_path)
+    results = pd.read_parquet(out.directory / "results.parquet")
+    assert list(results["controller"][:4]) == ["abandon", "ibvs", "abandon@tracked", "ibvs@tracked"]
+    assert list(results["sensing"][:4]) == ["oracle", "oracle", "tracked", "tracked"]
+    for _, rows in results.groupby("pass"):
+        assert rows["label"].nunique() == 1
+        ref = rows[rows["controller"] == "abandon"].iloc[0]
+        assert ref["label"] == ("unavoidable" if ref["safety_violated"] else "avoidable")
+    summary = pd.read_csv(out.directory / "summary.csv")
+    assert set(zip(summary["controller"], summary["sensing"], strict=True)) == {
+        ("abandon", "oracle"), ("ibvs", "oracle"), ("abandon", "tracked"), ("ibvs", "tracked")}
+    by = results.set_index(["pass", "controller"])["min_distance_m"]
+    assert any(by[p, "abandon"] != by[p, "abandon@tracked"] for p in range(3))  # the sensing took effect

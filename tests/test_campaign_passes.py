@@ -74,3 +74,43 @@ def test_coverage(plan):
         for o in p.obstacles:
             assert abs(o.normal @ o.direction) < 1e-12
             assert o.closest[2] > o.radius  # never inside the floor
+
+
+def test_arm_reaches_are_a_share_aimed_at_the_body_and_the_target(plan):
+    """A quarter of the passes are arm reaches (minimum-jerk, peak wrist speed 0.5–2 m/s), both aims present;
+    each arm starts clear of the whole robot, at rest, and its wrist arrives at its goal at a dry-run step;
+    a reach for the target ends over the target; the recorded dry-run distance is the arm's real one."""
+    from vsrun.app.campaign_arms import arm_dry_min_distance
+
+    arms = [p for p in plan.passes if p.arm is not None]
+    assert 15 <= len(arms) <= 45
+    assert {p.arm.aim for p in arms} == {"body", "target"}
+    assert all(not p.obstacles for p in arms)
+    for p in arms:
+        a, spec = p.arm, p.arm.spec()
+        assert 0.5 <= a.peak_speed <= 2.0 and spec.t_start >= 0.3 - 1e-9
+        assert np.any(np.isclose(plan.dry.t, a.t_goal))
+        np.testing.assert_allclose(spec.wrist(a.t_goal)[0], a.goal, atol=1e-12)
+        np.testing.assert_allclose(spec.wrist(0.0)[0], a.rest)
+        for (e0, e1), r in zip(spec.segments(0.0), spec.radii, strict=True):
+            pts = e0 + np.linspace(0, 1, 9)[:, None] * (e1 - e0)
+            assert (segment_distances(pts, plan.dry.capsules[0]) - plan.dry.capsule_radii - r).min() >= 0.3 - 1e-9
+        if a.aim == "target":
+            tip = spec.segments(a.t_goal)[2, 1]
+            assert np.linalg.norm(tip[:2] - plan.dry.target[:2]) < 0.15 and 0.3 < tip[2] < 0.55
+        assert p.duration_s <= 14.0
+    p = arms[0]
+    assert p.dry_min_distance_m == arm_dry_min_distance(p.arm.spec(), plan.dry)
+    assert p.row()["arm_aim"] == p.arm.aim
+    assert plan.passes[[q.arm is None for q in plan.passes].index(True)].row()["arm_aim"] is None
+
+
+def test_sphere_passes_do_not_depend_on_the_arm_share(plan):
+    """The arm draws come from their own stream: a pass that is a sphere with arms on is the same pass without."""
+    from dataclasses import replace
+
+    dry, params = plan.dry, _generator(plan.cfg)
+    no_arms = replace(params, arm_share=0.0)
+    spheres = [p for p in plan.passes if p.arm is None][:10]
+    for p in spheres:
+        assert draw_pass(int(plan.cfg.seed), p.index, dry, no_arms).row() == p.row()

@@ -167,8 +167,8 @@ def test_arm_reach_is_judged_on_the_true_geometry_under_every_sensing():
 
 
 def test_tracked_sensing_through_the_cli_logs_both_distances(tmp_path):
-    from cli_helpers import run_vsrun
     import pandas as pd
+    from cli_helpers import run_vsrun
 
     proc = run_vsrun("case1", "scenario=arm_reach", "sensing=tracked", "sensing.latency_s=0.1",
                      "sensing.model=ca", "scenario.duration_s=5", "record=off", "record.figures=false",

@@ -31,3 +31,6 @@ generator:
   leave_distance_m: 0.5         # the episode lasts until the obstacle is this far past the closest point,
   resume_window_s: 3.0          # plus this for the resumption of the task,
   max_duration_s: 14.0          # at most this
+  arm_share: 0.25               # passes that are a human arm's minimum-jerk reach (docs/safety.md)
+  arm_target_share: 0.5         # of those, reaches for the target on the table; the others for a point of the body
+  arm_speed_mps: [0.5, 2.0]     # peak wrist speed of a reach

@@ -55,7 +55,7 @@ class CampaignConfig:
 
 def _generator(cfg: Any) -> GeneratorParams:
     g = OmegaConf.to_container(cfg.generator, resolve=True)
-    for key in ("speed_mps", "radius_m", "second_offset_s"):
+    for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
         if len(g[key]) != 2:
             raise ConfigError(f"campaign.generator.{key}: needs [low, high], got {g[key]}")
         g[key] = tuple(float(v) for v in g[key])
@@ -172,7 +172,8 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     ts = result.timeseries.trimmed()
     dry = DryRun(t=ts.t.copy(), capsules=ts.capsules.copy(), capsule_radii=result.scene.capsule_radii,
                  capsule_names=tuple(result.scene.capsule_names), capsule_links=links,
-                 convergence_time_s=float(m["convergence_time_s"]), table=_table_box(dry_spec))
+                 convergence_time_s=float(m["convergence_time_s"]), table=_table_box(dry_spec),
+                 target=dry_spec.scene.target.center.copy())
     passes = generate_passes(int(cfg.n), int(cfg.seed), dry, g)
     episode_config = OmegaConf.to_container(configs[cfg.reference], resolve=True)
     return Plan(cfg=cfg, overrides=list(overrides), specs=specs, dry=dry, passes=passes,
@@ -245,7 +246,7 @@ def _execute(plan: Plan, out: Path, workers: int, backend: str, address: str | N
 
     done_before = finished_passes(out)
     todo = [p for p in plan.passes if p.index not in done_before]
-    tasks = [PassTask(p.index, p.duration_s, tuple(p.obstacle_specs())) for p in todo]
+    tasks = [PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()), tuple(p.arm_specs())) for p in todo]
     episodes, collisions, t0 = 0, 0, time.perf_counter()
     with progress(len(plan.passes), "campaign", unit="passes", digits=0) as tick:
         tick(len(done_before))
@@ -274,7 +275,8 @@ def _record_worst(plan: Plan, results: pd.DataFrame, out: Path) -> None:
             if path.exists():
                 continue
             p = by_index[index]
-            result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()))))
+            result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()),
+                                                           tuple(p.arm_specs()))))
             write_recording(result.timeseries, result.scene, path)
 
 

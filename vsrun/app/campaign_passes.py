@@ -22,13 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun.app.campaign_arms import ArmPass, arm_dry_min_distance, draw_arm
 from vsrun.errors import ConfigError, EpisodeError
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import HumanArmSpec, ObstacleSpec
 
 __all__ = ["GeneratorParams", "DryRun", "ObstaclePass", "Pass", "generate_passes", "draw_pass", "check_pass",
-           "segment_distances", "passes_frame"]
+           "segment_distances", "passes_frame", "in_table", "surface_point"]
 
 CAMERA_CAPSULE = "camera_body"
+_ARM_COLUMNS = tuple(ArmPass(aim="", capsule_name="", link=0, peak_speed=1.0, gap=0.0, t_goal=0.0,
+                             shoulder=np.zeros(3), rest=np.zeros(3), goal=np.zeros(3), hold=0.0).row())
 _MAX_DRAWS = 200  # redraws of a pass whose geometry is rejected (hidden surface point, obstacle in the table)
 
 
@@ -52,15 +55,20 @@ class GeneratorParams:
     leave_distance_m: float = 0.5  # the episode lasts until the obstacle is this far past C ...
     resume_window_s: float = 3.0  # ... plus this, to measure the resumption of the task
     max_duration_s: float = 14.0
+    arm_share: float = 0.25  # share of passes that are a human arm's reach (vsrun.app.campaign_arms)
+    arm_target_share: float = 0.5  # of those, reaches for the target on the table (the others: for the body)
+    arm_speed_mps: tuple[float, float] = (0.5, 2.0)  # peak wrist speed of the minimum-jerk reach
 
     def __post_init__(self) -> None:
-        for key in ("speed_mps", "radius_m", "second_offset_s"):
+        for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
             lo, hi = getattr(self, key)
             if not lo <= hi:
                 raise ConfigError(f"campaign.generator.{key}: needs [low, high] with low <= high, got {[lo, hi]}")
         if not self.speed_mps[0] > 0.0 or not self.radius_m[0] > 0.0:
             raise ConfigError("campaign.generator.speed_mps/radius_m: must be positive")
-        for key in ("during_share", "two_obstacle_share", "camera_share"):
+        if not (self.arm_speed_mps[0] > 0.0 and self.arm_speed_mps[1] <= 2.0):
+            raise ConfigError("campaign.generator.arm_speed_mps: must be within (0, 2] m/s")
+        for key in ("during_share", "two_obstacle_share", "camera_share", "arm_share", "arm_target_share"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"campaign.generator.{key}: must be in [0, 1], got {getattr(self, key)}")
         for key in ("gap_max_m", "earliest_s", "after_window_s", "start_clearance_m", "start_distance_m", "extent_m",
@@ -82,6 +90,7 @@ class DryRun:
     capsule_links: tuple[int, ...]  # 1..7 arm links, 8 camera body
     convergence_time_s: float
     table: tuple[np.ndarray, np.ndarray] | None = None  # (centre (3,), half sizes (3,)) of the table box
+    target: np.ndarray | None = None  # (3,) the target's centre (what an arm reaches for)
 
 
 @dataclass(frozen=True, slots=True)
@@ -115,9 +124,13 @@ class Pass:
     duration_s: float
     obstacles: tuple[ObstaclePass, ...]
     dry_min_distance_m: float  # surface distance the pass would reach if the robot ignored it
+    arm: ArmPass | None = None  # an arm's reach (then no sphere)
 
     def obstacle_specs(self) -> list[ObstacleSpec]:
         return [o.spec(f"pass {self.index} obstacle {i}") for i, o in enumerate(self.obstacles)]
+
+    def arm_specs(self) -> list[HumanArmSpec]:
+        return [self.arm.spec(f"pass {self.index} arm")] if self.arm is not None else []
 
     def row(self) -> dict:
         """Flat, JSON-ready parameters (obstacle j's columns are ``o<j>_*``; absent ones are None)."""
@@ -134,7 +147,8 @@ class Pass:
             for name, vec in (("", "closest"), ("n", "normal"), ("d", "direction")):
                 for a, axis in enumerate("xyz"):
                     row[f"{p}{name}{axis}"] = float(getattr(o, vec)[a]) if o else None
-        return row
+        arm = self.arm.row() if self.arm is not None else dict.fromkeys(_ARM_COLUMNS)
+        return {**row, **arm}
 
 
 def segment_distances(points: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -156,14 +170,14 @@ def _orthonormal(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, np.cross(n, u)
 
 
-def _in_table(p: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None, margin: float) -> bool:
+def in_table(p: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None, margin: float) -> bool:
     if table is None:
         return False
     centre, half = table
     return bool(np.all(np.abs(p - centre) < half + margin))
 
 
-def _surface_point(rng: np.random.Generator, ends: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+def surface_point(rng: np.random.Generator, ends: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
     """A point uniform on the capsule surface: its axis foot F and outward normal n."""
     a, b = ends
     axis = b - a
@@ -191,7 +205,7 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
     for _ in range(_MAX_DRAWS):
         c = cam if camera else int(rng.choice(len(radii), p=area / area.sum()))
         R = float(radii[c])
-        foot, n = _surface_point(rng, ends[c], R)
+        foot, n = surface_point(rng, ends[c], R)
         S = foot + R * n
         others = np.delete(np.arange(len(radii)), c)
         # the camera body sits inside the flange capsule: aimed at, it is never "exposed"
@@ -201,7 +215,7 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
         u, w = _orthonormal(n)
         phi = rng.uniform(0.0, 2.0 * np.pi)
         d = np.cos(phi) * u + np.sin(phi) * w
-        if hidden or _in_table(S, dry.table, 0.0) or C[2] < radius or _in_table(C, dry.table, radius):
+        if hidden or in_table(S, dry.table, 0.0) or C[2] < radius or in_table(C, dry.table, radius):
             continue
         # where it is at t = 0: clear of the whole robot as it starts (not only of the threatened link)
         start = C - d * speed * t_close
@@ -237,6 +251,17 @@ def draw_pass(seed: int, index: int, dry: DryRun, g: GeneratorParams) -> Pass:
     """Pass ``index`` of the campaign seeded ``seed`` (its own generator: independent of the others)."""
     rng = np.random.default_rng([seed, index])
     t_conv = dry.convergence_time_s
+    arm_rng = np.random.default_rng([seed, index, 1])  # its own stream: the sphere passes stay what they were
+    if dry.target is not None and arm_rng.random() < g.arm_share:
+        during = arm_rng.random() < g.during_share
+        t_goal = arm_rng.uniform(g.earliest_s, max(t_conv, g.earliest_s)) if during else arm_rng.uniform(
+            t_conv, t_conv + g.after_window_s)
+        arm = draw_arm(arm_rng, dry, g, t_goal, dry.target)
+        spec = arm.spec()
+        end = spec.t_end + g.resume_window_s
+        duration = min(g.max_duration_s, float(dry.t[-1]) + float(dry.t[1] - dry.t[0]), end)
+        return Pass(index=index, phase="during" if arm.t_goal < t_conv else "after", duration_s=round(duration, 2),
+                    obstacles=(), dry_min_distance_m=arm_dry_min_distance(spec, dry), arm=arm)
     during = rng.random() < g.during_share
     t1 = rng.uniform(g.earliest_s, max(t_conv, g.earliest_s)) if during else rng.uniform(
         t_conv, t_conv + g.after_window_s)

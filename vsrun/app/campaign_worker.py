@@ -14,7 +14,7 @@ import numpy as np
 
 from vsrun.episode.loop import run_episode
 from vsrun.episode.spec import EpisodeSpec
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import HumanArmSpec, ObstacleSpec
 
 __all__ = ["PassTask", "run_pass", "episode_of", "outcome_row", "environment_contact", "warm_worker"]
 
@@ -26,10 +26,12 @@ class PassTask:
     index: int
     duration_s: float
     obstacles: tuple[ObstacleSpec, ...]
+    arms: tuple[HumanArmSpec, ...] = ()
 
 
 def episode_of(spec: EpisodeSpec, task: PassTask) -> EpisodeSpec:
-    return spec.with_(scene=replace(spec.scene, obstacles=list(task.obstacles)), duration_s=task.duration_s)
+    return spec.with_(scene=replace(spec.scene, obstacles=list(task.obstacles), arms=list(task.arms)),
+                      duration_s=task.duration_s)
 
 
 def environment_contact(metrics: dict) -> str:

@@ -4,8 +4,11 @@ A barrier keeps ḣ ≥ −γ h, i.e. −(∂h/∂q) q̇ ≤ γ h + ∂h/∂t; o
 h_{k+1} ≥ (1 − γΔt) h_k, which needs γΔt ≤ 1 (checked by the controllers that use barriers).
 
 - obstacle (velocity damper, Faverjon–Tournassoud; NEO with the obstacle velocity): every capsule within
-  ``detect_m`` of an obstacle, h = d − d_s with d_s = ρ2 + ``margin_m``, ∂h/∂q = n̂ᵀ J_P (eq. 22),
-  ∂h/∂t = −n̂ᵀ v_obs (n̂ from the obstacle towards the robot point, eq. 21);
+  ``detect_m`` of an obstacle, h = d − d_s, ∂h/∂q = n̂ᵀ J_P (eq. 22), ∂h/∂t = −n̂ᵀ v_obs (n̂ from the obstacle
+  towards the robot point, eq. 21). d_s is a protective separation distance built like ISO/TS 15066's S_p
+  (:func:`separation_distance`): ρ2 + ``margin_m`` + the obstacle's approach speed over what the controller
+  cannot see + the motion an acceleration adds over it + the sensing uncertainty; with the ``sp_*`` terms at
+  0 (the default) it is ρ2 + ``margin_m``;
 - environment: every capsule within ``env_detect_m`` of a box of the scene (table, floor), h = its
   surface distance − ``env_margin_m``, ∂h/∂q = nᵀ J at the closest axis point;
 - field of view: every image coordinate within ``fov_detect_px`` of a border, h = its pixel distance to
@@ -25,8 +28,8 @@ from vsrun.errors import ConfigError
 from vsrun.safety.environment import Box, BoxDistances
 from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
 
-__all__ = ["OBSTACLE", "ENVIRONMENT", "FOV", "BarrierParams", "BarrierRows", "obstacle_barriers",
-           "environment_barriers", "fov_barriers", "joint_bounds", "BarrierSet"]
+__all__ = ["OBSTACLE", "ENVIRONMENT", "FOV", "BarrierParams", "BarrierRows", "separation_terms",
+           "obstacle_barriers", "environment_barriers", "fov_barriers", "joint_bounds", "BarrierSet"]
 
 OBSTACLE, ENVIRONMENT, FOV = 0, 1, 2  # row kinds
 
@@ -46,12 +49,20 @@ class BarrierParams:
     fov_gamma: float = 5.0
     joint_margin_rad: float = 0.02
     joint_gamma: float = 10.0
+    # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
+    # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot
+    sp_age: float = 0.0  # share of the reading's age in T (1: all of it)
+    sp_periods: float = 0.0  # control periods in T (1: the oracle's velocity is one period old)
+    sp_reaction_s: float = 0.0  # s, the robot's reaction (its velocity servo's lag)
+    sp_accel_mps2: float = 0.0  # m/s², the largest obstacle acceleration assumed: ½ a T² in d_s
+    sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
 
     def __post_init__(self) -> None:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad"):
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods", "sp_reaction_s",
+                    "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
@@ -125,18 +136,36 @@ def _constraint_kernel(scalars, jacobian, kind, n, slack, G, h):
         h[i] = scalars[2, i] * scalars[0, i] + scalars[1, i]
 
 
+def separation_terms(state: StepState, p: BarrierParams, rho2: float) -> tuple[float, float]:
+    """(d_0, T) of the protective separation distance d_s = d_0 + max(0, n̂ᵀ v_obs) T of every pair (S_p of
+    ISO/TS 15066 read for a velocity damper, docs/safety.md):
+
+    - T = a τ + n Δt + T_r: the age τ of the obstacle reading (the sensor's latency and sampling; 0 for the
+      oracle) times ``sp_age``, ``sp_periods`` control periods Δt, the robot's reaction ``sp_reaction_s``
+      (S_h = v_h T);
+    - d_0 = ρ2 + ``margin_m`` + ½ a_max T² (an acceleration ``sp_accel_mps2`` over T) + k (σ_p + σ_v T) (the
+      sensed position's and speed's standard deviations σ_p, σ_v, ``sp_sigma`` = k of them: Z_d)."""
+    T = p.sp_age * state.obstacle_age_s + p.sp_periods * state.dt + p.sp_reaction_s
+    d_0 = rho2 + p.margin_m
+    if p.sp_accel_mps2 > 0.0 or p.sp_sigma > 0.0:  # only then: d_0 stays ρ2 + margin to the last bit
+        d_0 += 0.5 * p.sp_accel_mps2 * T * T + p.sp_sigma * (state.obstacle_position_std
+                                                           + state.obstacle_speed_std * T)
+    return d_0, T
+
+
 def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: BarrierRows) -> None:
-    """Velocity dampers on every obstacle × capsule pair within ``detect_m``; ḣ = n̂ᵀ(J_P q̇ − v_obs)."""
+    """Velocity dampers on every obstacle × capsule pair within ``detect_m``; ḣ = n̂ᵀ(J_P q̇ − v_obs), h = d − d_s
+    (:func:`separation_terms`)."""
     # nothing within reach of any obstacle's closest pair (over a few numbers, Python's min beats numpy's)
     if not min(state.distances.tolist(), default=np.inf) < p.detect_m:
         return
     pairs = state.pairs
-    d_s = rho2 + p.margin_m
+    d_s, T = separation_terms(state, p, rho2)
     if _obstacle_rows_kernel is not None:
         start = rows.n
         try:
             rows.n = _obstacle_rows_kernel(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, d_s,
-                                           p.gamma, rows.scalars, rows.kind, rows.pair, start)
+                                           T, p.gamma, rows.scalars, rows.kind, rows.pair, start)
         except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
             pass
         else:
@@ -147,21 +176,24 @@ def obstacle_barriers(state: StepState, p: BarrierParams, rho2: float, rows: Bar
         m, k = int(m), int(k)
         n = pairs.normal[m, k]
         rows.pair[rows.n] = m, k
-        jac = rows._next(float(pairs.surface[m, k]) - d_s, -float(n @ state.obstacle_velocity[m]), p.gamma, OBSTACLE)
+        rate = -float(n @ state.obstacle_velocity[m])
+        jac = rows._next(float(pairs.surface[m, k]) - (d_s + max(0.0, -rate) * T), rate, p.gamma, OBSTACLE)
         np.matmul(n, state.pair_jacobian(m, k), out=jac)
 
 
-@jit.kernel("int64(float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1], "
-            "int64[::1], int64[:, ::1], int64)")
-def _obstacle_rows_kernel(surface, normal, velocity, detect, d_s, gamma, scalars, kind, pair, n):
-    """The scalars of :func:`obstacle_barriers` (h = d − d_s, ∂h/∂t = −n̂ᵀ v_obs) and the pair of every
-    obstacle × capsule pair within ``detect``, appended from row ``n``, obstacle by obstacle; the new count."""
+@jit.kernel("int64(float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, float64, float64, float64, "
+            "float64[:, ::1], int64[::1], int64[:, ::1], int64)")
+def _obstacle_rows_kernel(surface, normal, velocity, detect, d_s, T, gamma, scalars, kind, pair, n):
+    """The scalars of :func:`obstacle_barriers` (h = d − d_0 − max(0, n̂ᵀ v_obs) T, ∂h/∂t = −n̂ᵀ v_obs) and the pair
+    of every obstacle × capsule pair within ``detect``, appended from row ``n``, obstacle by obstacle; the new
+    count."""
     for m in range(surface.shape[0]):
         for k in range(surface.shape[1]):
             if surface[m, k] < detect:
                 rate = -(normal[m, k, 0] * velocity[m, 0] + normal[m, k, 1] * velocity[m, 1]
                          + normal[m, k, 2] * velocity[m, 2])
-                scalars[0, n], scalars[1, n], scalars[2, n] = surface[m, k] - d_s, rate, gamma
+                scalars[0, n] = surface[m, k] - (d_s + max(0.0, -rate) * T)
+                scalars[1, n], scalars[2, n] = rate, gamma
                 kind[n], pair[n, 0], pair[n, 1] = OBSTACLE, m, k
                 n += 1
     return n

@@ -91,6 +91,8 @@ class StepState:
     closest_capsule: np.ndarray = field(default=None)  # (M,) int
     D: np.ndarray = field(default=None)  # (M, 3) normal at the closest capsule
     obstacle_position_std: float = 0.0  # m, the sensed obstacle positions' standard deviation per axis
+    obstacle_speed_std: float = 0.0  # m/s, the sensed velocities' standard deviation per axis
+    obstacle_age_s: float = 0.0  # s, how old the newest obstacle reading is (0: the oracle's, of now)
     interaction: Interaction = field(default=None)  # filled by the controller's prepare()
     _J_P: np.ndarray = field(default=None)  # (M, K, 3, nq) cache, valid where _J_P_valid
     _J_P_valid: set[tuple[int, int]] = field(default_factory=set)  # the (m, k) cached this step

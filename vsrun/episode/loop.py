@@ -133,7 +133,8 @@ class Episode:
         self.camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
         self.corners = self.world.target_corners_world
         arms = spec.scene.arms  # after the spheres, three capsules each
-        self.radii = np.array([o.radius for o in spec.scene.obstacles] + [r for a in arms for r in a.radii], dtype=float)
+        self.radii = np.array([o.radius for o in spec.scene.obstacles] + [r for a in arms for r in a.radii],
+                              dtype=float)
         self.capsule_obstacles = bool(arms)  # every obstacle as a capsule axis, the spheres as points
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
@@ -323,7 +324,8 @@ class Episode:
             state.update_obstacle_segments(estimate.points.reshape(M, 2, 3), self.radii, v)
         else:
             state.update_obstacles(estimate.points, self.radii, estimate.velocity)
-        state.obstacle_position_std = estimate.position_std
+        state.obstacle_position_std, state.obstacle_speed_std = estimate.position_std, estimate.speed_std
+        state.obstacle_age_s = estimate.age_s
         return estimate
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],

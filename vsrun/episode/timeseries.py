@@ -72,7 +72,8 @@ class Timeseries:
         return cls(
             t=z(steps), q=z((steps, nq)), qd=z((steps, nq)), s=z((steps, n_features)),
             s_des=z((steps, n_features)), feature_error=z(steps), nu1=z(steps), nu2=z(steps),
-            distance=np.full(steps, np.inf), sensed_distance=np.full(steps, np.inf), control_link=np.full(steps, -1, dtype=np.int64),
+            distance=np.full(steps, np.inf), sensed_distance=np.full(steps, np.inf),
+            control_link=np.full(steps, -1, dtype=np.int64),
             control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
             camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
             capsules=z((steps, n_capsules, 2, 3)), active_barriers=np.zeros(steps, dtype=np.int64),
