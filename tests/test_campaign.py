@@ -184,8 +184,8 @@ def test_passes_do_not_depend_on_the_jit_setting(tmp_path):
 def test_campaign_across_sensing(tmp_path):
     """--sensing oracle,tracked: every controller under each; the reference under oracle labels the pass (its
     label on every row), the summary has a sensing column, and the tracked runs see another world."""
-    out = run_campaign(TINY, n=3, seed=5, controllers=["ibvs"], sensing=["oracle", "tracked"], workers=1,
-                       root=tmp_path)
+    out = run_campaign([*TINY, "campaign.generator.gap_max_m=0.0"], n=3, seed=5, controllers=["ibvs"],
+                       sensing=["oracle", "tracked"], workers=1, root=tmp_path)  # passes aimed into the links
     results = pd.read_parquet(out.directory / "results.parquet")
     assert list(results["controller"][:4]) == ["abandon", "ibvs", "abandon@tracked", "ibvs@tracked"]
     assert list(results["sensing"][:4]) == ["oracle", "oracle", "tracked", "tracked"]

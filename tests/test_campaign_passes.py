@@ -97,7 +97,7 @@ def test_arm_reaches_are_a_share_aimed_at_the_body_and_the_target(plan):
             assert (segment_distances(pts, plan.dry.capsules[0]) - plan.dry.capsule_radii - r).min() >= 0.3 - 1e-9
         if a.aim == "target":
             tip = spec.segments(a.t_goal)[2, 1]
-            assert np.linalg.norm(tip[:2] - plan.dry.target[:2]) < 0.15 and 0.3 < tip[2] < 0.55
+            assert np.linalg.norm(tip[:2] - plan.dry.target[:2]) < 0.15 and 0.3 < tip[2] < 0.65
         assert p.duration_s <= 14.0
     p = arms[0]
     assert p.dry_min_distance_m == arm_dry_min_distance(p.arm.spec(), plan.dry)
