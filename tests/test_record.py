@@ -92,3 +92,17 @@ def test_rendered_frames_are_recorded(synthetic_episode, tmp_path):
     with_frames = write_recording(ts, scene, tmp_path / "frames.rrd", frames=frames)
     verify_recording(with_frames)
     assert with_frames.stat().st_size > plain.stat().st_size + 0.9 * sum(map(len, jpegs))
+
+
+def test_sensed_distance_is_plotted_beside_the_true_one_when_they_differ(synthetic_episode, tmp_path):
+    ts, scene = synthetic_episode
+
+    def entities(path):
+        out = subprocess.run([rerun_executable(), "rrd", "print", str(path)], capture_output=True, text=True,
+                             check=True).stdout
+        return {line.split("plots/distance/")[1].split()[0].strip("'\",") for line in out.splitlines()
+                if "plots/distance/" in line}
+
+    assert "sensed" not in entities(write_recording(ts, scene, tmp_path / "oracle.rrd"))  # the same: one line
+    ts.sensed_distance[:] = ts.distance + 0.01
+    assert {"distance", "sensed", "rho"} <= entities(write_recording(ts, scene, tmp_path / "tracked.rrd"))
