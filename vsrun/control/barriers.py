@@ -61,8 +61,8 @@ class BarrierParams:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods", "sp_reaction_s",
-                    "sp_accel_mps2", "sp_sigma"):
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods",
+                    "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 

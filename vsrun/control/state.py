@@ -128,16 +128,21 @@ class StepState:
 
         ``velocity`` None: the obstacles' velocity from the time variation of their measured positions (V̇_rep,
         section III.C), the finite difference over ``dt`` since the last call; zero at the first."""
+        self._follow(centers, velocity, self.centers, self.obstacle_velocity)
+        pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
+
+    def _follow(self, now: np.ndarray, velocity: np.ndarray | None, positions: np.ndarray, rates: np.ndarray) -> None:
+        """``positions`` = ``now``; ``rates`` = ``velocity``, or the finite difference since the last call (zero at
+        the first)."""
         if velocity is not None:
-            self.centers[:] = centers
-            self.obstacle_velocity[:] = velocity
+            positions[:] = now
+            rates[:] = velocity
         elif not self._tracking:
-            self.centers[:] = centers
-            self.obstacle_velocity[:] = 0.0
+            positions[:] = now
+            rates[:] = 0.0
             self._tracking = True
         else:
-            finite_difference(centers, self.centers, self.dt, self.obstacle_velocity)
-        pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
+            finite_difference(now, positions, self.dt, rates)
 
     def update_obstacle_segments(self, segments: np.ndarray, radii: np.ndarray,
                                  velocity: np.ndarray | None = None) -> None:
@@ -146,16 +151,8 @@ class StepState:
 
         ``centers`` is then each obstacle's axis point closest to the robot (O of eq. 21) and
         ``obstacle_velocity`` the velocity of that point of the segment, (1 − u) v_a + u v_b."""
-        flat_now, flat_then = self.segments.reshape(-1, 3), self.segment_velocity.reshape(-1, 3)
-        if velocity is not None:
-            self.segments[:] = segments
-            self.segment_velocity[:] = velocity
-        elif not self._tracking:
-            self.segments[:] = segments
-            self.segment_velocity[:] = 0.0
-            self._tracking = True
-        else:
-            finite_difference(np.reshape(segments, (-1, 3)), flat_now, self.dt, flat_then)
+        self._follow(np.reshape(segments, (-1, 3)), None if velocity is None else np.reshape(velocity, (-1, 3)),
+                     self.segments.reshape(-1, 3), self.segment_velocity.reshape(-1, 3))
         segment_pair_distances(self.ends, self.robot.capsule_radii, self.segments, radii, self.pairs,
                                self._axis_point, self._axis_param)
         rows = np.arange(self.n_obstacles)

@@ -100,22 +100,31 @@ def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: n
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip, at a third of np.clip's cost on small arrays
     on_axis = t[..., None] * ab  # (M, K, 3): a + t ab, from a
     on_axis += a
-    delta = np.subtract(on_axis, centers[:, None, :], out=out.normal)  # from the centre towards the segment
+    np.subtract(on_axis, centers[:, None, :], out=out.normal)  # from the centre towards the segment
+    return _surfaces(on_axis, ab, capsule_radii, radii, out)
+
+
+def _surfaces(on_robot: np.ndarray, ab: np.ndarray, capsule_radii: np.ndarray, radii: np.ndarray,
+              out: PairDistances) -> PairDistances:
+    """The rest of both numpy paths, from the closest points ``on_robot`` (M, K, 3) of the robot's axes (``ab``
+    (K, 3)) and ``out.normal`` holding the vectors from the obstacles' closest points to them: the surface
+    distances, unit normals D (eq. 21), the robot's surface points and the closest capsule per obstacle."""
+    delta = out.normal
     axis_dist = np.sqrt((delta * delta).sum(axis=2))
     np.subtract(axis_dist, capsule_radii, out=out.surface)
     out.surface -= radii.reshape(-1, 1)
     degenerate = axis_dist <= 1e-12
     np.maximum(axis_dist, 1e-12, out=axis_dist)
     delta /= axis_dist[..., None]
-    if degenerate.any():  # centre on a capsule axis: any normal of the segment is a valid direction
+    if degenerate.any():  # the obstacle's axis meets the capsule's: any normal of the segment is a valid direction
         for m, k in zip(*degenerate.nonzero(), strict=True):
             helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
             n = np.cross(ab[k], helper)
             out.normal[m, k] = n / np.linalg.norm(n)
     np.multiply(out.normal, capsule_radii[:, None], out=out.point)
-    np.subtract(on_axis, out.point, out=out.point)
+    np.subtract(on_robot, out.point, out=out.point)
     out.surface.argmin(axis=1, out=out.closest)
-    rows = np.arange(centers.shape[0])
+    rows = np.arange(out.surface.shape[0])
     out.closest_surface[:] = out.surface[rows, out.closest]
     out.closest_normal[:] = out.normal[rows, out.closest]
     return out
@@ -204,22 +213,5 @@ def segment_pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, segments
     on_robot = p1 + s[..., None] * d1  # (M, K, 3)
     np.add(p2, t[..., None] * d2, out=axis_point)
     axis_param[:] = t
-    delta = np.subtract(on_robot, axis_point, out=out.normal)
-    axis_dist = np.sqrt((delta * delta).sum(-1))
-    np.subtract(axis_dist, capsule_radii, out=out.surface)
-    out.surface -= radii.reshape(-1, 1)
-    degenerate = axis_dist <= 1e-12
-    np.maximum(axis_dist, 1e-12, out=axis_dist)
-    delta /= axis_dist[..., None]
-    for m, k in zip(*degenerate.nonzero(), strict=True):  # axes that cross: any normal of the robot's axis
-        ab = d1[0, k]
-        helper = [1.0, 0.0, 0.0] if abs(ab[0]) < 0.9 * np.linalg.norm(ab) else [0.0, 1.0, 0.0]
-        n = np.cross(ab, helper)
-        out.normal[m, k] = n / np.linalg.norm(n)
-    np.multiply(out.normal, capsule_radii[:, None], out=out.point)
-    np.subtract(on_robot, out.point, out=out.point)
-    out.surface.argmin(axis=1, out=out.closest)
-    rows = np.arange(segments.shape[0])
-    out.closest_surface[:] = out.surface[rows, out.closest]
-    out.closest_normal[:] = out.normal[rows, out.closest]
-    return out
+    np.subtract(on_robot, axis_point, out=out.normal)
+    return _surfaces(on_robot, d1[0], capsule_radii, radii, out)
