@@ -28,7 +28,7 @@ from vsrun.planning.reference import FeatureReference, return_to_nominal
 from vsrun.robot.model import load_robot
 from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
 from vsrun.safety.environment import environment_boxes
-from vsrun.sensing import ObstacleEstimate, make_sensor
+from vsrun.sensing import OracleSensor, TrackedSensor, make_sensor
 from vsrun.sim.world import World
 from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.detect import detect_markers
@@ -249,7 +249,7 @@ class Episode:
                 early_status, early_reason = "lost_features", lost
             t2 = clock()
 
-            sensed = self.sense(state, sensor, truth)
+            self.sense(state, sensor, truth)
             if true_pairs is not None:  # the safety verdicts read the true geometry, the controller the sensed
                 true_pairs.update(state.ends, robot.capsule_radii, world.obstacle_segments_view
                                   if self.capsule_obstacles else centres, self.radii, self.capsule_obstacles)
@@ -267,7 +267,7 @@ class Episode:
                 out = ControlOutput(qd=np.zeros(nq), nu1=0.0, nu2=interaction.nu2, visual_task_active=False)
             t5 = clock()
 
-            self.log(ts, step, state, out, s_des_nominal, error, true_pairs, sensed)
+            self.log(ts, step, state, out, s_des_nominal, error, true_pairs)
             depth[step] = mean_depth
             t6 = clock()
 
@@ -311,7 +311,7 @@ class Episode:
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(frame_times), frames) if frames else None, spec=self.spec)
 
-    def sense(self, state: StepState, sensor, truth: np.ndarray) -> ObstacleEstimate:
+    def sense(self, state: StepState, sensor: OracleSensor | TrackedSensor, truth: np.ndarray) -> None:
         """The obstacles as the sensor knows them now, into the step state (distances of eqs. 20–21, the
         obstacle velocity of V̇_rep: the sensor's, or the finite difference of its positions)."""
         t = state.t
@@ -326,7 +326,6 @@ class Episode:
             state.update_obstacles(estimate.points, self.radii, estimate.velocity)
         state.obstacle_position_std, state.obstacle_speed_std = estimate.position_std, estimate.speed_std
         state.obstacle_age_s = estimate.age_s
-        return estimate
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, float, str]:
@@ -381,7 +380,7 @@ class Episode:
         )
 
     def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray,
-            error: np.ndarray, true_pairs: TruePairs | None = None, sensed: ObstacleEstimate | None = None) -> None:
+            error: np.ndarray, true_pairs: TruePairs | None = None) -> None:
         """Row ``step`` of the time series: the state this command was computed from, and the command
         (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics. The
         distances are the true ones (``true_pairs``; None: the state's, which are then exact) beside the
