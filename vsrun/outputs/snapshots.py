@@ -20,7 +20,8 @@ from vsrun.episode.metrics import MetricSettings
 from vsrun.episode.timeseries import Timeseries
 from vsrun.errors import ConfigError
 from vsrun.robot.camera_robot import q_to_pose
-from vsrun.sim.scene import SceneSpec, build_scene
+from vsrun.sim.obstacles import ARM_PARTS
+from vsrun.sim.scene import SceneSpec, build_scene, place_capsule
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -126,7 +127,9 @@ def render_snapshots(ts: Timeseries, spec: SceneSpec, instants: list[Snapshot],
     data = mujoco.MjData(model)
     obstacles = np.array([model.body_mocapid[model.body(f"obstacle{i}").id] for i in range(len(spec.obstacles))],
                          dtype=np.int64)
-    radii = np.array([o.radius for o in spec.obstacles])
+    radii = np.array([o.radius for o in spec.obstacles] + [r for a in spec.arms for r in a.radii])
+    arms = [(arm, [model.body_mocapid[model.body(f"arm{i}_{part}").id] for part in ARM_PARTS])
+            for i, arm in enumerate(spec.arms)]
     camera_mocap = model.body_mocapid[model.body("camera_free").id] if spec.robot == "camera" else -1
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -142,7 +145,10 @@ def render_snapshots(ts: Timeseries, spec: SceneSpec, instants: list[Snapshot],
                 T = q_to_pose(q)
                 data.mocap_pos[camera_mocap] = T[:3, 3]
                 mujoco.mju_mat2Quat(data.mocap_quat[camera_mocap], T[:3, :3].ravel())
-            data.mocap_pos[obstacles] = ts.obstacle_pos[snap.index]
+            data.mocap_pos[obstacles] = ts.obstacle_pos[snap.index, : len(obstacles)]
+            for arm, ids in arms:  # posed by their own motion at that instant
+                for (a, b), mocap in zip(arm.segments(float(ts.t[snap.index])), ids, strict=True):
+                    place_capsule(data, mocap, a, b)
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=cam)
             if np.isfinite(ts.distance[snap.index]):

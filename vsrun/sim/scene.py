@@ -26,6 +26,7 @@ __all__ = [
     "build_scene",
     "target_corners",
     "target_pose",
+    "place_capsule",
     "camera_pose_over_target",
     "CORNER_RGBA",
     "TARGET_RGBA",
@@ -207,6 +208,12 @@ def _add_polygon_face(s: mujoco.MjSpec, body: mujoco.MjsBody, corners: np.ndarra
     s.add_mesh(name="target_face", uservert=vert.ravel().tolist(), userface=np.ravel(faces).tolist())
     body.add_geom(name="target_face", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="target_face", contype=0,
                   conaffinity=0, rgba=TARGET_RGBA, group=0)
+
+
+def place_capsule(data: mujoco.MjData, mocap: int, a: np.ndarray, b: np.ndarray) -> None:
+    """Pose the mocap capsule ``mocap`` (its axis is the body's z) on the segment from ``a`` to ``b``."""
+    data.mocap_pos[mocap] = 0.5 * (a + b)
+    mujoco.mju_quatZ2Vec(data.mocap_quat[mocap], b - a)
 
 
 def build_scene(spec: SceneSpec) -> mujoco.MjModel:

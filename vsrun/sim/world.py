@@ -43,7 +43,7 @@ from vsrun.errors import EpisodeError
 from vsrun.robot.camera_robot import SPEED_LIMITS, CameraRobot, q_to_pose
 from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
 from vsrun.sim.obstacles import ARM_PARTS
-from vsrun.sim.scene import SceneSpec, build_scene, name_prefix, target_corners
+from vsrun.sim.scene import SceneSpec, build_scene, name_prefix, place_capsule, target_corners
 
 __all__ = ["POSITION_GAIN", "World", "time_bare_step"]
 
@@ -362,9 +362,8 @@ class World:
         n = len(self.spec.obstacles)
         for i, arm in enumerate(self.spec.arms):
             arm.segments(t, out=self._segments[n + 3 * i: n + 3 * i + 3])
-        for row, mocap in zip(self._segments[n:], self._arm_mocap, strict=True):
-            self.data.mocap_pos[mocap] = 0.5 * (row[0] + row[1])
-            mujoco.mju_quatZ2Vec(self.data.mocap_quat[mocap], row[1] - row[0])
+        for (a, b), mocap in zip(self._segments[n:], self._arm_mocap, strict=True):
+            place_capsule(self.data, mocap, a, b)
 
     def _place_camera(self) -> None:
         T = q_to_pose(self._q_ref)
