@@ -166,3 +166,17 @@ def test_figure_without_obstacles_says_so():
     fig = snapshot_figure(ts, instants, np.zeros((3, 30, 40, 3), dtype=np.uint8))
     assert fig.texts[0].get_text() == "Third-person view"
     assert all(ax.get_xlabel().endswith("no obstacle") for ax in fig.axes)
+
+
+def test_arm_is_posed_by_its_motion_at_each_instant():
+    """An arm scenario renders (its capsules placed from the arm's own motion at each instant): the reaching
+    arm is in the closest-approach frame, and gone from the same frame of a scene without it."""
+    spec = vsrun.compose_spec("case1", ["scenario=arm_reach", "scenario.duration_s=5", "controller=qp"])
+    result = vsrun.run_episode(spec)
+    ts = result.timeseries.trimmed()
+    instants = snapshot_instants(ts, spec.metrics.relaxed_nu2)
+    frames = render_snapshots(ts, spec.scene, instants)
+    bare = replace(ts, obstacle_pos=ts.obstacle_pos[:, :0], distance=np.full_like(ts.distance, np.inf))
+    no_arm = render_snapshots(bare, replace(spec.scene, arms=[]), instants)
+    closest = [s.label for s in instants].index("closest approach")
+    assert np.any(frames[closest] != no_arm[closest], axis=-1).sum() > 2000
