@@ -50,12 +50,13 @@ class CampaignConfig:
     reference: str = "evade"
     dry_run_controller: str = "ibvs"
     worst: int = 2
+    sensing: list[str] = field(default_factory=lambda: ["oracle"])  # every controller under each (conf/sensing/)
     generator: GeneratorParams = field(default_factory=GeneratorParams)
 
 
 def _generator(cfg: Any) -> GeneratorParams:
     g = OmegaConf.to_container(cfg.generator, resolve=True)
-    for key in ("speed_mps", "radius_m", "second_offset_s"):
+    for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
         if len(g[key]) != 2:
             raise ConfigError(f"campaign.generator.{key}: needs [low, high], got {g[key]}")
         g[key] = tuple(float(v) for v in g[key])
@@ -137,10 +138,20 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
         raise ConfigError(f"campaign.preset: unknown preset {cfg.preset!r} (valid: case1, case2, none)")
     if cfg.worst < 0:
         raise ConfigError(f"campaign.worst: must be >= 0, got {cfg.worst}")
+    from vsrun.sensing import SENSING_KINDS
+
+    for s in cfg.sensing:
+        if s not in SENSING_KINDS:
+            raise ConfigError(f"--sensing: unknown sensing {s!r} (valid: {', '.join(SENSING_KINDS)})")
     g = _generator(cfg)
     preset = None if cfg.preset == "none" else cfg.preset
     base = [*overrides, "record=off", "record.figures=false"]
-    configs = {name: compose_config(preset, [*base, f"controller={name}"]) for name in names}
+    # the reference under oracle sensing first (it labels the passes), then every controller under each sensing;
+    # a run under another sensing is named controller@sensing
+    runs = [(name, "oracle") for name in names] if "oracle" in cfg.sensing else [(cfg.reference, "oracle")]
+    runs += [(name, s) for s in dict.fromkeys(cfg.sensing) if s != "oracle" for name in names]
+    configs = {run_name(name, s): compose_config(preset, [*base, f"controller={name}", f"sensing={s}"])
+               for name, s in runs}
     specs = {name: episode_spec(c) for name, c in configs.items()}
     dry_spec = episode_spec(compose_config(preset, [*base, f"controller={cfg.dry_run_controller}"]))
     dry_spec = dry_spec.with_(scene=replace(dry_spec.scene, obstacles=[]), duration_s=g.max_duration_s)
@@ -164,11 +175,17 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
                  convergence_time_s=float(m["convergence_time_s"]), table=_table_box(dry_spec),
                  sight=np.stack([ts.camera_pose[:, :3, 3],
                                  np.broadcast_to(result.scene.target_corners_world.mean(axis=0), (len(ts.t), 3))],
-                                axis=1))
+                                axis=1),
+                 target=dry_spec.scene.target.center.copy())
     passes = generate_passes(int(cfg.n), int(cfg.seed), dry, g)
     episode_config = OmegaConf.to_container(configs[cfg.reference], resolve=True)
     return Plan(cfg=cfg, overrides=list(overrides), specs=specs, dry=dry, passes=passes,
                 episode_config=episode_config)
+
+
+def run_name(controller: str, sensing: str) -> str:
+    """The campaign's name of a controller's run under a sensing: the controller's own under oracle."""
+    return controller if sensing == "oracle" else f"{controller}@{sensing}"
 
 
 def _results(tasks: list[PassTask], specs: dict[str, EpisodeSpec], reference: str, workers: int,
@@ -232,7 +249,7 @@ def _execute(plan: Plan, out: Path, workers: int, backend: str, address: str | N
 
     done_before = finished_passes(out)
     todo = [p for p in plan.passes if p.index not in done_before]
-    tasks = [PassTask(p.index, p.duration_s, tuple(p.obstacle_specs())) for p in todo]
+    tasks = [PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()), tuple(p.arm_specs())) for p in todo]
     episodes, collisions, t0 = 0, 0, time.perf_counter()
     with progress(len(plan.passes), "campaign", unit="passes", digits=0) as tick:
         tick(len(done_before))
@@ -261,7 +278,8 @@ def _record_worst(plan: Plan, results: pd.DataFrame, out: Path) -> None:
             if path.exists():
                 continue
             p = by_index[index]
-            result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()))))
+            result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()),
+                                                           tuple(p.arm_specs()))))
             write_recording(result.timeseries, result.scene, path)
 
 
@@ -294,15 +312,15 @@ def new_directory(root: Path = ROOT) -> Path:
 
 
 def run_campaign(overrides: list[str] = (), *, n: int | None = None, seed: int | None = None,
-                 controllers: list[str] | None = None, workers: int = 1, backend: str = "joblib",
-                 address: str | None = None, root: Path = ROOT,
+                 controllers: list[str] | None = None, sensing: list[str] | None = None, workers: int = 1,
+                 backend: str = "joblib", address: str | None = None, root: Path = ROOT,
                  on_start: Callable[[Path], None] | None = None) -> CampaignOutcome:
     """A new campaign in ``root/<date>/<time>/``; ``overrides`` are episode and ``campaign.*`` overrides.
     ``on_start(directory)`` is called once the directory exists (the CLI names it, for ``--resume``)."""
     _check_execution(workers, backend)
     preset, mine, episode = split_overrides(list(overrides))
     cfg = compose_campaign(preset, mine)
-    for key, value in (("n", n), ("seed", seed), ("controllers", controllers)):
+    for key, value in (("n", n), ("seed", seed), ("controllers", controllers), ("sensing", sensing)):
         if value is not None:
             cfg[key] = value
     warming = _start_workers(workers, backend)

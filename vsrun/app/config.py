@@ -1,7 +1,7 @@
 """Typed structured configs (registered in Hydra's ConfigStore) and their conversion to run parameters.
 
-The nodes of the parameter classes (``controller``, ``gains``, ``metrics``, ``record.snapshots``) are
-generated from them (:func:`schema_of`), and built back from the composed config by :func:`params_of`:
+The nodes of the parameter classes (``controller``, ``gains``, ``metrics``, ``record.snapshots``, ``sensing``)
+are generated from them (:func:`schema_of`), and built back from the composed config by :func:`params_of`:
 the class is the one source of each key's name, type, default and check (``__post_init__``). Hydra checks
 types and unknown keys against the schema when composing; :func:`validate` runs the other checks types
 cannot express and raises :class:`vsrun.errors.ConfigError` naming the key, before an episode starts.
@@ -38,14 +38,15 @@ from vsrun.outputs.snapshots import SnapshotSettings
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
-from vsrun.sim.obstacles import obstacles_from_config
+from vsrun.sensing.params import SensingParams
+from vsrun.sim.obstacles import human_arms_from_config, obstacles_from_config
 from vsrun.sim.scene import FREE_CAMERA, CameraMount, SceneSpec, TargetSpec
 from vsrun.vision.camera_timing import CameraTiming
 
 __all__ = [
     "ControllerConfig", "GainsConfig", "FeaturesConfig", "EstimatorConfig", "ObstacleConfig", "ScenarioConfig",
     "RobotConfig", "CameraConfig", "TargetConfig", "SnapshotsConfig", "RecordConfig", "SimConfig", "TaskConfig",
-    "MetricsConfig", "VsrunConfig", "schema_of", "params_of", "register_configs", "plain_config",
+    "MetricsConfig", "SensingConfig", "VsrunConfig", "schema_of", "params_of", "register_configs", "plain_config",
     "controller_params", "validate", "scene_spec", "planner", "joint_configurations", "episode_spec",
     "snapshot_settings", "compose_config", "compose_spec", "PLANNERS", "RECORD_MODES", "CAMERA_SOURCES",
 ]
@@ -142,6 +143,7 @@ ControllerConfig = schema_of(ControllerParams)  # vsrun.control.params.Controlle
 GainsConfig = schema_of(Gains)  # vsrun.control.params.Gains
 MetricsConfig = schema_of(MetricSettings, "MetricsConfig")  # vsrun.episode.metrics.MetricSettings
 SnapshotsConfig = schema_of(SnapshotSettings, "SnapshotsConfig")  # vsrun.outputs.snapshots.SnapshotSettings
+SensingConfig = schema_of(SensingParams, "SensingConfig")  # vsrun.sensing.params.SensingParams
 
 
 @dataclass
@@ -168,6 +170,7 @@ class ScenarioConfig:
     name: str = "free"
     duration_s: float = 10.0
     obstacles: list[ObstacleConfig] = field(default_factory=list)
+    arms: list[Any] = field(default_factory=list)  # human arms (vsrun.sim.obstacles.HumanArmSpec fields)
 
 
 @dataclass
@@ -252,6 +255,7 @@ class VsrunConfig:
     record: RecordConfig = field(default_factory=RecordConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    sensing: SensingConfig = field(default_factory=SensingConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
     fuzzy: dict[str, Any] = field(default_factory=dict)  # validated by the planner's own loader
 
@@ -296,6 +300,7 @@ def scene_spec(cfg: Any) -> SceneSpec:
         camera=CameraMount(offset=np.array(c["offset"], dtype=float), fovy_deg=float(c["fovy_deg"]),
                            width=int(c["width"]), height=int(c["height"])),
         obstacles=obstacles_from_config(cfg["scenario"]["obstacles"]),
+        arms=human_arms_from_config(cfg["scenario"]["arms"]),
         physics_dt=float(cfg["sim"]["physics_dt"]),
         robot=cfg["robot"]["name"],
         model=_model_path(cfg["robot"]),
@@ -398,6 +403,7 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         control_rate_hz=float(cfg["sim"]["control_rate_hz"]),
         ramp_s=float(cfg["task"]["ramp_s"]),
         seed=int(cfg["seed"]),
+        sensing=params_of(SensingParams, cfg["sensing"], "sensing"),
         metrics=params_of(MetricSettings, cfg["metrics"], "metrics"),
     )
 
@@ -503,6 +509,8 @@ def validate(cfg: Any) -> None:
         _check(target[key] > 0.0, f"target.{key}", f"must be positive, got {target[key]}")
     _check(cfg["task"]["ramp_s"] >= 0.0, "task.ramp_s", f"must be >= 0, got {cfg['task']['ramp_s']}")
     obstacles_from_config(scenario["obstacles"])  # every waypoint row, naming the bad one
+    human_arms_from_config(scenario["arms"])
+    params_of(SensingParams, cfg["sensing"], "sensing")
     for key in ("q_des", "q_init"):
         _check(len(robot[key]) > 0, f"robot.{key}", "is empty")
         _check(_numbers(robot[key]), f"robot.{key}", f"must be a list of numbers (rad), got {robot[key]}")

@@ -22,13 +22,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun.campaign.arms import ArmPass, arm_dry_min_distance, draw_arm
+from vsrun.campaign.geometry import in_table, orthonormal, segment_distances, surface_point, unit
 from vsrun.errors import ConfigError, EpisodeError
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import HumanArmSpec, ObstacleSpec
 
 __all__ = ["GeneratorParams", "DryRun", "ObstaclePass", "Pass", "generate_passes", "draw_pass", "check_pass",
            "segment_distances", "passes_frame"]
 
 CAMERA_CAPSULE = "camera_body"
+_ARM_COLUMNS = tuple(ArmPass(aim="", capsule_name="", link=0, peak_speed=1.0, gap=0.0, t_goal=0.0,
+                             shoulder=np.zeros(3), rest=np.zeros(3), goal=np.zeros(3), hold=0.0).row())
 _MAX_DRAWS = 200  # redraws of a pass whose geometry is rejected (hidden surface point, obstacle in the table)
 
 
@@ -53,17 +57,26 @@ class GeneratorParams:
     leave_distance_m: float = 0.5  # the episode lasts until the obstacle is this far past C ...
     resume_window_s: float = 3.0  # ... plus this, to measure the resumption of the task
     max_duration_s: float = 14.0
+    arm_share: float = 0.25  # share of passes that are a human arm's reach (vsrun.campaign.arms)
+    arm_target_share: float = 0.5  # of those, reaches for the target on the table (the others: for the body)
+    arm_speed_mps: tuple[float, float] = (0.5, 2.0)  # peak wrist speed of the minimum-jerk reach
 
     def __post_init__(self) -> None:
-        for key in ("speed_mps", "radius_m", "second_offset_s"):
+        for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
             lo, hi = getattr(self, key)
             if not lo <= hi:
                 raise ConfigError(f"campaign.generator.{key}: needs [low, high] with low <= high, got {[lo, hi]}")
         if not self.speed_mps[0] > 0.0 or not self.radius_m[0] > 0.0:
             raise ConfigError("campaign.generator.speed_mps/radius_m: must be positive")
-        for key in ("during_share", "two_obstacle_share", "camera_share", "occlusion_share"):
+        if not (self.arm_speed_mps[0] > 0.0 and self.arm_speed_mps[1] <= 2.0):
+            raise ConfigError("campaign.generator.arm_speed_mps: must be within (0, 2] m/s")
+        for key in ("during_share", "two_obstacle_share", "camera_share", "occlusion_share", "arm_share",
+                    "arm_target_share"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"campaign.generator.{key}: must be in [0, 1], got {getattr(self, key)}")
+        if self.arm_share + self.occlusion_share > 1.0:  # disjoint shares of the passes (draw_pass)
+            raise ConfigError("campaign.generator.arm_share + occlusion_share: must be at most 1, got "
+                              f"{self.arm_share + self.occlusion_share:g}")
         for key in ("gap_max_m", "earliest_s", "after_window_s", "start_clearance_m", "start_distance_m", "extent_m",
                     "leave_distance_m", "resume_window_s", "max_duration_s"):
             if not getattr(self, key) >= 0.0:
@@ -84,6 +97,7 @@ class DryRun:
     convergence_time_s: float
     table: tuple[np.ndarray, np.ndarray] | None = None  # (centre (3,), half sizes (3,)) of the table box
     sight: np.ndarray | None = None  # (T, 2, 3) camera position and target centre (world): the line of sight
+    target: np.ndarray | None = None  # (3,) the target's centre (what an arm reaches for)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,15 +132,19 @@ class Pass:
     obstacles: tuple[ObstaclePass, ...]
     dry_min_distance_m: float  # surface distance the pass would reach if the robot ignored it
     occluding: bool = False  # the first obstacle crosses the camera-target line of sight
+    arm: ArmPass | None = None  # an arm's reach (then no sphere)
 
     def obstacle_specs(self) -> list[ObstacleSpec]:
         return [o.spec(f"pass {self.index} obstacle {i}") for i, o in enumerate(self.obstacles)]
+
+    def arm_specs(self) -> list[HumanArmSpec]:
+        return [self.arm.spec(f"pass {self.index} arm")] if self.arm is not None else []
 
     def row(self) -> dict:
         """Flat, JSON-ready parameters (obstacle j's columns are ``o<j>_*``; absent ones are None)."""
         row: dict = {"pass": self.index, "phase": self.phase, "pass_duration_s": self.duration_s,
                      "n_obstacles": len(self.obstacles), "dry_min_distance_m": self.dry_min_distance_m,
-                "occluding": self.occluding}
+                     "occluding": self.occluding}
         for j in (1, 2):
             o = self.obstacles[j - 1] if j <= len(self.obstacles) else None
             p = f"o{j}_"
@@ -138,47 +156,8 @@ class Pass:
             for name, vec in (("", "closest"), ("n", "normal"), ("d", "direction")):
                 for a, axis in enumerate("xyz"):
                     row[f"{p}{name}{axis}"] = float(getattr(o, vec)[a]) if o else None
-        return row
-
-
-def segment_distances(points: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Distances (..., K) of points (..., 3) to the K segments ``ends`` (..., K, 2, 3) (broadcast)."""
-    a, ab = ends[..., 0, :], ends[..., 1, :] - ends[..., 0, :]
-    ap = points[..., None, :] - a
-    s = np.clip((ap * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
-    diff = ap - s[..., None] * ab
-    return np.sqrt((diff * diff).sum(-1))
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
-
-
-def _orthonormal(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = _unit(np.cross(n, helper))
-    return u, np.cross(n, u)
-
-
-def _in_table(p: np.ndarray, table: tuple[np.ndarray, np.ndarray] | None, margin: float) -> bool:
-    if table is None:
-        return False
-    centre, half = table
-    return bool(np.all(np.abs(p - centre) < half + margin))
-
-
-def _surface_point(rng: np.random.Generator, ends: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
-    """A point uniform on the capsule surface: its axis foot F and outward normal n."""
-    a, b = ends
-    axis = b - a
-    L = float(np.linalg.norm(axis))
-    if rng.random() < 2.0 * L / (2.0 * L + 4.0 * R):  # lateral area 2πRL against the two caps' 4πR²
-        e = axis / L
-        u, w = _orthonormal(e)
-        theta = rng.uniform(0.0, 2.0 * np.pi)
-        return a + rng.random() * axis, np.cos(theta) * u + np.sin(theta) * w
-    n = _unit(rng.normal(size=3))
-    return (a if n @ axis < 0.0 else b), n
+        arm = self.arm.row() if self.arm is not None else dict.fromkeys(_ARM_COLUMNS)
+        return {**row, **arm}
 
 
 def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_close: float,
@@ -195,17 +174,17 @@ def _draw_obstacle(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t_
     for _ in range(_MAX_DRAWS):
         c = cam if camera else int(rng.choice(len(radii), p=area / area.sum()))
         R = float(radii[c])
-        foot, n = _surface_point(rng, ends[c], R)
+        foot, n = surface_point(rng, ends[c], R)
         S = foot + R * n
         others = np.delete(np.arange(len(radii)), c)
         # the camera body sits inside the flange capsule: aimed at, it is never "exposed"
         hidden = not camera and bool(np.any(segment_distances(S, ends[others]) < radii[others]))
         gap = rng.uniform(-(radius + R), g.gap_max_m)
         C = foot + (radius + R + gap) * n
-        u, w = _orthonormal(n)
+        u, w = orthonormal(n)
         phi = rng.uniform(0.0, 2.0 * np.pi)
         d = np.cos(phi) * u + np.sin(phi) * w
-        if hidden or _in_table(S, dry.table, 0.0) or C[2] < radius or _in_table(C, dry.table, radius):
+        if hidden or in_table(S, dry.table, 0.0) or C[2] < radius or in_table(C, dry.table, radius):
             continue
         # where it is at t = 0: clear of the whole robot as it starts (not only of the threatened link)
         start = C - d * speed * t_close
@@ -227,20 +206,20 @@ def _draw_occluding(rng: np.random.Generator, dry: DryRun, g: GeneratorParams, t
     t_close = float(dry.t[k])
     ends, radii = dry.capsules[k], dry.capsule_radii
     camera, target = dry.sight[k]
-    axis = _unit(target - camera)
+    axis = unit(target - camera)
     for _ in range(_MAX_DRAWS):
         C = camera + rng.uniform(0.45, 0.8) * (target - camera)
-        if C[2] < radius or _in_table(C, dry.table, radius):
+        if C[2] < radius or in_table(C, dry.table, radius):
             continue
         surface = segment_distances(C, ends) - radii
         c = int(np.argmin(surface))
         a, b = ends[c]
         u = float(np.clip((C - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
-        n = _unit(C - (a + u * (b - a)))
+        n = unit(C - (a + u * (b - a)))
         across = np.cross(axis, n)
         if np.linalg.norm(across) < 1e-6:  # the line of sight along the normal: any direction across it
-            across = _orthonormal(n)[0]
-        d = _unit(across) * (1.0 if rng.random() < 0.5 else -1.0)
+            across = orthonormal(n)[0]
+        d = unit(across) * (1.0 if rng.random() < 0.5 else -1.0)
         start = C - d * speed * t_close
         if np.min(segment_distances(start, dry.capsules[0]) - radii) - radius < g.start_distance_m:
             continue
@@ -274,12 +253,28 @@ def draw_pass(seed: int, index: int, dry: DryRun, g: GeneratorParams) -> Pass:
     """Pass ``index`` of the campaign seeded ``seed`` (its own generator: independent of the others)."""
     rng = np.random.default_rng([seed, index])
     t_conv = dry.convergence_time_s
+    # the pass's kind from one uniform u of a stream of its own, on disjoint intervals: an arm's reach for
+    # u < arm_share, an occluding sphere pass for the next occlusion_share, a plain sphere pass above. Each share
+    # is then exactly that share of all passes, either at 0 leaves the other kind's passes as drawn alone, and
+    # the sphere passes (stream ``rng``) keep their geometry whatever the shares
+    arm_rng = np.random.default_rng([seed, index, 1])  # the arm's reach continues this stream
+    u = arm_rng.random()
+    arm_share = g.arm_share if dry.target is not None else 0.0
+    if u < arm_share:
+        during = arm_rng.random() < g.during_share
+        t_goal = arm_rng.uniform(g.earliest_s, max(t_conv, g.earliest_s)) if during else arm_rng.uniform(
+            t_conv, t_conv + g.after_window_s)
+        arm = draw_arm(arm_rng, dry, g, t_goal, dry.target)
+        spec = arm.spec()
+        end = spec.t_end + g.resume_window_s
+        duration = min(g.max_duration_s, float(dry.t[-1]) + float(dry.t[1] - dry.t[0]), end)
+        return Pass(index=index, phase="during" if arm.t_goal < t_conv else "after", duration_s=round(duration, 2),
+                    obstacles=(), dry_min_distance_m=arm_dry_min_distance(spec, dry), arm=arm)
     during = rng.random() < g.during_share
     t1 = rng.uniform(g.earliest_s, max(t_conv, g.earliest_s)) if during else rng.uniform(
         t_conv, t_conv + g.after_window_s)
     first = _draw_obstacle(rng, dry, g, t1, camera=rng.random() < g.camera_share)
-    # drawn from generators of their own, so that the other passes keep their geometry whatever the share
-    occluding = dry.sight is not None and np.random.default_rng([seed, index, 1]).random() < g.occlusion_share
+    occluding = dry.sight is not None and u < arm_share + g.occlusion_share
     if occluding:
         first = _draw_occluding(np.random.default_rng([seed, index, 2]), dry, g, first.t_close)
     obstacles = [first]

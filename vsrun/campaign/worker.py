@@ -15,7 +15,7 @@ import numpy as np
 
 from vsrun.episode.loop import run_episode
 from vsrun.episode.spec import EpisodeSpec
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import HumanArmSpec, ObstacleSpec
 
 __all__ = ["PassTask", "run_pass", "run_pass_pickled", "episode_of", "outcome_row", "environment_contact",
            "warm_worker"]
@@ -28,10 +28,12 @@ class PassTask:
     index: int
     duration_s: float
     obstacles: tuple[ObstacleSpec, ...]
+    arms: tuple[HumanArmSpec, ...] = ()
 
 
 def episode_of(spec: EpisodeSpec, task: PassTask) -> EpisodeSpec:
-    return spec.with_(scene=replace(spec.scene, obstacles=list(task.obstacles)), duration_s=task.duration_s)
+    return spec.with_(scene=replace(spec.scene, obstacles=list(task.obstacles), arms=list(task.arms)),
+                      duration_s=task.duration_s)
 
 
 def environment_contact(metrics: dict) -> str:
@@ -70,7 +72,7 @@ def run_pass(task: PassTask, specs: dict[str, EpisodeSpec], reference: str) -> l
             row = outcome_row(run_episode(episode_of(spec, task)), spec.controller.nu1.rho2)
         except Exception as e:  # one broken episode must not cost the campaign: a row says why
             row = {"status": "error", "reason": f"{type(e).__name__}: {e}"}
-        rows.append({"pass": task.index, "controller": name, **row})
+        rows.append({"pass": task.index, "controller": name, "sensing": spec.sensing.kind, **row})
     ref = rows[0]
     label = ("unknown" if ref["status"] == "error" else
              "unavoidable" if ref.get("safety_violated") else "avoidable")

@@ -1,9 +1,9 @@
 """One episode: the control loop of ARCHITECTURE.md, from a composed config to logged arrays and metrics.
 
 :class:`Episode` builds everything once (robot, world, camera, feature set, estimator, controller,
-planner); :meth:`Episode.run` is the loop. Per step: kinematics → camera view → features and L̂
-(eq. 29) → proximity (eqs. 20–22) → planner → controller (eq. 24 or a baseline) → world. Nothing in
-the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
+planner; the obstacle sensor per run); :meth:`Episode.run` is the loop. Per step: kinematics → camera view → features
+and L̂ (eq. 29) → obstacle sensing and proximity (eqs. 20–22) → planner → controller (eq. 24 or a baseline)
+→ world. Nothing in the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,9 @@ from vsrun.errors import ConfigError, FeatureError, VsrunError
 from vsrun.planning.base import Planner, PlanningContext
 from vsrun.planning.reference import FeatureReference, return_to_nominal
 from vsrun.robot.model import load_robot
+from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
 from vsrun.safety.environment import environment_boxes
+from vsrun.sensing import OracleSensor, TrackedSensor, make_sensor
 from vsrun.sim.world import World
 from vsrun.vision.camera import BEHIND_CAMERA, PinholeCamera
 from vsrun.vision.estimator import InteractionEstimator, target_plane
@@ -141,6 +143,9 @@ class Run:
     mean_depth: float = 0.0
     interaction: Interaction | None = None
     out: ControlOutput | None = None
+    obstacle_sensor: OracleSensor | TrackedSensor | None = None  # the obstacles as the controller sees them
+    truth: np.ndarray | None = None  # (P, 3) view of the world's true obstacle points (centres or capsule ends)
+    true_pairs: TruePairs | None = None  # the true distances, when the sensed ones are not (tracked sensing)
     stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
 
 
@@ -154,7 +159,10 @@ class Episode:
         mount = spec.scene.camera
         self.camera = PinholeCamera.from_fovy(mount.fovy_deg, mount.width, mount.height)
         self.corners = self.world.target_corners_world
-        self.radii = np.array([o.radius for o in spec.scene.obstacles], dtype=float)
+        arms = spec.scene.arms  # after the spheres, three capsules each
+        self.radii = np.array([o.radius for o in spec.scene.obstacles] + [r for a in arms for r in a.radii],
+                              dtype=float)
+        self.capsule_obstacles = bool(arms)  # every obstacle as a capsule axis, the spheres as points
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         xy_des, Z_des = self.view_at(self.q_des)
@@ -279,12 +287,18 @@ class Episode:
         desired = DesiredFeatures(FeatureReference(start.s, s_des_nominal, self.ramp_s),
                                   FeatureReference(start.s1, self.desired.s1, self.ramp_s),
                                   self.params.gains.gamma1, self.control_dt, self.partitioned)
-        self.world.reset(self.q_init)
+        world = self.world
+        world.reset(self.q_init)
         self.controller.reset()
+        state = StepState(robot, M, self.control_dt)
+        truth = (world.obstacle_segments_view if self.capsule_obstacles else world.obstacle_centres_view).reshape(-1, 3)
+        obstacle_sensor = make_sensor(self.spec.sensing, truth.shape[0], self.spec.seed)
+        obstacle_sensor.reset(truth)
         return Run(ts=Timeseries.allocate(self.steps, robot.nq, n, self.corners.shape[0], M,
                                           len(robot.capsule_radii)),
-                   depth=np.zeros(self.steps), desired=desired, state=StepState(robot, M, self.control_dt),
-                   s_des_nominal=s_des_nominal, error=np.empty(n))
+                   depth=np.zeros(self.steps), desired=desired, state=state,
+                   s_des_nominal=s_des_nominal, error=np.empty(n), obstacle_sensor=obstacle_sensor, truth=truth,
+                   true_pairs=None if self.spec.sensing.oracle else TruePairs(M, len(robot.capsule_radii)))
 
     def step(self, run: Run, k: int, seconds: np.ndarray | None = None) -> bool:
         """Control step ``k``: its phases in order; False when the episode ends at it. With ``seconds`` (a row
@@ -331,8 +345,14 @@ class Episode:
             run.early_status, run.early_reason = "lost_features", lost
 
     def _distance(self, run: Run, k: int) -> None:
-        run.state.update_obstacles(self.world.obstacle_centres_view, self.radii)  # v_obs from positions (V̇_rep)
-        run.interaction = self.controller.prepare(run.state)
+        state = run.state
+        self.sense(state, run.obstacle_sensor, run.truth)
+        if run.true_pairs is not None:  # the safety verdicts read the true geometry, the controller the sensed
+            world = self.world
+            run.true_pairs.update(state.ends, self.robot.capsule_radii, world.obstacle_segments_view
+                                  if self.capsule_obstacles else world.obstacle_centres_view, self.radii,
+                                  self.capsule_obstacles)
+        run.interaction = self.controller.prepare(state)
 
     def _planner(self, run: Run, k: int) -> None:
         state, ctl, depth = run.state, self.controller, run.mean_depth
@@ -351,13 +371,14 @@ class Episode:
     def _log(self, run: Run, k: int) -> bool:
         """The step's row of the time series, then the stop check: False once a stop is due."""
         ts, state = run.ts, run.state
-        self.log(ts, k, state, run.out, run.s_des_nominal, run.error)
+        self.log(ts, k, state, run.out, run.s_des_nominal, run.error, run.true_pairs)
         run.depth[k] = run.mean_depth
         if run.early_status is None:
             if state.n_obstacles and ts.distance[k] < 0.0:
                 run.early_status = "collision"
-                run.early_reason = (f"robot link {ts.control_link[k]} touched obstacle "
-                                    f"{int(state.distances.argmin())} at t = {self.world.time:.3f} s")
+                touched = (state.pairs if run.true_pairs is None else run.true_pairs.pairs).closest_surface.argmin()
+                run.early_reason = (f"robot link {ts.control_link[k]} touched obstacle {int(touched)} "
+                                    f"at t = {self.world.time:.3f} s")
             elif self.controller.needs_features and state.features_valid and ts.feature_error[k] > 1e3:
                 run.early_status = "diverged"
         if run.early_status is not None:
@@ -400,6 +421,22 @@ class Episode:
         frames = run.frames
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec)
+
+    def sense(self, state: StepState, sensor: OracleSensor | TrackedSensor, truth: np.ndarray) -> None:
+        """The obstacles as the sensor knows them now, into the step state (distances of eqs. 20–21, the
+        obstacle velocity of V̇_rep: the sensor's, or the finite difference of its positions)."""
+        t = state.t
+        if sensor.due(t):
+            sensor.measure(t, truth)
+        estimate = sensor.estimate(t)
+        if self.capsule_obstacles:
+            M = self.radii.shape[0]
+            v = None if estimate.velocity is None else estimate.velocity.reshape(M, 2, 3)
+            state.update_obstacle_segments(estimate.points.reshape(M, 2, 3), self.radii, v)
+        else:
+            state.update_obstacles(estimate.points, self.radii, estimate.velocity)
+        state.obstacle_position_std, state.obstacle_speed_std = estimate.position_std, estimate.speed_std
+        state.obstacle_age_s = estimate.age_s
 
     def observe(self, T_wc: np.ndarray, step: int, frame_times: list[float],
                 frames: list[bytes]) -> tuple[np.ndarray, np.ndarray, float, float, str]:
@@ -445,9 +482,11 @@ class Episode:
         )
 
     def log(self, ts: Timeseries, step: int, state: StepState, out: ControlOutput, s_nominal: np.ndarray,
-            error: np.ndarray) -> None:
+            error: np.ndarray, true_pairs: TruePairs | None = None) -> None:
         """Row ``step`` of the time series: the state this command was computed from, and the command
-        (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics."""
+        (``error``: scratch for s − s_nominal). The camera pose is written there by the kinematics. The
+        distances are the true ones (``true_pairs``; None: the state's, which are then exact) beside the
+        sensed ones."""
         ts.t[step] = state.t
         ts.q[step] = state.q
         ts.qd[step] = out.qd
@@ -463,11 +502,16 @@ class Episode:
         ts.nu2[step] = out.nu2
         if state.n_obstacles:
             m = int(state.distances.argmin()) if state.n_obstacles > 1 else 0
-            c = state.closest_capsule[m]
-            ts.distance[step] = state.distances[m]
+            ts.sensed_distance[step] = state.distances[m]
+            pairs, centers = (state.pairs, state.centers) if true_pairs is None else (true_pairs.pairs,
+                                                                                      true_pairs.centers)
+            if true_pairs is not None:
+                m = int(pairs.closest_surface.argmin())
+            c = pairs.closest[m]
+            ts.distance[step] = pairs.closest_surface[m]
             ts.control_link[step] = self.robot.capsule_link[c]
-            ts.control_point[step] = state.pairs.point[m, c]
-            ts.obstacle_pos[step] = state.centers
+            ts.control_point[step] = pairs.point[m, c]
+            ts.obstacle_pos[step] = centers
         ts.image_points[step] = state.xy
         ts.fov_margin_px[step] = state.fov_margin_px
         ts.capsules[step] = state.ends
@@ -478,6 +522,27 @@ class Episode:
 
     def close(self) -> None:
         self.world.close()
+
+
+class TruePairs:
+    """The obstacle × capsule distances of the true geometry, when the controller sees sensed obstacles."""
+
+    def __init__(self, n_obstacles: int, n_capsules: int) -> None:
+        M, K = n_obstacles, n_capsules
+        self.pairs = PairDistances.allocate(M, K)
+        self.centers = np.zeros((M, 3))  # the centres, or each capsule's axis point closest to the robot
+        self._axis_point, self._axis_param = np.zeros((M, K, 3)), np.zeros((M, K))
+
+    def update(self, ends: np.ndarray, capsule_radii: np.ndarray, obstacles: np.ndarray, radii: np.ndarray,
+               capsules: bool) -> None:
+        """From the robot's capsules ``ends`` and the true obstacles (centres (M, 3), or axes (M, 2, 3))."""
+        if capsules:
+            segment_pair_distances(ends, capsule_radii, obstacles, radii, self.pairs, self._axis_point,
+                                   self._axis_param)
+            self.centers[:] = self._axis_point[np.arange(len(radii)), self.pairs.closest]
+        else:
+            pair_distances(ends, capsule_radii, obstacles, radii, out=self.pairs)
+            self.centers[:] = obstacles
 
 
 def _diverged(t: float) -> str:

@@ -20,6 +20,7 @@ from vsrun.errors import ConfigError
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
 from vsrun.robot.model import DEFAULT_MJCF
+from vsrun.sensing.params import SensingParams
 from vsrun.sim.scene import SceneSpec
 from vsrun.vision.camera_timing import CameraTiming
 
@@ -103,6 +104,7 @@ class EpisodeSpec:
     estimator: EstimatorSpec = field(default_factory=EstimatorSpec)
     planner: Planner = field(default_factory=HoldPlanner)
     sensor: SensorSpec = field(default_factory=SensorSpec)
+    sensing: SensingParams = field(default_factory=SensingParams)  # how the controller sees the obstacles
     duration_s: float = 10.0
     control_rate_hz: float = 100.0
     ramp_s: float = 0.0  # s; > 0: desired features follow a smoothstep from the initial ones (eq. 25)

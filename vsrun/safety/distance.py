@@ -16,7 +16,7 @@ import numpy as np
 from vsrun import jit
 
 __all__ = ["TIE_M", "Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy",
-           "closest_points"]
+           "closest_points", "segment_pair_distances"]
 
 # Capsules whose distances differ by at most this are tied; the lower index wins. Adjacent capsules share
 # their joint end, so while the obstacle is nearest that joint both distances are equal up to rounding,
@@ -107,24 +107,33 @@ def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: n
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # clip, at a third of np.clip's cost on small arrays
     on_axis = t[..., None] * ab  # (M, K, 3): a + t ab, from a
     on_axis += a
-    delta = np.subtract(on_axis, centers[:, None, :], out=out.normal)  # from the centre towards the segment
+    np.subtract(on_axis, centers[:, None, :], out=out.normal)  # from the centre towards the segment
+    return _surfaces(on_axis, ab, capsule_radii, radii, out)
+
+
+def _surfaces(on_robot: np.ndarray, ab: np.ndarray, capsule_radii: np.ndarray, radii: np.ndarray,
+              out: PairDistances) -> PairDistances:
+    """The rest of both numpy paths, from the closest points ``on_robot`` (M, K, 3) of the robot's axes (``ab``
+    (K, 3)) and ``out.normal`` holding the vectors from the obstacles' closest points to them: the surface
+    distances, unit normals D (eq. 21), the robot's surface points and the closest capsule per obstacle."""
+    delta = out.normal
     axis_dist = np.sqrt((delta * delta).sum(axis=2))
     np.subtract(axis_dist, capsule_radii, out=out.surface)
     out.surface -= radii.reshape(-1, 1)
     degenerate = axis_dist <= 1e-12
     np.maximum(axis_dist, 1e-12, out=axis_dist)
     delta /= axis_dist[..., None]
-    if degenerate.any():  # centre on a capsule axis: any normal of the segment is a valid direction
+    if degenerate.any():  # the obstacle's axis meets the capsule's: any normal of the segment is a valid direction
         for m, k in zip(*degenerate.nonzero(), strict=True):
             helper = [1.0, 0.0, 0.0] if abs(ab[k, 0]) < 0.9 * np.linalg.norm(ab[k]) else [0.0, 1.0, 0.0]
             n = np.cross(ab[k], helper)
             out.normal[m, k] = n / np.linalg.norm(n)
     np.multiply(out.normal, capsule_radii[:, None], out=out.point)
-    np.subtract(on_axis, out.point, out=out.point)
+    np.subtract(on_robot, out.point, out=out.point)
     nearest = out.surface.min(axis=1, keepdims=True)
     nearest += TIE_M
     (out.surface <= nearest).argmax(axis=1, out=out.closest)  # the first True: the lowest tied index
-    rows = np.arange(centers.shape[0])
+    rows = np.arange(out.surface.shape[0])
     out.closest_surface[:] = out.surface[rows, out.closest]
     out.closest_normal[:] = out.normal[rows, out.closest]
     return out
@@ -185,3 +194,35 @@ def closest_points(robot: KinematicModel, centers: np.ndarray, radii: np.ndarray
             capsule=k, link=int(robot.capsule_link[k]), J_P=robot.point_jacobian(k, P) if jacobians else None,
         ))
     return result
+
+
+def segment_pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, segments: np.ndarray, radii: np.ndarray,
+                           out: PairDistances, axis_point: np.ndarray, axis_param: np.ndarray) -> PairDistances:
+    """:func:`pair_distances` for capsule obstacles: ``segments`` (M, 2, 3) with ``radii`` (M,), a sphere being a
+    segment of zero length. The closest points of every pair of axes (robot capsule k, obstacle m) by the
+    clamped segment–segment solution (Ericson, Real-Time Collision Detection, 5.1.9), vectorised over all pairs;
+    D (eq. 21) points from the obstacle's axis point towards the robot's.
+
+    Also fills ``axis_point`` (M, K, 3), the closest point on obstacle m's axis, and ``axis_param`` (M, K), its
+    parameter along the segment (0 at the first end), from which the obstacle's velocity there follows."""
+    p1, d1 = ends[None, :, 0], (ends[:, 1] - ends[:, 0])[None]  # robot axes (1, K, 3)
+    p2, d2 = segments[:, None, 0], (segments[:, 1] - segments[:, 0])[:, None]  # obstacle axes (M, 1, 3)
+    r = p1 - p2  # (M, K, 3)
+    a = (d1 * d1).sum(-1)  # (1, K), > 0: robot capsules have a length
+    e = (d2 * d2).sum(-1)  # (M, 1), 0 for a sphere
+    f = (d2 * r).sum(-1)
+    c = (d1 * r).sum(-1)
+    b = (d1 * d2).sum(-1)
+    denom = a * e - b * b
+    point_like = e <= 1e-18
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(point_like, -c / a, np.where(denom > 1e-18 * a * e, (b * f - c * e) / denom, 0.0))
+        s = np.clip(s, 0.0, 1.0)
+        t = np.where(point_like, 0.0, (b * s + f) / np.where(point_like, 1.0, e))
+        s = np.where(t < 0.0, np.clip(-c / a, 0.0, 1.0), np.where(t > 1.0, np.clip((b - c) / a, 0.0, 1.0), s))
+    t = np.clip(t, 0.0, 1.0)
+    on_robot = p1 + s[..., None] * d1  # (M, K, 3)
+    np.add(p2, t[..., None] * d2, out=axis_point)
+    axis_param[:] = t
+    np.subtract(on_robot, axis_point, out=out.normal)
+    return _surfaces(on_robot, d1[0], capsule_radii, radii, out)

@@ -1,5 +1,5 @@
 """The MuJoCo scene of an episode, built with MjSpec: robot (arm or free camera), floor, table, the planar
-rectangle target and one kinematic (mocap) sphere per obstacle.
+rectangle target, one kinematic (mocap) sphere per obstacle and one mocap capsule per part of each human arm.
 
 Obstacle spheres and the target have contype = conaffinity = 0: they are seen, never felt, so an obstacle
 can pass through the arm without pushing it (the proximity code measures the distance, eqs. 20–22).
@@ -16,7 +16,7 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 from vsrun.robot.model import CAMERA_MOUNT, DEFAULT_MJCF, robot_spec
-from vsrun.sim.obstacles import ObstacleSpec
+from vsrun.sim.obstacles import ARM_PARTS, HumanArmSpec, ObstacleSpec
 
 __all__ = [
     "FREE_CAMERA",
@@ -27,10 +27,12 @@ __all__ = [
     "build_scene",
     "target_corners",
     "target_pose",
+    "place_capsule",
     "camera_pose_over_target",
     "CORNER_RGBA",
     "TARGET_RGBA",
     "OBSTACLE_RGBA",
+    "ARM_RGBA",
 ]
 
 FREE_CAMERA = "camera"  # robot name of the free-flying camera; any other name is an arm from its MJCF
@@ -38,6 +40,7 @@ FREE_CAMERA = "camera"  # robot name of the free-flying camera; any other name i
 _FREE_CAMERA_PREFIX = "free_"
 TARGET_RGBA = (0.1, 0.1, 0.6, 1.0)  # uniform face
 OBSTACLE_RGBA = (0.9, 0.2, 0.2, 1.0)  # opaque: in the eye-in-hand view it hides what is behind it, as a hand does
+ARM_RGBA = (0.9, 0.6, 0.4, 1.0)  # a human arm's parts, opaque for the same reason
 CORNER_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (1.0, 1.0, 0.0, 1.0), (1.0, 0.0, 1.0, 1.0))
 _CORNER_MARKER_RADIUS = 0.008  # m, discs centred on the corners, for rendered-image features
 _TARGET_THICKNESS = 0.004  # m
@@ -129,6 +132,7 @@ class SceneSpec:
     target: TargetSpec = field(default_factory=TargetSpec)
     camera: CameraMount = field(default_factory=CameraMount)
     obstacles: list[ObstacleSpec] = field(default_factory=list)
+    arms: list[HumanArmSpec] = field(default_factory=list)  # after the spheres in the obstacle order
     physics_dt: float = 0.001
     robot: str = "lwr4"
     model: Path = DEFAULT_MJCF
@@ -223,6 +227,12 @@ def _add_polygon_face(s: mujoco.MjSpec, body: mujoco.MjsBody, corners: np.ndarra
                   conaffinity=0, rgba=TARGET_RGBA, group=0)
 
 
+def place_capsule(data: mujoco.MjData, mocap: int, a: np.ndarray, b: np.ndarray) -> None:
+    """Pose the mocap capsule ``mocap`` (its axis is the body's z) on the segment from ``a`` to ``b``."""
+    data.mocap_pos[mocap] = 0.5 * (a + b)
+    mujoco.mju_quatZ2Vec(data.mocap_quat[mocap], b - a)
+
+
 def build_scene(spec: SceneSpec) -> mujoco.MjModel:
     """Compile the scene of ``spec`` (robot joints first, so qpos[:nq] is the robot's q)."""
     if spec.is_arm:
@@ -247,4 +257,9 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
         body = world.add_body(name=f"obstacle{i}", mocap=True, pos=obstacle.position(0.0))
         body.add_geom(name=f"obstacle{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0],
                       contype=0, conaffinity=0, rgba=OBSTACLE_RGBA)
+    for i, arm in enumerate(spec.arms):
+        for part, radius, length in zip(ARM_PARTS, arm.radii, arm.lengths, strict=True):
+            body = world.add_body(name=f"arm{i}_{part}", mocap=True)
+            body.add_geom(name=f"arm{i}_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, length / 2, 0],
+                          contype=0, conaffinity=0, rgba=ARM_RGBA)
     return s.compile()

@@ -1,6 +1,10 @@
 """Velocity dampers against the obstacles (Faverjon–Tournassoud; NEO with the obstacle velocity): every
-capsule within ``detect_m`` of an obstacle, h = d − d_s with d_s = ρ2 + ``margin_m``, ∂h/∂q = n̂ᵀ J_P
-(eq. 22), ∂h/∂t = −n̂ᵀ v_obs (n̂ from the obstacle towards the robot point, eq. 21)."""
+capsule within ``detect_m`` of an obstacle, h = d − d_s, ∂h/∂q = n̂ᵀ J_P (eq. 22), ∂h/∂t = −n̂ᵀ v_obs (n̂ from
+the obstacle towards the robot point, eq. 21).
+
+d_s is a protective separation distance built like ISO/TS 15066's S_p (:func:`separation_terms`): ρ2 +
+``margin_m`` + the obstacle's approach speed over what the controller cannot see + the motion an acceleration
+adds over it + the sensing uncertainty; with the ``sp_*`` terms at 0 (the default) it is ρ2 + ``margin_m``."""
 
 from __future__ import annotations
 
@@ -8,10 +12,27 @@ import numpy as np
 
 from vsrun import jit
 from vsrun.control.barriers import register
-from vsrun.control.barriers.base import Barrier, BarrierRows
+from vsrun.control.barriers.base import Barrier, BarrierParams, BarrierRows
 from vsrun.control.state import StepState
 
-__all__ = ["ObstacleBarrier"]
+__all__ = ["ObstacleBarrier", "separation_terms"]
+
+
+def separation_terms(state: StepState, p: BarrierParams, rho2: float) -> tuple[float, float]:
+    """(d_0, T) of the protective separation distance d_s = d_0 + max(0, n̂ᵀ v_obs) T of every pair (S_p of
+    ISO/TS 15066 read for a velocity damper, docs/safety.md):
+
+    - T = a τ + n Δt + T_r: the age τ of the obstacle reading (the sensor's latency and sampling; 0 for the
+      oracle) times ``sp_age``, ``sp_periods`` control periods Δt, the robot's reaction ``sp_reaction_s``
+      (S_h = v_h T);
+    - d_0 = ρ2 + ``margin_m`` + ½ a_max T² (an acceleration ``sp_accel_mps2`` over T) + k (σ_p + σ_v T) (the
+      sensed position's and speed's standard deviations σ_p, σ_v, ``sp_sigma`` = k of them: Z_d)."""
+    T = p.sp_age * state.obstacle_age_s + p.sp_periods * state.dt + p.sp_reaction_s
+    d_0 = rho2 + p.margin_m
+    if p.sp_accel_mps2 > 0.0 or p.sp_sigma > 0.0:  # only then: d_0 stays ρ2 + margin to the last bit
+        d_0 += 0.5 * p.sp_accel_mps2 * T * T + p.sp_sigma * (state.obstacle_position_std
+                                                           + state.obstacle_speed_std * T)
+    return d_0, T
 
 
 @register
@@ -20,7 +41,7 @@ class ObstacleBarrier(Barrier):
     order = 0
 
     def __init__(self, params, ctx) -> None:
-        self.params, self.d_s = params.barriers, params.nu1.rho2 + params.barriers.margin_m
+        self.params, self.rho2 = params.barriers, params.nu1.rho2
         self.max_rows = ctx.n_obstacles * ctx.n_capsules
         self._pair = np.zeros((self.max_rows, 2), dtype=np.int64)  # (obstacle, capsule) of each new row
 
@@ -29,37 +50,40 @@ class ObstacleBarrier(Barrier):
         # nothing within reach of any obstacle's closest pair (over a few numbers, Python's min beats numpy's)
         if not min(state.distances.tolist(), default=np.inf) < p.detect_m:
             return
+        d_0, T = separation_terms(state, p, self.rho2)
         pairs, start = state.pairs, rows.n
-        rows.n = _obstacle_scalars(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, self.d_s,
+        rows.n = _obstacle_scalars(pairs.surface, pairs.normal, state.obstacle_velocity, p.detect_m, d_0, T,
                                    p.gamma, rows.scalars, self._pair, start)
         for i, (m, k) in enumerate(self._pair[: rows.n - start].tolist(), start):  # ∂h/∂q = n̂ᵀ J_P
             np.matmul(pairs.normal[m, k], state.pair_jacobian(m, k), out=rows.jacobian[i])
 
 
 def _obstacle_scalars_numpy(surface: np.ndarray, normal: np.ndarray, velocity: np.ndarray, detect: float,
-                            d_s: float, gamma: float, scalars: np.ndarray, pair: np.ndarray, n: int) -> int:
+                            d_0: float, T: float, gamma: float, scalars: np.ndarray, pair: np.ndarray, n: int) -> int:
     """:func:`_obstacle_scalars` in numpy (its reference)."""
     for c, (m, k) in enumerate(zip(*np.nonzero(surface < detect), strict=True)):
         m, k = int(m), int(k)
-        value, rate = float(surface[m, k]) - d_s, -float(normal[m, k] @ velocity[m])
-        scalars[0, n], scalars[1, n], scalars[2, n] = value, rate, gamma
+        rate = -float(normal[m, k] @ velocity[m])
+        scalars[0, n], scalars[1, n], scalars[2, n] = float(surface[m, k]) - (d_0 + max(0.0, -rate) * T), rate, gamma
         pair[c] = m, k
         n += 1
     return n
 
 
-@jit.kernel("int64(float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, float64, float64, float64[:, ::1], "
-            "int64[:, ::1], int64)", reference=_obstacle_scalars_numpy)
-def _obstacle_scalars(surface, normal, velocity, detect, d_s, gamma, scalars, pair, n):
-    """The scalars (h = d − d_s, ∂h/∂t = −n̂ᵀ v_obs, γ) of every obstacle × capsule pair within ``detect``,
-    appended from row ``n`` obstacle by obstacle, and each pair into ``pair`` from 0; the new row count."""
+@jit.kernel("int64(float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, float64, float64, float64, "
+            "float64[:, ::1], int64[:, ::1], int64)", reference=_obstacle_scalars_numpy)
+def _obstacle_scalars(surface, normal, velocity, detect, d_0, T, gamma, scalars, pair, n):
+    """The scalars (h = d − d_0 − max(0, n̂ᵀ v_obs) T, ∂h/∂t = −n̂ᵀ v_obs, γ) of every obstacle × capsule pair
+    within ``detect``, appended from row ``n`` obstacle by obstacle, and each pair into ``pair`` from 0; the new
+    row count."""
     c = 0
     for m in range(surface.shape[0]):
         for k in range(surface.shape[1]):
             if surface[m, k] < detect:
                 rate = -(normal[m, k, 0] * velocity[m, 0] + normal[m, k, 1] * velocity[m, 1]
                          + normal[m, k, 2] * velocity[m, 2])
-                scalars[0, n], scalars[1, n], scalars[2, n] = surface[m, k] - d_s, rate, gamma
+                scalars[0, n] = surface[m, k] - (d_0 + max(0.0, -rate) * T)
+                scalars[1, n], scalars[2, n] = rate, gamma
                 pair[c, 0], pair[c, 1] = m, k
                 n += 1
                 c += 1
