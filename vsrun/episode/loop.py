@@ -1,9 +1,9 @@
 """One episode: the control loop of ARCHITECTURE.md, from a composed config to logged arrays and metrics.
 
 :class:`Episode` builds everything once (robot, world, camera, feature set, estimator, controller,
-planner; the obstacle sensor per run); :meth:`Episode.run` is the loop. Per step: kinematics → camera view → features
-and L̂ (eq. 29) → obstacle sensing and proximity (eqs. 20–22) → planner → controller (eq. 24 or a baseline)
-→ world. Nothing in the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
+planner; the obstacle sensor per run); :meth:`Episode.run` is the loop. Per step: kinematics → camera
+view → features and L̂ (eq. 29) → obstacle sensing and proximity (eqs. 20–22) → planner → controller
+(eq. 24 or a baseline) → world. Nothing in the loop reads MuJoCo data except through :class:`vsrun.sim.world.World`.
 """
 
 from __future__ import annotations
