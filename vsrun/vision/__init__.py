@@ -5,6 +5,8 @@ Moments" — eqs. (3), (5)–(19), (23), (29), (30); moment rows after Chaumette
 Tahri & Chaumette 2005.
 """
 
+# first: the sets of its own module register before the names below are bound
+import vsrun.vision.features_tc  # noqa: F401  (registers the sets tc and tc_points)
 from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
 from vsrun.vision.estimator import DEPTH_SOURCES, ESTIMATOR_MODES, InteractionEstimator
 from vsrun.vision.features import (

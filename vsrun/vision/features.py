@@ -47,6 +47,7 @@ __all__ = [
     "FeatureValue",
     "FeatureSet",
     "FEATURE_SET_NAMES",
+    "register_feature_set",
     "get_feature_set",
     "evaluate",
     "object_moments",
@@ -765,12 +766,18 @@ _SETS: dict[str, FeatureSet] = {
     )
 }
 
-# The orientation-complete set of Tahri & Chaumette 2005 lives in its own module, built on the blocks above.
-from vsrun.vision.features_tc import TahriChaumetteSet, TCPointsSet  # noqa: E402
 
-_SETS.update((fs.name, fs) for fs in (TahriChaumetteSet(), TCPointsSet()))
 
-FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)
+FEATURE_SET_NAMES: tuple[str, ...] = tuple(_SETS)  # the registered names, in registration order
+
+
+def register_feature_set(feature_set: FeatureSet) -> None:
+    """Add a feature set to the registry under its name. A set built on the blocks above in a module of its
+    own (``features_tc``) registers itself there; ``vsrun.vision`` imports it, so every set is registered
+    before any is looked up."""
+    global FEATURE_SET_NAMES
+    _SETS[feature_set.name] = feature_set
+    FEATURE_SET_NAMES = tuple(_SETS)
 
 
 def get_feature_set(name: str) -> FeatureSet:
@@ -778,7 +785,7 @@ def get_feature_set(name: str) -> FeatureSet:
     try:
         return _SETS[name]
     except (KeyError, TypeError):
-        raise FeatureError(f"unknown feature set {name!r}; valid: {', '.join(FEATURE_SET_NAMES)}") from None
+        raise FeatureError(f"unknown feature set {name!r}; valid: {', '.join(_SETS)}") from None
 
 
 def evaluate(

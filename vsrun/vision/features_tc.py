@@ -46,6 +46,7 @@ from vsrun.vision.features import (
     object_moments,
     orientation,
     px_py,
+    register_feature_set,
 )
 from vsrun.vision.moments import Moments, check_plane, plane_depths
 
@@ -203,3 +204,7 @@ class TCPointsSet(FeatureSet):
         s = np.concatenate((moments.s, xy.ravel()))
         L = np.vstack((moments.L, point_interaction_matrix(xy, np.asarray(depths, dtype=float))))
         return FeatureValue(s, L, self.names(xy.shape[0]), s[:N_KEPT], L[:N_KEPT], self.kept_names)
+
+
+register_feature_set(TahriChaumetteSet())
+register_feature_set(TCPointsSet())
