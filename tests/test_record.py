@@ -103,7 +103,7 @@ def test_connect_streams_the_whole_recording_to_a_server(synthetic_episode, tmp_
         time.sleep(0.5)  # the server writes what it got
     finally:
         server.send_signal(signal.SIGINT)
-        server.wait(timeout=30)
+        server.wait(timeout=120)  # it flushes what it received first; slow on a loaded machine
     saved = _data_chunks(write_recording(ts, scene, tmp_path / "saved.rrd"))
     got = _data_chunks(received)
     assert ("300", "/plots/distance/distance", "Scalars:scalars") in got  # every step's distance arrived
