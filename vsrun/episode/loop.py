@@ -203,7 +203,6 @@ class Episode:
         self.ramp_s = spec.ramp_s
         self.plane_depth = est.depth == "plane"
         self.plane = np.empty(3)  # the target plane (A, B, C) of depth source "plane", refilled every step
-        self.from_image = spec.sensor.source == "image"
         self.measured: FeatureValue | None = None  # the camera's features of this step (camera.source=image)
         # (column of PHASES, phase) in the order they run: the log of a step comes before its physics, and a
         # phase that returns False ends the episode there
@@ -460,7 +459,7 @@ class Episode:
             noise = self.rng.normal(scale=self.pixel_noise, size=xy.shape)
             noise /= camera.intrinsics[:2]  # pixels → normalised coordinates
             xy += noise
-        if self.from_image or self.pixel_noise > 0.0:
+        if self.sensor is not None or self.pixel_noise > 0.0:
             margin = camera.fov_margin_px(xy)  # of the measured points
         if margin < 0.0 and not lost:
             lost = f"a target corner left the field of view at t = {self.world.time:.3f} s"
