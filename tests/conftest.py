@@ -49,6 +49,8 @@ def make_episode(steps: int, dt: float = 1e-3, nq: int = 7, n_obstacles: int = 1
     ts.image_points[:] = cam[..., :2] / cam[..., 2:]
     ts.fov_margin_px[:] = 50.0
     ts.obstacle_pos[:] = np.stack([0.3 + 0.0 * t, -0.5 + t / t[-1], 0.6 + 0.0 * t], 1)[:, None]
+    ts.obstacle_axes[:] = ts.obstacle_pos[:, :, None]
+    ts.sensed_axes[:] = ts.obstacle_axes
     s = np.linspace(0.0, 1.0, n_capsules + 1)
     chain = np.stack([0.1 * s, 0.1 * np.sin(s * 3), 0.8 * s], 1)[None] + 0.02 * np.sin(t)[:, None, None]
     ts.capsules[:, :, 0] = chain[:, :-1]

@@ -272,3 +272,33 @@ def test_campaign_across_sensing(tmp_path):
         ("abandon", "oracle"), ("ibvs", "oracle"), ("abandon", "tracked"), ("ibvs", "tracked")}
     by = results.set_index(["pass", "controller"])["min_distance_m"]
     assert any(by[p, "abandon"] != by[p, "abandon@tracked"] for p in range(3))  # the sensing took effect
+
+
+def test_failing_figures_and_worst_recordings_keep_the_results(monkeypatch, tmp_path):
+    """The campaign's figures and worst-pass recordings fail (as a full disk would): the results are written,
+    each failed output is one line on stderr and named in failed_outputs.json, and the exit code is 4."""
+    from typer.testing import CliRunner
+
+    import vsrun.app.campaign
+    import vsrun.outputs.record
+    from vsrun.app.cli import OUTPUT_FAILED, app
+
+    def boom(*args, **kwargs):
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(vsrun.app.campaign, "write_campaign_figures", boom)
+    monkeypatch.setattr(vsrun.outputs.record, "write_recording", boom)
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(app, ["campaign", "--n", "2", "--seed", str(SEED), "--controllers", "abandon", *TINY])
+    assert res.exit_code == OUTPUT_FAILED, res.output
+    assert "Traceback" not in res.output
+    (d,) = tmp_path.glob("outputs/campaigns/*/*")
+    results = pd.read_csv(d / "results.csv")
+    assert len(results) == 4 and (results["status"] != "error").all()  # evade and abandon on both passes
+    failed = json.loads((d / "failed_outputs.json").read_text())
+    worst = sorted(k for k in failed if k.startswith("worst/"))
+    assert failed["figures"] == "OSError: No space left on device" and len(worst) == 2  # one per controller
+    lines = [line for line in res.output.splitlines() if line.startswith("vsrun: output ")]
+    assert sorted(lines) == sorted(f"vsrun: output {k} failed: OSError: No space left on device" for k in failed)
+    assert json.loads((d / "timing.json").read_text())["sessions"][-1]["failed_outputs"] == failed
+    assert not list(d.glob("worst/*.rrd"))

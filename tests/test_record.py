@@ -6,6 +6,8 @@ import subprocess
 import time
 from collections import Counter
 
+import numpy as np
+import pandas as pd
 import pytest
 import rerun as rr
 from cli_helpers import run_vsrun, stderr_lines
@@ -167,3 +169,119 @@ def test_sensed_distance_is_plotted_beside_the_true_one_when_they_differ(synthet
     assert "sensed" not in entities(write_recording(ts, scene, tmp_path / "oracle.rrd"))  # the same: one line
     ts.sensed_distance[:] = ts.distance + 0.01
     assert {"distance", "sensed", "rho"} <= entities(write_recording(ts, scene, tmp_path / "tracked.rrd"))
+
+
+# ---------------------------------------------------------------- what a recording holds, read back from the .rrd
+def _chunks(path) -> dict[str, list]:
+    """Every chunk of the recording store, by entity path (Rerun's public chunk reader)."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, list] = {}
+    for chunk in RrdReader(str(path)).stream():
+        out.setdefault(chunk.entity_path, []).append(chunk)
+    return out
+
+
+def _latest(chunks: dict[str, list], entity: str, column: str, t: float | None = None):
+    """The value of ``column`` at ``entity`` as the viewer shows it at time ``t`` (latest at; static data win;
+    ``t`` None: the static value)."""
+    best, best_t = None, -1
+    for chunk in chunks.get(entity, []):
+        batch = chunk.to_record_batch()
+        if column not in batch.schema.names:
+            continue
+        if chunk.is_static:
+            return batch.column(column)[0].as_py()
+        if t is None:
+            continue
+        times = batch.column("time").cast("int64").to_numpy()
+        ok = times <= round(t * 1e9)
+        if ok.any():
+            i = int(np.flatnonzero(ok)[times[ok].argmax()])
+            if times[i] > best_t:
+                best, best_t = batch.column(column)[i].as_py(), times[i]
+    return best
+
+
+def _view_names(path) -> set[str]:
+    """The names of the views of the recording's blueprint."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    names: set[str] = set()
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:display_name" in batch.schema.names:
+            names.update(name for names_ in batch.column("ViewBlueprint:display_name").to_pylist() for name in names_)
+    return names
+
+
+def test_cli_recording_holds_scene_metadata_desired_points_and_growing_paths(tmp_path):
+    """`vsrun case1` with the default controller (paper, no QP): the scene, the desired view, the episode's facts,
+    paths that hold at t only what happened up to t, and no Barrier QP plot."""
+    out = tmp_path / "run"
+    proc = run_vsrun("case1", "scenario.duration_s=1.5", "record.figures=false", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # the short episode's own outcome (timeout)
+    chunks = _chunks(out / "recording.rrd")
+    for entity in ("/world/robot", "/world/obstacles", "/world/target", "/world/environment", "/world/camera",
+                   "/world/camera/image/corners", "/world/camera/image/trajectories", "/world/camera/image/desired",
+                   "/world/desired_camera", "/world/camera_path", "/episode/summary", "/plots/distance/distance"):
+        assert entity in chunks, entity
+    assert "/plots/qp" not in chunks and "/world/sensed/obstacles" not in chunks  # no QP, oracle sensing
+    assert "Barrier QP" not in _view_names(out / "recording.rrd") and "Scene" in _view_names(out / "recording.rrd")
+
+    props = {k: _latest(chunks, "/__properties/episode", k) for k in ("case", "controller", "features", "sensing",
+                                                                       "status", "min_distance_m")}
+    assert props["case"] == ["case1"] and props["controller"] == ["paper"] and props["features"] == ["s_prime"]
+    assert props["sensing"] == ["oracle"] and props["status"] == ["timeout"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert props["min_distance_m"] == [pytest.approx(metrics["min_distance_m"])]
+    summary = _latest(chunks, "/episode/summary", "TextDocument:text")[0]
+    assert "case1 · paper · timeout" in summary
+
+    # the desired points: the view whose features are s* (their centroid is s*'s x_m, y_m)
+    frame = pd.read_parquet(out / "timeseries.parquet")
+    desired = np.array(_latest(chunks, "/world/camera/image/desired", "Points2D:positions"))
+    intrinsics = np.array(_latest(chunks, "/world/camera/image", "Pinhole:image_from_camera")).reshape(3, 3).T
+    xy = (desired - intrinsics[:2, 2]) / np.diag(intrinsics)[:2]
+    assert desired.shape == (4, 2)
+    assert xy.mean(axis=0) == pytest.approx(frame[["s_des_x_m", "s_des_y_m"]].to_numpy()[-1], abs=1e-3)
+
+    t = frame["time_s"].to_numpy()
+    px = np.stack([frame[[f"corner_{c}_u_px", f"corner_{c}_v_px"]].to_numpy() for c in (1, 2, 3, 4)], axis=1)
+    early = _latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", 0.3)
+    late = _latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", t[-1])
+    for c in range(4):
+        path = np.array(early[c])
+        # every vertex is where corner c was at some step up to 0.3 s, and it ends where it is at 0.3 s
+        d = np.linalg.norm(path[:, None] - px[None, :, c], axis=-1)
+        assert np.all(t[d.argmin(axis=1)] <= 0.3 + 1e-9) and d.min(axis=1).max() < 1e-3
+        assert np.linalg.norm(path[-1] - px[np.flatnonzero(t <= 0.3 + 1e-9)[-1], c]) < 1e-3
+        assert np.linalg.norm(np.array(late[c])[-1] - px[-1, c]) < 1e-3 and len(late[c]) > len(early[c])
+    camera_path = np.array(_latest(chunks, "/world/camera_path", "LineStrips3D:strips", 0.3)[0])
+    assert np.linalg.norm(camera_path[-1] - frame[["camera_x_m", "camera_y_m", "camera_z_m"]].to_numpy()[30]) < 1e-6
+
+
+def test_cli_recording_of_a_qp_controller_with_a_sensed_arm_and_the_camera_in_the_loop(tmp_path):
+    """`controller=qp` (a barrier QP: its plot), a human arm (capsules, not spheres) seen by a tracker (the
+    estimate and its uncertainty beside the truth, the sensed distance beside the true one), and the camera in
+    the loop (the rendered frames, segmented region tinted, in the image plane)."""
+    out = tmp_path / "run"
+    proc = run_vsrun("case1", "controller=qp", "scenario=arm_reach", "sensing=tracked", "camera=image30",
+                     "scenario.duration_s=1.0", "record.figures=false", f"hydra.run.dir={out}", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # timeout: too short to converge
+    path = out / "recording.rrd"
+    chunks = _chunks(path)
+    assert "/plots/qp" in chunks and "Barrier QP" in _view_names(path)
+    assert _latest(chunks, "/__properties/episode", "controller") == ["qp"]
+    assert _latest(chunks, "/__properties/episode", "sensing") == ["tracked"]
+    assert _latest(chunks, "/__properties/episode", "camera") == ["image (region)"]
+    lengths = np.array(_latest(chunks, "/world/obstacles", "Capsules3D:lengths", 0.5))
+    assert len(lengths) == 3 and np.all(lengths > 0.05)  # upper arm, forearm, hand: capsules
+    truth = np.array(_latest(chunks, "/world/obstacles", "Capsules3D:translations", 0.5))
+    sensed = np.array(_latest(chunks, "/world/sensed/obstacles", "Capsules3D:translations", 0.5))
+    assert sensed.shape == truth.shape and 0.0 < np.abs(sensed - truth).max() < 0.1  # an estimate, near the truth
+    sigma = np.array(_latest(chunks, "/world/sensed/uncertainty", "Ellipsoids3D:half_sizes", 0.5))
+    assert sigma.shape == (6, 3) and np.all(sigma > 0.0)  # 3σ around each estimated capsule end
+    assert "/plots/distance/sensed" in chunks and "/plots/distance/distance" in chunks
+    assert _latest(chunks, "/world/camera/image/rgb", "EncodedImage:blob", 0.5) is not None

@@ -27,12 +27,13 @@ import yaml
 from omegaconf import OmegaConf
 
 from vsrun import jit
+from vsrun.app.job import FAILED_OUTPUTS
 from vsrun.campaign.passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
 from vsrun.campaign.worker import PassTask, episode_of, run_pass, run_pass_pickled, warm_worker
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
-from vsrun.outputs.io import atomic_path, atomic_write_json, atomic_write_text
+from vsrun.outputs.io import atomic_path, atomic_write_json, atomic_write_text, failure_line
 
 __all__ = ["CampaignConfig", "BACKENDS", "compose_campaign", "Plan", "make_plan",
            "run_campaign", "resume_campaign", "CampaignOutcome"]
@@ -238,6 +239,7 @@ class CampaignOutcome:
     episodes_run: int
     wall_s: float
     errors: int
+    failed_outputs: dict[str, str] = field(default_factory=dict)  # output name → why it failed (one line)
 
     @property
     def episodes_per_min(self) -> float:
@@ -262,11 +264,12 @@ def _execute(plan: Plan, out: Path, workers: int, backend: str, address: str | N
     return episodes, time.perf_counter() - t0
 
 
-def _record_worst(plan: Plan, results: pd.DataFrame, out: Path) -> None:
+def _record_worst(plan: Plan, results: pd.DataFrame, out: Path, failed: dict[str, str]) -> None:
     """worst/<controller>-pass<i>.rrd: the passes with the smallest minimum distance, rerun with recording.
-    Avoidable passes come first: there the controller failed where the reference did not."""
+    Avoidable passes come first: there the controller failed where the reference did not. Each file that
+    fails is named in ``failed`` and costs only itself."""
     from vsrun.episode.loop import run_episode
-    from vsrun.outputs.record import write_recording
+    from vsrun.outputs.record import episode_properties, write_recording
 
     by_index = {p.index: p for p in plan.passes}
     ran = results[results["status"] != "error"].dropna(subset=["min_distance_m"])
@@ -278,24 +281,50 @@ def _record_worst(plan: Plan, results: pd.DataFrame, out: Path) -> None:
             if path.exists():
                 continue
             p = by_index[index]
-            result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()),
-                                                           tuple(p.arm_specs()))))
-            write_recording(result.timeseries, result.scene, path)
+
+            def record(p: Pass = p, spec: EpisodeSpec = spec, path: Path = path, index: int = index) -> None:
+                result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()),
+                                                               tuple(p.arm_specs()))))
+                properties = episode_properties(result.spec, result.metrics, case=plan.cfg.preset,
+                                                campaign_pass=index)
+                write_recording(result.timeseries, result.scene, path, properties=properties)
+
+            _attempt(failed, f"worst/{path.name}", record)
+
+
+def _attempt(failed: dict[str, str], name: str, write: Callable[[], object]) -> None:
+    """Write one output; its failure is recorded in ``failed`` (one line), never raised: the campaign's
+    results are already written and stay."""
+    try:
+        write()
+    except Exception as e:  # an output's failure is reported, the results stay
+        failed[name] = failure_line(e)
 
 
 def _finish(plan: Plan, out: Path, episodes: int, wall: float, workers: int, backend: str) -> CampaignOutcome:
+    """The tables (the results), then the figures and worst-pass recordings, each on its own: one that fails is
+    named in ``failed_outputs.json`` (and the session's timing entry) and the outcome's ``failed_outputs``."""
     results, summary = write_tables(out)
     rho2 = plan.specs[plan.cfg.reference].controller.nu1.rho2
-    write_campaign_figures(results, summary, rho2, out / "figures")
+    failed: dict[str, str] = {}
+    _attempt(failed, "figures", lambda: write_campaign_figures(results, summary, rho2, out / "figures"))
     if len(finished_passes(out)) == len(plan.passes):
-        _record_worst(plan, results, out)
+        _record_worst(plan, results, out, failed)
     timing_file = out / "timing.json"
     sessions = json.loads(timing_file.read_text())["sessions"] if timing_file.is_file() else []
-    sessions.append({"episodes": episodes, "wall_s": wall, "workers": workers, "backend": backend,
-                     "episodes_per_min": 60.0 * episodes / wall if wall > 0 else 0.0})
+    session = {"episodes": episodes, "wall_s": wall, "workers": workers, "backend": backend,
+               "episodes_per_min": 60.0 * episodes / wall if wall > 0 else 0.0}
+    if failed:
+        session[FAILED_OUTPUTS] = failed
+    sessions.append(session)
     atomic_write_json(timing_file, {"sessions": sessions}, overwrite=True)
+    failed_file = out / f"{FAILED_OUTPUTS}.json"
+    if failed:
+        atomic_write_json(failed_file, failed, overwrite=True)
+    else:
+        failed_file.unlink(missing_ok=True)  # a resume that wrote them all clears an earlier failure
     return CampaignOutcome(directory=out, summary=summary, episodes_run=episodes, wall_s=wall,
-                           errors=int((results["status"] == "error").sum()))
+                           errors=int((results["status"] == "error").sum()), failed_outputs=failed)
 
 
 def _check_execution(workers: int, backend: str) -> None:

@@ -31,8 +31,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-# Exit code of a single run whose episode converged but one of whose outputs (figure, snapshots,
-# recording, table) failed; 1 (the episode did not converge) takes precedence.
+# Exit code of a single run whose episode converged (or a campaign without failed episodes) but one of whose
+# outputs (figure, snapshots, recording, table) failed; 1 (the episode did not converge) takes precedence.
 OUTPUT_FAILED = 4
 EPISODE_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
 PRESETS = ("case1", "case2")
@@ -300,10 +300,14 @@ def campaign_cmd(
         typer.echo(f"vsrun: campaign interrupted{hint}", err=True)
         raise typer.Exit(130) from None
     typer.echo(report(outcome))
+    for name, reason in outcome.failed_outputs.items():  # the results are written; these outputs are not
+        typer.echo(f"vsrun: output {name} failed: {reason}", err=True)
     if outcome.errors:
         typer.echo(f"vsrun: {outcome.errors} episodes failed (status error in {outcome.directory}/results.csv)",
                    err=True)
         raise typer.Exit(1)
+    if outcome.failed_outputs:
+        raise typer.Exit(OUTPUT_FAILED)
 
 
 @app.command("summarize")

@@ -30,7 +30,7 @@ from hydra.types import RunMode
 from omegaconf import OmegaConf
 
 from vsrun.app.progress import progress
-from vsrun.outputs.io import atomic_write_json, atomic_write_text
+from vsrun.outputs.io import atomic_write_json, atomic_write_text, failure_line
 
 __all__ = ["FAILED_OUTPUTS", "run_job", "write_outputs", "LAST_RESULT"]
 
@@ -61,7 +61,7 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
         try:
             write()
         except Exception as e:  # an output's failure is reported, the episode's result stays
-            failed[name] = " ".join(f"{type(e).__name__}: {e}".split())
+            failed[name] = failure_line(e)
         else:
             if timing:
                 timings[timing] = timings.get(timing, 0.0) + time.perf_counter() - t0
@@ -77,10 +77,11 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
     record = plain["record"]
     if record["mode"] != "off":
         def recording() -> None:
-            from vsrun.outputs.record import write_recording
+            from vsrun.outputs.record import episode_properties, write_recording
 
+            properties = episode_properties(result.spec, result.metrics, case=plain["experiment_name"])
             write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
-                            mode=record["mode"], url=record["url"], frames=result.frames)
+                            mode=record["mode"], url=record["url"], frames=result.frames, properties=properties)
 
         name = "recording.rrd" if record["mode"] == "save" else f"recording (record={record['mode']})"
         attempt(name, recording, "recording_s")

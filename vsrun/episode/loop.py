@@ -166,6 +166,7 @@ class Episode:
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         xy_des, Z_des = self.view_at(self.q_des)
+        self.desired_xy = xy_des.copy()  # the desired view's points, for drawing
         # sets normalised by the desired view (a*, Z*, the orientation reference of "tc") bind it here
         self.feature_set = get_feature_set(spec.features).referenced(xy_des, Z_des)
         self.rng = np.random.default_rng(spec.seed)
@@ -263,6 +264,8 @@ class Episode:
             box_names=[b.name for b in boxes], box_centers=np.array([b.center for b in boxes]).reshape(-1, 3),
             box_half_sizes=np.array([b.half for b in boxes]).reshape(-1, 3),
             box_quaternions=np.array([b.quaternion_xyzw for b in boxes]).reshape(-1, 4),
+            desired_points=self.desired_xy.copy(), desired_camera_pose=self.goals[0].copy(),
+            solves_qp=self.controller.solves_qp,
         )
 
     def run(self, profile: bool = False, on_progress: Callable[[float], None] | None = None) -> EpisodeResult:
@@ -371,6 +374,15 @@ class Episode:
         """The step's row of the time series, then the stop check: False once a stop is due."""
         ts, state = run.ts, run.state
         self.log(ts, k, state, run.out, run.s_des_nominal, run.error, run.true_pairs)
+        if state.n_obstacles:  # the obstacles themselves, true and sensed (a sphere: both ends at its centre)
+            world = self.world
+            if self.capsule_obstacles:
+                ts.obstacle_axes[k] = world.obstacle_segments_view
+                ts.sensed_axes[k] = state.segments
+            else:
+                ts.obstacle_axes[k] = world.obstacle_centres_view[:, None]
+                ts.sensed_axes[k] = state.centers[:, None]
+            ts.sensed_std[k] = state.obstacle_position_std
         run.depth[k] = run.mean_depth
         if run.early_status is None:
             if state.n_obstacles and ts.distance[k] < 0.0:

@@ -37,6 +37,10 @@ class SceneInfo:
     box_centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     box_half_sizes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     box_quaternions: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    # the desired view (normalised image points (N, 2)) and the desired camera pose (4, 4), for drawing
+    desired_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    desired_camera_pose: np.ndarray = field(default_factory=lambda: np.eye(4))
+    solves_qp: bool = False  # the controller solves a barrier QP (its plot of active rows, slack, infeasibility)
 
 
 @dataclass(slots=True)
@@ -59,6 +63,9 @@ class Timeseries:
     fov_margin_px: np.ndarray  # (T,)
     camera_pose: np.ndarray  # (T, 4, 4) world pose of the camera (x right, y down, z optical axis)
     obstacle_pos: np.ndarray  # (T, M, 3) true centres (capsules: the axis point closest to the robot)
+    obstacle_axes: np.ndarray  # (T, M, 2, 3) true obstacle axes (a sphere: both ends at its centre)
+    sensed_axes: np.ndarray  # (T, M, 2, 3) the same as the controller sees them (the sensor's estimate)
+    sensed_std: np.ndarray  # (T,) m, the estimate's standard deviation per coordinate (0: the oracle)
     capsules: np.ndarray  # (T, K, 2, 3) world end points of the robot's link capsules
     active_barriers: np.ndarray  # (T,) int, barrier rows active at the QP solution (0 without a QP)
     max_slack: np.ndarray  # (T,) largest soft-barrier slack (FOV, px)
@@ -76,6 +83,7 @@ class Timeseries:
             control_link=np.full(steps, -1, dtype=np.int64),
             control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
             camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
+            obstacle_axes=z((steps, n_obstacles, 2, 3)), sensed_axes=z((steps, n_obstacles, 2, 3)), sensed_std=z(steps),
             capsules=z((steps, n_capsules, 2, 3)), active_barriers=np.zeros(steps, dtype=np.int64),
             max_slack=z(steps), qp_infeasible=np.zeros(steps, dtype=bool),
         )

@@ -20,7 +20,7 @@ from typing import Any
 
 from vsrun.errors import EpisodeError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json", "failure_line"]
 
 
 def _current_umask() -> int:
@@ -117,3 +117,9 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, *, overwrite: bool
     """
     text = json.dumps(obj, indent=2, sort_keys=True, allow_nan=False) + "\n"
     return atomic_write_text(path, text, overwrite=overwrite, sync_dir=sync_dir)
+
+
+def failure_line(e: BaseException) -> str:
+    """Why an output failed, on one line (its type and message, whitespace collapsed): what stderr and
+    ``failed_outputs`` say of it."""
+    return " ".join(f"{type(e).__name__}: {e}".split())

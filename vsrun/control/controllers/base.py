@@ -25,6 +25,7 @@ class Controller(ABC):
     uses_planner: ClassVar[bool] = False  # the desired kept features come from the planner while relaxed
     repulsion: ClassVar[bool] = True  # eqs. (21)–(22) are part of the law
     needs_features: ClassVar[bool] = True  # losing the target ends the episode (not for `evade`)
+    solves_qp: ClassVar[bool] = False  # the command is a barrier QP's solution (its active rows, slack, feasibility)
 
     def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
         self.params = params

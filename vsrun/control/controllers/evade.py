@@ -14,6 +14,7 @@ from vsrun.control.state import StepState
 @register
 class EvadeController(Controller):
     name = "evade"
+    solves_qp = True
     repulsion = False
     needs_features = False  # the target may leave the view: the episode goes on until the pass is over
 

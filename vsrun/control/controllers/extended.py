@@ -23,6 +23,7 @@ from vsrun.robot.limits import scale_to_speed_limits
 @register
 class ExtendedController(Controller):
     name = "extended"
+    solves_qp = True
     uses_planner = True
 
     def __init__(self, params, ctx) -> None:

@@ -44,6 +44,7 @@ from vsrun.control.state import StepState
 @register
 class QpController(Controller):
     name = "qp"
+    solves_qp = True
     uses_planner = True
     repulsion = False  # the barriers replace the repulsion of eqs. (21)–(22)
 
