@@ -285,3 +285,17 @@ def test_cli_recording_of_a_qp_controller_with_a_sensed_arm_and_the_camera_in_th
     assert sigma.shape == (6, 3) and np.all(sigma > 0.0)  # 3σ around each estimated capsule end
     assert "/plots/distance/sensed" in chunks and "/plots/distance/distance" in chunks
     assert _latest(chunks, "/world/camera/image/rgb", "EncodedImage:blob", 0.5) is not None
+
+
+def test_a_sensing_logger_gets_the_stream_and_a_sensing_view(synthetic_episode, tmp_path):
+    """What an obstacle sensor saw is logged by the caller's ``sensing`` function under sensing/**, and shown in
+    the Sensing view, which only such a recording has."""
+    ts, scene = synthetic_episode
+
+    def depth(rec):
+        rec.set_time("time", duration=0.1)
+        rec.log("sensing/depth", rr.DepthImage(np.full((4, 6), 1.5, dtype=np.float32), meter=1.0))
+
+    path = write_recording(ts, scene, tmp_path / "depth.rrd", sensing=depth)
+    assert "/sensing/depth" in _chunks(path) and "Sensing" in _view_names(path)
+    assert "Sensing" not in _view_names(write_recording(ts, scene, tmp_path / "plain.rrd"))

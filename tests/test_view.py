@@ -55,3 +55,39 @@ def test_spawns_detached_viewer(recording, monkeypatch):
     (args, kw), = calls
     assert args[0].name == "rerun" and args[1:] == [str(recording)]
     assert kw["start_new_session"]
+
+
+def test_cli_view_web_serves_the_recording_to_a_browser(recording, tmp_path):
+    """`vsrun view --web FILE` serves the bundled web viewer over HTTP and the recording over gRPC until
+    interrupted, and prints the address to open."""
+    import signal
+    import socket
+    import time
+    import urllib.request
+
+    from cli_helpers import VSRUN, vsrun_env
+
+    def free_port() -> int:
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+
+    web, grpc = free_port(), free_port()
+    proc = subprocess.Popen([str(VSRUN), "view", "--web", "--web-port", str(web), "--grpc-port", str(grpc),
+                             str(recording)], cwd=tmp_path, env=vsrun_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=2).read().decode()
+                socket.create_connection(("127.0.0.1", grpc), timeout=1).close()
+                break
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+                time.sleep(0.2)
+        assert "<html" in page.lower()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    assert f"open http://127.0.0.1:{web}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy" in out

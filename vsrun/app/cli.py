@@ -332,19 +332,28 @@ def summarize_cmd(
 @app.command("view")
 def view_cmd(
     recording: Path = typer.Argument(..., help="A .rrd file written by an episode."),
+    web: bool = typer.Option(False, "--web", help="Serve it to a browser (the bundled web viewer) instead."),
+    web_port: int = typer.Option(9090, "--web-port", help="With --web: the viewer's HTTP port."),
+    grpc_port: int = typer.Option(9876, "--grpc-port", help="With --web: the recording's gRPC port."),
     debug: bool = _DEBUG,
 ) -> None:
-    """Open the Rerun viewer on a recording (or say how, when this machine has no display).
+    """Open the Rerun viewer on a recording (or say how, when this machine has no display); with --web, serve
+    it to a browser until Ctrl-C.
 
-    Example:
+    Examples:
 
       vsrun view outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
+
+      vsrun view --web outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
     """
-    from vsrun.outputs.view import open_viewer, verify_recording
+    from vsrun.outputs.view import open_viewer, serve_web, verify_recording
 
     with _errors(debug):
         verify_recording(recording)
-        open_viewer(recording)
+        if web:
+            serve_web(recording, web_port, grpc_port)
+        else:
+            open_viewer(recording)
 
 
 @app.command("inspect", context_settings=EPISODE_CONTEXT)

@@ -22,8 +22,8 @@ Entity tree (world frame z up, metres; timeline ``time`` in seconds):
   controller that solves a barrier QP);
 - ``episode/summary`` the case, controller, feature set, sensing, camera and outcome as a text document, the
   same facts as the recording's properties (``episode``) and in its name;
-- ``sensing/**``: what a sensor saw in its own frame (a depth image and its obstacle points), shown in the
-  blueprint's Sensing view (``blueprint(sensing_view=True)``).
+- ``sensing/**``: what an obstacle sensor saw in its own frame (a depth image and its obstacle points),
+  logged by the ``sensing`` callback of :func:`write_recording` and shown in the blueprint's Sensing view.
 
 The trajectories grow with time: at time t a path holds the points up to t only.
 """
@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import os
 import socket
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -70,6 +70,7 @@ _DESIRED_COLOR = (0, 200, 80)
 # A plot's legend (top right) is about this high: a pad and a row per series, in a plot this high (one grid
 # cell of a 1000 px high window); each plot's y range leaves that share free above its data.
 _LEGEND_PAD_PX, _LEGEND_ROW_PX, _PLOT_PX = 20.0, 20.0, 165.0
+_NO_LEGEND = ("joint_speeds",)  # one line per joint: a legend would fill the plot; the names show on hover
 # the metrics a recording's summary names, in this order (those the episode has)
 _SUMMARY_METRICS = ("status", "reason", "converged", "pose_reached", "final_error", "convergence_time_s",
                     "min_distance_m", "min_distance_link", "safety_violated", "environment_contact",
@@ -89,15 +90,16 @@ class _Series:
 
 
 def episode_properties(spec: EpisodeSpec | None, metrics: Mapping[str, Any], **facts: Any) -> dict[str, Any]:
-    """What a recording says of its episode: ``facts`` first (the case, a campaign's pass...), then the
-    controller, feature set, robot, camera and sensing of ``spec``, then the outcome and key metrics."""
+    """What a recording says of its episode: ``facts`` first (the case, a campaign's pass...), the outcome, the
+    controller, feature set, robot, camera and sensing of ``spec``, then the key metrics."""
     props: dict[str, Any] = dict(facts)
+    props.update({k: metrics[k] for k in _SUMMARY_METRICS[:2] if k in metrics})  # the outcome before the setting
     if spec is not None:
         camera = spec.sensor.source if spec.sensor.source != "image" else f"image ({spec.sensor.features})"
         props.update(controller=spec.controller.kind, features=spec.features, robot=spec.scene.robot,
                      camera=camera, sensing=spec.sensing.kind,
                      obstacles=f"{len(spec.scene.obstacles)} spheres, {len(spec.scene.arms)} human arms")
-    props.update({k: metrics[k] for k in _SUMMARY_METRICS if k in metrics})
+    props.update({k: metrics[k] for k in _SUMMARY_METRICS[2:] if k in metrics})
     return props
 
 
@@ -142,7 +144,7 @@ def blueprint(scene: SceneInfo | None = None, ts: Timeseries | None = None, *, s
     With the episode (``scene``, ``ts``) the 3-D eye is fixed on the workspace, and each plot's y range spans
     its data (``series``, from :func:`_plot_series`) with its top share free for the legend: no legend covers
     data; the joint speeds have none (one line per joint, named on hover)."""
-    ranges = {entity: _range(items) for entity, items in (series or {}).items()}
+    ranges = {entity: _range(items, legend=entity not in _NO_LEGEND) for entity, items in (series or {}).items()}
     kept = list(scene.kept_names) if scene is not None else []
     titles = (("distance", "Distance to obstacle [m]"), ("nu", "ν1, ν2 (eq. 20)"),
               ("centroid", f"Centroid ({', '.join(kept[:2])})" if kept else "Centroid"),
@@ -153,7 +155,7 @@ def blueprint(scene: SceneInfo | None = None, ts: Timeseries | None = None, *, s
     plots: list[rrb.View] = [
         rrb.TimeSeriesView(name=title, origin=f"/plots/{entity}",
                            axis_y=rrb.ScalarAxis(range=ranges[entity]) if ranges.get(entity) else None,
-                           plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=entity != "joint_speeds"))
+                           plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=entity not in _NO_LEGEND))
         for entity, title in titles if entity != "qp" or scene is None or scene.solves_qp]
     plots.append(rrb.TextDocumentView(name="Episode", origin="/episode"))
     image = rrb.Spatial2DView(name="Image plane", origin="/world/camera/image")
@@ -167,8 +169,8 @@ def blueprint(scene: SceneInfo | None = None, ts: Timeseries | None = None, *, s
     )
 
 
-def _range(items: list[_Series]) -> tuple[float, float] | None:
-    """The y range of a plot: its data's, with room on top for its legend (ν: at least [0, 1]).
+def _range(items: list[_Series], legend: bool) -> tuple[float, float] | None:
+    """The y range of a plot: its data's, with room on top for its ``legend`` (ν: at least [0, 1]).
 
     The legend is about :data:`_LEGEND_ROW_PX` high per entry in a plot of :data:`_PLOT_PX` (a grid cell of a
     1000 px high window): the range leaves that share free above the data."""
@@ -182,7 +184,7 @@ def _range(items: list[_Series]) -> tuple[float, float] | None:
     span = hi - lo if hi > lo else max(abs(hi), 1.0)
     lo -= 0.04 * span
     entries = sum(len(s.names) for s in items)
-    free = min((_LEGEND_PAD_PX + _LEGEND_ROW_PX * entries) / _PLOT_PX, 0.6)
+    free = min((_LEGEND_PAD_PX + _LEGEND_ROW_PX * entries) / _PLOT_PX, 0.6) if legend else 0.04
     return lo, lo + (hi - lo) / (1.0 - free)
 
 
@@ -257,7 +259,7 @@ def _send_scene(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, rows:
             _send_capsules(rec, "world/sensed/obstacles", times, ts.sensed_axes[rows])
             centres = ts.sensed_axes[rows].reshape(len(rows), -1, 3)
             rec.log("world/sensed/uncertainty", rr.Ellipsoids3D.from_fields(
-                colors=_SENSED_COLOR + (60,), fill_mode=rr.components.FillMode.Solid), static=True)
+                colors=_SENSED_COLOR + (40,), fill_mode=rr.components.FillMode.Solid), static=True)
             rec.send_columns("world/sensed/uncertainty", times, rr.Ellipsoids3D.columns(
                 centers=centres.reshape(-1, 3),
                 half_sizes=np.repeat(3.0 * ts.sensed_std[rows], 3 * centres.shape[1]).reshape(-1, 3),
@@ -378,7 +380,8 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
                     application_id: str = "vsrun", decimate: int = DEFAULT_DECIMATE,
                     mode: RecordMode = "save", url: str | None = None,
                     overwrite: bool = False, frames: Frames | None = None,
-                    properties: Properties | None = None) -> Path | None:
+                    properties: Properties | None = None,
+                    sensing: Callable[[rr.RecordingStream], None] | None = None) -> Path | None:
     """Record an episode with Rerun; returns the written .rrd path in ``save`` mode, else None.
 
     Modes: ``off`` does nothing; ``save`` writes ``path`` atomically (with the blueprint as default);
@@ -387,7 +390,9 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
     A dedicated RecordingStream is used, so recordings made in one process do not mix. ``frames``
     (times (F,), JPEG bytes of the rendered camera images at the pinhole's resolution) adds them.
     ``properties`` (:func:`episode_properties`: case, controller, outcome...) become the recording's
-    properties, its name and the Episode text view.
+    properties, its name and the Episode text view. ``sensing`` logs, into the stream it is given, what an
+    obstacle sensor saw: its images and points under ``sensing/**`` (shown in the blueprint's Sensing view,
+    which it adds) and what it located in the scene under ``world/sensed/**``.
 
     Raises:
         ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, an empty episode, or a
@@ -405,11 +410,13 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
     if ts.n == 0:
         raise ConfigError("cannot record an episode with no steps")
     series = _plot_series(ts, scene)
-    layout = blueprint(scene, ts, series=series)
+    layout = blueprint(scene, ts, series=series, sensing_view=sensing is not None)
     rec = rr.RecordingStream(application_id)
 
     def send() -> None:
         _send_episode(rec, ts, scene, decimate, frames, series, properties)
+        if sensing is not None:
+            sensing(rec)
 
     if mode == "save":
         if path is None:
