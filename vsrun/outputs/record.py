@@ -201,7 +201,7 @@ def _eye(scene: SceneInfo | None, ts: Timeseries | None) -> rrb.EyeControls3D | 
     target = 0.5 * (lo + hi)
     radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.3)
     direction = np.array([1.6, -1.0, 0.9])
-    position = target + 2.6 * radius * direction / np.linalg.norm(direction)
+    position = target + 2.2 * radius * direction / np.linalg.norm(direction)
     return rrb.EyeControls3D(position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
 
 
