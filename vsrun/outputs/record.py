@@ -98,7 +98,7 @@ def episode_properties(spec: EpisodeSpec | None, metrics: Mapping[str, Any], **f
         camera = spec.sensor.source if spec.sensor.source != "image" else f"image ({spec.sensor.features})"
         props.update(controller=spec.controller.kind, features=spec.features, robot=spec.scene.robot,
                      camera=camera, sensing=spec.sensing.kind,
-                     obstacles=f"{len(spec.scene.obstacles)} spheres, {len(spec.scene.arms)} human arms")
+                     spheres=len(spec.scene.obstacles), human_arms=len(spec.scene.arms))
     props.update({k: metrics[k] for k in _SUMMARY_METRICS[2:] if k in metrics})
     return props
 
@@ -111,34 +111,34 @@ def _clean(value: Any) -> str | float | int | bool | None:
     return str(value)
 
 
-def _summary_markdown(props: Properties) -> str:
-    """The facts as a Markdown headline (case · controller · status) over a table of all of them."""
+def _summary_markdown(title: str, props: Properties) -> str:
+    """The facts as a Markdown headline (``title``) over a table of all of them."""
     def cell(value: Any) -> str:
         if value is None:
             return "–"
         return f"{value:.4g}" if isinstance(value, float) else str(value).replace("||", "‖").replace("|", "\\|")
 
-    head = " · ".join(cell(props[k]) for k in ("case", "controller", "status") if k in props)
     rows = [f"| {key} | {cell(value)} |" for key, value in props.items()]
-    return "\n".join([f"### {head}" if head else "", "", "| fact | value |", "|---|---|", *rows])
+    return "\n".join([f"### {title}" if title else "", "", "| fact | value |", "|---|---|", *rows])
 
 
 def _send_properties(rec: rr.RecordingStream, props: Properties) -> None:
+    """The facts as the recording's properties, its name (case · controller · status) and the Episode text."""
     props = {k: _clean(v) for k, v in props.items()}
     title = " · ".join(str(props[k]) for k in ("case", "controller", "status") if props.get(k) is not None)
     if title:
         rec.send_recording_name(title)
     rec.send_property("episode", rr.AnyValues(**props))
-    rec.log("episode/summary", rr.TextDocument(_summary_markdown(props), media_type=rr.MediaType.MARKDOWN),
+    rec.log("episode/summary", rr.TextDocument(_summary_markdown(title, props), media_type=rr.MediaType.MARKDOWN),
             static=True)
 
 
 def blueprint(scene: SceneInfo | None = None, ts: Timeseries | None = None, *, sensing_view: bool = False,
               series: Mapping[str, list[_Series]] | None = None) -> rrb.Blueprint:
     """Layout after section IV.B, readable at a glance: the 3-D scene (Figs. 12/16, framed once) over the image
-    plane and the episode's facts; beside them a grid of the plots of Figs. 10/14 (distance, ν) and 11/15
-    (centroid, variance), the feature error, the joint speeds, and the barrier QP's rows for a controller that
-    solves one (``scene.solves_qp``). ``sensing_view`` adds a 2-D view of ``/sensing`` (what a sensor saw,
+    plane; beside them a grid of the plots of Figs. 10/14 (distance, ν) and 11/15 (centroid, variance), the
+    feature error, the joint speeds, the barrier QP's rows for a controller that solves one
+    (``scene.solves_qp``), and the episode's facts. ``sensing_view`` adds a 2-D view of ``/sensing`` (what a sensor saw,
     such as a depth image) beside the image plane.
 
     With the episode (``scene``, ``ts``) the 3-D eye is fixed on the workspace, and each plot's y range spans
