@@ -31,8 +31,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-# Exit code of a single run whose episode converged but one of whose outputs (figure, snapshots,
-# recording, table) failed; 1 (the episode did not converge) takes precedence.
+# Exit code of a single run whose episode converged (or a campaign without failed episodes) but one of whose
+# outputs (figure, snapshots, recording, table) failed; 1 (the episode did not converge) takes precedence.
 OUTPUT_FAILED = 4
 EPISODE_CONTEXT = {"allow_extra_args": True, "ignore_unknown_options": True}
 PRESETS = ("case1", "case2")
@@ -300,10 +300,14 @@ def campaign_cmd(
         typer.echo(f"vsrun: campaign interrupted{hint}", err=True)
         raise typer.Exit(130) from None
     typer.echo(report(outcome))
+    for name, reason in outcome.failed_outputs.items():  # the results are written; these outputs are not
+        typer.echo(f"vsrun: output {name} failed: {reason}", err=True)
     if outcome.errors:
         typer.echo(f"vsrun: {outcome.errors} episodes failed (status error in {outcome.directory}/results.csv)",
                    err=True)
         raise typer.Exit(1)
+    if outcome.failed_outputs:
+        raise typer.Exit(OUTPUT_FAILED)
 
 
 @app.command("summarize")
@@ -328,19 +332,28 @@ def summarize_cmd(
 @app.command("view")
 def view_cmd(
     recording: Path = typer.Argument(..., help="A .rrd file written by an episode."),
+    web: bool = typer.Option(False, "--web", help="Serve it to a browser (the bundled web viewer) instead."),
+    web_port: int = typer.Option(9090, "--web-port", help="With --web: the viewer's HTTP port."),
+    grpc_port: int = typer.Option(9876, "--grpc-port", help="With --web: the recording's gRPC port."),
     debug: bool = _DEBUG,
 ) -> None:
-    """Open the Rerun viewer on a recording (or say how, when this machine has no display).
+    """Open the Rerun viewer on a recording (or say how, when this machine has no display); with --web, serve
+    it to a browser until Ctrl-C.
 
-    Example:
+    Examples:
 
       vsrun view outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
+
+      vsrun view --web outputs/2026-12-13/10-00-00-000000-case1/recording.rrd
     """
-    from vsrun.outputs.view import open_viewer, verify_recording
+    from vsrun.outputs.view import open_viewer, serve_web, verify_recording
 
     with _errors(debug):
         verify_recording(recording)
-        open_viewer(recording)
+        if web:
+            serve_web(recording, web_port, grpc_port)
+        else:
+            open_viewer(recording)
 
 
 @app.command("inspect", context_settings=EPISODE_CONTEXT)
