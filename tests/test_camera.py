@@ -16,6 +16,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
+from vsrun import jit
 from vsrun.errors import FeatureError
 from vsrun.vision.camera import PinholeCamera, point_interaction_matrix
 
@@ -202,7 +203,7 @@ def _pose_and_points(rng, spread: float) -> tuple[np.ndarray, np.ndarray]:
 def test_view_and_fov_margin_kernels_equal_numpy():
     from vsrun.vision import camera as cam_mod
 
-    if cam_mod._view_kernel is None:
+    if jit.kernel_of(cam_mod._view) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     cam = PinholeCamera.from_fovy(60.0, 320, 240)
     rng = np.random.default_rng(3)

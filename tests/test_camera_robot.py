@@ -62,7 +62,7 @@ def test_kernels_equal_numpy():
     from vsrun import jit
     from vsrun.robot import camera_robot
 
-    if camera_robot._pose_kernel is None:
+    if jit.kernel_of(camera_robot._pose) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(4)
     for _ in range(50):

@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from vsrun import jit
 from vsrun.robot.camera_robot import CameraRobot
 from vsrun.robot.model import capsule_table, load_robot, robot_spec
 from vsrun.safety.distance import PairDistances, closest_points, pair_distances, segment_pair_distances
@@ -94,7 +95,7 @@ def test_pair_distances_kernel_equals_numpy():
     from vsrun.safety import distance as dist
     from vsrun.safety.distance import PairDistances, pair_distances, pair_distances_numpy
 
-    if dist._pair_distances_kernel is None:
+    if jit.kernel_of(dist._pair_distances) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(5)
     for trial in range(100):
@@ -125,7 +126,7 @@ def test_closest_capsule_of_a_tie_is_the_lower_index_whatever_the_last_bits(comp
     from vsrun.safety import distance as dist
     from vsrun.safety.distance import PairDistances, pair_distances, pair_distances_numpy
 
-    if compiled and dist._pair_distances_kernel is None:
+    if compiled and jit.kernel_of(dist._pair_distances) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     run = pair_distances if compiled else pair_distances_numpy
     joint = np.array([0.1, -0.2, 0.5])

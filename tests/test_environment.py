@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from vsrun import jit
 from vsrun.safety import environment as env
 from vsrun.safety.environment import PLANE_DEPTH, Box, BoxDistances, capsule_box_distances_numpy
 
@@ -17,7 +18,7 @@ def random_boxes(rng, n):
 
 @pytest.mark.parametrize("reach", [np.inf, 0.15])
 def test_capsule_boxes_kernel_equals_numpy(reach):
-    if env._capsule_boxes_kernel is None:
+    if jit.kernel_of(env._capsule_boxes) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(7)
     boxes = random_boxes(rng, 4)
@@ -46,7 +47,7 @@ def test_capsule_boxes_kernel_equals_numpy(reach):
 def test_axis_parallel_to_a_face_gives_the_same_distance():
     """A capsule parallel to a face of the axis-aligned table: the distance is flat along it, so only the
     distance (not which of the tied points) is asserted."""
-    if env._capsule_boxes_kernel is None:
+    if jit.kernel_of(env._capsule_boxes) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     table = Box("table", np.array([0.5, 0.0, 0.15]), np.eye(3), np.array([0.2, 0.3, 0.15]))
     ends = np.array([[[0.8, 0.1, 0.0], [0.8, 0.1, 0.5]], [[0.6, -0.1, 0.4], [0.9, -0.1, 0.4]],

@@ -140,7 +140,7 @@ def test_target_plane_kernel_equals_numpy():
     from vsrun import jit
     from vsrun.vision import estimator
 
-    if estimator._target_plane_kernel is None:
+    if jit.kernel_of(estimator._target_plane) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(6)
     for _ in range(50):
@@ -153,14 +153,14 @@ def test_target_plane_kernel_equals_numpy():
     assert estimator.target_plane(T, corners, out) is out
     T_f, strided = np.asfortranarray(T), np.repeat(corners, 2, axis=0)[::2]  # other layouts: the reference
     np.testing.assert_allclose(estimator.target_plane(T_f, strided), reference, rtol=1e-12)
-    assert not estimator._target_plane_kernel(T[:2], corners, out)  # shapes it does not read: numpy's errors
+    assert not estimator._target_plane.kernel(T[:2], corners, out)  # shapes it does not read: numpy's errors
 
 
 def test_plane_depths_kernel_equals_numpy_and_refuses_what_numpy_rejects():
     from vsrun import jit
     from vsrun.vision import estimator
 
-    if estimator._plane_depths_kernel is None:
+    if jit.kernel_of(estimator._plane_depths) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     for name in FEATURE_SET_NAMES:
         fs, _, current, est = _setup(name, "mean", "plane")
@@ -175,7 +175,7 @@ def test_plane_depths_kernel_equals_numpy_and_refuses_what_numpy_rejects():
         with pytest.raises(FeatureError, match=message):
             est.estimate(current, POINTS, DEPTHS, plane=np.array(plane))
     Z = np.empty(4)
-    assert not estimator._plane_depths_kernel(POINTS, np.array([0.0, 0.0, np.inf]), Z)
-    assert not estimator._plane_depths_kernel(POINTS[:2], PLANE, Z[:2])  # fewer than 3 points
+    assert not estimator._plane_depths.kernel(POINTS, np.array([0.0, 0.0, np.inf]), Z)
+    assert not estimator._plane_depths.kernel(POINTS[:2], PLANE, Z[:2])  # fewer than 3 points
     with pytest.raises(FeatureError, match="at least 3"):
         est.estimate(current, POINTS[:2], DEPTHS[:2], plane=PLANE)

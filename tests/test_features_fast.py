@@ -1,5 +1,5 @@
-"""The discrete-point fast path of the moment feature sets (issue 7) equals the general path through
-Moments and the feature blocks: values, rows, kept partition and errors."""
+"""The compiled moment feature sets of discrete points (vsrun.jit) equal the general path through Moments and
+the feature blocks, their numpy reference: values, rows, kept partition and errors; likewise set ``points``."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 from hypothesis import given, settings
 from test_camera import plane_of, point_clouds, project
 
+from vsrun import jit
 from vsrun.errors import FeatureError
-from vsrun.vision.camera import point_interaction_matrix
-from vsrun.vision.features import _point_rows, get_feature_set
+from vsrun.vision.features import get_feature_set
 
 MOMENT_SETS = ("s", "s_prime")
 
@@ -25,7 +25,7 @@ def _same(a, b) -> None:
 
 
 def _both(fs, **kwargs):
-    """(fast, general) results, or the two FeatureError messages."""
+    """(evaluate, general) results, or the two FeatureError messages."""
     return _results_or_errors(lambda: fs.evaluate(**kwargs), lambda: fs.evaluate_general(**kwargs))
 
 
@@ -43,7 +43,7 @@ def _results_or_errors(*calls):
 @given(point_clouds(min_n=3, max_n=9))
 @pytest.mark.parametrize("name", MOMENT_SETS)
 @pytest.mark.parametrize("on_plane", [False, True])
-def test_fast_path_equals_general_path(name, on_plane, P):
+def test_evaluate_equals_general_path(name, on_plane, P):
     xy, Z = project(P)
     kwargs = {"points": xy, "plane": plane_of(P)} if on_plane else {"points": xy, "depths": Z}
     fast, general = _both(get_feature_set(name), **kwargs)
@@ -54,7 +54,7 @@ def test_fast_path_equals_general_path(name, on_plane, P):
 
 
 @pytest.mark.parametrize("name", MOMENT_SETS)
-def test_fast_path_at_the_desired_pose_and_on_degenerate_input(name):
+def test_evaluate_at_the_desired_pose_and_on_degenerate_input(name):
     corners = np.array([[0.08, 0.05], [-0.08, 0.05], [-0.08, -0.05], [0.08, -0.05]]) / 0.2422
     fast, general = _both(get_feature_set(name), points=corners, depths=np.full(4, 0.2422))
     _same(fast, general)
@@ -69,37 +69,29 @@ def test_fast_path_at_the_desired_pose_and_on_degenerate_input(name):
             _same(fast, general)
 
 
-@settings(max_examples=30, deadline=None)
-@given(point_clouds(min_n=3, max_n=9))
-def test_point_rows_equal_eq3(P):
-    xy, Z = project(P)
-    # x · (1/Z) against x / Z: equal to the last bit or so
-    np.testing.assert_allclose(_point_rows(xy, Z), point_interaction_matrix(xy, Z).reshape(len(xy), 12),
-                               rtol=1e-14, atol=1e-15)
-
-
-# --- the compiled kernel (vsrun.jit) against the numpy fast path above: 1e-12 relative, the same errors
+# --- the compiled kernel (vsrun.jit) against the general path: 1e-9 relative (its raw moments lose a few
+# digits to cancellation), the same errors
 
 def _kernel_or_skip():
     from vsrun.vision import features
 
-    if features._moment_features_kernel is None:
+    if jit.kernel_of(features._moment_features) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
-    return features._moment_features_kernel
+    return features._moment_features.kernel
 
 
 def _kernel_vs_numpy(name, xy, Z):
     """(kernel, numpy) values and rows, or their two FeatureError messages."""
     kernel = _kernel_or_skip()
-    from vsrun.vision.features import _KERNEL_SETS
+    fs = get_feature_set(name)
 
     def numpy_path():
-        v = get_feature_set(name)._evaluate_points(xy, Z, None)
+        v = fs.evaluate_general(points=xy, depths=Z)
         return v.s, v.L
 
     def compiled():
         s, L = np.empty(6), np.empty((6, 6))
-        kernel(xy, Z, _KERNEL_SETS[name], s, L)
+        kernel(xy, Z, fs._kernel, s, L)
         return s, L
 
     return _results_or_errors(compiled, numpy_path)
@@ -108,14 +100,14 @@ def _kernel_vs_numpy(name, xy, Z):
 @settings(max_examples=80, deadline=None)
 @given(point_clouds(min_n=3, max_n=9))
 @pytest.mark.parametrize("name", MOMENT_SETS)
-def test_kernel_equals_numpy_fast_path(name, P):
+def test_kernel_equals_the_general_path(name, P):
     xy, Z = project(P)
     compiled, reference = _kernel_vs_numpy(name, np.ascontiguousarray(xy), np.ascontiguousarray(Z))
     if isinstance(reference, str) or isinstance(compiled, str):
         assert compiled == reference
         return
     for a, b in zip(compiled, reference, strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12 * float(np.abs(b).max()))
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, float(np.abs(b).max())))
 
 
 @pytest.mark.parametrize("name", MOMENT_SETS)
@@ -133,7 +125,7 @@ def test_kernel_raises_the_numpy_errors(name):
         if isinstance(reference, str):
             assert compiled == reference
         else:
-            np.testing.assert_allclose(compiled[1], reference[1], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(compiled[1], reference[1], rtol=1e-9, atol=1e-12)
 
 
 def test_evaluate_dispatches_to_the_kernel_only_for_plain_arrays():
@@ -153,13 +145,13 @@ def _point_kernel_vs_numpy(xy, Z):
     """(kernel, numpy) (s, L, s1, L1) of set ``points``, or their two FeatureError messages."""
     from vsrun.vision import features
 
-    if features._point_features_kernel is None:
+    if jit.kernel_of(features._point_features) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     fs = get_feature_set("points")
 
     def compiled():
         out = fs.allocate(xy.shape[0])
-        features._point_features_kernel(xy, Z, out.s, out.L, out.s1, out.L1)
+        features._point_features.kernel(xy, Z, out.s, out.L, out.s1, out.L1)
         return out.s, out.L, out.s1, out.L1
 
     def numpy_path():

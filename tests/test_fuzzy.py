@@ -303,7 +303,7 @@ def test_compiled_kernel_equals_numpy(cfg):
     from vsrun import jit
     from vsrun.planning import fuzzy
 
-    if fuzzy._mamdani_kernel is None:
+    if jit.kernel_of(fuzzy._mamdani) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     planner = fuzzy_planner_from_config(cfg)
     x = random_inputs(planner.rule_base, 400, seed=3)

@@ -48,8 +48,8 @@ def test_vsrun_jit_0_runs_an_episode_without_numba():
         "from vsrun.episode.loop import run_episode\n"
         "import vsrun.vision.features as f, vsrun.control.pinv as p, vsrun.sim.world as w, vsrun.vision.camera as c\n"
         "r = run_episode(episode_spec(compose_config('case1', ['record=off', 'scenario.duration_s=0.5'])))\n"
-        "assert f._moment_features_kernel is None and p._damped_solve_kernel is None\n"
-        "assert w._velocity_interface_kernel is None and c._view_kernel is None\n"
+        "assert jit.kernel_of(f._moment_features) is None and p._damped_solve_kernel is None\n"
+        "assert jit.kernel_of(w._velocity_interface) is None and jit.kernel_of(c._view) is None\n"
         "print('numba' in sys.modules, r.timeseries.n)"
     )
     out = _python(code, VSRUN_JIT="0")
@@ -109,10 +109,10 @@ def test_case_studies_with_kernels_agree_with_numpy(controller):
 def test_disabled_restores_the_kernels():
     from vsrun.vision import features
 
-    before = features._moment_features_kernel
+    before = features._moment_features.kernel
     with jit.disabled():
-        assert features._moment_features_kernel is None
-    assert features._moment_features_kernel is before
+        assert jit.kernel_of(features._moment_features) is None
+    assert features._moment_features.kernel is before
 
 
 # --- calling a kernel: jit.Mismatch (the one way a caller learns that a kernel does not take its arguments)
@@ -261,5 +261,5 @@ def test_call_sites_give_the_reference_for_arrays_their_kernels_do_not_take():
         for got, want in zip(calls(convert), reference, strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
         if jit.ENABLED:  # these went through the fallback (the others take any layout, or convert first)
-            assert {"_pair_distances_kernel", "_joint_bounds", "_proximities_kernel",
-                    "_moment_features_kernel"} <= set(jit.mismatches())
+            assert {"_pair_distances", "_joint_bounds", "_proximities",
+                    "_moment_features"} <= set(jit.mismatches())

@@ -64,35 +64,14 @@ def _random_task(rng, m, n, sigma_min=None):
     return (U * s) @ V[:m]
 
 
-def test_kernel_equals_numpy_inside_and_outside_the_damping_band():
-    import pytest
-
-    from vsrun.control import pinv as pinv_mod
-
-    if pinv_mod._damped_solve_kernel is None:
-        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
-    p = DampedPinv()
-    rng = np.random.default_rng(7)
-    for m, n in ((3, 7), (4, 7), (6, 7), (6, 6), (2, 6)):
-        for sigma_min in (None, 0.004, 0.0025, 0.0):  # undamped, then inside the band (eps = 0.005)
-            A = _random_task(rng, m, n, sigma_min)
-            for b in (rng.normal(size=m), rng.normal(size=(m, 3)), np.asfortranarray(rng.normal(size=(m, 2)))):
-                x, ref = p.solve(A, b), p.reference_solve(A, b)
-                np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
-            tall = A.T.copy()
-            bt = rng.normal(size=n)
-            x, ref = p.solve_left(tall, bt), p.reference_solve_left(tall, bt)
-            np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
-
-
 def test_task_kernel_equals_numpy_inside_and_outside_the_damping_band():
-    """solve_task and solve_task_null (eqs. 27 and 24-26) through pinv._task_kernel against numpy: 1e-12."""
+    """solve_task and solve_task_null (eqs. 27 and 24-26) through pinv._task.kernel against numpy: 1e-12."""
     import pytest
 
     from vsrun import jit
     from vsrun.control import pinv as pinv_mod
 
-    if pinv_mod._task_kernel is None:
+    if jit.kernel_of(pinv_mod._task) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     p = DampedPinv()
     rng = np.random.default_rng(11)
@@ -119,27 +98,6 @@ def test_null_space_part_is_the_projection():
     A = L @ J
     Ap = np.linalg.pinv(A)
     np.testing.assert_allclose(DampedPinv().solve_task_null(L, J, b, q), Ap @ b + (np.eye(7) - Ap @ A) @ q, atol=1e-10)
-
-
-def test_fixed_damped_solve_kernel_equals_numpy():
-    """The planners' lever solve (λ² = 1e-6, damping 1e-3) against numpy, for well-conditioned kept tasks
-    (case 1's L̂1J: σ between 2 and 4). Nearer singular the tiny damping leaves the Gram ill-conditioned
-    (σ_min 0.01: 1e5) and Cholesky and LU part at its condition times the rounding (~3e-12)."""
-    import pytest
-
-    from vsrun import jit
-    from vsrun.control import pinv as pinv_mod
-
-    if pinv_mod._damped_solve_kernel is None:
-        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
-    rng = np.random.default_rng(13)
-    for m in (3, 4):
-        for sigma_min in (None, 0.2, 0.05):
-            A, b = _random_task(rng, m, 7, sigma_min), rng.normal(size=m)
-            x = pinv_mod.fixed_damped_solve(A, b, 1e-6)
-            with jit.disabled():
-                ref = pinv_mod.fixed_damped_solve(A, b, 1e-6)
-            np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
 
 
 def test_scaled_task_solve_is_the_solution_times_the_scale():

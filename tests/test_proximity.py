@@ -4,6 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from vsrun import jit
 from vsrun.errors import ConfigError
 from vsrun.safety.proximity import ProximityParams, nu
 
@@ -46,7 +47,7 @@ def test_proximities_kernel_equals_reference(form):
     from vsrun.safety import proximity
     from vsrun.safety.proximity import proximities, proximities_numpy
 
-    if proximity._proximities_kernel is None:
+    if jit.kernel_of(proximity._proximities) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     p1, p2 = ProximityParams(form=form), ProximityParams(rho1=0.4, rho2=0.1, alpha=5.0, form=form)
     rng = np.random.default_rng(2)

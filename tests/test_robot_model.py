@@ -215,7 +215,7 @@ def test_kinematics_kernels_equal_numpy():
     from vsrun import jit
     from vsrun.robot import model
 
-    if model._kinematics_kernel is None:
+    if jit.kernel_of(model._kinematics) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(3)
     for _ in range(50):

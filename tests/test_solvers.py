@@ -30,14 +30,14 @@ def solve_both(qp, rows):
 
 
 def test_unconstrained_shortcut_gives_daqps_solution():
-    if qp_module._unconstrained_kernel is None:
+    if jit.kernel_of(qp_module._unconstrained) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(2)
     taken = 0
     for trial in range(200):
         rows = trial % 5
         qp = random_qp(rng, rows=rows, bound=rng.choice([0.05, 1e3]))
-        taken += qp_module._unconstrained_kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, rows).shape[0] > 0
+        taken += qp_module._unconstrained.kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, rows).shape[0] > 0
         ok, x, active, ok_ref, x_ref, active_ref = solve_both(qp, rows)
         assert ok and ok_ref and active == active_ref
         np.testing.assert_allclose(x, x_ref, rtol=1e-9, atol=1e-12 * np.abs(x_ref).max())
@@ -45,19 +45,19 @@ def test_unconstrained_shortcut_gives_daqps_solution():
 
 
 def test_shortcut_declines_what_it_cannot_decide():
-    if qp_module._unconstrained_kernel is None:
+    if jit.kernel_of(qp_module._unconstrained) is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     qp = DenseQP(2, 1)
     qp.H[:] = [[1.0, 0.0], [0.0, -1.0]]  # not positive definite
     qp.lb[:], qp.ub[:] = -1.0, 1.0
-    assert qp_module._unconstrained_kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 0).shape == (0,)
+    assert qp_module._unconstrained.kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 0).shape == (0,)
     qp.H[:] = np.eye(2)
     qp.f[:] = [-3.0, 0.0]  # minimiser (3, 0), beyond the upper bound 1
-    assert qp_module._unconstrained_kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 0).shape == (0,)
+    assert qp_module._unconstrained.kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 0).shape == (0,)
     assert qp.solve(0) and qp.x == pytest.approx([1.0, 0.0])
     qp.f[:] = [-0.5, 0.0]
     qp.G[0], qp.h[0] = [1.0, 0.0], 0.25  # the row x0 ≤ 0.25 cuts the minimiser (0.5, 0) off
-    assert qp_module._unconstrained_kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 1).shape == (0,)
+    assert qp_module._unconstrained.kernel(qp.H, qp.f, qp.G, qp._upper, qp._lower, 1).shape == (0,)
     assert qp.solve(1) and qp.x == pytest.approx([0.25, 0.0]) and qp.active_rows(1) == 1
     assert qp.solve(0) and qp.x == pytest.approx([0.5, 0.0]) and qp.active_rows(0) == 0
 

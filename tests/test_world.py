@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
+from vsrun import jit
 from vsrun.errors import EpisodeError
 from vsrun.robot.camera_robot import CameraRobot, q_to_pose
 from vsrun.robot.model import load_robot
@@ -149,7 +150,7 @@ def test_velocity_interface_kernel_equals_the_limits_module():
     from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
     from vsrun.sim import world as world_mod
 
-    kernel = world_mod._velocity_interface_kernel
+    kernel = jit.kernel_of(world_mod._velocity_interface)
     if kernel is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(11)

@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 import vsrun.sim.scene as scene_module
+from vsrun import jit
 from vsrun.robot.limits import enforce_position_limits, scale_to_speed_limits
 from vsrun.robot.model import robot_spec
 from vsrun.sim import world as world_mod
@@ -143,7 +144,7 @@ def test_split_period_is_mj_step_bit_for_bit():
 def test_servo_command_kernel_equals_its_reference():
     """The compiled servo inputs (velocity interface, then ctrl, activation, q_ref) equal the numpy path
     (vsrun.robot.limits then servo_inputs) bit for bit; a non-finite command is refused."""
-    kernel = world_mod._servo_command_kernel
+    kernel = jit.kernel_of(world_mod._servo_command)
     if kernel is None:
         pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(5)

@@ -40,8 +40,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ENABLED", "Mismatch", "cache_dir", "disabled", "helper", "kernel", "kernel_modules", "kernel_of", "kernels",
-           "mismatches", "plain", "warm"]
+__all__ = ["CHECK_ATOL", "CHECK_RTOL", "ENABLED", "Mismatch", "cache_dir", "checking", "disabled", "helper", "kernel",
+           "kernel_modules", "kernel_of", "kernels", "mismatches", "plain", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -51,42 +51,43 @@ _KERNELS: list[Any] = []
 
 
 class Mismatch(TypeError):
-    """A kernel was called with arguments that none of its signatures takes: raised by numba's dispatcher
-    before the call (so nothing was written), never from inside a kernel. The pair of :func:`kernel` then
-    runs the reference.
+    """A kernel was called with arguments that none of its signatures takes: numba's dispatcher refused
+    them before the call (so nothing was written), never an error raised from inside a kernel. The function
+    of :func:`kernel` then runs the reference; a kernel called by itself (``fn.kernel``) raises this.
 
     It is not cheap: before giving up, numba's dispatcher searches the signatures for conversions of the
-    arguments' types (numba's message is built only when the exception is printed). So a call site must
-    not mismatch at every step: :func:`mismatches` counts them per kernel, and tests/test_jit.py runs the
-    case studies with none."""
+    arguments' types. So a call site must not mismatch at every step: :func:`mismatches` counts them per
+    kernel, and tests/test_jit.py runs the case studies with none."""
 
-    def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
-        super().__init__(dispatcher.py_func.__qualname__)
-        self.dispatcher, self.args_given = dispatcher, args
-
-    def __str__(self) -> str:
-        try:
-            type(self.dispatcher)._explain_matching_error(self.dispatcher, *self.args_given)
-        except TypeError as e:  # numba's "No matching definition for argument type(s) ..."
-            return f"{self.dispatcher.py_func.__qualname__}: {e}"
-        return self.dispatcher.py_func.__qualname__
+    def __init__(self, name: str, error: TypeError) -> None:
+        super().__init__(f"{name}: {error}")  # numba's "No matching definition for argument type(s) ..."
 
 
 _MISMATCHES: dict[str, int] = {}
 
 
-def _raise_mismatch(dispatcher: Any) -> Callable[..., None]:
-    """The dispatcher's hook for "no signature matches" (numba's C dispatcher calls
-    ``_explain_matching_error`` only then, and only when compilation is disabled, as explicit signatures
-    do): raise :class:`Mismatch` instead of numba's TypeError. Were the hook ever renamed, numba's plain
-    TypeError would propagate: loud, not wrong."""
-    name = dispatcher.py_func.__qualname__
+def _takes(param: Any, arg: object) -> bool:
+    """Whether numba's dispatcher passes ``arg`` for a parameter of type ``param`` without a conversion that
+    could fail: an array of its dtype and rank, of its layout (any for ``A``), writable unless the parameter is
+    read-only; a scalar of a numeric type for a numeric parameter."""
+    numba = _numba()
+    if isinstance(param, numba.types.Array):
+        return (type(arg) is np.ndarray and arg.ndim == param.ndim
+                and numba.from_dtype(arg.dtype) == param.dtype
+                and (param.layout == "A" or numba.typeof(arg).layout == param.layout)
+                and (arg.flags.writeable or not param.mutable))
+    try:
+        given = numba.typeof(arg)
+    except ValueError:  # not a type numba knows
+        return False
+    return given == param or (isinstance(param, numba.types.Number) and isinstance(given, numba.types.Number))
 
-    def mismatch(*args: Any, **kws: Any) -> None:
-        _MISMATCHES[name] = _MISMATCHES.get(name, 0) + 1
-        raise Mismatch(dispatcher, args)
 
-    return mismatch
+def _refused(dispatcher: Any, args: tuple[Any, ...]) -> bool:
+    """Whether the TypeError of calling ``dispatcher`` on ``args`` is the dispatcher refusing the arguments
+    (none of its signatures takes them) rather than an error raised by the kernel's own code."""
+    return not any(len(sig) == len(args) and all(_takes(t, a) for t, a in zip(sig, args, strict=True))
+                   for sig in dispatcher.signatures)
 
 
 def mismatches(reset: bool = False) -> dict[str, int]:
@@ -139,19 +140,41 @@ class _Helper:
 class _Kernel:
     """Stands in for a kernel until its first call (or :func:`warm`), which loads it from the cache
     (compiling it when the cache lacks it). Importing vsrun thus never imports numba; only a process that
-    runs a kernel pays numba's start-up. ``active`` is what its callers run: this stand-in, then the compiled
-    dispatcher, None inside :func:`disabled`. A kernel without a reference is also its module's global of
-    the same name, rebound to the dispatcher once loaded (or None) so that its callers reach it directly."""
+    runs a kernel pays numba's start-up. ``active`` is what the function of :func:`kernel` runs: this
+    stand-in, then the compiled dispatcher, None inside :func:`disabled`. Called itself, it raises
+    :class:`Mismatch` for arguments that its signatures do not take."""
 
-    def __init__(self, fn: Callable[..., Any], signatures: tuple[str, ...], bind: bool = True) -> None:
+    def __init__(self, fn: Callable[..., Any], signatures: tuple[str, ...], reference: Callable[..., Any] | None = None,
+                 context: bool = False, scratch: tuple[str, ...] = ()) -> None:
         self.py_func = fn
         self.signatures = signatures
-        self.bind = bind
+        self.reference = reference
+        self.fallback = reference  # what its function runs when ``active`` is None or refuses the arguments
+        self.context = context
+        names = fn.__code__.co_varnames[: fn.__code__.co_argcount]
+        self.scratch = tuple(names.index(name) for name in scratch)  # positions among the kernel's arguments
         self.dispatcher: Any = None
         self.active: Any = self
 
     def __call__(self, *args: Any) -> Any:
-        return self.load()(*args)
+        try:
+            return self.load()(*args)
+        except TypeError as e:
+            mismatch = self.mismatch(e, args)
+            if mismatch is None:
+                raise
+            raise mismatch from None
+
+    def mismatch(self, error: TypeError, args: tuple[Any, ...]) -> Mismatch | None:
+        """``error`` of a call on ``args`` as a :class:`Mismatch` (counted), or None when the kernel's own
+        code raised it."""
+        if isinstance(error, Mismatch):
+            return error
+        if not _refused(self.dispatcher, args):
+            return None
+        name = self.py_func.__qualname__
+        _MISMATCHES[name] = _MISMATCHES.get(name, 0) + 1
+        return Mismatch(name, error)
 
     def load(self) -> Any:
         if self.dispatcher is None:
@@ -161,52 +184,138 @@ class _Kernel:
                     module[name] = value.compiled()
             self.dispatcher = _numba().njit(list(self.signatures), cache=True, nogil=True,
                                             error_model="numpy")(self.py_func)
-            self.dispatcher._explain_matching_error = _raise_mismatch(self.dispatcher)
             self.active = self.dispatcher
-            if self.bind:
-                module[self.py_func.__name__] = self.dispatcher
         return self.dispatcher
 
-    def set_active(self, value: Any) -> None:
-        self.active = value
-        if self.bind:
-            vars(sys.modules[self.py_func.__module__])[self.py_func.__name__] = value
 
-
-def _paired(k: _Kernel, reference: Callable[..., Any]) -> Callable[..., Any]:
-    """The function callers call: ``k`` when it takes the arguments, else ``reference`` (the one policy)."""
-
-    def call(*args: Any) -> Any:
-        fn = k.active
-        if fn is not None:
-            try:
-                return fn(*args)
-            except Mismatch:  # not the arrays the signature takes: the reference takes any
-                pass
-        return reference(*args)
+def _paired(k: _Kernel) -> Callable[..., Any]:
+    """The function callers call: ``k`` when it takes the arguments, else ``k.fallback``, the reference (the one
+    policy). Only the kernel's own argument check is on the way: no per-call test of a mode."""
+    if k.context:
+        def call(context: Any, *args: Any) -> Any:
+            fn = k.active
+            if fn is not None:
+                try:
+                    return fn(*args)
+                except TypeError as e:
+                    if k.mismatch(e, args) is None:  # raised by the kernel's own code
+                        raise
+            return k.fallback(context, *args)  # not the arrays the signature takes: the reference takes any
+    else:
+        def call(*args: Any) -> Any:
+            fn = k.active
+            if fn is not None:
+                try:
+                    return fn(*args)
+                except TypeError as e:
+                    if k.mismatch(e, args) is None:  # raised by the kernel's own code
+                        raise
+            return k.fallback(*args)  # not the arrays the signature takes: the reference takes any
 
     call.__name__, call.__qualname__, call.__doc__ = k.py_func.__name__, k.py_func.__qualname__, k.py_func.__doc__
     call.__module__ = k.py_func.__module__
-    call.kernel, call.py_func, call.reference = k, k.py_func, reference  # type: ignore[attr-defined]
+    call.kernel, call.py_func, call.reference = k, k.py_func, k.reference  # type: ignore[attr-defined]
     return call
 
 
-def kernel(*signatures: str, reference: Callable[..., Any] | None = None) -> Callable[[F], Any]:
-    """Compile the decorated loops for ``signatures`` (cached, on first use).
-
-    With ``reference`` (the numpy function of the same arguments): the function callers call, which runs
-    the kernel or, on :class:`Mismatch`, the reference; the reference itself when ``VSRUN_JIT=0``.
-    Without: the kernel alone (None when ``VSRUN_JIT=0``), for a caller that picks between the kernel and
-    its reference itself. The plain loops are ``.py_func`` either way."""
+def kernel(*signatures: str, reference: Callable[..., Any], context: bool = False,
+           scratch: tuple[str, ...] = ()) -> Callable[[F], Any]:
+    """Compile the decorated loops for ``signatures`` (cached, on first use) and return the function callers
+    call: it runs the kernel or, when the kernel does not take the arguments (:class:`Mismatch`),
+    ``reference`` (the numpy function of the same arguments and results); the reference itself when
+    ``VSRUN_JIT=0``. With ``context``, callers pass one more argument first, which only the reference takes
+    (the object whose library calls the kernel replaces, e.g. a Pinocchio model). ``scratch`` names the
+    arguments that are work space, not results (:func:`checking` does not compare them). The plain loops are
+    ``.py_func``, the kernel ``.kernel``, the reference ``.reference``."""
 
     def wrap(fn: F) -> Any:
         if not ENABLED:
             return reference
-        k = _Kernel(fn, signatures, bind=reference is None)
+        k = _Kernel(fn, signatures, reference, context, scratch)
         _KERNELS.append(k)
-        return k if reference is None else _paired(k, reference)
+        return _paired(k)
 
     return wrap
+
+
+_CHECKS: dict[str, dict[str, Any]] | None = None  # inside checking(): per kernel, its calls and disagreements
+
+
+def _outputs(result: Any, args: tuple[Any, ...], scratch: tuple[int, ...]) -> list[Any]:
+    """What a call gives: its result (a tuple unpacked) and every array it was handed but its work space."""
+    values = list(result) if isinstance(result, tuple) else [result]
+    return values + [a for i, a in enumerate(args) if isinstance(a, np.ndarray) and i not in scratch]
+
+
+def _same(got: Any, want: Any) -> bool:
+    return got is want or (got is not None and want is not None
+                           and bool(np.allclose(got, want, rtol=CHECK_RTOL, atol=CHECK_ATOL, equal_nan=True)))
+
+
+def _checked(k: _Kernel, args: tuple[Any, ...]) -> Any:
+    """A call inside :func:`checking`: the reference on copies of the arrays, then the kernel on the caller's;
+    the two compared (results and written arrays, or the type of the error both raise)."""
+    kernel_args = args[1:] if k.context else args
+    copies = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
+    try:
+        want, want_error = k.reference(*copies), None  # type: ignore[misc]
+    except Exception as e:  # the kernel must raise the same
+        want, want_error = None, e
+    try:
+        got = k.load()(*kernel_args)
+    except TypeError as e:
+        if k.mismatch(e, kernel_args) is None:
+            raise
+        return k.reference(*args)  # type: ignore[misc]
+    except Exception as e:
+        _record(k, None if type(e) is type(want_error) else f"raised {e!r}, the reference {want_error!r}")
+        raise
+    if want_error is not None:
+        _record(k, f"the reference raised {want_error!r}, the kernel did not")
+    elif _declined(got) or _declined(want):  # outputs not meaningful: the caller takes another path
+        _record(k, None)
+    else:
+        ref_args = copies[1:] if k.context else copies
+        pairs = zip(_outputs(got, kernel_args, k.scratch), _outputs(want, ref_args, k.scratch), strict=True)
+        _record(k, "; ".join(f"output {i}: {g!r} != {w!r}" for i, (g, w) in enumerate(pairs) if not _same(g, w))
+                or None)
+    return got
+
+
+def _declined(result: Any) -> bool:
+    """A kernel or reference that returns False or an empty array has declined the call (the caller then
+    takes another path: numpy that words the errors, or the general solver)."""
+    return result is False or (isinstance(result, np.ndarray) and result.size == 0)
+
+
+CHECK_RTOL, CHECK_ATOL = 1e-9, 1e-12  # kernels sum in loops where numpy may use pairwise sums or BLAS
+
+
+def _record(k: _Kernel, problem: str | None) -> None:
+    entry = _CHECKS.setdefault(k.py_func.__qualname__, {"calls": 0, "problems": []})  # type: ignore[union-attr]
+    entry["calls"] += 1
+    if problem is not None and len(entry["problems"]) < 3:
+        entry["problems"].append(problem)
+
+
+@contextmanager
+def checking() -> Iterator[dict[str, dict[str, Any]]]:
+    """Within the block every call of a kernel also runs its reference (on copies of the arrays) and compares
+    the two: the yielded dict gives, per kernel called, ``calls`` and the first ``problems`` (none when they
+    agree within CHECK_RTOL, CHECK_ATOL). For the kernel equality tests: slow, never in production."""
+    global _CHECKS
+    _import_kernel_modules()
+    saved, _CHECKS = _CHECKS, {}
+    modes = [(k, k.active, k.fallback) for k in _KERNELS]
+    for k, active, _ in modes:
+        if active is not None:  # not inside disabled()
+            k.active, k.fallback = None, (lambda *args, k=k: _checked(k, args))
+    try:
+        yield _CHECKS
+    finally:
+        _CHECKS = saved
+        for k, active, fallback in modes:
+            k.active, k.fallback = active, fallback
 
 
 def kernel_of(fn: Callable[..., Any]) -> Any:
@@ -257,12 +366,12 @@ def disabled() -> Iterator[None]:
     _import_kernel_modules()  # kernels defined inside the block would otherwise stay on
     saved = [(k, k.active) for k in _KERNELS]
     for k, _ in saved:
-        k.set_active(None)
+        k.active = None
     try:
         yield
     finally:
         for k, active in saved:
-            k.set_active(active)
+            k.active = active
 
 
 def kernels() -> list[Any]:

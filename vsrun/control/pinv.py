@@ -38,7 +38,7 @@ def _spd_solve(gram: np.ndarray, b: np.ndarray) -> np.ndarray:
     return _solve1(gram, b) if b.ndim == 1 else _solve(gram, b)
 
 
-# Compiled (vsrun.jit): the same damped solve for small dense A, tested equal to the numpy methods below
+# Compiled (vsrun.jit): the task solve for small dense L J, tested equal to the numpy methods below
 # (tests/test_pinv.py). Undamped is decided by a Cholesky factorisation of gram − eps² I (it exists iff
 # σ_min² > eps², the rule of DampedPinv.damping), so the eigenvalues are needed only inside the damping band.
 # Plain loops: numba's ``@`` would need SciPy's BLAS, which is not a dependency.
@@ -78,18 +78,17 @@ def _matmul_tn(A, B):
 
 
 @jit.helper
-def _gram_solve(A, B, left, eps_sq, lam_sq):
-    """(A⁺ B, λ²) for B (m, r): ``solve`` (``left`` False) or ``solve_left`` (True) of :class:`DampedPinv`.
+def _gram_solve(A, B, eps_sq, lam_sq):
+    """(A⁺ B, λ²) for B (m, r): :meth:`DampedPinv.solve`.
     With ``lam_sq`` < 0 the damping is 0 if gram − eps² I is positive definite, else the result is
     (empty, −1) and the caller computes λ² from the eigenvalues and calls again with it."""
-    At = A.T if left else A  # gram = At Atᵀ
-    m, n = At.shape
+    m, n = A.shape
     G = np.empty((m, m))
     for i in range(m):
         for j in range(i + 1):
             v = 0.0
             for k in range(n):
-                v += At[i, k] * At[j, k]
+                v += A[i, k] * A[j, k]
             G[i, j] = G[j, i] = v
     if lam_sq < 0.0:
         T = G.copy()
@@ -101,7 +100,7 @@ def _gram_solve(A, B, left, eps_sq, lam_sq):
     for i in range(m):
         G[i, i] += lam_sq
     _cholesky(G)  # positive definite: σ_min² > eps² undamped, else λ² > 0 added
-    Y = _matmul_tn(A, B) if left else B.copy()  # right-hand side: Aᵀ B (solve_left) or B (solve)
+    Y = B.copy()
     for c in range(Y.shape[1]):  # forward and back substitution with the factor
         for i in range(m):
             v = Y[i, c]
@@ -113,18 +112,34 @@ def _gram_solve(A, B, left, eps_sq, lam_sq):
             for k in range(i + 1, m):
                 v -= G[k, i] * Y[k, c]
             Y[i, c] = v / G[i, i]
-    return (Y if left else _matmul_tn(A, Y)), lam_sq
+    return _matmul_tn(A, Y), lam_sq
 
 
-@jit.kernel("Tuple((float64[:, ::1], float64))(float64[:, :], float64[:, :], boolean, float64, float64)")
-def _damped_solve_kernel(A, B, left, eps_sq, lam_sq):
-    """:meth:`DampedPinv.solve` / :meth:`DampedPinv.solve_left` (see :func:`_gram_solve`)."""
-    return _gram_solve(A, B, left, eps_sq, lam_sq)
+def _task_numpy(pinv, L, J, b, q, out, eps_sq, lam_sq, scale):
+    """The reference of :func:`_task` (``pinv``: the :class:`DampedPinv`): A = L J, then :meth:`DampedPinv.solve`
+    of b (and of A q for the null space) in numpy, with the kernel's contract for λ²."""
+    A = L @ J
+    gram = A @ A.T
+    if lam_sq < 0.0:
+        if pinv.damping(gram) > 0.0:
+            return -1.0  # inside the damping band: the caller gives λ²
+        lam_sq = 0.0
+    elif lam_sq > 0.0:
+        gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal, in place
+    if q.shape[0]:
+        rhs = np.empty((A.shape[0], 2))
+        rhs[:, 0] = b
+        rhs[:, 1] = A @ q
+        sol = A.T @ _spd_solve(gram, rhs)
+        np.multiply(sol[:, 0] + (q - sol[:, 1]), scale, out=out)
+    else:
+        np.multiply(A.T @ _spd_solve(gram, np.asarray(b)), scale, out=out)
+    return lam_sq
 
 
 @jit.kernel("float64(float64[:, :], float64[:, :], float64[::1], float64[::1], float64[::1], float64, float64, "
-            "float64)")
-def _task_kernel(L, J, b, q, out, eps_sq, lam_sq, scale):
+            "float64)", reference=_task_numpy, context=True)
+def _task(L, J, b, q, out, eps_sq, lam_sq, scale):
     """:meth:`DampedPinv.solve_task` (``q`` empty) or :meth:`DampedPinv.solve_task_null` of a wide L J, times
     ``scale``, into ``out``, without forming L J in numpy: one dispatch for the product, the solve and the
     null-space projection. Returns λ², or −1 (``out`` untouched) inside the damping band, as
@@ -145,7 +160,7 @@ def _task_kernel(L, J, b, q, out, eps_sq, lam_sq, scale):
             for j in range(nq):
                 v += A[i, j] * q[j]
             B[i, 1] = v
-    X, lam_sq = _gram_solve(A, B, False, eps_sq, lam_sq)
+    X, lam_sq = _gram_solve(A, B, eps_sq, lam_sq)
     if lam_sq < 0.0:
         return lam_sq
     for j in range(nq):
@@ -158,11 +173,6 @@ _NO_NULL = np.empty(0)  # the q of a plain task solve
 
 def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarray:
     """Aᵀ (A Aᵀ + λ² I)⁻¹ b for a wide A, b of shape (m,) and a fixed damping λ² > 0 (the planners' lever)."""
-    if _damped_solve_kernel is not None:
-        try:
-            return _damped_solve_kernel(A, b.reshape(b.shape[0], 1), False, 0.0, lam_sq)[0][:, 0]
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
     gram = A @ A.T
     gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal, in place
     return A.T @ _spd_solve(gram, b)
@@ -185,46 +195,19 @@ class DampedPinv:
 
     def solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a wide (or square) A and b of shape (m,) or (m, r): Aᵀ (A Aᵀ + λ² I)⁻¹ b."""
-        if _damped_solve_kernel is not None:
-            try:
-                return self._compiled(A, b, False)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        return self.reference_solve(A, b)
-
-    def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
-        if _damped_solve_kernel is not None:
-            try:
-                return self._compiled(A, b, True)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        return self.reference_solve_left(A, b)
-
-    def reference_solve(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """:meth:`solve` in numpy (the reference of the compiled kernel, and the path of VSRUN_JIT=0)."""
         gram = A @ A.T
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
         return A.T @ _spd_solve(gram, np.asarray(b))
 
-    def reference_solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """:meth:`solve_left` in numpy."""
+    def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
         gram = A.T @ A
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
         return _spd_solve(gram, A.T @ np.asarray(b))
-
-    def _compiled(self, A: np.ndarray, b: np.ndarray, left: bool) -> np.ndarray:
-        b = np.asarray(b, dtype=np.float64)
-        B = b.reshape(b.shape[0], 1) if b.ndim == 1 else b
-        eps_sq = self.eps * self.eps
-        X, lam_sq = _damped_solve_kernel(A, B, left, eps_sq, -1.0)
-        if lam_sq < 0.0:  # inside the damping band: λ² from the eigenvalues, as the reference does
-            X, _ = _damped_solve_kernel(A, B, left, eps_sq, self.damping(A.T @ A if left else A @ A.T))
-        return X[:, 0] if b.ndim == 1 else X
 
     def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, out: np.ndarray | None = None,
                    scale: float = 1.0) -> np.ndarray:
@@ -235,15 +218,9 @@ class DampedPinv:
         (L J)⁺ = J⁺ L⁺ (L of full column rank, J of full row rank): the camera velocity of eq. (4) by
         least squares, mapped to the joints. Otherwise the one small solve of :meth:`solve`.
         """
-        if L.shape[0] > L.shape[1]:
-            x = self.solve(J, self.solve_left(L, b))
-        else:
-            if _task_kernel is not None:
-                try:
-                    return self._task_compiled(L, J, b, _NO_NULL, out, scale)
-                except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                    pass
-            x = self.solve(L @ J, b)
+        if L.shape[0] <= L.shape[1]:
+            return self._task(L, J, b, _NO_NULL, out, scale)
+        x = self.solve(J, self.solve_left(L, b))
         if out is None:
             return x * scale if scale != 1.0 else x
         np.multiply(x, scale, out=out)
@@ -252,24 +229,14 @@ class DampedPinv:
     def solve_task_null(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray) -> np.ndarray:
         """(L J)⁺ b + (I − (L J)⁺ (L J)) q for a wide L J: the task and ``q`` projected onto its null space
         (N of eq. 26, not formed), with one solve for both right-hand sides."""
-        if _task_kernel is not None:
-            try:
-                return self._task_compiled(L, J, b, q, None, 1.0)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        A = L @ J
-        rhs = np.empty((A.shape[0], 2))
-        rhs[:, 0] = b
-        rhs[:, 1] = A @ q
-        sol = self.solve(A, rhs)
-        return sol[:, 0] + (q - sol[:, 1])
+        return self._task(L, J, b, q, None, 1.0)
 
-    def _task_compiled(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray,
-                       out: np.ndarray | None, scale: float) -> np.ndarray:
+    def _task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, q: np.ndarray, out: np.ndarray | None,
+              scale: float) -> np.ndarray:
         if out is None:
             out = np.empty(J.shape[1])
         eps_sq = self.eps * self.eps
-        if _task_kernel(L, J, b, q, out, eps_sq, -1.0, scale) < 0.0:  # in the damping band: λ² from the eigenvalues
+        if _task(self, L, J, b, q, out, eps_sq, -1.0, scale) < 0.0:  # in the damping band: λ² from the eigenvalues
             A = L @ J
-            _task_kernel(L, J, b, q, out, eps_sq, self.damping(A @ A.T), scale)
+            _task(self, L, J, b, q, out, eps_sq, self.damping(A @ A.T), scale)
         return out

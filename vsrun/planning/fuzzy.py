@@ -115,7 +115,7 @@ class MamdaniEvaluator:
         self._weights[:-1] += np.stack([step / 2, step / 6 * (2 * y0 + y1)], axis=1)
         self._weights[1:] += np.stack([step / 2, step / 6 * (y0 + 2 * y1)], axis=1)
 
-        # The same tables for _mamdani_kernel, packed into three contiguous arrays (fewer arguments, cheaper
+        # The same tables for _mamdani, packed into three contiguous arrays (fewer arguments, cheaper
         # dispatch): per term its input, the input's universe, both ramps and the Gaussian; per rule its
         # antecedent columns and consequent; the output memberships with the centroid weights below them.
         self._term_table = np.ascontiguousarray(np.column_stack([
@@ -146,19 +146,20 @@ class MamdaniEvaluator:
         """Crisp output for inputs ``x`` (..., 4) (order: distance, side, link, config); a float for (4,)."""
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:  # the control loop's case, kept free of reshaping
-            if _mamdani_kernel is not None:
-                try:
-                    return _mamdani_kernel(x, self._term_table, self._rule_table, self._output_table)
-                except jit.Mismatch:  # a strided row: numpy takes it
-                    pass
-            return self._evaluate(x[None])[0]
+            return _mamdani(self, x, self._term_table, self._rule_table, self._output_table)
         flat = x.reshape(-1, x.shape[-1])
         out = np.concatenate([self._evaluate(flat[i : i + _CHUNK]) for i in range(0, len(flat), _CHUNK)])
         return out.reshape(x.shape[:-1])
 
 
-@jit.kernel("float64(float64[::1], float64[:, ::1], int64[:, ::1], float64[:, ::1])")
-def _mamdani_kernel(x, terms, rules, output):
+def _mamdani_numpy(evaluator, x, terms, rules, output):
+    """The reference of :func:`_mamdani`: ``evaluator``'s numpy evaluation of the one row ``x``."""
+    return evaluator._evaluate(x[None])[0]
+
+
+@jit.kernel("float64(float64[::1], float64[:, ::1], int64[:, ::1], float64[:, ::1])", reference=_mamdani_numpy,
+            context=True)
+def _mamdani(x, terms, rules, output):
     """MamdaniEvaluator._evaluate of one input row x (4,) over the evaluator's packed tables, in loops:
     the same operations in the same order, except the centroid sums (sequential here, BLAS there).
 

@@ -37,10 +37,19 @@ def pose_to_q(T: np.ndarray) -> np.ndarray:
     return np.concatenate([T[:3, 3], pin.log3(T[:3, :3])])
 
 
-@jit.kernel("void(float64[::1], float64[:, :], float64[:, ::1], float64[:, ::1], float64[:, :, ::1])")
-def _pose_kernel(q, R, local, pose, ends):
-    """The pose from ``q`` and R = exp3(q[3:]), and the housing's ends ``local`` (2, 3) in the world: the
-    loops of :meth:`CameraRobot.update`'s numpy path (tests/test_camera_robot.py checks them equal)."""
+def _pose_numpy(q, R, local, pose, ends):
+    """The pose from ``q`` and R = exp3(q[3:]) (:func:`q_to_pose`), and the housing's ends ``local`` (2, 3) in
+    the world: the reference of :func:`_pose`."""
+    pose[:] = np.eye(4)
+    pose[:3, :3] = R
+    pose[:3, 3] = q[:3]
+    ends[0] = local @ pose[:3, :3].T + pose[:3, 3]
+
+
+@jit.kernel("void(float64[::1], float64[:, :], float64[:, ::1], float64[:, ::1], float64[:, :, ::1])",
+            reference=_pose_numpy)
+def _pose(q, R, local, pose, ends):
+    """:func:`_pose_numpy` in loops (tests/test_camera_robot.py checks them equal)."""
     for i in range(3):
         for c in range(3):
             pose[i, c] = R[i, c]
@@ -52,8 +61,15 @@ def _pose_kernel(q, R, local, pose, ends):
             ends[0, e, i] = R[i, 0] * local[e, 0] + R[i, 1] * local[e, 1] + R[i, 2] * local[e, 2] + q[i]
 
 
-@jit.kernel("void(float64[:, ::1], float64[::1], float64[:, ::1])")
-def _camera_point_jacobian_kernel(pose, p, out):
+def _camera_point_jacobian_numpy(pose, p, out):
+    """The reference of :func:`_camera_point_jacobian`: out = [R | −[p − c]x R] for the pose (R, c)."""
+    R, c = pose[:3, :3], pose[:3, 3]
+    out[:, :3] = R
+    out[:, 3:] = -skew(np.asarray(p) - c) @ R
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], float64[:, ::1])", reference=_camera_point_jacobian_numpy)
+def _camera_point_jacobian(pose, p, out):
     """:meth:`CameraRobot.point_jacobian` in loops (tests/test_camera_robot.py checks it equal)."""
     r0, r1, r2 = p[0] - pose[0, 3], p[1] - pose[1, 3], p[2] - pose[2, 3]
     for c in range(3):
@@ -102,12 +118,7 @@ class CameraRobot:
             self._ends = copy_target(ends, self._own_ends)
         if J is not None:
             J[...] = _IDENTITY6
-        if _pose_kernel is not None:
-            _pose_kernel(self.q, pin.exp3(self.q[3:]), self._capsule_local, self._pose, self._ends)
-            return
-        self._pose[:] = q_to_pose(self.q)
-        R, p = self._pose[:3, :3], self._pose[:3, 3]
-        self._ends[0] = self._capsule_local @ R.T + p
+        _pose(self.q, pin.exp3(self.q[3:]), self._capsule_local, self._pose, self._ends)
 
     def camera_pose(self, out: np.ndarray | None = None) -> np.ndarray:
         return copy_into(self._pose, out)
@@ -124,15 +135,8 @@ class CameraRobot:
         """(3, 6) J_P of eq. (22): ṗ = R v + (R ω) × (p − c) for a point fixed to the camera."""
         if out is None:
             out = np.empty((3, 6))
-        if _camera_point_jacobian_kernel is not None and out.shape == (3, 6):
-            try:
-                _camera_point_jacobian_kernel(self._pose, p_world, out)
-                return out
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        R, c = self._pose[:3, :3], self._pose[:3, 3]
-        out[:, :3] = R
-        out[:, 3:] = -skew(np.asarray(p_world) - c) @ R
+        point_jacobian = _camera_point_jacobian if out.shape == (3, 6) else _camera_point_jacobian_numpy
+        point_jacobian(self._pose, p_world, out)
         return out
 
     def link_direction(self, capsule_index: int) -> np.ndarray:

@@ -168,10 +168,24 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def _kinematics_numpy(robot, placements, J_world_T, joint_rows, support, local_ends, camera_in_joint, pose, ends, J):
+    """The reference of :func:`_kinematics` (``robot``: the :class:`RobotModel`): batched products with the
+    joint placements as (njoints, 4, 4) matrices; the camera Jacobian from Pinocchio."""
+    H = np.zeros((placements.shape[0], 4, 4))
+    H[:, :3, :3] = placements[:, :9].reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major rotations
+    H[:, :3, 3] = placements[:, 9:]
+    H[:, 3, 3] = 1.0
+    np.matmul(H[joint_rows[-1]], camera_in_joint, out=pose)
+    np.matmul(robot._capsule_local_joint_h, H[joint_rows[:-1], :3].transpose(0, 2, 1), out=ends)
+    # LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes
+    J[...] = pin.getFrameJacobian(robot.model, robot.data, robot.camera_frame, pin.LOCAL)
+
+
 @jit.kernel("void(float64[:, ::1], float64[:, ::1], int64[::1], boolean[:, ::1], float64[:, :, ::1], "
-            "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1])")
-def _kinematics_kernel(placements, J_world_T, joint_rows, support, local_ends, camera_in_joint, pose, ends, J):
-    """:meth:`RobotModel._kinematics_numpy` in loops (tests/test_robot_model.py checks it equal): from the joint
+            "float64[:, ::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1])", reference=_kinematics_numpy,
+            context=True)
+def _kinematics(placements, J_world_T, joint_rows, support, local_ends, camera_in_joint, pose, ends, J):
+    """:func:`_kinematics_numpy` in loops (tests/test_robot_model.py checks it equal): from the joint
     placements (rows of 9 column-major rotation entries, then the translation) and the WORLD joint Jacobian
     (transposed), the capsule ends, the camera pose and its LOCAL Jacobian. Row K of ``joint_rows`` and
     ``support`` is the camera's."""
@@ -206,8 +220,17 @@ def _kinematics_kernel(placements, J_world_T, joint_rows, support, local_ends, c
             J[3 + r, c] = pose[0, r] * w0 + pose[1, r] * w1 + pose[2, r] * w2
 
 
-@jit.kernel("void(float64[:, ::1], boolean[:, ::1], int64, float64[::1], float64[:, ::1])")
-def _point_jacobian_kernel(J_world_T, support, k, p, out):
+def _point_jacobian_numpy(robot, J_world_T, support, k, p, out):
+    """The reference of :func:`_point_jacobian` (``robot``: the :class:`RobotModel`): from Pinocchio's WORLD
+    joint Jacobian, the twist at the world origin (columns outside the joint's support are 0), so
+    ṗ = v_0 + ω × p = (J_v − [p]x J_ω) q̇."""
+    J = pin.getJointJacobian(robot.model, robot.data, robot._capsule_joint[k], pin.WORLD)
+    np.subtract(J[:3], skew(p) @ J[3:], out=out)
+
+
+@jit.kernel("void(float64[:, ::1], boolean[:, ::1], int64, float64[::1], float64[:, ::1])",
+            reference=_point_jacobian_numpy, context=True)
+def _point_jacobian(J_world_T, support, k, p, out):
     """:meth:`RobotModel.point_jacobian` in loops (tests/test_robot_model.py checks it equal): column c is
     v_0 + ω × p of the WORLD joint Jacobian's column on capsule ``k``'s support, 0 elsewhere."""
     p0, p1, p2 = p[0], p[1], p[2]
@@ -366,25 +389,9 @@ class RobotModel:
         ends = self._own_ends if ends is None else ends
         if J is not self._J or ends is not self._ends:  # other buffers than last time: checked once
             self._J, self._ends = copy_target(J, self._own_J), copy_target(ends, self._own_ends)
-        if _kinematics_kernel is not None:  # its arguments are this model's buffers and the checked J, ends
-            _kinematics_kernel(self._placements, self._J_world_T, self._joint_rows, self._support,
-                               self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends,
-                               self._J)
-        else:
-            self._kinematics_numpy()
-
-    def _kinematics_numpy(self) -> None:
-        """The reference of :func:`_kinematics_kernel` (and the VSRUN_JIT=0 path): batched products with the
-        joint placements as (njoints, 4, 4) matrices; the camera Jacobian from Pinocchio."""
-        P = self._placements
-        H = np.zeros((P.shape[0], 4, 4))
-        H[:, :3, :3] = P[:, :9].reshape(-1, 3, 3).transpose(0, 2, 1)  # column-major rotations
-        H[:, :3, 3] = P[:, 9:]
-        H[:, 3, 3] = 1.0
-        np.matmul(H[self._camera_joint], self._camera_in_joint, out=self._camera_pose)
-        np.matmul(self._capsule_local_joint_h, H[self._joint_rows[:-1], :3].transpose(0, 2, 1), out=self._ends)
-        # LOCAL frame Jacobian; LOCAL_WORLD_ALIGNED would express the twist in world axes
-        self._J[...] = pin.getFrameJacobian(self.model, self.data, self.camera_frame, pin.LOCAL)
+        # its arguments are this model's buffers and the checked J, ends
+        _kinematics(self, self._placements, self._J_world_T, self._joint_rows, self._support,
+                    self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends, self._J)
 
     def camera_pose(self, out: np.ndarray | None = None) -> np.ndarray:
         """(4, 4) world pose of the vision frame (x right, y down, z optical axis), into ``out`` if given."""
@@ -407,16 +414,8 @@ class RobotModel:
         """
         if out is None:
             out = np.empty((3, self.nq))
-        if _point_jacobian_kernel is not None and out.shape == (3, self.nq):
-            try:
-                _point_jacobian_kernel(self._J_world_T, self._support, capsule_index, p_world, out)
-                return out
-            except jit.Mismatch:  # not the arrays the signature takes: Pinocchio and numpy take any
-                pass
-        # WORLD joint Jacobian: twist at the world origin (columns outside the joint's support are 0),
-        # so ṗ = v_0 + ω × p = (J_v − [p]x J_ω) q̇.
-        J = pin.getJointJacobian(self.model, self.data, self._capsule_joint[capsule_index], pin.WORLD)
-        np.subtract(J[:3], skew(p_world) @ J[3:], out=out)
+        point_jacobian = _point_jacobian if out.shape == (3, self.nq) else _point_jacobian_numpy  # what it reads
+        point_jacobian(self, self._J_world_T, self._support, capsule_index, p_world, out)
         return out
 
     def link_direction(self, capsule_index: int) -> np.ndarray:

@@ -84,15 +84,10 @@ def pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndar
         out = PairDistances.allocate(M, K)
     if M == 0:
         return out
-    if _pair_distances_kernel is not None:
-        try:
-            if _pair_distances_kernel(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point,
-                                      out.closest, out.closest_surface, out.closest_normal):
-                return out
-            # a centre on a capsule axis: the numpy path picks the normal
-        except jit.Mismatch:  # not the arrays the signature takes: the numpy path takes any
-            pass
-    return pair_distances_numpy(ends, capsule_radii, centers, radii, out)
+    if _pair_distances(ends, capsule_radii, centers, radii, out.surface, out.normal, out.point, out.closest,
+                       out.closest_surface, out.closest_normal):
+        return out
+    return pair_distances_numpy(ends, capsule_radii, centers, radii, out)  # the numpy path picks the normal
 
 
 def pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, centers: np.ndarray, radii: np.ndarray,
@@ -139,10 +134,19 @@ def _surfaces(on_robot: np.ndarray, ab: np.ndarray, capsule_radii: np.ndarray, r
     return out
 
 
+def _pair_distances_numpy(ends, capsule_radii, centers, radii, surface, normal, point, closest, closest_surface,
+                          closest_normal):
+    """The reference of :func:`_pair_distances`: :func:`pair_distances_numpy` into the given arrays; True."""
+    pair_distances_numpy(ends, capsule_radii, centers, radii,
+                         PairDistances(surface, normal, point, closest, closest_surface, closest_normal))
+    return True
+
+
 @jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], "
-            "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1])")
-def _pair_distances_kernel(ends, capsule_radii, centers, radii, surface, normal, point, closest, closest_surface,
-                           closest_normal):
+            "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1])",
+            reference=_pair_distances_numpy)
+def _pair_distances(ends, capsule_radii, centers, radii, surface, normal, point, closest, closest_surface,
+                    closest_normal):
     """:func:`pair_distances` in loops over the pairs (vsrun.jit; tests/test_distance.py checks it equal);
     False, with the outputs partly written, when a centre lies on a capsule axis (left to the numpy path)."""
     for k in range(ends.shape[0]):

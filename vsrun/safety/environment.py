@@ -60,8 +60,6 @@ def environment_boxes(model: mujoco.MjModel) -> list[Box]:
 def capsule_box_distances(ends: np.ndarray, capsule_radii: np.ndarray, box: Box,
                           reach: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`capsule_box_distances_numpy` (below), through the compiled kernel when there is one."""
-    if _capsule_boxes_kernel is None:
-        return capsule_box_distances_numpy(ends, capsule_radii, box, reach)
     out = BoxDistances([box], np.shape(ends)[0])
     out.update(ends, capsule_radii, reach)
     return out.distance[0], out.normal[0], out.point[0]
@@ -148,22 +146,24 @@ class BoxDistances:
 
     def update(self, ends: np.ndarray, capsule_radii: np.ndarray, reach: float = np.inf) -> list[list[int]]:
         """Fill the buffers; the pairs [box, capsule] nearer than ``reach``, box by box."""
-        if _capsule_boxes_kernel is not None:
-            try:
-                n = _capsule_boxes_kernel(ends, capsule_radii, self._center, self._R, self._half, reach,
-                                          self.distance, self.normal, self.point, self._near)
-                return self._near[:n].tolist()
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        for b, box in enumerate(self.boxes):
-            self.distance[b], self.normal[b], self.point[b] = capsule_box_distances_numpy(ends, capsule_radii, box,
-                                                                                         reach)
-        return np.argwhere(self.distance < reach).tolist()
+        n = _capsule_boxes(ends, capsule_radii, self._center, self._R, self._half, reach, self.distance,
+                           self.normal, self.point, self._near)
+        return self._near[:n].tolist()
+
+
+def _capsule_boxes_numpy(ends, capsule_radii, center, R, half, reach, distance, normal, point, near):
+    """The reference of :func:`_capsule_boxes`: :func:`capsule_box_distances_numpy` box by box."""
+    for b in range(center.shape[0]):
+        distance[b], normal[b], point[b] = capsule_box_distances_numpy(ends, capsule_radii,
+                                                                        Box("", center[b], R[b], half[b]), reach)
+    pairs = np.argwhere(distance < reach)
+    near[: len(pairs)] = pairs
+    return len(pairs)
 
 
 @jit.kernel("int64(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[:, :, ::1], float64[:, ::1], float64, "
-            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[:, ::1])")
-def _capsule_boxes_kernel(ends, capsule_radii, center, R, half, reach, distance, normal, point, near):
+            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[:, ::1])", reference=_capsule_boxes_numpy)
+def _capsule_boxes(ends, capsule_radii, center, R, half, reach, distance, normal, point, near):
     """:func:`capsule_box_distances_numpy` in loops, for every box × capsule (the same candidates in the same
     order, so the same closest point; tests/test_environment.py checks it equal); the pairs nearer than
     ``reach`` into ``near``, their count returned."""

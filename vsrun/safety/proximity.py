@@ -70,30 +70,31 @@ def proximities(d: np.ndarray, p1: ProximityParams, p2: ProximityParams, reach: 
     """ν of eq. (20) for all obstacles at once: ``nu1[m]`` = ν(d[m]; p1), ``within[m]`` = d[m] < reach;
     returns ν(min d; p2) and max ν1 (both 0 without obstacles). ``d``, ``nu1`` (float64) and ``within``
     (bool) are arrays of the same length, as :class:`vsrun.control.state.Interaction` holds them."""
-    if _proximities_kernel is not None:
-        try:
-            return _proximities_kernel(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2,
-                                       p2.alpha, p2.form == "printed", reach, nu1, within)
-        except jit.Mismatch:  # not the arrays the signature takes: the reference takes any
-            pass
-    return proximities_numpy(d, p1, p2, reach, nu1, within)
+    return _proximities(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2, p2.alpha,
+                        p2.form == "printed", reach, nu1, within)
 
 
 def proximities_numpy(d: np.ndarray, p1: ProximityParams, p2: ProximityParams, reach: float, nu1: np.ndarray,
                       within: np.ndarray) -> tuple[float, float]:
-    """:func:`proximities` in Python (the reference of its kernel, and the VSRUN_JIT=0 path)."""
+    """:func:`proximities` in Python (the VSRUN_JIT=0 path)."""
+    return _proximities_numpy(d, p1.rho1, p1.rho2, p1.alpha, p1.form == "printed", p2.rho1, p2.rho2, p2.alpha,
+                              p2.form == "printed", reach, nu1, within)
+
+
+def _proximities_numpy(d, rho1_1, rho2_1, alpha_1, printed_1, rho1_2, rho2_2, alpha_2, printed_2, reach, nu1,
+                       within):
+    """The reference of :func:`_proximities`: :func:`proximities` on the parameters' numbers."""
     for m, x in enumerate(d.tolist()):
-        nu1[m] = nu(x, p1)
+        nu1[m] = _nu_of(x, rho1_1, rho2_1, alpha_1, printed_1)
     np.less(d, reach, out=within)
     if not d.size:
         return 0.0, 0.0
-    return nu(float(d.min()), p2), float(nu1.max())
+    return _nu_of(float(d.min()), rho1_2, rho2_2, alpha_2, printed_2), float(nu1.max())
 
 
 @jit.kernel("UniTuple(float64, 2)(float64[::1], float64, float64, float64, boolean, float64, float64, float64, "
-            "boolean, float64, float64[::1], boolean[::1])")
-def _proximities_kernel(d, rho1_1, rho2_1, alpha_1, printed_1, rho1_2, rho2_2, alpha_2, printed_2, reach, nu1,
-                        within):
+            "boolean, float64, float64[::1], boolean[::1])", reference=_proximities_numpy)
+def _proximities(d, rho1_1, rho2_1, alpha_1, printed_1, rho1_2, rho2_2, alpha_2, printed_2, reach, nu1, within):
     """:func:`proximities` in one loop (tests/test_proximity.py checks it equal to the reference)."""
     if d.shape[0] == 0:
         return 0.0, 0.0

@@ -69,8 +69,19 @@ def _limit_command(qd_cmd, limits, q, period, out):
     return True
 
 
-@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1])")
-def _velocity_interface_kernel(qd_cmd, limits, q, period, out):
+def _velocity_interface_numpy(qd_cmd, limits, q, period, out):
+    """The reference of :func:`_velocity_interface`: :mod:`vsrun.robot.limits` on the rows of ``limits``."""
+    if not np.isfinite(qd_cmd).all():
+        return False
+    qd = scale_to_speed_limits(qd_cmd, limits[0])
+    out[:] = enforce_position_limits(q, qd, limits[1], limits[2], period)
+    return True
+
+
+@jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1])",
+            reference=_velocity_interface_numpy)
+def _velocity_interface(qd_cmd, limits, q, period, out):
+    """``_limit_command``: the velocity interface (``period`` > 0); False when the command is not finite."""
     return _limit_command(qd_cmd, limits, q, period, out)
 
 
@@ -85,9 +96,17 @@ def servo_inputs(qd: np.ndarray, gain: np.ndarray, period: float, q_ref: np.ndar
     q_ref += qd * period
 
 
+def _servo_command_numpy(qd_cmd, limits, q_ref, period, qd, ctrl, act):
+    """The reference of :func:`_servo_command`: :func:`_velocity_interface_numpy` then :func:`servo_inputs`."""
+    if not _velocity_interface_numpy(qd_cmd, limits, q_ref, period, qd):
+        return False
+    servo_inputs(qd, limits[3], period, q_ref, ctrl, act)
+    return True
+
+
 @jit.kernel("boolean(float64[::1], float64[:, ::1], float64[::1], float64, float64[::1], float64[::1], "
-            "float64[::1])")
-def _servo_command_kernel(qd_cmd, limits, q_ref, period, qd, ctrl, act):
+            "float64[::1])", reference=_servo_command_numpy)
+def _servo_command(qd_cmd, limits, q_ref, period, qd, ctrl, act):
     """``_limit_command`` into ``qd`` then :func:`servo_inputs` (``limits``' fourth row is k_p), operation for
     operation; False (nothing written but ``qd``) when the command is not finite."""
     if not _limit_command(qd_cmd, limits, q_ref, period, qd):
@@ -124,8 +143,9 @@ def place_obstacles(times: np.ndarray, points: np.ndarray, starts: np.ndarray, t
             out[i] = points[a + j - 1] + u * (points[a + j] - points[a + j - 1])
 
 
-@jit.kernel("void(float64[::1], float64[:, ::1], int64[::1], float64, float64[:, ::1])")
-def _place_obstacles_kernel(times, points, starts, t, out):
+@jit.kernel("void(float64[::1], float64[:, ::1], int64[::1], float64, float64[:, ::1])", reference=place_obstacles)
+def _place_obstacles_into(times, points, starts, t, out):
+    """:func:`place_obstacles` in loops."""
     for i in range(starts.shape[0] - 1):
         a, b = starts[i], starts[i + 1]
         j = a
@@ -322,23 +342,11 @@ class World:
     def _apply_command(self, qd_cmd: np.ndarray, period: float) -> bool:
         """The limited command into ``self._qd`` (the velocity interface), and for integrating servos their
         inputs (:func:`servo_inputs`); False when ``qd_cmd`` is not finite."""
-        servo = self._servo_gain is not None
-        if period > 0.0:
-            try:
-                if servo and _servo_command_kernel is not None:
-                    return _servo_command_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd, self._ctrl,
-                                                 self._act)
-                if not servo and _velocity_interface_kernel is not None:
-                    return _velocity_interface_kernel(qd_cmd, self._limits, self._q_ref, period, self._qd)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        if not np.isfinite(qd_cmd).all():
-            return False
-        qd = scale_to_speed_limits(qd_cmd, self.qd_max)
-        self._qd[:] = enforce_position_limits(self._q_ref, qd, self.q_min, self.q_max, period)
-        if servo:
-            servo_inputs(self._qd, self._servo_gain, period, self._q_ref, self._ctrl, self._act)
-        return True
+        if self._servo_gain is not None:
+            command = _servo_command if period > 0.0 else _servo_command_numpy  # which raises for period ≤ 0
+            return command(qd_cmd, self._limits, self._q_ref, period, self._qd, self._ctrl, self._act)
+        command = _velocity_interface if period > 0.0 else _velocity_interface_numpy
+        return command(qd_cmd, self._limits, self._q_ref, period, self._qd)
 
     def _place_obstacles(self, t: float) -> None:
         """Every obstacle centre at time ``t`` (:func:`place_obstacles`), written into MjData."""
@@ -346,10 +354,7 @@ class World:
             self._place_arms(t)
         if not self._obstacle_mocap.size:
             return
-        if _place_obstacles_kernel is not None:
-            _place_obstacles_kernel(*self._waypoints, t, self._centres)
-        else:
-            place_obstacles(*self._waypoints, t, self._centres)
+        _place_obstacles_into(*self._waypoints, t, self._centres)
         if not self._centres_in_place:
             self.data.mocap_pos[self._obstacle_mocap] = self._centres
         if self._arm_mocap.size:

@@ -36,8 +36,20 @@ def _margin(xy, intrinsics):
     return min(fx * x_lo + cx, width - (fx * x_hi + cx), fy * y_lo + cy, height - (fy * y_hi + cy))
 
 
-@jit.kernel("UniTuple(float64, 2)(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])")
-def _view_kernel(T_wc, P, intrinsics, xy, Z):
+def _view_numpy(camera, T_wc, P, intrinsics, xy, Z):
+    """The reference of :func:`_view` (``camera``: the :class:`PinholeCamera`): :meth:`PinholeCamera.project`
+    of the camera-frame points into ``xy``, ``Z``, then their FOV margin and mean depth; (−∞, NaN) for a point
+    at or behind the camera."""
+    try:
+        xy[:], Z[:] = camera.project((P - T_wc[:3, 3]) @ T_wc[:3, :3])  # R_wcᵀ (X − p) as a row-vector product
+    except FeatureError:
+        return -np.inf, np.nan
+    return camera.fov_margin_px(xy), Z.sum() / Z.shape[0]
+
+
+@jit.kernel("UniTuple(float64, 2)(float64[:, ::1], float64[:, ::1], float64[::1], float64[:, ::1], float64[::1])",
+            reference=_view_numpy, context=True)
+def _view(T_wc, P, intrinsics, xy, Z):
     """:meth:`PinholeCamera.view_into` in loops: x = X_c/Z, y = Y_c/Z with X_c = R_wcᵀ (X − p), then the FOV
     margin and the mean depth of the same points (one call per control step instead of three)."""
     z_sum = 0.0
@@ -51,12 +63,6 @@ def _view_kernel(T_wc, P, intrinsics, xy, Z):
         Z[k] = z
         z_sum += z  # in order: numpy's pairwise sum adds the same way below 8 points
     return _margin(xy, intrinsics), z_sum / P.shape[0]
-
-
-@jit.kernel("float64(float64[:, ::1], float64[::1])")
-def _fov_margin_kernel(xy, intrinsics):
-    """:meth:`PinholeCamera.fov_margin_px` compiled."""
-    return _margin(xy, intrinsics)
 
 
 @dataclass(frozen=True)
@@ -99,20 +105,13 @@ class PinholeCamera:
         """World points (N, 3) seen from the camera pose ``T_wc`` (4, 4): normalised coordinates (N, 2)
         and depths (N,), i.e. :meth:`project` of the camera-frame points R_wcᵀ (X − p)."""
         points_world = np.asarray(points_world, dtype=float)
-        if _view_kernel is not None and np.shape(T_wc) == (4, 4) and points_world.ndim == 2 \
-                and points_world.shape[1] == 3 and len(points_world):  # the shapes the kernel reads
-            n = points_world.shape[0]
-            xy, Z = np.empty((n, 2)), np.empty(n)
-            try:
-                margin, _ = _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-            else:
-                if margin == -np.inf:
-                    raise FeatureError(BEHIND_CAMERA)
-                return xy, Z
-        # camera-frame points R_wcᵀ (X − p), written as a row-vector product
-        return self.project((points_world - T_wc[:3, 3]) @ T_wc[:3, :3])
+        if np.shape(T_wc) != (4, 4) or points_world.ndim != 2 or points_world.shape[1] != 3 or not len(points_world):
+            return self.project((points_world - T_wc[:3, 3]) @ T_wc[:3, :3])  # which words the error
+        n = points_world.shape[0]
+        xy, Z = np.empty((n, 2)), np.empty(n)
+        if _view(self, T_wc, points_world, self.intrinsics, xy, Z)[0] == -np.inf:
+            raise FeatureError(BEHIND_CAMERA)
+        return xy, Z
 
     def view_into(self, T_wc: np.ndarray, points_world: np.ndarray, xy: np.ndarray,
                   Z: np.ndarray) -> tuple[float, float]:
@@ -120,16 +119,7 @@ class PinholeCamera:
         takes them C-contiguous float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
         (:meth:`fov_margin_px`) and their mean depth: the control loop's observation in one call.
         (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then not meaningful)."""
-        if _view_kernel is not None:
-            try:
-                return _view_kernel(T_wc, points_world, self.intrinsics, xy, Z)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        try:
-            xy[:], Z[:] = self.view(T_wc, points_world)
-        except FeatureError:
-            return -np.inf, np.nan
-        return self.fov_margin_px(xy), Z.sum() / Z.shape[0]
+        return _view(self, T_wc, points_world, self.intrinsics, xy, Z)
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """Normalised coordinates (N, 2) → continuous pixel coordinates (u, v) (N, 2)."""
@@ -145,11 +135,6 @@ class PinholeCamera:
         """Smallest signed distance (pixels) of any point to the image border; negative when a point
         is outside the image."""
         xy = np.asarray(xy, dtype=float)
-        if _fov_margin_kernel is not None and xy.ndim == 2 and xy.shape[1] == 2 and len(xy):  # what it reads
-            try:
-                return _fov_margin_kernel(xy, self.intrinsics)
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
         # extremes in normalised coordinates first (fx, fy > 0 keep the order): 2 reductions, no (N, 2) copy
         (x_lo, y_lo), (x_hi, y_hi) = xy.min(axis=0).tolist(), xy.max(axis=0).tolist()
         return min(self.fx * x_lo + self.cx, self.width - (self.fx * x_hi + self.cx),

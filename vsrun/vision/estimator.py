@@ -43,13 +43,8 @@ def target_plane(T_wc: np.ndarray, corners_world: np.ndarray, out: np.ndarray | 
     (4, 4), from the first three of the target's world corners (N, 3): the plane of depth source "plane".
     Into ``out`` (3,) if given."""
     plane = np.empty(3) if out is None else out
-    if _target_plane_kernel is not None:
-        try:
-            if _target_plane_kernel(T_wc, corners_world, plane):
-                return plane
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            pass
-    plane[:] = target_plane_numpy(T_wc, corners_world)
+    if not _target_plane(T_wc, corners_world, plane):  # shapes the kernel does not read: numpy words the errors
+        _target_plane_numpy(T_wc, corners_world, plane)
     return plane
 
 
@@ -62,8 +57,14 @@ def target_plane_numpy(T_wc: np.ndarray, corners_world: np.ndarray) -> np.ndarra
     return n_c / d
 
 
-@jit.kernel("boolean(float64[:, ::1], float64[:, ::1], float64[::1])")
-def _target_plane_kernel(T_wc, corners, plane):
+def _target_plane_numpy(T_wc, corners, plane):
+    """The reference of :func:`_target_plane`: :func:`target_plane_numpy` into ``plane``; True."""
+    plane[:] = target_plane_numpy(T_wc, corners)
+    return True
+
+
+@jit.kernel("boolean(float64[:, ::1], float64[:, ::1], float64[::1])", reference=_target_plane_numpy)
+def _target_plane(T_wc, corners, plane):
     """:func:`target_plane_numpy` in scalars (one call where numpy takes about twenty, cross products and
     norms among them); False, with ``plane`` untouched, for shapes it does not read (the reference words
     those errors)."""
@@ -86,8 +87,15 @@ def _target_plane_kernel(T_wc, corners, plane):
     return True
 
 
-@jit.kernel("boolean(float64[:, ::1], float64[::1], float64[::1])")
-def _plane_depths_kernel(xy, plane, Z):
+def _plane_depths_numpy(xy, plane, Z):
+    """The reference of :func:`_plane_depths`: :func:`vsrun.vision.moments.plane_depths` of the checked points
+    and plane into ``Z``, with their errors; True."""
+    Z[:] = plane_depths(check_points(xy), check_plane(plane))
+    return True
+
+
+@jit.kernel("boolean(float64[:, ::1], float64[::1], float64[::1])", reference=_plane_depths_numpy)
+def _plane_depths(xy, plane, Z):
     """Z = 1 / (A x + B y + C) of every image point (N ≥ 3, 2) on a finite ``plane`` (A, B, C), into ``Z``
     (N,): what :func:`vsrun.vision.moments.plane_depths` after ``check_points`` and ``check_plane`` gives.
     False for anything those checks reject (other shapes, NaN or inf, 1/Z ≤ 0), whose errors the numpy
@@ -140,8 +148,12 @@ class InteractionEstimator:
         """L(t) with the configured depths; ``current`` is assumed computed with the true depths."""
         if self.depth == "true":
             return current
-        if self.depth == "plane" and plane is not None and self._plane_depths(points, plane):
-            depths = self._depths  # points as given: the kernel took them
+        if self.depth == "plane" and plane is not None:
+            if self._depths.shape[0] != len(points):
+                self._depths = np.empty(len(points))
+            if not _plane_depths(points, plane, self._depths):  # what the kernel rejects: numpy words the errors
+                _plane_depths_numpy(points, plane, self._depths)
+            depths = self._depths  # points as given: the depths' function took them
         else:
             points = np.ascontiguousarray(check_points(points))  # what evaluate_into takes
             if self.depth == "desired":
@@ -155,18 +167,6 @@ class InteractionEstimator:
         if self._now is None or self._now.L.shape != current.L.shape:
             self._now = self.feature_set.allocate(points.shape[0])
         return self.feature_set.evaluate_into(points, depths, self._now)
-
-    def _plane_depths(self, points: np.ndarray, plane: np.ndarray) -> bool:
-        """The depths on ``plane`` into the reused ``_depths`` through the kernel; False when it does not take
-        these arguments (the numpy path then checks them and words the errors)."""
-        if _plane_depths_kernel is None:
-            return False
-        if self._depths.shape[0] != len(points):
-            self._depths = np.empty(len(points))
-        try:
-            return _plane_depths_kernel(points, plane, self._depths)
-        except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-            return False
 
     def estimate(
         self,

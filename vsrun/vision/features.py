@@ -134,127 +134,10 @@ def _basis(mom: Moments) -> tuple[list[float], np.ndarray]:
     return q, R
 
 
-# ---------------------------------------------------------------------------------------------------
-# fast path: discrete points, centred moments of order ≤ 3 straight from the points (the control loop's case)
-
-
-@lru_cache(maxsize=16)
-def _point_basis_map(n: int) -> np.ndarray:
-    """(7, 12) map from ``U @ L`` (see :func:`_point_basis`) to the rows of (x_m, y_m, c1, s1, c2, s2, I3).
-
-    Per point k, U[:, k] = (1, dx, dy, e20, e11, e02) with dx = x_k − x_m, dy = y_k − y_m and
-    e20 = dx² − μ20/N, e11 = dx dy − μ11/N, e02 = dy² − μ02/N. The point-coordinate gradients of the basis are
-    linear in U (∂μ20/∂x_k = 2 dx, ∂μ21/∂x_k = 2 e11, ∂μ03/∂y_k = 3 e02, ...: Σ dx = Σ dy = 0 removes the
-    centroid terms of order 2), so row r of the basis is Σ_k (A_x[r] · U_k) L_xk + (A_y[r] · U_k) L_yk, L_xk,
-    L_yk the point rows of eq. (3). Columns of the map: (i, c) for U row i and coordinate c in (x, y).
-    """
-    A = np.zeros((7, 6, 2))
-    A[0, 0, 0] = A[1, 0, 1] = 1.0 / n  # x_m, y_m
-    A[2, 1, 0], A[2, 2, 1] = 2.0, -2.0  # c1 = μ20 − μ02
-    A[3, 2, 0], A[3, 1, 1] = 2.0, 2.0  # s1 = 2 μ11
-    A[4, 4, 0], A[4, 3, 1], A[4, 5, 1] = -6.0, -3.0, 3.0  # c2 = μ03 − 3 μ21
-    A[5, 3, 0], A[5, 5, 0], A[5, 4, 1] = 3.0, -3.0, -6.0  # s2 = μ30 − 3 μ12
-    A[6, 1, 0], A[6, 2, 1] = 2.0, 2.0  # I3 = μ20 + μ02
-    return A.reshape(7, 12)
-
-
-def _point_basis(xy: np.ndarray, Z: np.ndarray) -> tuple[list[float], list[float], np.ndarray]:
-    """For N validated points with depths: the centred moments (μ20, μ11, μ02), the basis values
-    (x_m, y_m, c1, s1, c2, s2, I3) and their interaction rows (7, 6), by three small matrix products.
-
-    Equal (to rounding) to :func:`point_moments` followed by :func:`_basis` and :func:`centroid`, at a
-    fraction of the cost: no raw moments, no binomial centring, no (P+1, P+1, 6) row tensors.
-    """
-    n = xy.shape[0]
-    centroid_xy = xy.sum(axis=0) / n
-    U = np.empty((6, n))
-    U[0] = 1.0
-    np.subtract(xy.T, centroid_xy[:, None], out=U[1:3])  # dx, dy
-    dx, dy = U[1], U[2]
-    np.multiply(dx, dx, out=U[3])
-    np.multiply(dx, dy, out=U[4])
-    np.multiply(dy, dy, out=U[5])
-    # (1, dx, dy) · (dx², dx dy, dy²) summed over the points: (μ20 μ11 μ02; μ30 μ21 μ12; μ21 μ12 μ03)
-    M = U[:3] @ U[3:].T
-    (mu20, mu11, mu02), (mu30, _, mu12), (mu21, _, mu03) = M.tolist()
-    U[3:] -= M[0, :, None] * (1.0 / n)  # e20, e11, e02
-    rows = _point_basis_map(n) @ (U @ _point_rows(xy, Z)).reshape(12, 6)
-    xm, ym = centroid_xy.tolist()
-    basis = [xm, ym, mu20 - mu02, 2.0 * mu11, mu03 - 3.0 * mu21, mu30 - 3.0 * mu12, mu20 + mu02]
-    return [mu20, mu11, mu02], basis, rows
-
-
-def _row_factors() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (3) as a bilinear form of F = (1, 1/Z, x, y) per point: [L_x | L_y] = (F C1) * (F C2) + C0."""
-    one, iz, x, y = np.eye(4)
-    pairs = (  # column: (first factor, second factor, constant)
-        (iz, -one, 0.0), (0 * one, one, 0.0), (x, iz, 0.0), (x, y, 0.0), (x, -x, -1.0), (y, one, 0.0),  # L_x
-        (0 * one, one, 0.0), (iz, -one, 0.0), (y, iz, 0.0), (y, y, 1.0), (x, -y, 0.0), (x, -one, 0.0),  # L_y
-    )
-    C1 = np.stack([a for a, _, _ in pairs], axis=1)
-    C2 = np.stack([b for _, b, _ in pairs], axis=1)
-    C0 = np.array([c for *_, c in pairs])
-    return C1, C2, C0
-
-
-_C1, _C2, _C0 = _row_factors()
-
-
-def _point_rows(xy: np.ndarray, Z: np.ndarray) -> np.ndarray:
-    """Eq. (3) for every point as (N, 12) = [L_x | L_y] per row, the numbers of
-    :func:`vsrun.vision.camera.point_interaction_matrix` (``.reshape(N, 12)``) in six array operations:
-    every entry is a product of two of (1, 1/Z, x, y) plus a constant (−1 − x², 1 + y²)."""
-    F = np.empty((xy.shape[0], 4))
-    F[:, 0] = 1.0
-    np.divide(1.0, Z, out=F[:, 1])
-    F[:, 2:] = xy
-    Q = F @ _C1
-    Q *= F @ _C2
-    Q += _C0
-    return Q
-
-
-def _points_and_depths(points: object, depths: object, plane: object) -> tuple[np.ndarray, np.ndarray]:
-    """Validated (N, 2) points and (N,) depths, with the checks and messages of :func:`object_moments`."""
-    _check_depth_source(depths, plane)
-    xy = check_points(points)
-    if plane is not None:
-        return xy, plane_depths(xy, check_plane(plane))
-    return xy, check_depths(depths, xy.shape[0])
-
-
 def _check_not_collinear(mu20: float, mu11: float, mu02: float) -> None:
     spread = mu20 + mu02
     if mu20 * mu02 - mu11 * mu11 <= _COLLINEAR_TOL * spread * spread:
         raise FeatureError("points are collinear or coincident (second-order moments singular)")
-
-
-# Feature rows as gradients over the basis b = (x_m, y_m, c1, s1, c2, s2, I3) of _point_basis; for discrete
-# points the normaliser a is I3, so a gradient over (c1, s1, c2, s2, I3, a) lands on b[2:] with a → I3.
-def _on_basis(g: list[float]) -> list[float]:
-    return [0.0, 0.0, g[0], g[1], g[2], g[3], g[4] + g[5]]
-
-
-def _fast_s(b: list[float]) -> tuple[list[float], list[list[float]]]:
-    """Set ``s`` = (x_m, y_m, μ02, μ20, p_x, p_y) from the basis values."""
-    xm, ym, c1, s1, c2, s2, I3 = b
-    (px, py), G = _px_py_of([c1, s1, c2, s2, I3, I3])
-    values = [xm, ym, 0.5 * (I3 - c1), 0.5 * (I3 + c1), px, py]
-    rows = [[1.0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0], [0, 0, -0.5, 0, 0, 0, 0.5], [0, 0, 0.5, 0, 0, 0, 0.5],
-            _on_basis(G[0]), _on_basis(G[1])]
-    return values, rows
-
-
-def _fast_s_prime(b: list[float]) -> tuple[list[float], list[list[float]]]:
-    """Set ``s_prime`` = (x_m, y_m, a, s_x, s_y, α) from the basis values."""
-    xm, ym, c1, s1, c2, s2, I3 = b
-    q = [c1, s1, c2, s2, I3, I3]
-    (sx, sy), G = _sx_sy_of(q)
-    (alpha,), Ga = _orientation_of(q)
-    values = [xm, ym, I3, sx, sy, alpha]
-    rows = [[1.0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0, 1.0], _on_basis(G[0]),
-            _on_basis(G[1]), _on_basis(Ga[0])]
-    return values, rows
 
 
 def area(mom: Moments) -> tuple[np.ndarray, np.ndarray]:
@@ -270,7 +153,7 @@ def normaliser(mom: Moments) -> tuple[float, np.ndarray]:
 
 def _orientation_of(q):
     """α and ∂α/∂(c1, s1, c2, s2, I3, a) from the basis values ``q`` of :func:`_basis` (tuples: numba
-    compiles this same function inside :func:`_moment_features_kernel`)."""
+    compiles this same function inside :func:`_moment_features`)."""
     c1, s1 = q[0], q[1]
     k = 0.5 / (c1 * c1 + s1 * s1)
     return (0.5 * math.atan2(s1, c1),), ((-k * s1, k * c1, 0.0, 0.0, 0.0, 0.0),)
@@ -358,9 +241,9 @@ _sx_sy_compiled = jit.helper(_sx_sy_of)
 _orientation_compiled = jit.helper(_orientation_of)
 
 
-# The same path compiled (vsrun.jit): one call from (points, depths) into (s, L), tested equal to the numpy
-# path above (tests/test_features_fast.py). The feature gradients are the functions above, compiled.
-_KERNEL_SETS = {"s": 0, "s_prime": 1}  # ``which`` of _moment_features_kernel
+# The moment sets of discrete points compiled (vsrun.jit): one call from (points, depths) into (s, L), tested
+# equal to the general path through Moments (tests/test_features_fast.py). The feature gradients are the
+# functions above, compiled.
 
 
 @jit.helper
@@ -385,11 +268,25 @@ def _valid_centroid(xy, Z):
     return xm / n, ym / n
 
 
-@jit.kernel("void(float64[:, ::1], float64[::1], int64, float64[::1], float64[:, ::1])")
-def _moment_features_kernel(xy, Z, which, s, L):
-    """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths into ``s`` (6,) and ``L`` (6, 6):
-    :func:`_point_basis` then :func:`_fast_s` / :func:`_fast_s_prime` and ``L = G @ rows``, in loops, with the
-    same FeatureErrors."""
+def _moment_features_numpy(feature_set, xy, Z, which, s, L):
+    """The reference of :func:`_moment_features`: ``feature_set``'s :meth:`_MomentSet.evaluate_general` of the
+    points with depths, into ``s`` and ``L``."""
+    value = feature_set.evaluate_general(points=xy, depths=Z)
+    s[:], L[:] = value.s, value.L
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], int64, float64[::1], float64[:, ::1])",
+            reference=_moment_features_numpy, context=True)
+def _moment_features(xy, Z, which, s, L):
+    """Set ``s`` (``which`` 0) or ``s_prime`` (1) of N ≥ 3 points with depths into ``s`` (6,) and ``L`` (6, 6),
+    with the FeatureErrors of the general path: the centred moments of order ≤ 3 straight from the points,
+    the basis (x_m, y_m, c1, s1, c2, s2, I3) with its rows, and L = G @ rows with G the gradients of the
+    features over the basis (the functions above, compiled).
+
+    The point-coordinate gradients of the basis are linear in (1, dx, dy, e20, e11, e02) per point, with
+    dx = x_k − x_m, dy = y_k − y_m, e20 = dx² − μ20/N, e11 = dx dy − μ11/N, e02 = dy² − μ02/N
+    (∂μ20/∂x_k = 2 dx, ∂μ21/∂x_k = 2 e11, ∂μ03/∂y_k = 3 e02, ...: Σ dx = Σ dy = 0 removes the centroid terms
+    of order 2), so row r of the basis is Σ_k w_x[r] L_xk + w_y[r] L_yk, L_xk and L_yk the rows of eq. (3)."""
     xm, ym = _valid_centroid(xy, Z)
     n = xy.shape[0]
     mu20 = mu11 = mu02 = mu30 = mu21 = mu12 = mu03 = 0.0
@@ -406,7 +303,7 @@ def _moment_features_kernel(xy, Z, which, s, L):
     spread = mu20 + mu02
     if mu20 * mu02 - mu11 * mu11 <= _COLLINEAR_TOL * spread * spread:
         raise FeatureError("points are collinear or coincident (second-order moments singular)")
-    # rows of the basis (x_m, y_m, c1, s1, c2, s2, I3): Σ_k w_x[r] L_xk + w_y[r] L_yk (see _point_basis_map)
+    # rows of the basis (x_m, y_m, c1, s1, c2, s2, I3): Σ_k w_x[r] L_xk + w_y[r] L_yk
     R = np.zeros((7, 6))
     inv_n = 1.0 / n
     for k in range(n):
@@ -454,8 +351,8 @@ def _moment_features_kernel(xy, Z, which, s, L):
 
 def _kernel_points(points: object, depths: object) -> int:
     """N when ``points`` (N ≥ 3, 2) and ``depths`` (N,) have the shapes the kernels read, else 0: anything else
-    goes through the numpy path, which also words the errors. Their dtype and layout are numba's check
-    (:class:`vsrun.jit.Mismatch`)."""
+    goes through the numpy path, which also words the errors. Their dtype and layout are the kernels' own
+    check (:func:`vsrun.jit.kernel`)."""
     shape = np.shape(points)
     if len(shape) == 2 and shape[1] == 2 and shape[0] >= 3 and np.shape(depths) == shape[:1]:
         return shape[0]
@@ -465,8 +362,16 @@ def _kernel_points(points: object, depths: object) -> int:
 _POINTS_COLLINEAR = "points are collinear or coincident (J_v of eq. 15 singular)"
 
 
-@jit.kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1])")
-def _point_features_kernel(xy, Z, s, L, s1, L1):
+def _point_features_numpy(feature_set, xy, Z, s, L, s1, L1):
+    """The reference of :func:`_point_features`: ``feature_set``'s :meth:`_PointSet._evaluate_numpy` into the
+    arrays."""
+    value = feature_set._evaluate_numpy(xy, Z, None)
+    s[:], L[:], s1[:], L1[:] = value.s, value.L, value.s1, value.L1
+
+
+@jit.kernel("void(float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1])",
+            reference=_point_features_numpy, context=True)
+def _point_features(xy, Z, s, L, s1, L1):
     """Set ``points`` of N ≥ 3 points with depths into ``s`` (2N,), ``L`` (2N, 6), ``s1`` (4,), ``L1`` (4, 6):
     :meth:`_PointSet._evaluate_numpy` in loops. L is eq. (3); s1 = (x_m, y_m, σ²_x, σ²_y) of eqs. (11), (14) and
     L1 = J_mv L (eqs. 13, 15, 17) summed per point, without forming J_mv; the same FeatureErrors."""
@@ -628,10 +533,10 @@ class _MomentSet(FeatureSet):
         blocks: tuple[tuple[Block, tuple[str, ...]], ...],
         n_kept: int,
         variance_index: tuple[int, ...],
-        points_path: Callable[[list[float]], tuple[list[float], list[list[float]]]] | None = None,
+        kernel: int | None = None,
     ) -> None:
         self.name = name
-        self._points_path = points_path
+        self._kernel = kernel  # ``which`` of _moment_features, None for a set it does not compute
         self._blocks = tuple(b for b, _ in blocks)
         self._names = tuple(n for _, ns in blocks for n in ns)
         self._n_kept = n_kept
@@ -642,11 +547,10 @@ class _MomentSet(FeatureSet):
         return self._names
 
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
-        if self._points_path is not None and points is not None and polygon is None:
-            n = _kernel_points(points, depths) if _moment_features_kernel is not None and plane is None else 0
+        if self._kernel is not None and polygon is None and plane is None:
+            n = _kernel_points(points, depths)
             if n:
                 return self.evaluate_into(points, depths, self.allocate(n))
-            return self._evaluate_points(points, depths, plane)
         return self.evaluate_general(points, depths, polygon, plane)
 
     def allocate(self, n_points: int) -> FeatureValue:
@@ -655,24 +559,10 @@ class _MomentSet(FeatureSet):
         return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)  # s1, L1: views of s, L
 
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
-        if _moment_features_kernel is not None:
-            try:
-                _moment_features_kernel(points, depths, _KERNEL_SETS[self.name], out.s, out.L)
-                return out
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        return _copy_value(self._evaluate_points(points, depths, None), out)  # not evaluate(): it comes back here
-
-    def _evaluate_points(self, points, depths, plane) -> FeatureValue:
-        """Discrete points: the dedicated order-≤3 path (tested equal to :meth:`evaluate_general`)."""
-        xy, Z = _points_and_depths(points, depths, plane)
-        mu, basis, basis_rows = _point_basis(xy, Z)
-        _check_not_collinear(*mu)
-        values, G = self._points_path(basis)
-        s = np.array(values)
-        L = np.array(G) @ basis_rows
-        k = self._n_kept
-        return FeatureValue(s, L, self._names, s[:k], L[:k], self.kept_names)
+        if self._kernel is None:
+            return super().evaluate_into(points, depths, out)
+        _moment_features(self, points, depths, self._kernel, out.s, out.L)
+        return out
 
     def evaluate_general(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         """Through :class:`Moments` and the feature blocks: any object (points, polygon), any order."""
@@ -706,13 +596,13 @@ class _PointSet(FeatureSet):
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
         if polygon is not None or points is None:
             raise FeatureError("feature set 'points' needs discrete points, not a polygon")
-        n = _kernel_points(points, depths) if _point_features_kernel is not None and plane is None else 0
+        n = _kernel_points(points, depths) if plane is None else 0
         if n:
             return self.evaluate_into(points, depths, self.allocate(n))
         return self._evaluate_numpy(points, depths, plane)
 
     def _evaluate_numpy(self, points, depths, plane) -> FeatureValue:
-        """The numpy reference of :func:`_point_features_kernel` (and the path for planes and lists)."""
+        """The numpy reference of :func:`_point_features` (and the path for planes)."""
         _check_depth_source(depths, plane)
         xy = check_points(points)
         n = xy.shape[0]
@@ -731,13 +621,8 @@ class _PointSet(FeatureSet):
                             np.empty(4), np.empty((4, 6)), self.kept_names)
 
     def evaluate_into(self, points: np.ndarray, depths: np.ndarray, out: FeatureValue) -> FeatureValue:
-        if _point_features_kernel is not None:
-            try:
-                _point_features_kernel(points, depths, out.s, out.L, out.s1, out.L1)
-                return out
-            except jit.Mismatch:  # not the arrays the signature takes: numpy takes any
-                pass
-        return _copy_value(self._evaluate_numpy(points, depths, None), out)  # not evaluate(): it comes back here
+        _point_features(self, points, depths, out.s, out.L, out.s1, out.L1)
+        return out
 
 
 _SETS: dict[str, FeatureSet] = {
@@ -748,7 +633,7 @@ _SETS: dict[str, FeatureSet] = {
             ((centroid, ("x_m", "y_m")), (second_moments, ("mu02", "mu20")), (px_py, ("p_x", "p_y"))),
             n_kept=4,
             variance_index=(2, 3),
-            points_path=_fast_s,
+            kernel=0,
         ),
         _MomentSet(
             "s_prime",
@@ -760,7 +645,7 @@ _SETS: dict[str, FeatureSet] = {
             ),
             n_kept=3,
             variance_index=(2,),
-            points_path=_fast_s_prime,
+            kernel=1,
         ),
         _PointSet(),
     )

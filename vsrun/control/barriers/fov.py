@@ -56,7 +56,8 @@ def _fov_rows_numpy(xy: np.ndarray, Z: np.ndarray, J: np.ndarray, intrinsics: np
 
 
 @jit.kernel("int64(float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64, float64, float64, "
-            "float64[:, ::1], float64[:, ::1], int64, float64[:, ::1], float64[:, ::1])", reference=_fov_rows_numpy)
+            "float64[:, ::1], float64[:, ::1], int64, float64[:, ::1], float64[:, ::1])", reference=_fov_rows_numpy,
+            scratch=("L_points", "LJ"))
 def _fov_rows(xy, Z, J, intrinsics, detect, margin, gamma, scalars, jacobian, n, L_points, LJ):
     """The rows of the coordinates near a border, L_x or L_y of eq. (3) times J, appended from row ``n``
     (``intrinsics`` = f_x, f_y, c_x, c_y, width, height; ``scalars`` = :attr:`BarrierRows.scalars`;

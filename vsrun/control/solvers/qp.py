@@ -45,11 +45,10 @@ class DenseQP:
     def solve(self, rows: int) -> bool:
         """Solve with the first ``rows`` rows of G, h; False when infeasible (or the solver failed). ``x``
         then holds the solution (a new array each solve: callers may keep it)."""
-        if _unconstrained_kernel is not None:
-            x = _unconstrained_kernel(self.H, self.f, self.G, self._upper, self._lower, rows)
-            if x.shape[0]:
-                self.x, self._multipliers = x, self._inactive
-                return True
+        x = _unconstrained(self.H, self.f, self.G, self._upper, self._lower, rows)
+        if x.shape[0]:
+            self.x, self._multipliers = x, self._inactive
+            return True
         views = self._views.get(rows)
         if views is None:  # slicing costs more than the lookup; a step has one of few row counts
             n = self.n
@@ -68,8 +67,14 @@ class DenseQP:
         return int(np.count_nonzero(np.abs(self._multipliers[self.n: self.n + rows]) > tol))
 
 
-@jit.kernel("float64[::1](float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64[::1], int64)")
-def _unconstrained_kernel(H, f, G, upper, lower, rows):
+def _unconstrained_numpy(H, f, G, upper, lower, rows):
+    """The reference of :func:`_unconstrained`: an empty array, every QP left to daqp."""
+    return np.empty(0)
+
+
+@jit.kernel("float64[::1](float64[:, ::1], float64[::1], float64[:, ::1], float64[::1], float64[::1], int64)",
+            reference=_unconstrained_numpy)
+def _unconstrained(H, f, G, upper, lower, rows):
     """The minimiser of ½ xᵀHx + fᵀx (Cholesky H = LLᵀ, then two triangular solves) when it keeps every bound
     and the first ``rows`` rows of G x ≤ h (``upper`` = the bounds' upper ends, then h): the QP's solution,
     as daqp finds it (tests/test_solvers.py checks it equal). Else, or when H is not positive definite, an
