@@ -48,8 +48,10 @@ def test_vsrun_jit_0_runs_an_episode_without_numba():
         "from vsrun.episode.loop import run_episode\n"
         "import vsrun.vision.features as f, vsrun.control.pinv as p, vsrun.sim.world as w, vsrun.vision.camera as c\n"
         "r = run_episode(episode_spec(compose_config('case1', ['record=off', 'scenario.duration_s=0.5'])))\n"
-        "assert jit.kernel_of(f._moment_features) is None and p._damped_solve_kernel is None\n"
-        "assert jit.kernel_of(w._velocity_interface) is None and jit.kernel_of(c._view) is None\n"
+        "from vsrun import jit\n"
+        "assert f._moment_features is f._moment_features_numpy and p._task is p._task_numpy\n"
+        "assert w._velocity_interface is w._velocity_interface_numpy and c._view is c._view_numpy\n"
+        "assert jit.kernels() == []\n"
         "print('numba' in sys.modules, r.timeseries.n)"
     )
     out = _python(code, VSRUN_JIT="0")
@@ -109,16 +111,22 @@ def test_case_studies_with_kernels_agree_with_numpy(controller):
 def test_disabled_restores_the_kernels():
     from vsrun.vision import features
 
-    before = features._moment_features.kernel
+    before = jit.kernel_of(features._moment_features)
     with jit.disabled():
         assert jit.kernel_of(features._moment_features) is None
-    assert features._moment_features.kernel is before
+    assert jit.kernel_of(features._moment_features) is before
 
 
-# --- calling a kernel: jit.Mismatch (the one way a caller learns that a kernel does not take its arguments)
+# --- calling a kernel: jit.Mismatch (how the function of jit.kernel learns that a kernel does not take its
+# arguments, and runs the reference instead)
 
-@jit.kernel("float64(float64[::1], float64[::1])")
-def _halve_kernel(a, out):
+def _halve_numpy(a, out):
+    out[:] = 0.5 * np.asarray(a)
+    return float(out.sum())
+
+
+@jit.kernel("float64(float64[::1], float64[::1])", reference=_halve_numpy)
+def _halve(a, out):
     """out = a / 2 and the sum of out; a TypeError raised inside on a NaN, as a kernel's own error would be."""
     total = 0.0
     for i in range(a.shape[0]):
@@ -129,32 +137,21 @@ def _halve_kernel(a, out):
     return total
 
 
-def _halve(a, out):
-    """The caller of :func:`_halve_kernel`, written as the module docstring of vsrun.jit says."""
-    if _halve_kernel is not None:
-        try:
-            return _halve_kernel(a, out)
-        except jit.Mismatch:
-            pass
-    out[:] = 0.5 * np.asarray(a)
-    return float(out.sum())
-
-
 compiled_only = pytest.mark.skipif(not jit.ENABLED, reason="VSRUN_JIT=0: no compiled kernel in this process")
 
 
 @compiled_only
 def test_a_kernel_runs_for_its_signature():
     out = np.zeros(3)
-    assert _halve_kernel(np.array([2.0, 4.0, 6.0]), out) == 6.0
+    assert _halve.kernel(np.array([2.0, 4.0, 6.0]), out) == 6.0
     assert out.tolist() == [1.0, 2.0, 3.0]
 
 
 @compiled_only
 @pytest.mark.parametrize("case", ["float32", "int64", "strided", "F-order row", "read-only out", "list"])
 def test_other_arguments_raise_mismatch_before_the_call(case):
-    """numba's dispatcher, not a per-call check: nothing is written, and the caller's reference gives the
-    right result."""
+    """numba's dispatcher, not a per-call check: nothing is written, and the function of jit.kernel gives the
+    reference's result."""
     a, out = np.array([2.0, 4.0, 6.0]), np.full(3, -1.0)
     if case == "float32":
         a = a.astype(np.float32)
@@ -168,8 +165,9 @@ def test_other_arguments_raise_mismatch_before_the_call(case):
         out.flags.writeable = False
     else:
         a = [2.0, 4.0, 6.0]
-    with pytest.raises(jit.Mismatch, match="_halve_kernel: No matching definition"):
-        _halve_kernel(a, out)
+    with pytest.raises(jit.Mismatch, match="^_halve: No matching definition for argument type") as raised:
+        _halve.kernel(a, out)
+    assert "\n" not in str(raised.value)  # one line
     assert out.tolist() == [-1.0] * 3  # untouched
     if case != "read-only out":
         assert _halve(a, out) == 6.0 and out.tolist() == [1.0, 2.0, 3.0]
@@ -186,7 +184,7 @@ def test_an_error_inside_a_kernel_is_not_a_mismatch():
 
 def test_without_the_kernels_the_caller_runs_its_reference():
     with jit.disabled():
-        assert _halve_kernel is None
+        assert jit.kernel_of(_halve) is None
         out = np.zeros(2)
         assert np.isnan(_halve(np.array([1.0, np.nan]), out))  # the reference's NaN, not the kernel's error
         assert out[0] == 0.5
@@ -196,22 +194,48 @@ def test_without_the_kernels_the_caller_runs_its_reference():
 @pytest.mark.parametrize("overrides", [["controller=paper"], ["controller=qp"], ["controller=evade"],
                                        ["estimator.depth=plane"], ["robot=camera"], ["features=points"]],
                          ids=" ".join)
-def test_the_case_studies_call_every_kernel_with_its_own_signature(overrides):
-    """No call of the control loop takes the numpy path for want of the right arrays (each such call costs
-    numba's search of conversions, ~70 µs): the evade controller once handed the constraint kernel a column
-    slice of G at every step with environment rows."""
+def test_the_case_studies_call_every_kernel_with_its_own_signature_and_its_reference_agrees(overrides, checks):
+    """At its first calls in the control loop every kernel equals its numpy reference run on the same
+    arguments (jit.checking), and no call takes the reference for want of the right arrays (each such call
+    costs numba's search of conversions, ~70 µs): the evade controller once handed the constraint kernel a
+    column slice of G at every step with environment rows."""
     import vsrun
 
     jit.mismatches(reset=True)
-    for case in ("case1", "case2"):
-        vsrun.run_episode(vsrun.compose_spec(case, [*overrides, "record=off"]))
+    with jit.checking(limit=CHECKED_CALLS) as found:
+        for case in ("case1", "case2"):
+            vsrun.run_episode(vsrun.compose_spec(case, [*overrides, "record=off"]))
     assert jit.mismatches() == {}
+    assert {name: c["problems"] for name, c in found.items() if c["problems"]} == {}
+    for name, c in found.items():
+        checks[name] = checks.get(name, 0) + c["calls"]
+
+
+CHECKED_CALLS = 30  # per kernel and case study: the reference costs up to a millisecond a call
+
+
+@pytest.fixture(scope="module")
+def checks():
+    """Calls compared per kernel, summed over the case studies of the test above."""
+    return {}
+
+
+@compiled_only
+def test_every_kernel_of_the_registry_is_compared_with_its_reference(checks):
+    """The registry, not a list: every kernel vsrun defines (jit.kernels(), from jit.kernel_modules()) was
+    compared with its reference at its call sites by the case studies above, so a new kernel is tested as
+    soon as the control loop calls it."""
+    if not checks:
+        pytest.skip("runs after the case studies of the test above")
+    jit._import_kernel_modules()
+    names = {k.py_func.__qualname__ for k in jit.kernels() if k.py_func.__module__.startswith("vsrun.")}
+    assert names <= set(checks), names - set(checks)
 
 
 @compiled_only
 def test_a_mismatch_on_the_first_call_too():
     """Before its first call a kernel is a stand-in that loads it; the loaded dispatcher raises the same."""
-    stand_in = jit._Kernel(_halve_kernel.py_func, ("float64(float64[::1], float64[::1])",))
+    stand_in = jit._Kernel(_halve.py_func, ("float64(float64[::1], float64[::1])",))
     with pytest.raises(jit.Mismatch):
         stand_in(np.zeros(3, dtype=np.float32), np.zeros(3))
 
@@ -261,5 +285,4 @@ def test_call_sites_give_the_reference_for_arrays_their_kernels_do_not_take():
         for got, want in zip(calls(convert), reference, strict=True):
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
         if jit.ENABLED:  # these went through the fallback (the others take any layout, or convert first)
-            assert {"_pair_distances", "_joint_bounds", "_proximities",
-                    "_moment_features"} <= set(jit.mismatches())
+            assert {"_pair_distances", "_joint_bounds", "_proximities", "_moment_features"} <= set(jit.mismatches())

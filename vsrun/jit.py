@@ -1,7 +1,8 @@
 """Compiled hot kernels (numba), switchable: ``VSRUN_JIT=0`` runs the numpy references instead.
 
 A kernel is a small function written in plain Python loops beside the numpy function it replaces (its
-reference). :func:`kernel` pairs the two and returns the one function callers call:
+reference, of the same arguments and results). :func:`kernel` pairs the two and returns the one function
+callers call:
 
     def joint_bounds_numpy(q, ..., lb, ub): ...          # the reference, any arrays
 
@@ -10,13 +11,21 @@ reference). :func:`kernel` pairs the two and returns the one function callers ca
 
 ``joint_bounds`` then runs the compiled kernel, or the reference when none of the kernel's signatures takes
 the arguments (another dtype, a non-contiguous or read-only array where the signature wants a C-contiguous
-writable one, a list): numba's dispatcher raises :class:`Mismatch` before running anything, and this is the
-one place that catches it. With ``VSRUN_JIT=0`` (and inside :func:`disabled`) it is the reference itself.
-The compiled function is ``joint_bounds.kernel``, the plain loops ``joint_bounds.py_func``: the kernel
-equality tests compare those with the reference. The check is numba's own type dispatch, which every call
-pays anyway (a ``try`` is free in Python 3.11). An error raised inside a kernel keeps its own type (a
-TypeError included) and is never taken for a mismatch. Shapes are not part of a signature: a caller whose
-arrays may have the wrong shape still checks them (kernels do not check bounds).
+writable one, a list): numba's dispatcher refuses them before running anything, with a TypeError that
+:func:`kernel`'s function, the one place that does, tells from an error of the kernel's own code by
+checking the arguments against the signatures (only then, off the fast path) and turns into
+:class:`Mismatch`. No module writes that ``try`` itself. With ``VSRUN_JIT=0`` (and inside :func:`disabled`)
+the function is the reference itself. A reference that needs an object the kernel cannot take (the Pinocchio
+model whose calls the kernel replaces) gets it as a first argument (``context=True``). The compiled function
+is ``joint_bounds.kernel``, the plain loops ``joint_bounds.py_func``. Every call of a kernel costs numba's
+own type dispatch and one Python call; a ``try`` is free in Python 3.11. Shapes are not part of a
+signature: a caller whose arrays may have the wrong shape still checks them (kernels do not check bounds).
+A kernel may decline a call by returning False or an empty array (a case its loops leave to numpy or to
+another solver); its caller then takes that path.
+
+The kernel equality tests iterate the registry (:func:`kernels`): inside :func:`checking` every call also
+runs the reference on copies of its arguments and compares the two, so the case studies compare every
+kernel at its real call sites.
 
 Kernels compile eagerly for the given signatures with ``cache=True`` on their first call, so a process
 loads the machine code from the on-disk cache instead of compiling it. With explicit signatures numba
@@ -53,7 +62,8 @@ _KERNELS: list[Any] = []
 class Mismatch(TypeError):
     """A kernel was called with arguments that none of its signatures takes: numba's dispatcher refused
     them before the call (so nothing was written), never an error raised from inside a kernel. The function
-    of :func:`kernel` then runs the reference; a kernel called by itself (``fn.kernel``) raises this.
+    of :func:`kernel` then runs the reference; a kernel called by itself (``fn.kernel``) raises this, in one
+    line: the kernel's name and numba's "No matching definition for argument type(s) ...".
 
     It is not cheap: before giving up, numba's dispatcher searches the signatures for conversions of the
     arguments' types. So a call site must not mismatch at every step: :func:`mismatches` counts them per
@@ -165,6 +175,12 @@ class _Kernel:
                 raise
             raise mismatch from None
 
+    def refused(self, error: TypeError, args: tuple[Any, ...]) -> None:
+        """Return when ``error`` of a call on ``args`` is the kernel refusing them (counted), else raise it:
+        the kernel's own code raised it."""
+        if self.mismatch(error, args) is None:
+            raise error
+
     def mismatch(self, error: TypeError, args: tuple[Any, ...]) -> Mismatch | None:
         """``error`` of a call on ``args`` as a :class:`Mismatch` (counted), or None when the kernel's own
         code raised it."""
@@ -193,23 +209,19 @@ def _paired(k: _Kernel) -> Callable[..., Any]:
     policy). Only the kernel's own argument check is on the way: no per-call test of a mode."""
     if k.context:
         def call(context: Any, *args: Any) -> Any:
-            fn = k.active
-            if fn is not None:
+            if (fn := k.active) is not None:
                 try:
                     return fn(*args)
                 except TypeError as e:
-                    if k.mismatch(e, args) is None:  # raised by the kernel's own code
-                        raise
+                    k.refused(e, args)
             return k.fallback(context, *args)  # not the arrays the signature takes: the reference takes any
     else:
         def call(*args: Any) -> Any:
-            fn = k.active
-            if fn is not None:
+            if (fn := k.active) is not None:
                 try:
                     return fn(*args)
                 except TypeError as e:
-                    if k.mismatch(e, args) is None:  # raised by the kernel's own code
-                        raise
+                    k.refused(e, args)
             return k.fallback(*args)  # not the arrays the signature takes: the reference takes any
 
     call.__name__, call.__qualname__, call.__doc__ = k.py_func.__name__, k.py_func.__qualname__, k.py_func.__doc__
@@ -239,6 +251,7 @@ def kernel(*signatures: str, reference: Callable[..., Any], context: bool = Fals
 
 
 _CHECKS: dict[str, dict[str, Any]] | None = None  # inside checking(): per kernel, its calls and disagreements
+_CHECK_LIMIT = 0  # inside checking(): the calls of each kernel to compare
 
 
 def _outputs(result: Any, args: tuple[Any, ...], scratch: tuple[int, ...]) -> list[Any]:
@@ -252,32 +265,47 @@ def _same(got: Any, want: Any) -> bool:
                            and bool(np.allclose(got, want, rtol=CHECK_RTOL, atol=CHECK_ATOL, equal_nan=True)))
 
 
+_REFUSED = object()  # what _kernel_call gives for arguments the kernel does not take
+
+
+def _kernel_call(k: _Kernel, kernel_args: tuple[Any, ...]) -> Any:
+    try:
+        return k.load()(*kernel_args)
+    except TypeError as e:
+        if k.mismatch(e, kernel_args) is None:
+            raise
+        return _REFUSED
+
+
 def _checked(k: _Kernel, args: tuple[Any, ...]) -> Any:
     """A call inside :func:`checking`: the reference on copies of the arrays, then the kernel on the caller's;
-    the two compared (results and written arrays, or the type of the error both raise)."""
+    the two compared (results and written arrays, or the type of the error both raise). Past the first
+    ``limit`` calls of a kernel, the kernel alone."""
     kernel_args = args[1:] if k.context else args
+    entry = _CHECKS.setdefault(k.py_func.__qualname__, {"calls": 0, "problems": []})  # type: ignore[union-attr]
+    if entry["calls"] >= _CHECK_LIMIT:
+        got = _kernel_call(k, kernel_args)
+        return k.reference(*args) if got is _REFUSED else got  # type: ignore[misc]
     copies = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in args)
     try:
         want, want_error = k.reference(*copies), None  # type: ignore[misc]
     except Exception as e:  # the kernel must raise the same
         want, want_error = None, e
     try:
-        got = k.load()(*kernel_args)
-    except TypeError as e:
-        if k.mismatch(e, kernel_args) is None:
-            raise
-        return k.reference(*args)  # type: ignore[misc]
+        got = _kernel_call(k, kernel_args)
     except Exception as e:
-        _record(k, None if type(e) is type(want_error) else f"raised {e!r}, the reference {want_error!r}")
+        _record(entry, None if type(e) is type(want_error) else f"raised {e!r}, the reference {want_error!r}")
         raise
+    if got is _REFUSED:
+        return k.reference(*args)  # type: ignore[misc]
     if want_error is not None:
-        _record(k, f"the reference raised {want_error!r}, the kernel did not")
+        _record(entry, f"the reference raised {want_error!r}, the kernel did not")
     elif _declined(got) or _declined(want):  # outputs not meaningful: the caller takes another path
-        _record(k, None)
+        _record(entry, None)
     else:
         ref_args = copies[1:] if k.context else copies
         pairs = zip(_outputs(got, kernel_args, k.scratch), _outputs(want, ref_args, k.scratch), strict=True)
-        _record(k, "; ".join(f"output {i}: {g!r} != {w!r}" for i, (g, w) in enumerate(pairs) if not _same(g, w))
+        _record(entry, "; ".join(f"output {i}: {g!r} != {w!r}" for i, (g, w) in enumerate(pairs) if not _same(g, w))
                 or None)
     return got
 
@@ -291,21 +319,21 @@ def _declined(result: Any) -> bool:
 CHECK_RTOL, CHECK_ATOL = 1e-9, 1e-12  # kernels sum in loops where numpy may use pairwise sums or BLAS
 
 
-def _record(k: _Kernel, problem: str | None) -> None:
-    entry = _CHECKS.setdefault(k.py_func.__qualname__, {"calls": 0, "problems": []})  # type: ignore[union-attr]
+def _record(entry: dict[str, Any], problem: str | None) -> None:
     entry["calls"] += 1
     if problem is not None and len(entry["problems"]) < 3:
         entry["problems"].append(problem)
 
 
 @contextmanager
-def checking() -> Iterator[dict[str, dict[str, Any]]]:
-    """Within the block every call of a kernel also runs its reference (on copies of the arrays) and compares
-    the two: the yielded dict gives, per kernel called, ``calls`` and the first ``problems`` (none when they
-    agree within CHECK_RTOL, CHECK_ATOL). For the kernel equality tests: slow, never in production."""
-    global _CHECKS
+def checking(limit: int = 1 << 62) -> Iterator[dict[str, dict[str, Any]]]:
+    """Within the block the first ``limit`` calls of every kernel also run its reference (on copies of the
+    arrays) and compare the two: the yielded dict gives, per kernel called, the ``calls`` compared and the
+    first ``problems`` (none when they agree within CHECK_RTOL, CHECK_ATOL). For the kernel equality tests:
+    slow, never in production."""
+    global _CHECKS, _CHECK_LIMIT
     _import_kernel_modules()
-    saved, _CHECKS = _CHECKS, {}
+    saved, _CHECKS, _CHECK_LIMIT = (_CHECKS, _CHECK_LIMIT), {}, limit
     modes = [(k, k.active, k.fallback) for k in _KERNELS]
     for k, active, _ in modes:
         if active is not None:  # not inside disabled()
@@ -313,7 +341,7 @@ def checking() -> Iterator[dict[str, dict[str, Any]]]:
     try:
         yield _CHECKS
     finally:
-        _CHECKS = saved
+        _CHECKS, _CHECK_LIMIT = saved
         for k, active, fallback in modes:
             k.active, k.fallback = active, fallback
 
