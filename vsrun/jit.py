@@ -392,14 +392,14 @@ def disabled() -> Iterator[None]:
     """Within the block every kernel is off, so each call takes its numpy reference: the VSRUN_JIT=0 path in
     this process (the golden test of the case studies runs there)."""
     _import_kernel_modules()  # kernels defined inside the block would otherwise stay on
-    saved = [(k, k.active) for k in _KERNELS]
-    for k, _ in saved:
-        k.active = None
+    saved = [(k, k.active, k.fallback) for k in _KERNELS]
+    for k, _, _ in saved:
+        k.active, k.fallback = None, k.reference
     try:
         yield
     finally:
-        for k, active in saved:
-            k.active = active
+        for k, active, fallback in saved:
+            k.active, k.fallback = active, fallback
 
 
 def kernels() -> list[Any]:
