@@ -39,19 +39,6 @@ def test_tall_task_matches_pinv_of_product():
     np.testing.assert_allclose(DampedPinv().solve_task(L6, J, b[:6]), np.linalg.pinv(L6 @ J) @ b[:6], atol=1e-9)
 
 
-def test_fast_linear_algebra_equals_numpy_linalg():
-    """The wrapper-free gufuncs used in the control loop give numpy.linalg's results."""
-    from vsrun.control import pinv as module
-
-    rng = np.random.default_rng(7)
-    for m in (1, 3, 6):
-        A = rng.normal(size=(m, 7))
-        gram = A @ A.T
-        np.testing.assert_array_equal(module._eigvalsh(gram), np.linalg.eigvalsh(gram))
-        for b in (rng.normal(size=m), rng.normal(size=(m, 2)), np.arange(m)):
-            np.testing.assert_allclose(module._spd_solve(gram, b), np.linalg.solve(gram, b), rtol=1e-13, atol=1e-13)
-
-
 # --- the compiled kernel (vsrun.jit) against the numpy reference methods: 1e-12 relative
 
 

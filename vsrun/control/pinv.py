@@ -17,25 +17,11 @@ from vsrun import jit
 
 __all__ = ["DampedPinv", "fixed_damped_solve"]
 
-try:
-    # The gufuncs behind np.linalg.eigvalsh / np.linalg.solve, without their Python wrappers (type and
-    # shape checks, errstate): 2-4x cheaper on the 3x3 and 6x6 Gram matrices of the control loop. They are
-    # only ever given symmetric, positive definite float64 matrices here (undamped only when
-    # σ_min ≥ eps > 0), so the wrappers' singular-matrix error handling is not needed.
-    # tests/test_pinv.py checks them against the public functions; numpy without them falls back.
-    from numpy.linalg import _umath_linalg as _ul
-
-    _eigvalsh, _solve1, _solve = _ul.eigvalsh_lo, _ul.solve1, _ul.solve
-except (ImportError, AttributeError):  # pragma: no cover - other numpy builds
-    _ul = None
-    _eigvalsh, _solve1, _solve = np.linalg.eigvalsh, np.linalg.solve, np.linalg.solve
-
-
 def _spd_solve(gram: np.ndarray, b: np.ndarray) -> np.ndarray:
     """gram⁻¹ b for a symmetric positive definite float64 ``gram`` and b of shape (m,) or (m, r)."""
     if b.dtype != np.float64:
         b = b.astype(np.float64)
-    return _solve1(gram, b) if b.ndim == 1 else _solve(gram, b)
+    return np.linalg.solve(gram, b)
 
 
 # Compiled (vsrun.jit): the task solve for small dense L J, tested equal to the numpy methods below
@@ -187,7 +173,7 @@ class DampedPinv:
 
     def damping(self, gram: np.ndarray) -> float:
         """λ² for the Gram matrix A Aᵀ (eigenvalues σ²)."""
-        sigma_min_sq = max(float(_eigvalsh(gram)[0]), 0.0)
+        sigma_min_sq = max(float(np.linalg.eigvalsh(gram)[0]), 0.0)
         eps_sq = self.eps * self.eps
         if sigma_min_sq >= eps_sq:
             return 0.0
