@@ -18,6 +18,7 @@ import numpy as np
 
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import Interaction, StepState
+from vsrun.episode.depth import ABSENT_M, DepthFrame, DepthSensor
 from vsrun.episode.metrics import episode_metrics
 from vsrun.episode.sensor import ImageSensor, assumed_camera, is_convex
 from vsrun.episode.spec import EpisodeSpec
@@ -50,6 +51,7 @@ class EpisodeResult:
     phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
     frames: tuple[np.ndarray, list[bytes]] | None = None  # rendered frames (times, JPEG), camera.source=image
     spec: EpisodeSpec | None = None  # what ran (the snapshot figure rebuilds its scene)
+    depth_frames: list[DepthFrame] | None = None  # what the depth sensor read, sensing=depth
 
     def frame(self):
         """The time series as a pandas DataFrame, one row per control step (the Parquet file's columns)."""
@@ -143,9 +145,9 @@ class Run:
     mean_depth: float = 0.0
     interaction: Interaction | None = None
     out: ControlOutput | None = None
-    obstacle_sensor: OracleSensor | TrackedSensor | None = None  # the obstacles as the controller sees them
+    obstacle_sensor: OracleSensor | TrackedSensor | DepthSensor | None = None  # the obstacles as the controller sees them
     truth: np.ndarray | None = None  # (P, 3) view of the world's true obstacle points (centres or capsule ends)
-    true_pairs: TruePairs | None = None  # the true distances, when the sensed ones are not (tracked sensing)
+    true_pairs: TruePairs | None = None  # the true distances, when the sensed ones are not (tracked, depth)
     stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
 
 
@@ -163,6 +165,10 @@ class Episode:
         self.radii = np.array([o.radius for o in spec.scene.obstacles] + [r for a in arms for r in a.radii],
                               dtype=float)
         self.capsule_obstacles = bool(arms)  # every obstacle as a capsule axis, the spheres as points
+        # what the controller sees: the obstacles, or under depth sensing one capsule of occupied space per robot
+        # capsule (vsrun.episode.depth), when there is an obstacle to see
+        self.depth_sensing = spec.sensing.depth and self.radii.shape[0] > 0
+        self.n_sensed = len(self.robot.capsule_radii) if self.depth_sensing else self.radii.shape[0]
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         xy_des, Z_des = self.view_at(self.q_des)
@@ -196,7 +202,7 @@ class Episode:
         self.controller = make_controller(self.params, ControllerContext(
             n_features=n, n_kept=k, partitioned=self.partitioned, q_posture=self.q_des, q_min=self.robot.q_min,
             q_max=self.robot.q_max, qd_max=self.robot.qd_max, dt=self.control_dt, camera=self.camera,
-            boxes=environment_boxes(self.world.model), n_obstacles=self.radii.shape[0],
+            boxes=environment_boxes(self.world.model), n_obstacles=self.n_sensed,
             n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
         self.pixel_noise = spec.sensor.pixel_noise_std
@@ -289,9 +295,13 @@ class Episode:
         world = self.world
         world.reset(self.q_init)
         self.controller.reset()
-        state = StepState(robot, M, self.control_dt)
+        state = StepState(robot, self.n_sensed, self.control_dt)
         truth = (world.obstacle_segments_view if self.capsule_obstacles else world.obstacle_centres_view).reshape(-1, 3)
-        obstacle_sensor = make_sensor(self.spec.sensing, truth.shape[0], self.spec.seed)
+        if self.depth_sensing:
+            obstacle_sensor = DepthSensor(self.spec.sensing, world, robot.capsule_radii,
+                                          np.random.default_rng([self.spec.seed, 0xDE97]))
+        else:
+            obstacle_sensor = make_sensor(self.spec.sensing, truth.shape[0], self.spec.seed)
         obstacle_sensor.reset(truth)
         return Run(ts=Timeseries.allocate(self.steps, robot.nq, n, self.corners.shape[0], M,
                                           len(robot.capsule_radii)),
@@ -418,17 +428,24 @@ class Episode:
         if phases is not None:  # the steps that ran every phase
             phases = phases[: max(ts.n - 1, 0)]
         frames = run.frames
+        depth = run.obstacle_sensor.frames if isinstance(run.obstacle_sensor, DepthSensor) else None
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
-                             frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec)
+                             frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec,
+                             depth_frames=depth)
 
-    def sense(self, state: StepState, sensor: OracleSensor | TrackedSensor, truth: np.ndarray) -> None:
+    def sense(self, state: StepState, sensor: OracleSensor | TrackedSensor | DepthSensor, truth: np.ndarray) -> None:
         """The obstacles as the sensor knows them now, into the step state (distances of eqs. 20–21, the
-        obstacle velocity of V̇_rep: the sensor's, or the finite difference of its positions)."""
+        obstacle velocity of V̇_rep: the sensor's, or the finite difference of its positions). The depth sensor
+        reads the world itself, with the robot's capsules of now (its known geometry), never ``truth``."""
         t = state.t
         if sensor.due(t):
-            sensor.measure(t, truth)
+            sensor.measure(t, state.ends if isinstance(sensor, DepthSensor) else truth)
         estimate = sensor.estimate(t)
-        if self.capsule_obstacles:
+        if isinstance(sensor, DepthSensor):
+            K = sensor.n_obstacles
+            state.update_obstacle_segments(estimate.points.reshape(K, 2, 3), sensor.axes_radii,
+                                           estimate.velocity.reshape(K, 2, 3))
+        elif self.capsule_obstacles:
             M = self.radii.shape[0]
             v = None if estimate.velocity is None else estimate.velocity.reshape(M, 2, 3)
             state.update_obstacle_segments(estimate.points.reshape(M, 2, 3), self.radii, v)
@@ -501,7 +518,8 @@ class Episode:
         ts.nu2[step] = out.nu2
         if state.n_obstacles:
             m = int(state.distances.argmin()) if state.n_obstacles > 1 else 0
-            ts.sensed_distance[step] = state.distances[m]
+            sensed = state.distances[m]
+            ts.sensed_distance[step] = sensed if sensed < 0.5 * ABSENT_M else np.inf  # nothing sensed near
             pairs, centers = (state.pairs, state.centers) if true_pairs is None else (true_pairs.pairs,
                                                                                       true_pairs.centers)
             if true_pairs is not None:

@@ -20,6 +20,7 @@ from vsrun.sim.obstacles import ARM_PARTS, HumanArmSpec, ObstacleSpec
 
 __all__ = [
     "FREE_CAMERA",
+    "MOVING_GROUP",
     "TargetSpec",
     "CameraMount",
     "SceneSpec",
@@ -41,6 +42,7 @@ _FREE_CAMERA_PREFIX = "free_"
 TARGET_RGBA = (0.1, 0.1, 0.6, 1.0)  # uniform face
 OBSTACLE_RGBA = (0.9, 0.2, 0.2, 1.0)  # opaque: in the eye-in-hand view it hides what is behind it, as a hand does
 ARM_RGBA = (0.9, 0.6, 0.4, 1.0)  # a human arm's parts, opaque for the same reason
+MOVING_GROUP = 1  # the geom group of every geom that moves (robot links, obstacles); the static scene is group 0
 CORNER_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (1.0, 1.0, 0.0, 1.0), (1.0, 0.0, 1.0, 1.0))
 _CORNER_MARKER_RADIUS = 0.008  # m, discs centred on the corners, for rendered-image features
 _TARGET_THICKNESS = 0.004  # m
@@ -262,4 +264,8 @@ def build_scene(spec: SceneSpec) -> mujoco.MjModel:
             body = world.add_body(name=f"arm{i}_{part}", mocap=True)
             body.add_geom(name=f"arm{i}_{part}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[radius, length / 2, 0],
                           contype=0, conaffinity=0, rgba=ARM_RGBA)
-    return s.compile()
+    model = s.compile()
+    # what moves (the robot's links, the obstacles) in group 1, the static scene in group 0: a depth sensor
+    # casts the static scene alone by its group (both groups are visible in every render)
+    model.geom_group[model.body_weldid[model.geom_bodyid] != 0] = MOVING_GROUP
+    return model

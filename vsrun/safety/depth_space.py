@@ -1,0 +1,84 @@
+"""Robot–obstacle distances from a depth image, with the occluded space (Flacco, Kröger, De Luca and Khatib,
+ICRA 2012 and J. Intell. Robot. Syst. 2014).
+
+A depth pixel sees the first surface along its frustum; whatever lies behind it is unseen, so the pixel's
+frustum from its reading to the far side of the robot counts as possibly occupied (Flacco 2014). vsrun covers
+that frustum by a capsule, its *shadow*: the axis runs along the pixel's ray from the reading, moved
+``k σ`` towards the camera (the depth noise), to the range beyond which no point of the ray can be closer to
+a robot capsule; the radius is the frustum's at that range. The distance of a robot capsule to the obstacle is
+the smallest distance to the shadows, a capsule–capsule distance (:func:`vsrun.safety.distance.
+segment_pair_distances`). It is never larger than the distance to the true surface seen by the pixels, up to
+the noise beyond k σ and what no pixel sees (docs/safety.md).
+
+Truncating a shadow loses nothing: the point of the ray {c + s u, s ≥ s_0} closest to a point y is at
+s = max(s_0, uᵀ(y − c)) ≤ max(s_0, |y − c|), so a ray cut at the largest range of the robot's capsule ends has
+the same distance to every capsule axis. For the same reason the tiles whose rays pass farther than ``reach``
+from the robot (:func:`tiles_near`) cannot give a distance under ``reach``: they need not be read at all.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
+
+__all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows"]
+
+
+def far_range(origin: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, extra: float = 0.0) -> float:
+    """The largest range from ``origin`` of a point of the robot's capsules (ends (K, 2, 3), radii (K,)),
+    plus ``extra``."""
+    return float((np.linalg.norm(ends - origin, axis=2).max(axis=1) + capsule_radii).max() + extra)
+
+
+def tiles_near(origin: np.ndarray, tile_directions: np.ndarray, tile_angle: np.ndarray, ends: np.ndarray,
+               capsule_radii: np.ndarray, reach: float) -> np.ndarray:
+    """(T,) bool: the tiles whose frusta (unit mean rays ``tile_directions`` (T, 3), half-angles ``tile_angle``)
+    come within ``reach`` of a robot capsule. A tile is covered to the range R past which every point is farther
+    than ``reach`` from the robot by a capsule of radius R tan(angle) around its mean ray (a point at range ρ
+    within that angle of the ray is within ρ tan(angle) of it)."""
+    R = far_range(origin, ends, capsule_radii, reach)
+    T = tile_directions.shape[0]
+    axes = np.empty((T, 2, 3))
+    axes[:, 0] = origin
+    axes[:, 1] = origin + R * tile_directions
+    pairs = segment_pair_distances(ends, capsule_radii, axes, R * np.tan(np.minimum(tile_angle, 1.5)),
+                                   PairDistances.allocate(T, len(capsule_radii)), np.empty((T, len(capsule_radii), 3)),
+                                   np.empty((T, len(capsule_radii))))
+    return pairs.closest_surface <= reach
+
+
+def robot_pixels(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, pad: np.ndarray) -> np.ndarray:
+    """(n,) bool: the readings ``points`` (n, 3) that the robot's own capsules explain, within ``pad`` (n,) of
+    their surface (the reading's noise and footprint)."""
+    n = points.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    pairs = pair_distances(ends, capsule_radii, points, np.zeros(n), out=PairDistances.allocate(n, len(capsule_radii)))
+    return pairs.closest_surface <= pad
+
+
+def shadows(origin: np.ndarray, directions: np.ndarray, near: np.ndarray, far: float,
+            pixel_angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """The shadow capsules of obstacle pixels: axes (n, 2, 3) from range ``near`` (n,) along the unit rays
+    ``directions`` (n, 3) to ``far`` (or ``near`` where that is farther), radius the frustum's at that far end
+    (n,)."""
+    far_end = np.maximum(near, far)
+    axes = np.empty((near.shape[0], 2, 3))
+    axes[:, 0] = origin + directions * near[:, None]
+    axes[:, 1] = origin + directions * far_end[:, None]
+    return axes, far_end * np.tan(pixel_angle)
+
+
+def closest_shadows(ends: np.ndarray, capsule_radii: np.ndarray, axes: np.ndarray,
+                    radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every robot capsule, the shadow closest to it and that surface distance: indices (K,) into ``axes``
+    (n, 2, 3) and distances (K,), (−1, inf) without shadows."""
+    K = len(capsule_radii)
+    n = axes.shape[0]
+    if n == 0:
+        return np.full(K, -1, dtype=np.int64), np.full(K, np.inf)
+    pairs = segment_pair_distances(ends, capsule_radii, axes, radii, PairDistances.allocate(n, K), np.empty((n, K, 3)),
+                                   np.empty((n, K)))
+    index = pairs.surface.argmin(axis=0)
+    return index, pairs.surface[index, np.arange(K)]
