@@ -19,5 +19,5 @@ max_range_m: 4.5
 depth_noise_per_m: 0.0015           # sigma(z) = 0.0015 z^2: 1.5 mm at 1 m, 3.8 cm at 5 m (Khoshelham and Elberink 2012)
 invalid_share: 0.01                 # pixels with no return, at random
 noise_sigmas: 3.0                   # the occupied space starts this many sigma in front of a reading
-roi_m: 0.5                          # distances are resolved up to this far from the robot
+roi_m: 0.4                          # distances are resolved up to this far from the robot
 cluster_std_m: 0.01                 # measurement noise of the cluster centroid in the Kalman filter

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun.episode.metrics import DEPTH_METRIC_KEYS
 from vsrun.safety.depth_space import closest_shadows, far_range, robot_pixels, shadows, tiles_near
 from vsrun.sensing.depth import DepthGeometry, depth_geometry, measure_depth
 from vsrun.sensing.kalman import KalmanTrack
@@ -34,7 +35,7 @@ from vsrun.sensing.sensor import ObstacleEstimate
 from vsrun.sim.depth_camera import DepthCamera
 from vsrun.sim.world import World
 
-__all__ = ["ABSENT_M", "DepthFrame", "DepthSensor"]
+__all__ = ["ABSENT_M", "DepthFrame", "DepthSensor", "depth_metrics"]
 
 ABSENT_M = 1e3  # m: where a slot without an obstacle is parked (its distance is never within any reach)
 STATIC_TOL_M = 0.005  # a reading nearer than the static depth by less than k σ + this is the static scene
@@ -45,23 +46,43 @@ LOST_FRAMES = 3  # frames without an obstacle point after which the track restar
 
 @dataclass(slots=True)
 class DepthFrame:
-    """What one frame sensed, kept for the recording: its time, its depth image in mm (0: not read or no
-    return) and the obstacle points (n, 3) left after self-filtering."""
+    """What one frame sensed, kept for the recording and the error metrics: its time, its depth image in mm (0:
+    not read or no return), the obstacle points (n, 3) left after self-filtering, and per robot capsule the
+    distance to the occupied space (inf: none within reach) beside the true one at the same instant (filled by
+    the loop, which knows the truth)."""
 
     t: float
     depth_mm: np.ndarray
     points: np.ndarray
+    sensed: np.ndarray
+    true: np.ndarray
+
+
+def depth_metrics(frames: list[DepthFrame], reach: float) -> dict[str, float | int | None]:
+    """The depth pipeline's distance error at its frames, sensed − true over every robot capsule whose true
+    distance is under ``reach`` (negative: conservative): median, 99th percentile and largest, in m."""
+    if not frames:
+        return dict.fromkeys(DEPTH_METRIC_KEYS)
+    sensed, true = np.array([f.sensed for f in frames]), np.array([f.true for f in frames])
+    near = true < reach
+    error = sensed[near] - true[near]
+    error = np.where(np.isfinite(error), error, reach)  # nothing sensed of an obstacle within reach
+    if error.size == 0:
+        return {**dict.fromkeys(DEPTH_METRIC_KEYS), "depth_frames": len(frames)}
+    return {"depth_frames": len(frames), "depth_error_median_m": float(np.median(error)),
+            "depth_error_p99_m": float(np.quantile(error, 0.99)), "depth_error_max_m": float(error.max())}
 
 
 class DepthSensor:
     """The ``sensing=depth`` sensor of an episode: ``due(t)``, ``measure(t, ends)``, ``estimate(t)`` like the
     sensors of :mod:`vsrun.sensing.sensor` (see the module docstring)."""
 
-    def __init__(self, params: SensingParams, world: World, capsule_radii: np.ndarray, rng: np.random.Generator,
-                 keep_frames: bool = True) -> None:
+    def __init__(self, params: SensingParams, world: World, capsule_radii: np.ndarray,
+                 rng: np.random.Generator) -> None:
         self.params, self.rng, self.radii = params, rng, np.asarray(capsule_radii, dtype=float)
         self.geometry: DepthGeometry = depth_geometry(params)
-        self.camera = DepthCamera(world.model, world.data, self.geometry, params.max_range_m / self.geometry.axial.min())
+        cutoff = params.max_range_m / self.geometry.axial.min()  # the range of the farthest reading
+        self.camera = DepthCamera(world.model, world.data, self.geometry, cutoff)
         self.static = self.camera.static_depth()
         k, c = params.noise_sigmas, params.depth_noise_per_m
         self.static_floor = self.static - (k * c * np.where(np.isfinite(self.static), self.static, 0.0) ** 2
@@ -75,7 +96,6 @@ class DepthSensor:
         self.taken = 0.0
         self.estimate_ = ObstacleEstimate(points=np.zeros((2 * K, 3)), velocity=np.zeros((2 * K, 3)))
         self._mask = np.zeros((self.geometry.height + 2, self.geometry.width + 2), dtype=bool)
-        self.keep_frames = keep_frames
         self.frames: list[DepthFrame] = []
         self.reset()
 
@@ -124,7 +144,6 @@ class DepthSensor:
     def _clustered(self, pixels: np.ndarray) -> np.ndarray:
         """(n,) bool: the obstacle ``pixels`` with at least :data:`MIN_NEIGHBOURS` obstacle pixels among their 8
         neighbours. Noise beyond k σ strikes single pixels independently; a body covers neighbouring ones."""
-        g = self.geometry
         mask = self._mask
         mask[1:-1, 1:-1].flat[pixels] = True  # the interior is the (H, W) image, row-major like ``pixels``
         count = (mask[:-2, :-2].astype(np.int8) + mask[:-2, 1:-1] + mask[:-2, 2:] + mask[1:-1, :-2] + mask[1:-1, 2:]
@@ -143,16 +162,15 @@ class DepthSensor:
         points = g.origin + g.directions[obstacle] * ranges[:, None]
         axes, radii = shadows(g.origin, g.directions[obstacle], np.maximum(ranges - k * sigma, 0.0),
                               far_range(g.origin, ends, self.radii, FAR_SLACK_M), g.pixel_angle)
-        index, _ = closest_shadows(ends, self.radii, axes, radii)
+        index, distance = closest_shadows(ends, self.radii, axes, radii)
         seen = index >= 0
         slot_axes, slot_radii = np.full((self.n_obstacles, 2, 3), ABSENT_M), np.zeros(self.n_obstacles)
         slot_axes[seen], slot_radii[seen] = axes[index[seen]], radii[index[seen]]
         self.pending.append((t, slot_axes, slot_radii, points.mean(axis=0) if points.shape[0] else None))
-        if self.keep_frames:
-            image = np.zeros(g.n_pixels, dtype=np.uint16)
-            image[pixels] = np.nan_to_num(np.round(depth * 1000.0), nan=0.0).clip(0, 65535).astype(np.uint16)
-            self.frames.append(DepthFrame(t=t, depth_mm=image.reshape(g.height, g.width),
-                                          points=points.astype(np.float32)))
+        image = np.zeros(g.n_pixels, dtype=np.uint16)
+        image[pixels] = np.nan_to_num(np.round(depth * 1000.0), nan=0.0).clip(0, 65535).astype(np.uint16)
+        self.frames.append(DepthFrame(t=t, depth_mm=image.reshape(g.height, g.width), points=points.astype(np.float32),
+                                      sensed=distance, true=np.full(self.n_obstacles, np.inf)))
 
     def _arrive(self, taken: float, axes: np.ndarray, radii: np.ndarray, centroid: np.ndarray | None) -> None:
         self.axes[:], self.axes_radii[:], self.taken = axes, radii, taken

@@ -18,7 +18,7 @@ import numpy as np
 
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import Interaction, StepState
-from vsrun.episode.depth import ABSENT_M, DepthFrame, DepthSensor
+from vsrun.episode.depth import ABSENT_M, DepthFrame, DepthSensor, depth_metrics
 from vsrun.episode.metrics import episode_metrics
 from vsrun.episode.sensor import ImageSensor, assumed_camera, is_convex
 from vsrun.episode.spec import EpisodeSpec
@@ -145,7 +145,8 @@ class Run:
     mean_depth: float = 0.0
     interaction: Interaction | None = None
     out: ControlOutput | None = None
-    obstacle_sensor: OracleSensor | TrackedSensor | DepthSensor | None = None  # the obstacles as the controller sees them
+    # the obstacles as the controller sees them
+    obstacle_sensor: OracleSensor | TrackedSensor | DepthSensor | None = None
     truth: np.ndarray | None = None  # (P, 3) view of the world's true obstacle points (centres or capsule ends)
     true_pairs: TruePairs | None = None  # the true distances, when the sensed ones are not (tracked, depth)
     stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
@@ -361,6 +362,9 @@ class Episode:
             run.true_pairs.update(state.ends, self.robot.capsule_radii, world.obstacle_segments_view
                                   if self.capsule_obstacles else world.obstacle_centres_view, self.radii,
                                   self.capsule_obstacles)
+            sensor = run.obstacle_sensor
+            if isinstance(sensor, DepthSensor) and sensor.frames and sensor.frames[-1].t == state.t:
+                run.true_pairs.pairs.surface.min(axis=0, out=sensor.frames[-1].true)  # the frame's truth
         run.interaction = self.controller.prepare(state)
 
     def _planner(self, run: Run, k: int) -> None:
@@ -425,6 +429,8 @@ class Episode:
         )
         if self.sensor is not None:
             metrics.update(self.sensor.metrics(metrics["converged"]))
+        if isinstance(run.obstacle_sensor, DepthSensor):
+            metrics.update(depth_metrics(run.obstacle_sensor.frames, self.spec.sensing.roi_m))
         if phases is not None:  # the steps that ran every phase
             phases = phases[: max(ts.n - 1, 0)]
         frames = run.frames
@@ -558,8 +564,8 @@ class TruePairs:
                                    self._axis_param)
             self.centers[:] = self._axis_point[np.arange(len(radii)), self.pairs.closest]
         else:
-            pair_distances(ends, capsule_radii, obstacles, radii, out=self.pairs)
-            self.centers[:] = obstacles
+            self.centers[:] = obstacles  # a writable copy: the distance kernel takes no read-only view
+            pair_distances(ends, capsule_radii, self.centers, radii, out=self.pairs)
 
 
 def _diverged(t: float) -> str:

@@ -15,13 +15,15 @@ from vsrun.episode.pose import pose_error
 from vsrun.episode.timeseries import Timeseries
 from vsrun.errors import ConfigError
 
-__all__ = ["METRIC_KEYS", "CAMERA_METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics", "convergence_time",
-           "median_convergence_time"]
+__all__ = ["METRIC_KEYS", "CAMERA_METRIC_KEYS", "DEPTH_METRIC_KEYS", "STATUSES", "MetricSettings", "episode_metrics",
+           "convergence_time", "median_convergence_time"]
 
 STATUSES = ("converged", "timeout", "lost_features", "collision", "diverged")
 
 # the camera's (vsrun.episode.sensor): None with camera.source=model
 CAMERA_METRIC_KEYS = ("camera_frames", "occluded_s", "occlusions", "max_feature_jump", "occlusion_recovered")
+# the depth sensor's (vsrun.episode.depth): None without sensing=depth
+DEPTH_METRIC_KEYS = ("depth_frames", "depth_error_median_m", "depth_error_p99_m", "depth_error_max_m")
 
 METRIC_KEYS = (
     "status", "reason", "final_error", "converged", "convergence_time_s", "min_distance_m",
@@ -31,7 +33,7 @@ METRIC_KEYS = (
     "final_posture_error_rad", "environment_contact", "first_violation_time_s", "qp_infeasible_steps",
     "qp_first_infeasible_s", "convergence_rule", "noise_tolerance", "converged_fixed_tol",
     "convergence_time_fixed_tol_s", "target_symmetry_order", "pose_error_m", "pose_error_deg", "pose_reached",
-) + CAMERA_METRIC_KEYS
+) + CAMERA_METRIC_KEYS + DEPTH_METRIC_KEYS
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,5 +175,6 @@ def episode_metrics(ts: Timeseries, *, q_min: np.ndarray, q_max: np.ndarray, qd_
         "pose_error_deg": pose_deg,
         "pose_reached": pose_m is not None and pose_m <= settings.pose_tol_m and pose_deg <= settings.pose_tol_deg,
         **dict.fromkeys(CAMERA_METRIC_KEYS),  # the loop fills them in when a camera renders
+        **dict.fromkeys(DEPTH_METRIC_KEYS),  # and when a depth sensor reads
     }
     return {key: _finite_or_none(value) for key, value in metrics.items()}

@@ -18,11 +18,65 @@ from the robot (:func:`tiles_near`) cannot give a distance under ``reach``: they
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from vsrun import jit
 from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
 
-__all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows"]
+__all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows", "surface_distances"]
+
+
+def surface_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, axes: np.ndarray, radii: np.ndarray,
+                            out: np.ndarray) -> None:
+    """:func:`surface_distances` by :func:`vsrun.safety.distance.segment_pair_distances` (its reference)."""
+    n, K = axes.shape[0], ends.shape[0]
+    pairs = segment_pair_distances(ends, capsule_radii, axes, radii, PairDistances.allocate(n, K),
+                                   np.empty((n, K, 3)), np.empty((n, K)))
+    out[:] = pairs.surface
+
+
+@jit.kernel("void(float64[:, :, ::1], float64[::1], float64[:, :, ::1], float64[::1], float64[:, ::1])",
+            reference=surface_distances_numpy)
+def surface_distances(ends, capsule_radii, axes, radii, out):
+    """``out`` (n, K): the surface distance of every capsule ``axes`` (n, 2, 3) with ``radii`` (n,) to every
+    robot capsule (``ends`` (K, 2, 3), ``capsule_radii`` (K,)), by the clamped segment–segment closest points of
+    :func:`vsrun.safety.distance.segment_pair_distances`, operation for operation."""
+    for m in range(axes.shape[0]):
+        e = 0.0
+        for j in range(3):
+            e += (axes[m, 1, j] - axes[m, 0, j]) ** 2
+        for k in range(ends.shape[0]):
+            a = b = c = f = 0.0
+            for j in range(3):
+                d1 = ends[k, 1, j] - ends[k, 0, j]
+                d2 = axes[m, 1, j] - axes[m, 0, j]
+                r = ends[k, 0, j] - axes[m, 0, j]
+                a += d1 * d1
+                b += d1 * d2
+                c += d1 * r
+                f += d2 * r
+            denom = a * e - b * b
+            if e <= 1e-18:
+                s = -c / a
+            elif denom > 1e-18 * a * e:
+                s = (b * f - c * e) / denom
+            else:
+                s = 0.0
+            s = min(max(s, 0.0), 1.0)
+            t = 0.0 if e <= 1e-18 else (b * s + f) / e
+            if t < 0.0:
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                s = min(max((b - c) / a, 0.0), 1.0)
+            t = min(max(t, 0.0), 1.0)
+            dist2 = 0.0
+            for j in range(3):
+                delta = (ends[k, 0, j] + s * (ends[k, 1, j] - ends[k, 0, j])) - (axes[m, 0, j] + t * (axes[m, 1, j]
+                                                                                                 - axes[m, 0, j]))
+                dist2 += delta * delta
+            out[m, k] = math.sqrt(dist2) - capsule_radii[k] - radii[m]
 
 
 def far_range(origin: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, extra: float = 0.0) -> float:
@@ -42,10 +96,9 @@ def tiles_near(origin: np.ndarray, tile_directions: np.ndarray, tile_angle: np.n
     axes = np.empty((T, 2, 3))
     axes[:, 0] = origin
     axes[:, 1] = origin + R * tile_directions
-    pairs = segment_pair_distances(ends, capsule_radii, axes, R * np.tan(np.minimum(tile_angle, 1.5)),
-                                   PairDistances.allocate(T, len(capsule_radii)), np.empty((T, len(capsule_radii), 3)),
-                                   np.empty((T, len(capsule_radii))))
-    return pairs.closest_surface <= reach
+    surface = np.empty((T, len(capsule_radii)))
+    surface_distances(ends, capsule_radii, axes, R * np.tan(np.minimum(tile_angle, 1.5)), surface)
+    return surface.min(axis=1) <= reach
 
 
 def robot_pixels(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, pad: np.ndarray) -> np.ndarray:
@@ -78,7 +131,7 @@ def closest_shadows(ends: np.ndarray, capsule_radii: np.ndarray, axes: np.ndarra
     n = axes.shape[0]
     if n == 0:
         return np.full(K, -1, dtype=np.int64), np.full(K, np.inf)
-    pairs = segment_pair_distances(ends, capsule_radii, axes, radii, PairDistances.allocate(n, K), np.empty((n, K, 3)),
-                                   np.empty((n, K)))
-    index = pairs.surface.argmin(axis=0)
-    return index, pairs.surface[index, np.arange(K)]
+    surface = np.empty((n, K))
+    surface_distances(ends, capsule_radii, axes, radii, surface)
+    index = surface.argmin(axis=0)
+    return index, surface[index, np.arange(K)]

@@ -53,7 +53,7 @@ class SensingParams:
     depth_noise_per_m: float = 1.5e-3
     invalid_share: float = 0.01
     noise_sigmas: float = 3.0
-    roi_m: float = 0.5
+    roi_m: float = 0.4
     cluster_std_m: float = 0.01
 
     def __post_init__(self) -> None:

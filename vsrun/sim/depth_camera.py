@@ -26,28 +26,32 @@ class DepthCamera:
         self._vec = np.ascontiguousarray(geometry.directions.ravel())
         self._static = np.ones(mujoco.mjNGROUP, dtype=np.uint8)
         self._static[MOVING_GROUP] = 0
+        self._moving = 1 - self._static
         n = geometry.n_pixels
         self._geom, self._dist = np.empty(n, dtype=np.int32), np.empty(n)
+        self.static = self._cast(self._vec, n, self._static, True) * geometry.axial
 
-    def _cast(self, vec: np.ndarray, n: int, groups: np.ndarray | None) -> np.ndarray:
+    def _cast(self, vec: np.ndarray, n: int, groups: np.ndarray, static: bool) -> np.ndarray:
         geom, dist = self._geom[:n], self._dist[:n]
-        mujoco.mj_multiRay(self.model, self.data, self._origin, vec, groups, 1, -1, geom, dist, None, n, self.cutoff)
+        mujoco.mj_multiRay(self.model, self.data, self._origin, vec, groups, int(static), -1, geom, dist, None, n,
+                           self.cutoff)
         return np.where(geom >= 0, dist, np.inf)
 
     def static_depth(self) -> np.ndarray:
         """(N,) depth (along the optical axis) of the static scene alone at every pixel, inf where it has none."""
-        return self._cast(self._vec, self.geometry.n_pixels, self._static) * self.geometry.axial
+        return self.static.copy()
 
     def depth(self, pixels: np.ndarray) -> np.ndarray:
-        """(n,) true depth of the scene now at ``pixels`` (indices, row-major), inf where no surface is hit."""
+        """(n,) true depth of the scene now at ``pixels`` (indices, row-major), inf where no surface is hit: the
+        nearer of the static scene's (cast once) and of the moving geoms' (the rays test only those)."""
         n = pixels.shape[0]
         if n == 0:
             return np.zeros(0)
         vec = np.ascontiguousarray(self.geometry.directions[pixels].ravel())
-        return self._cast(vec, n, None) * self.geometry.axial[pixels]
+        return np.minimum(self._cast(vec, n, self._moving, False) * self.geometry.axial[pixels], self.static[pixels])
 
     def geoms(self, pixels: np.ndarray) -> np.ndarray:
-        """(n,) the geom each of ``pixels`` sees (−1: none), of the last :meth:`depth` (the ground truth of a
+        """(n,) the moving geom each of ``pixels`` hit in the last :meth:`depth` (−1: none; the ground truth of a
         segmentation, for tests: the pipeline never reads it)."""
         return self._geom[: pixels.shape[0]].copy()
 
