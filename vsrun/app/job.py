@@ -80,7 +80,8 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
             from vsrun.outputs.record import write_recording
 
             write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
-                            mode=record["mode"], url=record["url"], frames=result.frames)
+                            mode=record["mode"], url=record["url"], frames=result.frames,
+                            depth=result.depth)
 
         name = "recording.rrd" if record["mode"] == "save" else f"recording (record={record['mode']})"
         attempt(name, recording, "recording_s")

@@ -35,7 +35,7 @@ from vsrun.sensing.sensor import ObstacleEstimate
 from vsrun.sim.depth_camera import DepthCamera
 from vsrun.sim.world import World
 
-__all__ = ["ABSENT_M", "DepthFrame", "DepthSensor", "depth_metrics"]
+__all__ = ["ABSENT_M", "DepthFrame", "DepthRecording", "DepthSensor", "depth_metrics"]
 
 ABSENT_M = 1e3  # m: where a slot without an obstacle is parked (its distance is never within any reach)
 STATIC_TOL_M = 0.005  # a reading nearer than the static depth by less than k σ + this is the static scene
@@ -56,6 +56,19 @@ class DepthFrame:
     points: np.ndarray
     sensed: np.ndarray
     true: np.ndarray
+
+
+@dataclass(slots=True)
+class DepthRecording:
+    """The depth camera (its pose: ``origin``, ``rotation`` with columns x right, y down, z forward; its pinhole)
+    and what it read, frame by frame: for the recording."""
+
+    origin: np.ndarray
+    rotation: np.ndarray
+    focal_px: float
+    width: int
+    height: int
+    frames: list[DepthFrame]
 
 
 def depth_metrics(frames: list[DepthFrame], reach: float) -> dict[str, float | int | None]:
@@ -110,6 +123,11 @@ class DepthSensor:
         self.axes_radii[:] = 0.0
         self.tracking, self.unseen = False, 0
         self.next_sample, self.taken = 0.0, 0.0
+
+    def recording(self) -> DepthRecording:
+        g = self.geometry
+        return DepthRecording(origin=g.origin, rotation=g.rotation, focal_px=g.focal_px, width=g.width, height=g.height,
+                              frames=self.frames)
 
     def due(self, t: float) -> bool:
         return t >= self.next_sample - 1e-9

@@ -18,7 +18,7 @@ import numpy as np
 
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import Interaction, StepState
-from vsrun.episode.depth import ABSENT_M, DepthFrame, DepthSensor, depth_metrics
+from vsrun.episode.depth import ABSENT_M, DepthRecording, DepthSensor, depth_metrics
 from vsrun.episode.metrics import episode_metrics
 from vsrun.episode.sensor import ImageSensor, assumed_camera, is_convex
 from vsrun.episode.spec import EpisodeSpec
@@ -51,7 +51,7 @@ class EpisodeResult:
     phase_seconds: np.ndarray | None  # (steps, len(PHASES)) wall time per phase, when profiled
     frames: tuple[np.ndarray, list[bytes]] | None = None  # rendered frames (times, JPEG), camera.source=image
     spec: EpisodeSpec | None = None  # what ran (the snapshot figure rebuilds its scene)
-    depth_frames: list[DepthFrame] | None = None  # what the depth sensor read, sensing=depth
+    depth: DepthRecording | None = None  # what the depth sensor read, sensing=depth
 
     def frame(self):
         """The time series as a pandas DataFrame, one row per control step (the Parquet file's columns)."""
@@ -434,10 +434,10 @@ class Episode:
         if phases is not None:  # the steps that ran every phase
             phases = phases[: max(ts.n - 1, 0)]
         frames = run.frames
-        depth = run.obstacle_sensor.frames if isinstance(run.obstacle_sensor, DepthSensor) else None
+        depth = run.obstacle_sensor.recording() if isinstance(run.obstacle_sensor, DepthSensor) else None
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec,
-                             depth_frames=depth)
+                             depth=depth)
 
     def sense(self, state: StepState, sensor: OracleSensor | TrackedSensor | DepthSensor, truth: np.ndarray) -> None:
         """The obstacles as the sensor knows them now, into the step state (distances of eqs. 20–21, the

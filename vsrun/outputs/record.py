@@ -29,12 +29,14 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from vsrun.episode.depth import DepthRecording
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.io import atomic_path
 from vsrun.outputs.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 
-__all__ = ["CONNECT_TIMEOUT_S", "DEFAULT_DECIMATE", "DEFAULT_URL", "RecordMode", "blueprint", "write_recording"]
+__all__ = ["CONNECT_TIMEOUT_S", "DEFAULT_DECIMATE", "DEFAULT_URL", "RecordMode", "blueprint", "send_depth",
+           "write_recording"]
 
 RecordMode = Literal["off", "save", "spawn", "connect"]
 Frames = tuple[np.ndarray, list[bytes]]  # times (F,), JPEG-encoded rendered frames
@@ -153,7 +155,8 @@ def _send_plots(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo) -> No
     finite = np.isfinite(ts.distance)  # inf means no obstacle: nothing to plot
     _send_series(rec, "plots/distance/distance", ts.t[finite], ts.distance[finite, None], ["‖D‖ min"])
     if not np.array_equal(ts.sensed_distance, ts.distance):  # what the controller saw, under a sensor
-        _send_series(rec, "plots/distance/sensed", ts.t[finite], ts.sensed_distance[finite, None], ["‖D‖ sensed"])
+        sensed = finite & np.isfinite(ts.sensed_distance)  # inf: nothing sensed within reach
+        _send_series(rec, "plots/distance/sensed", ts.t[sensed], ts.sensed_distance[sensed, None], ["‖D‖ sensed"])
     # Constant thresholds need two points only.
     ends = ts.t[[0, -1]]
     _send_series(rec, "plots/distance/rho", ends, np.tile([scene.rho1, scene.rho2], (2, 1)), ["ρ1", "ρ2"])
@@ -181,25 +184,48 @@ def _send_frames(rec: rr.RecordingStream, frames: Frames) -> None:
         rec.log("world/camera/image/rgb", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
 
 
+def send_depth(rec: rr.RecordingStream, depth: DepthRecording, min_interval_s: float = 0.0) -> None:
+    """What the depth sensor read (``sensing=depth``): under ``world/depth_sensor`` its pose and pinhole with
+    each frame's depth image (mm; 0 where a pixel was not read or returned nothing), and ``world/depth_points``
+    the obstacle points left after self-filtering, in the 3-D scene. Frames closer than ``min_interval_s`` to
+    the last one sent are skipped (the recording's decimation)."""
+    rec.log("world/depth_sensor", rr.Transform3D(translation=depth.origin, mat3x3=depth.rotation), static=True)
+    rec.log("world/depth_sensor", rr.Pinhole(focal_length=depth.focal_px, width=depth.width, height=depth.height,
+                                             image_plane_distance=0.2), static=True)
+    rec.log("world/depth_points", rr.Points3D.from_fields(radii=0.008, colors=(0, 200, 255)), static=True)
+    last = -np.inf
+    for frame in depth.frames:
+        if frame.t - last < min_interval_s - 1e-9:
+            continue
+        last = frame.t
+        rec.set_time(_TIMELINE, duration=float(frame.t))
+        rec.log("world/depth_sensor/depth", rr.DepthImage(frame.depth_mm, meter=1000.0))
+        rec.log("world/depth_points", rr.Points3D(frame.points))
+
+
 def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int,
-                  frames: Frames | None) -> None:
+                  frames: Frames | None, depth: DepthRecording | None = None) -> None:
     _send_scene(rec, ts, scene, step_rows(ts.n, decimate))
     _send_plots(rec, ts, scene)
     if frames is not None and len(frames[0]):
         _send_frames(rec, frames)
+    if depth is not None:
+        send_depth(rec, depth, decimate * float(ts.t[1] - ts.t[0]) if ts.n > 1 else 0.0)
 
 
 def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[str] | None = None, *,
                     application_id: str = "vsrun", decimate: int = DEFAULT_DECIMATE,
                     mode: RecordMode = "save", url: str | None = None,
-                    overwrite: bool = False, frames: Frames | None = None) -> Path | None:
+                    overwrite: bool = False, frames: Frames | None = None,
+                    depth: DepthRecording | None = None) -> Path | None:
     """Record an episode with Rerun; returns the written .rrd path in ``save`` mode, else None.
 
     Modes: ``off`` does nothing; ``save`` writes ``path`` atomically (with the blueprint as default);
     ``spawn`` starts a Rerun viewer and streams to it; ``connect`` streams to a running viewer or server
     at ``url`` (``rerun+http://host:port/proxy``; None means Rerun's default local address).
     A dedicated RecordingStream is used, so recordings made in one process do not mix. ``frames``
-    (times (F,), JPEG bytes of the rendered camera images at the pinhole's resolution) adds them.
+    (times (F,), JPEG bytes of the rendered camera images at the pinhole's resolution) adds them, ``depth``
+    the depth sensor's frames (:func:`send_depth`).
 
     Raises:
         ConfigError: unknown mode, ``decimate`` < 1, ``save`` without a path, an empty episode, or a
@@ -222,20 +248,20 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
             raise ConfigError("record=save needs a path for the .rrd file")
         with atomic_path(path, overwrite=overwrite) as tmp:
             rec.save(tmp, default_blueprint=blueprint())
-            _send_episode(rec, ts, scene, decimate, frames)
+            _send_episode(rec, ts, scene, decimate, frames, depth)
             # disconnect() closes the file sink and writes the RRD footer; flush() alone does not.
             rec.disconnect()
         return Path(path)
     if mode == "spawn":
         rec.spawn(default_blueprint=blueprint())
-        _send_episode(rec, ts, scene, decimate, frames)
+        _send_episode(rec, ts, scene, decimate, frames, depth)
         rec.flush()  # block until the viewer has the data; then release the connection
         rec.disconnect()
         return None
     url = url or DEFAULT_URL
     _check_listening(url)
     rec.connect_grpc(url, default_blueprint=blueprint())
-    _send_episode(rec, ts, scene, decimate, frames)
+    _send_episode(rec, ts, scene, decimate, frames, depth)
     try:
         rec.flush(timeout_sec=CONNECT_TIMEOUT_S)  # until the viewer has the data; then release the connection
     except Exception as e:  # Rerun raises its own error type on timeout
