@@ -25,7 +25,7 @@ def cpu_ms(fn, n: int = 40) -> float:
     return (time.process_time() - t0) / n * 1e3
 
 
-for width, height in ((80, 60), (160, 120), (320, 240)):
+def measure(width: int, height: int) -> str:
     spec = episode_spec(compose_config("case1", ["sensing=depth", f"sensing.width={width}",
                                                  f"sensing.height={height}"]))
     episode = Episode(spec)
@@ -39,7 +39,12 @@ for width, height in ((80, 60), (160, 120), (320, 240)):
     roi, _ = sensor.read(run.state.ends)
     rays_roi = cpu_ms(lambda: sensor.camera.depth(roi))
     frame = cpu_ms(lambda: sensor.measure(0.0, run.state.ends))
-    print(f"{width}x{height}: Renderer depth {render:.2f} ms, mj_multiRay all pixels {rays:.2f} ms, "
-          f"region of interest ({roi.size} px) {rays_roi:.2f} ms; a whole frame of the pipeline {frame:.2f} ms")
     renderer.close()
     episode.close()
+    return (f"{width}x{height}: Renderer depth {render:.2f} ms, mj_multiRay all pixels {rays:.2f} ms, "
+            f"region of interest ({roi.size} px) {rays_roi:.2f} ms; a whole frame of the pipeline {frame:.2f} ms")
+
+
+if __name__ == "__main__":
+    for size in ((80, 60), (160, 120), (320, 240)):
+        print(measure(*size))
