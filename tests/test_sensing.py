@@ -112,7 +112,7 @@ def test_dropouts_lose_that_share_of_frames_and_seed_the_noise():
 
 
 @pytest.mark.parametrize("change, message", [
-    (dict(kind="depth"), "sensing.kind: unknown sensing 'depth'"),
+    (dict(kind="sonar"), "sensing.kind: unknown sensing 'sonar'"),
     (dict(model="cj"), "sensing.model: unknown filter model 'cj'"),
     (dict(rate_hz=0.0), "sensing.rate_hz: must be a positive number"),
     (dict(latency_s=-0.01), "sensing.latency_s: must be a number >= 0"),
