@@ -72,18 +72,23 @@ class DepthRecording:
 
 
 def depth_metrics(frames: list[DepthFrame], reach: float) -> dict[str, float | int | None]:
-    """The depth pipeline's distance error at its frames, sensed − true over every robot capsule whose true
-    distance is under ``reach`` (negative: conservative): median, 99th percentile and largest, in m."""
+    """The depth pipeline's distance error at its frames, over every robot capsule whose true distance is under
+    ``reach``: of sensed − true where something was sensed (negative: conservative) the median, 99th percentile
+    and largest, in m; and the share of those capsules that sensed nothing at all (an obstacle that no pixel sees:
+    hidden by the table or the robot, or outside the view)."""
     if not frames:
         return dict.fromkeys(DEPTH_METRIC_KEYS)
     sensed, true = np.array([f.sensed for f in frames]), np.array([f.true for f in frames])
     near = true < reach
-    error = sensed[near] - true[near]
-    error = np.where(np.isfinite(error), error, reach)  # nothing sensed of an obstacle within reach
-    if error.size == 0:
-        return {**dict.fromkeys(DEPTH_METRIC_KEYS), "depth_frames": len(frames)}
-    return {"depth_frames": len(frames), "depth_error_median_m": float(np.median(error)),
-            "depth_error_p99_m": float(np.quantile(error, 0.99)), "depth_error_max_m": float(error.max())}
+    seen = near & np.isfinite(sensed)
+    out = {**dict.fromkeys(DEPTH_METRIC_KEYS), "depth_frames": len(frames)}
+    if near.any():
+        out["depth_unseen_share"] = float(1.0 - seen.sum() / near.sum())
+    if seen.any():
+        error = sensed[seen] - true[seen]
+        out.update(depth_error_median_m=float(np.median(error)), depth_error_p99_m=float(np.quantile(error, 0.99)),
+                   depth_error_max_m=float(error.max()))
+    return out
 
 
 class DepthSensor:

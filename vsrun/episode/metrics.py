@@ -23,7 +23,8 @@ STATUSES = ("converged", "timeout", "lost_features", "collision", "diverged")
 # the camera's (vsrun.episode.sensor): None with camera.source=model
 CAMERA_METRIC_KEYS = ("camera_frames", "occluded_s", "occlusions", "max_feature_jump", "occlusion_recovered")
 # the depth sensor's (vsrun.episode.depth): None without sensing=depth
-DEPTH_METRIC_KEYS = ("depth_frames", "depth_error_median_m", "depth_error_p99_m", "depth_error_max_m")
+DEPTH_METRIC_KEYS = ("depth_frames", "depth_error_median_m", "depth_error_p99_m", "depth_error_max_m",
+                     "depth_unseen_share")
 
 METRIC_KEYS = (
     "status", "reason", "final_error", "converged", "convergence_time_s", "min_distance_m",
