@@ -8,7 +8,8 @@ A frame, at the first control step at or after each sample instant (``rate_hz``)
    (:func:`vsrun.sensing.depth.measure_depth`);
 2. self-filtering by the known geometry, no segmentation: a reading is the static scene's where it is no nearer
    than the static scene's depth at that pixel (cast once, from the static geoms alone) less k σ, and the robot's
-   where it lies within k σ + its footprint of a robot capsule at the frame's joint configuration;
+   where it lies within k σ + its footprint of a robot capsule at the frame's joint configuration; a reading
+   with fewer than :data:`MIN_NEIGHBOURS` such neighbours is taken for noise;
 3. the rest are obstacle pixels; their shadows (reading − k σ to behind the robot, :func:`shadows`) give, per
    robot capsule, the closest one (:func:`closest_shadows`);
 4. the centroid of the obstacle points is a measurement of a Kalman track (:class:`vsrun.sensing.kalman.KalmanTrack`),
