@@ -26,7 +26,7 @@ import pytest
 
 import vsrun
 from vsrun import jit
-from vsrun.episode.metrics import CAMERA_METRIC_KEYS
+from vsrun.episode.metrics import CAMERA_METRIC_KEYS, DEPTH_METRIC_KEYS
 
 CONTROL_STEP_S = 0.01  # sim.control_rate_hz = 100
 TOLERANCE = {  # per metric: the largest difference another CPU may give
@@ -683,9 +683,9 @@ def test_golden(key: str, path: str) -> None:
     with jit.disabled() if path == "numpy" else contextlib.nullcontext():
         result = vsrun.run_episode(vsrun.compose_spec(case, [f"controller={controller}"]))
     want = GOLDEN[key]
-    # a new metric needs a stored value; the camera's metrics are null without a rendering camera
-    assert set(result.metrics) == set(want["metrics"]) | set(CAMERA_METRIC_KEYS)
-    assert all(result.metrics[name] is None for name in CAMERA_METRIC_KEYS)
+    # a new metric needs a stored value; the camera's and the depth sensor's metrics are null without them
+    assert set(result.metrics) == set(want["metrics"]) | set(CAMERA_METRIC_KEYS) | set(DEPTH_METRIC_KEYS)
+    assert all(result.metrics[name] is None for name in CAMERA_METRIC_KEYS + DEPTH_METRIC_KEYS)
     for name, value in want["metrics"].items():
         assert _close(name, result.metrics[name], value), (name, result.metrics[name], value)
     ts = result.timeseries.trimmed()
