@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from vsrun import jit
 from vsrun.safety.depth_space import (
     closest_shadows,
     far_range,
@@ -21,6 +22,8 @@ from vsrun.sensing.params import SensingParams
 
 
 def test_surface_distance_kernel_equals_its_reference():
+    if jit.kernel_of(surface_distances) is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
     rng = np.random.default_rng(3)
     ends, axes = rng.normal(size=(8, 2, 3)), rng.normal(size=(200, 2, 3))
     axes[::5, 1] = axes[::5, 0]  # spheres
