@@ -77,11 +77,15 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
     record = plain["record"]
     if record["mode"] != "off":
         def recording() -> None:
-            from vsrun.outputs.record import episode_properties, write_recording
+            from vsrun.outputs.record import episode_properties, send_depth, write_recording
 
             properties = episode_properties(result.spec, result.metrics, case=plain["experiment_name"])
-            write_recording(result.timeseries, result.scene, out / "recording.rrd", decimate=record["decimate"],
-                            mode=record["mode"], url=record["url"], frames=result.frames, properties=properties)
+            ts, depth = result.timeseries, result.depth
+            interval = record["decimate"] * float(ts.t[1] - ts.t[0]) if ts.n > 1 else 0.0
+            sensing = None if depth is None else (lambda rec: send_depth(rec, depth, interval))
+            write_recording(ts, result.scene, out / "recording.rrd", decimate=record["decimate"],
+                            mode=record["mode"], url=record["url"], frames=result.frames, properties=properties,
+                            sensing=sensing)
 
         name = "recording.rrd" if record["mode"] == "save" else f"recording (record={record['mode']})"
         attempt(name, recording, "recording_s")

@@ -64,7 +64,7 @@ class Timeseries:
     camera_pose: np.ndarray  # (T, 4, 4) world pose of the camera (x right, y down, z optical axis)
     obstacle_pos: np.ndarray  # (T, M, 3) true centres (capsules: the axis point closest to the robot)
     obstacle_axes: np.ndarray  # (T, M, 2, 3) true obstacle axes (a sphere: both ends at its centre)
-    sensed_axes: np.ndarray  # (T, M, 2, 3) the same as the controller sees them (the sensor's estimate)
+    sensed_axes: np.ndarray  # (T, S, 2, 3) the obstacles as the controller sees them (the sensor's estimate)
     sensed_std: np.ndarray  # (T,) m, the estimate's standard deviation per coordinate (0: the oracle)
     capsules: np.ndarray  # (T, K, 2, 3) world end points of the robot's link capsules
     active_barriers: np.ndarray  # (T,) int, barrier rows active at the QP solution (0 without a QP)
@@ -74,7 +74,10 @@ class Timeseries:
 
     @classmethod
     def allocate(cls, steps: int, nq: int, n_features: int, n_points: int, n_obstacles: int,
-                 n_capsules: int) -> Timeseries:
+                 n_capsules: int, n_sensed: int | None = None) -> Timeseries:
+        """Zeroed rows for ``steps``; ``n_sensed`` obstacles as the controller sees them (default: the
+        ``n_obstacles`` true ones)."""
+        n_sensed = n_obstacles if n_sensed is None else n_sensed
         z = np.zeros
         return cls(
             t=z(steps), q=z((steps, nq)), qd=z((steps, nq)), s=z((steps, n_features)),
@@ -83,7 +86,7 @@ class Timeseries:
             control_link=np.full(steps, -1, dtype=np.int64),
             control_point=z((steps, 3)), image_points=z((steps, n_points, 2)), fov_margin_px=z(steps),
             camera_pose=z((steps, 4, 4)), obstacle_pos=z((steps, n_obstacles, 3)),
-            obstacle_axes=z((steps, n_obstacles, 2, 3)), sensed_axes=z((steps, n_obstacles, 2, 3)), sensed_std=z(steps),
+            obstacle_axes=z((steps, n_obstacles, 2, 3)), sensed_axes=z((steps, n_sensed, 2, 3)), sensed_std=z(steps),
             capsules=z((steps, n_capsules, 2, 3)), active_barriers=np.zeros(steps, dtype=np.int64),
             max_slack=z(steps), qp_infeasible=np.zeros(steps, dtype=bool),
         )

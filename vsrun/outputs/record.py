@@ -43,6 +43,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from vsrun.episode.depth import DepthRecording
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, EpisodeError
@@ -50,7 +51,8 @@ from vsrun.outputs.io import atomic_path
 from vsrun.outputs.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 
 __all__ = ["CONNECT_TIMEOUT_S", "DEFAULT_DECIMATE", "DEFAULT_URL", "PATH_VERTICES", "RecordMode", "blueprint",
-           "episode_properties", "write_recording"]
+           "episode_properties", "send_depth",
+           "write_recording"]
 
 RecordMode = Literal["off", "save", "spawn", "connect"]
 Frames = tuple[np.ndarray, list[bytes]]  # times (F,), JPEG-encoded rendered frames
@@ -251,7 +253,11 @@ def _send_scene(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, rows:
         radii = np.asarray(scene.obstacle_radii, dtype=float)
         rec.log("world/obstacles", rr.Capsules3D.from_fields(radii=radii, colors=_OBSTACLE_COLOR), static=True)
         _send_capsules(rec, "world/obstacles", times, ts.obstacle_axes[rows])
-        if np.any(ts.sensed_std[rows] > 0.0) or not np.array_equal(ts.sensed_axes[rows], ts.obstacle_axes[rows]):
+        # A depth sensor's obstacles are not the true ones (one shadow capsule per robot capsule): its own
+        # points show what it saw (send_depth).
+        same_obstacles = ts.sensed_axes.shape[1] == m
+        if same_obstacles and (np.any(ts.sensed_std[rows] > 0.0)
+                               or not np.array_equal(ts.sensed_axes[rows], ts.obstacle_axes[rows])):
             # what the controller saw: the estimate as a wireframe, its 3σ sphere around each estimated point
             rec.log("world/sensed/obstacles", rr.Capsules3D.from_fields(
                 radii=radii, colors=_SENSED_COLOR + (160,), fill_mode=rr.components.FillMode.MajorWireframe),
@@ -322,7 +328,8 @@ def _plot_series(ts: Timeseries, scene: SceneInfo) -> dict[str, list[_Series]]:
     distance = [_Series("plots/distance/distance", t[finite], ts.distance[finite, None], ["‖D‖ min (true)"],
                         [_OBSTACLE_COLOR])]
     if not np.array_equal(ts.sensed_distance, ts.distance):  # what the controller saw, under a sensor
-        distance.append(_Series("plots/distance/sensed", t[finite], ts.sensed_distance[finite, None],
+        sensed = finite & np.isfinite(ts.sensed_distance)  # inf: nothing sensed within reach
+        distance.append(_Series("plots/distance/sensed", t[sensed], ts.sensed_distance[sensed, None],
                                 ["‖D‖ sensed"], [_SENSED_COLOR]))
     # Constant thresholds need two points only.
     distance.append(_Series("plots/distance/rho", t[[0, -1]], np.tile([scene.rho1, scene.rho2], (2, 1)),
@@ -364,6 +371,27 @@ def _send_frames(rec: rr.RecordingStream, frames: Frames) -> None:
     for t, jpeg in zip(times, jpegs, strict=True):
         rec.set_time(_TIMELINE, duration=float(t))
         rec.log("world/camera/image/rgb", rr.EncodedImage(contents=jpeg, media_type="image/jpeg"))
+
+
+def send_depth(rec: rr.RecordingStream, depth: DepthRecording, min_interval_s: float = 0.0) -> None:
+    """What the depth sensor read (``sensing=depth``), for the ``sensing`` callback of :func:`write_recording`:
+    ``sensing/depth`` each frame's depth image (mm; 0 where a pixel was not read or returned nothing), and in
+    the 3-D scene ``world/sensed/depth_sensor`` its pose and frustum and ``world/sensed/depth_points`` the
+    obstacle points left after self-filtering. Frames closer than ``min_interval_s`` to the last one sent are
+    skipped (the recording's decimation)."""
+    sensor = "world/sensed/depth_sensor"
+    rec.log(sensor, rr.Transform3D(translation=depth.origin, mat3x3=depth.rotation), static=True)
+    rec.log(sensor, rr.Pinhole(focal_length=depth.focal_px, width=depth.width, height=depth.height,
+                               image_plane_distance=0.2), static=True)
+    rec.log("world/sensed/depth_points", rr.Points3D.from_fields(radii=0.008, colors=(0, 200, 255)), static=True)
+    last = -np.inf
+    for frame in depth.frames:
+        if frame.t - last < min_interval_s - 1e-9:
+            continue
+        last = frame.t
+        rec.set_time(_TIMELINE, duration=float(frame.t))
+        rec.log("sensing/depth", rr.DepthImage(frame.depth_mm, meter=1000.0))
+        rec.log("world/sensed/depth_points", rr.Points3D(frame.points))
 
 
 def _send_episode(rec: rr.RecordingStream, ts: Timeseries, scene: SceneInfo, decimate: int,
