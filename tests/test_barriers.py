@@ -85,7 +85,7 @@ def rows_of(state, params=None, arm=LWR):
 def test_every_barrier_module_registers_its_barrier():
     """The barriers found in the package, in the order of their rows, each with its row bound."""
     assert [(b.name, b.soft) for b in barrier_classes()] == [("obstacle", False), ("environment", False),
-                                                              ("fov", True)]
+                                                              ("fov", True), ("los", True)]
     K = len(ROBOT.capsule_radii)
     assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4
     assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment"]

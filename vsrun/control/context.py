@@ -29,6 +29,8 @@ class ControllerContext:
     n_obstacles: int = 0
     n_capsules: int = 0
     n_points: int = 0  # target corners in the image
+    obstacle_radii: tuple[float, ...] = ()  # m, per obstacle (spheres, then three capsules per arm)
+    capsule_obstacles: bool = False  # every obstacle an axis (StepState.segments), the spheres as points
 
     @property
     def nq(self) -> int:

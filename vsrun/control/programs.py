@@ -42,7 +42,7 @@ class EscapeProgram:
     def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
         self.params, self.ctx = params, ctx
         nq = ctx.nq
-        self.barriers = BarrierSet.of(params, ctx, without=("obstacle", "fov"))  # its own obstacle rows
+        self.barriers = BarrierSet.of(params, ctx, without=("obstacle", "fov", "los"))  # own obstacle rows; no soft
         self.qp = DenseQP(nq + 1, ctx.n_obstacles * ctx.n_capsules + self.barriers.rows.value.shape[0])
         self.qp.H[np.diag_indices(nq + 1)] = EPSILON
         self.qp.f[nq] = -1.0

@@ -197,7 +197,8 @@ class Episode:
             n_features=n, n_kept=k, partitioned=self.partitioned, q_posture=self.q_des, q_min=self.robot.q_min,
             q_max=self.robot.q_max, qd_max=self.robot.qd_max, dt=self.control_dt, camera=self.camera,
             boxes=environment_boxes(self.world.model), n_obstacles=self.radii.shape[0],
-            n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
+            n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0],
+            obstacle_radii=tuple(self.radii.tolist()), capsule_obstacles=self.capsule_obstacles))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
         self.pixel_noise = spec.sensor.pixel_noise_std
         self.ramp_s = spec.ramp_s

@@ -382,6 +382,8 @@ class World:
             # one sample per pixel, at its centre: the midpoint rule of the pixel moments (eq. 5), and on the CPU
             # renderer several times cheaper than the 4 multisamples a model gets by default
             self.model.vis.quality.offsamples = 0
+            # the offscreen buffer the frame's size: the CPU renderer works on (clears, resolves) all of it
+            self.model.vis.global_.offwidth, self.model.vis.global_.offheight = width, height
             self._renderer = r = mujoco.Renderer(self.model, height=height, width=width)
         self._refresh()
         r.update_scene(self.data, camera=self._camera_id)

@@ -75,8 +75,8 @@ class FrameSchedule:
 def camera_displacement(T_from: np.ndarray, T_to: np.ndarray) -> np.ndarray:
     """The twist ξ (6,) = (v, ω) in the frame of the camera at ``T_from`` with T_to = T_from exp(ξ): the
     constant camera velocity of eq. (2) that moves the camera from one pose to the other in unit time."""
-    rel = np.linalg.solve(T_from, T_to)
-    return pin.log6(pin.SE3(rel[:3, :3], rel[:3, 3])).vector
+    R_from = T_from[:3, :3]  # T_from⁻¹ T_to of rigid poses: a transpose, not a 4 × 4 solve
+    return pin.log6(pin.SE3(R_from.T @ T_to[:3, :3], R_from.T @ (T_to[:3, 3] - T_from[:3, 3]))).vector
 
 
 def predict(s: np.ndarray, L: np.ndarray, xi: np.ndarray, out: np.ndarray) -> np.ndarray:

@@ -201,21 +201,27 @@ def raw_moments_polygon(vertices: np.ndarray, order: int = DEFAULT_ORDER) -> np.
     return -m if m[0, 0] < 0.0 else m
 
 
-def raw_moments_image(image: np.ndarray, camera: PinholeCamera, order: int = DEFAULT_ORDER) -> np.ndarray:
+def raw_moments_image(image: np.ndarray, camera: PinholeCamera, order: int = DEFAULT_ORDER,
+                      origin: tuple[int, int] | None = None) -> np.ndarray:
     """Moments of a dense region given as an image, eq. (5) with intensity I(x, y) (binary or grey).
 
     Midpoint rule: each pixel contributes I · x^i y^j · dA at its centre (u + 0.5, v + 0.5), where
     dA = 1/(fx fy) is the pixel area in normalised units, so the result converges to eq. (5) as the
-    resolution grows. ``image`` is indexed [row v, column u] and must match the camera size.
+    resolution grows. ``image`` is indexed [row v, column u] and must match the camera size, or, with
+    ``origin`` (u0, v0), be the window of the frame whose first pixel that is (the intensity 0 outside it).
     """
     img = np.asarray(image, dtype=float)
-    if img.shape != (camera.height, camera.width):
+    u0, v0 = origin or (0, 0)
+    h, w = img.shape if img.ndim == 2 else (-1, -1)
+    if (img.shape != (camera.height, camera.width) if origin is None else
+            not (0 <= u0 and 0 <= v0 and 0 < w and u0 + w <= camera.width and 0 < h and v0 + h <= camera.height)):
         raise FeatureError(
-            f"image shape {img.shape} != camera (height, width) {(camera.height, camera.width)}"
+            f"image shape {img.shape} at {origin or (0, 0)} does not fit the camera (height, width) "
+            f"{(camera.height, camera.width)}"
         )
     _finite(img, "image")
-    x = (np.arange(camera.width) + 0.5 - camera.cx) / camera.fx
-    y = (np.arange(camera.height) + 0.5 - camera.cy) / camera.fy
+    x = (np.arange(u0, u0 + w) + 0.5 - camera.cx) / camera.fx
+    y = (np.arange(v0, v0 + h) + 0.5 - camera.cy) / camera.fy
     X = _powers(x, order)  # (W, P+1)
     Y = _powers(y, order)  # (H, P+1)
     m = X.T @ img.T @ Y / (camera.fx * camera.fy)
@@ -374,11 +380,13 @@ def polygon_moments(
 
 
 def image_moments(
-    image: np.ndarray, camera: PinholeCamera, plane: np.ndarray | None = None, order: int = DEFAULT_ORDER
+    image: np.ndarray, camera: PinholeCamera, plane: np.ndarray | None = None, order: int = DEFAULT_ORDER,
+    origin: tuple[int, int] | None = None,
 ) -> Moments:
-    """Moments of a dense region given as an image (eq. 5); rows for a planar object when ``plane``
-    is known (the closed form assumes constant intensity along the motion, as eq. 5 usually does)."""
+    """Moments of a dense region given as an image (eq. 5), or a window of it at ``origin``
+    (:func:`raw_moments_image`); rows for a planar object when ``plane`` is known (the closed form assumes
+    constant intensity along the motion, as eq. 5 usually does)."""
     if plane is not None:
         plane = check_plane(plane)
     pixel_area = 1.0 / (camera.fx * camera.fy)
-    return _dense(raw_moments_image(image, camera, order + 1), plane, order, pixel_area)
+    return _dense(raw_moments_image(image, camera, order + 1, origin), plane, order, pixel_area)

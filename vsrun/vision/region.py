@@ -106,5 +106,7 @@ def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | 
     pixels = int(np.count_nonzero(mask))
     if pixels < MIN_REGION_PIXELS:
         raise FeatureError(f"target region not visible ({pixels} pixels)")
-    mom = image_moments(mask.astype(float), camera, plane, order=_ORDER)
-    return Region(mom, pixels, region_margin_px(mask), convexity_defect(mask))
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    window = mask[rows[0]: rows[-1] + 1, cols[0]: cols[-1] + 1]  # the region's bounding box: the same sums
+    mom = image_moments(window.astype(float), camera, plane, order=_ORDER, origin=(int(cols[0]), int(rows[0])))
+    return Region(mom, pixels, region_margin_px(mask), convexity_defect(window))

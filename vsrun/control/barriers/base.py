@@ -35,6 +35,11 @@ class BarrierParams:
     fov_gamma: float = 5.0
     joint_margin_rad: float = 0.02
     joint_gamma: float = 10.0
+    los: bool = False  # line-of-sight barriers (soft): obstacles kept out of the camera–target cone
+    los_detect_m: float = 0.15
+    los_margin_m: float = 0.02
+    los_gamma: float = 5.0
+    los_fov_px: float = 40.0  # px; an image point this close to the border: no line-of-sight rows (the view first)
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
     # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot
     sp_age: float = 0.0  # share of the reading's age in T (1: all of it)
@@ -44,17 +49,18 @@ class BarrierParams:
     sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
 
     def __post_init__(self) -> None:
-        for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+        for key in ("detect_m", "env_detect_m", "fov_detect_px", "los_detect_m", "gamma", "env_gamma", "fov_gamma",
+                    "joint_gamma", "los_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods",
-                    "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",
+                    "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
     def check_period(self, dt: float) -> None:
         """γΔt ≤ 1 for every barrier gain: otherwise the discrete barrier promises nothing."""
-        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma"):
+        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma", "los_gamma"):
             if getattr(self, key) * dt > 1.0:
                 raise ConfigError(f"controller.barriers.{key}: γ·Δt = {getattr(self, key) * dt:g} > 1 at the "
                                   f"control period {dt:g} s")
