@@ -27,7 +27,7 @@ from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.estimator import target_plane
 from vsrun.vision.features import get_feature_set
 from vsrun.vision.moments import image_moments, polygon_moments
-from vsrun.vision.region import convexity_defect, measure_region, region_margin_px, segment_region
+from vsrun.vision.region import convexity_defect, jitter_boundary, measure_region, region_margin_px, segment_region
 
 HEADLESS_GL = os.environ.get("MUJOCO_GL", "").lower() in ("egl", "osmesa")
 needs_gl = pytest.mark.skipif(not HEADLESS_GL, reason="rendering needs MUJOCO_GL=egl (the Makefile sets it)")
@@ -213,3 +213,34 @@ def test_a_convex_region_misses_no_hull_pixel_and_a_bite_is_counted(polygon):
     rows = np.flatnonzero(mask.any(axis=1))
     bitten[rows[len(rows) // 2] - 3: rows[len(rows) // 2] + 3, : mask.argmax(axis=1)[rows[len(rows) // 2]] + 4] = False
     assert convexity_defect(bitten) > 10  # a notch in the side
+
+
+def test_edge_noise_moves_each_ring_of_the_edge_as_often_as_its_distance_says():
+    """Ring k inside (outside) the edge of a 60 × 40 px rectangle leaves (joins) with probability Φ(−(k − ½)/σ);
+    σ = 0 leaves the mask as it is; the area is unbiased."""
+    from math import erf, sqrt
+
+    mask = np.zeros((80, 100), dtype=bool)
+    mask[20:60, 20:80] = True
+    rng = np.random.default_rng(5)
+    assert jitter_boundary(mask, 0.0, rng) is mask
+    sigma, n = 0.5, 200
+    noisy = np.array([jitter_boundary(mask, sigma, rng) for _ in range(n)])
+    phi = lambda z: 0.5 * (1.0 + erf(z / sqrt(2.0)))  # noqa: E731
+    inner1 = np.zeros_like(mask)
+    inner1[20:60, 20:80] = True
+    inner1[21:59, 21:79] = False
+    outer1 = np.zeros_like(mask)
+    outer1[19:61, 20:80] = True
+    outer1[20:60, 19:81] = True
+    outer1[20:60, 20:80] = False
+    inner2 = np.zeros_like(mask)
+    inner2[21:59, 21:79] = True
+    inner2[22:58, 22:78] = False
+    for ring, flipped, k in ((inner1, ~noisy, 1), (outer1, noisy, 1), (inner2, ~noisy, 2)):
+        rate = flipped[:, ring].mean()
+        p = phi(-(k - 0.5) / sigma)
+        assert rate == pytest.approx(p, abs=4 * sqrt(p * (1 - p) / (n * ring.sum())) + 1e-4), (k, rate, p)
+    assert not (noisy[:, :17].any() or noisy[:, :, :17].any())  # beyond ⌈3σ + ½⌉ = 2 rings nothing moves
+    area = noisy.sum(axis=(1, 2)) - mask.sum()
+    assert abs(area.mean()) < 4 * area.std() / sqrt(n)

@@ -92,7 +92,6 @@ def test_an_intrinsics_error_still_converges():
     ("camera.exposure_s=0.5", "camera.exposure_s"),
     ("camera.between_frames=guess", "camera.between_frames"),
     ("features=points", "camera.features=region"),
-    ("camera.pixel_noise_std=0.5", "camera.pixel_noise_std"),
 ])
 def test_bad_camera_settings_are_refused_by_name(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -143,3 +142,13 @@ def test_recorded_frames_show_the_segmented_region():
     tinted = (image[..., 0] > image[..., 2] + 30) & (image[..., 0] > 120)  # the region, tinted orange
     plain = (image[..., 2] > image[..., 0] + 60)  # target blue left untinted
     assert tinted.sum() > 500 and plain.sum() < 20, (tinted.sum(), plain.sum())
+
+
+def test_region_edge_noise_converges_under_the_noise_rule():
+    """camera.pixel_noise_std with the region: its edge is noisy, the fixed tolerance cannot be met, the
+    windowed median under the bound from the noise's covariance says converged, and the pose is reached."""
+    spec = compose_spec("case1", ["camera=image30", "record=off", "scenario=free", "scenario.duration_s=4",
+                                  "camera.pixel_noise_std=0.5"])
+    m = run_episode(spec).metrics
+    assert m["convergence_rule"] == "noise" and m["status"] == "converged", m
+    assert m["converged_fixed_tol"] is False and m["final_error"] > 1e-3 and m["pose_reached"], m

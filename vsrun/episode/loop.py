@@ -149,6 +149,9 @@ class Run:
     stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
 
 
+NOISE_SAMPLES = 64  # frames behind a region's noise covariance (camera.pixel_noise_std with the region)
+
+
 class Episode:
     """Everything one episode needs, built once from the composed config."""
 
@@ -178,8 +181,11 @@ class Episode:
         self.goals = symmetry_rotations(self.corners, self.symmetry_order) @ self.robot.camera_pose()
         self.noise_tolerance = None  # with pixel noise: the error bound of vsrun.vision.noise
         if spec.sensor.pixel_noise_std > 0.0:
-            sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
-            cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
+            if self.sensor is not None and self.sensor.kind == "region":
+                cov = self._region_noise_covariance(Z_des)
+            else:
+                sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
+                cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
             self.noise_tolerance = noise_tolerance(spec.metrics.convergence_tol, cov)
         self.params = spec.controller
         est = spec.estimator
@@ -228,6 +234,27 @@ class Episode:
             pixel_noise_std=sensor.pixel_noise_std,
             rng=self.rng, occlusion_check=sensor.occlusion_check, occlusion_area_tol=sensor.occlusion_area_tol,
             occlusion_max_s=sensor.occlusion_max_s, frame_stride=sensor.frame_stride)
+
+    def _region_noise_covariance(self, Z_des: np.ndarray) -> np.ndarray:
+        """Σ_s of the region's features at the desired view under the edge noise and the pixel grid, by
+        :data:`NOISE_SAMPLES` frames: each rendered with the camera moved by a uniform sub-pixel image shift
+        (u, v) ~ U(−½, ½)² px (the noise keeps a camera at rest dithering that much, and the moments'
+        discretisation error then varies like a noise of its own), its edge noisy. The edge noise has no
+        closed-form propagation through the pixel sums."""
+        robot, q, world = self.robot, self.q_des, self.world
+        robot.update(q)
+        J = robot.camera_jacobian()
+        twist = np.zeros(6)
+        samples = []
+        for _ in range(NOISE_SAMPLES):
+            twist[:2] = self.rng.uniform(-0.5, 0.5, 2) * float(Z_des.mean()) / self.camera.intrinsics[:2]
+            dq = np.linalg.lstsq(J, twist, rcond=None)[0]  # once per episode: not the hot path
+            world.reset(q + dq)
+            robot.update(q + dq)
+            samples.append(self.sensor.noisy_features(robot.camera_pose()))
+        world.reset(q)
+        robot.update(q)
+        return np.cov(np.array(samples), rowvar=False)
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)

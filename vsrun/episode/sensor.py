@@ -18,6 +18,11 @@ Between frames, and during the latency, the features are the last accepted measu
 s ← s_k + L_k ξ, with ξ the camera's displacement since the frame's capture, known from the joint encoders
 through the kinematics (first order of eq. 2; L_k the measurement's own rows).
 
+Pixel noise (``camera.pixel_noise_std`` σ px): markers get it on their detected centres; a region on its edge,
+moved by independent N(0, σ²) px at every pixel near it before the moments are taken
+(:func:`vsrun.vision.region.jitter_boundary`). The convexity test of the occlusion rule reads the segmented
+shape before that noise (a ragged edge is not an occluder's bite); the area test reads the noisy area.
+
 Occlusion: a region measurement is rejected when it no longer has the target's shape (for a convex target: more
 than a few pixels missing from its digital convex hull, :func:`vsrun.vision.region.convexity_defect`, which is 0
 for a convex object seen whole), when its area m00 falls short of the area predicted from the last accepted one
@@ -45,7 +50,7 @@ from vsrun.vision.detect import detect_markers
 from vsrun.vision.estimator import target_plane
 from vsrun.vision.features import FeatureSet, FeatureValue
 from vsrun.vision.moments import plane_depths
-from vsrun.vision.region import measure_region, segment_region
+from vsrun.vision.region import jitter_boundary, measure_region, segment_region
 
 __all__ = ["Measurement", "ImageSensor", "assumed_camera", "overlay_region", "is_convex", "encode_jpeg"]
 
@@ -132,11 +137,15 @@ class ImageSensor:
             return self._plane.copy()
         return target_plane(T_wc, self.corners).copy()
 
-    def measure(self, image: np.ndarray, step: int, T_wc: np.ndarray, Z_true: np.ndarray) -> Measurement:
-        """The features of one rendered frame (FeatureError when the target is not found in it)."""
+    def measure(self, image: np.ndarray, step: int, T_wc: np.ndarray, Z_true: np.ndarray,
+                noisy: bool = True) -> Measurement:
+        """The features of one rendered frame (FeatureError when the target is not found in it); with the pixel
+        noise unless ``noisy`` is false."""
+        noise = self.noise if noisy else 0.0
         if self.kind == "region":
             mask = segment_region(image)
-            region = measure_region(mask, self.assumed, self._plane_of(T_wc))
+            edge = jitter_boundary(mask, noise, self.rng) if noise > 0.0 else mask
+            region = measure_region(edge, self.assumed, self._plane_of(T_wc), shape=mask)
             if region.margin_px <= 0.0:
                 raise FeatureError("the target region reaches the image border (its moments are truncated)")
             if self.check and self.convex and region.defect > _DEFECT_PIXELS + _DEFECT_SHARE * region.pixels:
@@ -145,8 +154,8 @@ class ImageSensor:
             return Measurement(step, T_wc.copy(), value, None, None, float(region.moments.m[0, 0]),
                                region.moments.L_m[0, 0].copy())
         uv = detect_markers(image, self.corners.shape[0])
-        if self.noise > 0.0:
-            uv = uv + self.rng.normal(scale=self.noise, size=uv.shape)
+        if noise > 0.0:
+            uv = uv + self.rng.normal(scale=noise, size=uv.shape)
         xy = np.ascontiguousarray(self.assumed.to_normalized(uv))
         if self.depth == "desired":
             Z = np.full(xy.shape[0], self.z_des)
@@ -156,9 +165,16 @@ class ImageSensor:
             Z = Z_true.copy()
         return Measurement(step, T_wc.copy(), self.feature_set.evaluate(points=xy, depths=Z), xy, Z)
 
+    def noisy_features(self, T_wc: np.ndarray) -> np.ndarray:
+        """The region's features s in a frame rendered now, its edge under the noise (:func:`jitter_boundary`)."""
+        mask = segment_region(self.world.render())
+        region = measure_region(jitter_boundary(mask, self.noise, self.rng), self.assumed, self._plane_of(T_wc))
+        return self.feature_set.evaluate_moments(region.moments).s
+
     def snapshot(self, T_wc: np.ndarray, Z_true: np.ndarray) -> FeatureValue:
-        """The features of a frame rendered now (the desired view, taught by showing it)."""
-        return self.measure(self.world.render(), -1, T_wc, Z_true).value
+        """The features of a frame rendered now (the desired view, taught by showing it), noise-free: a taught
+        view is the mean of many frames, whose noise averages out."""
+        return self.measure(self.world.render(), -1, T_wc, Z_true, noisy=False).value
 
     def _render(self, step: int) -> np.ndarray | None:
         """This step's render into the exposure; the exposed frame when this step captures one."""

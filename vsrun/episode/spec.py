@@ -56,7 +56,7 @@ class SensorSpec:
     frames, :mod:`vsrun.episode.sensor`: the target ``region``'s pixel moments or its corner ``markers``, at the
     camera's ``timing``, through intrinsics off by ``focal_scale`` and ``principal_offset_px``, with the
     occlusion rule (on or off, its area tolerance, the longest occlusion bridged); seeded Gaussian pixel noise on
-    the corners; rendered frames kept every ``frame_stride`` steps (0: none kept)."""
+    the corners (the region's edge with ``camera.source=image``); rendered frames kept every ``frame_stride`` steps (0: none kept)."""
 
     source: str = "model"
     pixel_noise_std: float = 0.0
@@ -87,8 +87,6 @@ class SensorSpec:
         if self.source == "model" and (self.focal_scale != 1.0 or any(self.principal_offset_px)):
             raise ConfigError("camera.focal_scale, camera.principal_offset_px: an intrinsics error needs "
                               "camera.source=image (the model source projects exactly)")
-        if self.source == "image" and self.features == "region" and self.pixel_noise_std > 0.0:
-            raise ConfigError("camera.pixel_noise_std: corner noise (px) has no meaning for camera.features=region")
 
 
 @dataclass(frozen=True, slots=True)

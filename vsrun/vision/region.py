@@ -22,7 +22,7 @@ from vsrun.vision.camera import PinholeCamera
 from vsrun.vision.moments import Moments, image_moments
 
 __all__ = ["REGION_CONTRAST", "MIN_REGION_PIXELS", "Region", "segment_region", "region_margin_px", "convexity_defect",
-           "measure_region"]
+           "jitter_boundary", "measure_region"]
 
 REGION_CONTRAST = 60  # grey levels: target pixels read about 120-150 here, table and floor below 20
 MIN_REGION_PIXELS = 30  # fewer: nothing to take moments of (out of view or covered)
@@ -98,9 +98,55 @@ def convexity_defect(mask: np.ndarray) -> int:
     return int(lattice - np.count_nonzero(mask))
 
 
-def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | None) -> Region:
+def _shrink(mask: np.ndarray) -> np.ndarray:
+    """The pixels of ``mask`` whose four neighbours are all in it (outside the image counts as outside)."""
+    out = mask.copy()
+    out[1:] &= mask[:-1]
+    out[:-1] &= mask[1:]
+    out[:, 1:] &= mask[:, :-1]
+    out[:, :-1] &= mask[:, 1:]
+    out[0], out[-1], out[:, 0], out[:, -1] = False, False, False, False
+    return out
+
+
+def _grow(mask: np.ndarray) -> np.ndarray:
+    """``mask`` with every four-neighbour of its pixels."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def jitter_boundary(mask: np.ndarray, sigma_px: float, rng: np.random.Generator) -> np.ndarray:
+    """The region with its edge moved by independent Gaussian noise of ``sigma_px`` pixels at every pixel near
+    it (the edge-localisation noise of a camera, the region's reading of ``camera.pixel_noise_std``).
+
+    A pixel in the k-th ring inside the edge (k steps of four-neighbours from the outside; its centre about
+    k − ½ px from the edge) leaves the region where its displacement e ~ N(0, σ²) is below −(k − ½); a pixel
+    of the k-th ring outside joins where e > k − ½; rings to k = ⌈3σ + ½⌉. A new mask; ``mask`` for σ = 0."""
+    if not sigma_px > 0.0:
+        return mask
+    out = mask.copy()
+    inner, outer = mask, mask
+    for k in range(1, math.ceil(3.0 * sigma_px + 0.5) + 1):
+        shrunk, grown = _shrink(inner), _grow(outer)
+        threshold = (k - 0.5) / sigma_px  # in standard deviations
+        for ring, value, sign in ((inner & ~shrunk, False, -1.0), (grown & ~outer, True, 1.0)):
+            rows, cols = np.nonzero(ring)
+            flip = sign * rng.standard_normal(rows.size) > threshold
+            out[rows[flip], cols[flip]] = value
+        inner, outer = shrunk, grown
+    return out
+
+
+def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | None,
+                   shape: np.ndarray | None = None) -> Region:
     """Moments (eq. 5, order ≤ 3) of the region ``mask`` seen by ``camera`` (the intrinsics the pipeline
-    assumes), with their rows for the object plane 1/Z = A x + B y + C when ``plane`` is given.
+    assumes), with their rows for the object plane 1/Z = A x + B y + C when ``plane`` is given; the
+    convexity defect of ``shape`` (default ``mask``: the segmentation's shape, when the moments are taken
+    of a noisy edge).
 
     FeatureError when fewer than :data:`MIN_REGION_PIXELS` pixels are in the region."""
     pixels = int(np.count_nonzero(mask))
@@ -109,4 +155,5 @@ def measure_region(mask: np.ndarray, camera: PinholeCamera, plane: np.ndarray | 
     rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
     window = mask[rows[0]: rows[-1] + 1, cols[0]: cols[-1] + 1]  # the region's bounding box: the same sums
     mom = image_moments(window.astype(float), camera, plane, order=_ORDER, origin=(int(cols[0]), int(rows[0])))
-    return Region(mom, pixels, region_margin_px(mask), convexity_defect(window))
+    defect = convexity_defect(window) if shape is None else convexity_defect(shape)
+    return Region(mom, pixels, region_margin_px(mask), defect)
