@@ -56,7 +56,8 @@ class SensorSpec:
     frames, :mod:`vsrun.episode.sensor`: the target ``region``'s pixel moments or its corner ``markers``, at the
     camera's ``timing``, through intrinsics off by ``focal_scale`` and ``principal_offset_px``, with the
     occlusion rule (on or off, its area tolerance, the longest occlusion bridged); seeded Gaussian pixel noise on
-    the corners (the region's edge with ``camera.source=image``); rendered frames kept every ``frame_stride`` steps (0: none kept)."""
+    the corners (the region's edge with ``camera.source=image``); rendered frames kept every ``frame_stride``
+    steps (0: none kept)."""
 
     source: str = "model"
     pixel_noise_std: float = 0.0
