@@ -88,7 +88,7 @@ def test_every_barrier_module_registers_its_barrier():
                                                               ("fov", True), ("los", True)]
     K = len(ROBOT.capsule_radii)
     assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4
-    assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment"]
+    assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment", "los"]
 
 
 def near_elbow(arm=LWR):

@@ -2,6 +2,7 @@
 real motion (the arm's joints, a sphere and a human-arm capsule moving), off unless asked for, and soft."""
 
 import functools
+import json
 
 import numpy as np
 import pytest
@@ -133,3 +134,34 @@ def test_los_is_off_by_default_soft_and_its_gain_checked():
         BarrierParams(los_gamma=200.0).check_period(0.01)
     with pytest.raises(ConfigError, match="los_margin_m"):
         BarrierParams(los_margin_m=-1.0)
+
+
+def _cone_clearance(table, corners, radius):
+    """The smallest distance (m) of the obstacle's surface to the camera–target cone over an episode's table."""
+    P = corners.mean(axis=0)
+    R = float(np.linalg.norm(corners - P, axis=1).max())
+    cams = table[["camera_x_m", "camera_y_m", "camera_z_m"]].to_numpy()
+    obst = table[["obstacle_1_x_m", "obstacle_1_y_m", "obstacle_1_z_m"]].to_numpy()
+    return min(cone_distance(o, P, c, R)[0] for o, c in zip(obst, cams, strict=True)) - radius
+
+
+def test_cli_los_barrier_keeps_the_crossing_sphere_further_from_the_line_of_sight(tmp_path):
+    """``controller.barriers.los=true`` through the CLI on the occlusion scenario (a sphere crossing the
+    camera–target cone): the camera swings the cone away, so the sphere comes less deep into it than without
+    the barrier, and the pass stays safe."""
+    import pandas as pd
+    from typer.testing import CliRunner
+
+    from vsrun.app.cli import app
+
+    clearance = {}
+    for los in ("false", "true"):
+        out = tmp_path / los
+        res = CliRunner().invoke(app, ["run", "experiment=case1", "controller=qp", "scenario=occlusion",
+                                       "scenario.duration_s=10.5", f"controller.barriers.los={los}", "record=off",
+                                       "record.figures=false", f"hydra.run.dir={out}"])
+        assert res.exit_code in (0, 1), res.output
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["min_distance_m"] > 0.0 and not metrics["qp_infeasible_steps"], metrics
+        clearance[los] = _cone_clearance(pd.read_parquet(out / "timeseries.parquet"), episode().corners, 0.04)
+    assert clearance["false"] < -0.03 and clearance["true"] > clearance["false"] + 0.02, clearance

@@ -40,6 +40,7 @@ class BarrierParams:
     los_margin_m: float = 0.02
     los_gamma: float = 5.0
     los_fov_px: float = 40.0  # px; an image point this close to the border: no line-of-sight rows (the view first)
+    los_px_per_m: float = 100.0  # the rows' scale against the slack they share with the FOV (docs: los.py)
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
     # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot
     sp_age: float = 0.0  # share of the reading's age in T (1: all of it)
@@ -49,8 +50,8 @@ class BarrierParams:
     sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
 
     def __post_init__(self) -> None:
-        for key in ("detect_m", "env_detect_m", "fov_detect_px", "los_detect_m", "gamma", "env_gamma", "fov_gamma",
-                    "joint_gamma", "los_gamma"):
+        for key in ("detect_m", "env_detect_m", "fov_detect_px", "los_detect_m", "los_px_per_m", "gamma", "env_gamma",
+                    "fov_gamma", "joint_gamma", "los_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
         for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",

@@ -20,10 +20,10 @@ n̂ = (X(u*) − O(v*)) / |X(u*) − O(v*)| (from the obstacle to the axis) and 
 
     ∂h/∂q = u* (R_wcᵀ n̂)ᵀ J_v,   ∂h/∂t = −n̂ᵀ ((1 − v*) v_A + v* v_B).                      (LOS-2)
 
-The rows are in pixels at the target, h̃ = (f_x / L) h (the same sign as h), so that they share the soft rows'
-slack, whose weight is per px², with the field of view; L = |C − P| moves with the camera:
-
-    ∂h̃/∂q = (f_x / L) (∂h/∂q − h (C − P)ᵀ R_wc J_v / L²),   ∂h̃/∂t = (f_x / L) ∂h/∂t.           (LOS-3)
+The rows are in pixels, h̃ = k h with the constant k = ``los_px_per_m``, to share the soft rows' slack σ (px/s,
+weight per px²) with the field of view: a row relaxed by σ relaxes the border rows by as much, so k is small
+(100 px/m: 0.1 m/s of line of sight given up for 10 px/s of the border's) and the line of sight gives way first.
+A k that grew as the camera nears the target (f_x / L) would let the camera keep h̃ by diving at the target.
 
 Soft because a lost view can be regained: the obstacle barriers keep the robot safe, this one only steers the
 camera's view around the obstacle when it can. It gives way to the field of view, whose rows share its slack:
@@ -98,7 +98,6 @@ class LosBarrier(Barrier):
         self.max_rows = ctx.n_obstacles if p.los else 0
         self.radii = np.asarray(ctx.obstacle_radii, dtype=float)
         self.capsules = ctx.capsule_obstacles
-        self.fx = float(ctx.camera.intrinsics[0])
         self._T = np.eye(4)
         self._points = np.zeros((max(ctx.n_points, 1), 3))
 
@@ -115,10 +114,9 @@ class LosBarrier(Barrier):
         world = points @ R_wc.T + C
         P = world.mean(axis=0)
         R = math.sqrt(float(((world - P) ** 2).sum(axis=1).max()))
-        L = math.sqrt(float((C - P) @ (C - P)))
-        if not R < L:  # the camera within the target's radius of its centre: no cone
+        if not R * R < float((C - P) @ (C - P)):  # the camera within the target's radius of its centre: no cone
             return
-        scale = self.fx / L  # m at the target → px
+        k = p.los_px_per_m
         J_v = state.J[:3]
         for m in range(state.n_obstacles):
             if self.capsules:
@@ -134,6 +132,6 @@ class LosBarrier(Barrier):
                 continue
             n = diff / dist
             rate = -float(n @ ((1.0 - v) * vA + v * vB))
-            row = rows.append(scale * h, scale * rate, p.los_gamma)
-            np.matmul(R_wc.T @ (u * n - (h / (L * L)) * (C - P)), J_v, out=row)  # eqs. (LOS-2), (LOS-3)
-            row *= scale
+            row = rows.append(k * h, k * rate, p.los_gamma)
+            np.matmul(R_wc.T @ n, J_v, out=row)  # eq. (LOS-2)
+            row *= k * u
