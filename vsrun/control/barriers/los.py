@@ -65,26 +65,39 @@ def cone_distance(O: np.ndarray, P: np.ndarray, C: np.ndarray, R: float) -> tupl
 def los_distance(A: np.ndarray, B: np.ndarray, P: np.ndarray, C: np.ndarray,
                  R: float) -> tuple[float, float, float, np.ndarray]:
     """(min_v g, u*, v*, X(u*) − O(v*)) over the segment O(v) = A + v (B − A) (golden-section search on the
-    convex g(O(v)); a point when A = B)."""
+    convex g(O(v)); a point when A = B). The search runs on scalars: w = O(v) − P, w·a and |w|² are
+    polynomials in v; the result is :func:`cone_distance` at v*."""
     AB = B - A
-    if not float(AB @ AB) > 0.0:
+    AB2 = float(AB @ AB)
+    if not AB2 > 0.0:
         g, u, diff = cone_distance(A, P, C, R)
         return g, u, 0.0, diff
+    a, w0 = C - P, A - P
+    L2 = float(a @ a)
+    L, k = math.sqrt(L2), R / math.sqrt(L2 - R * R)
+    wa, aba, ww, wab = float(w0 @ a), float(AB @ a), float(w0 @ w0), float(w0 @ AB)
+
+    def g(v: float) -> float:  # eq. (LOS-1) at O(v)
+        dot, norm2 = wa + v * aba, ww + v * (2.0 * wab + v * AB2)
+        t = dot / L
+        u = min(max(t - k * math.sqrt(max(norm2 - t * t, 0.0)), 0.0), L) / L
+        return math.sqrt(max(u * (u * L2 - 2.0 * dot) + norm2, 0.0)) - (1.0 - u) * R
+
     lo, hi = 0.0, 1.0
-    v1, v2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
-    g1, g2 = cone_distance(A + v1 * AB, P, C, R)[0], cone_distance(A + v2 * AB, P, C, R)[0]
+    v1, v2 = hi - _GOLDEN, _GOLDEN
+    g1, g2 = g(v1), g(v2)
     for _ in range(_SEARCH_STEPS):
         if g1 <= g2:
             hi, v2, g2 = v2, v1, g1
             v1 = hi - _GOLDEN * (hi - lo)
-            g1 = cone_distance(A + v1 * AB, P, C, R)[0]
+            g1 = g(v1)
         else:
             lo, v1, g1 = v1, v2, g2
             v2 = lo + _GOLDEN * (hi - lo)
-            g2 = cone_distance(A + v2 * AB, P, C, R)[0]
-    best = (cone_distance(A + v * AB, P, C, R) + (v,) for v in (0.0, 0.5 * (lo + hi), 1.0))  # ends: kinks
-    g, u, diff, v = min(best, key=lambda c: c[0])
-    return g, u, v, diff
+            g2 = g(v2)
+    v = min((0.0, 0.5 * (lo + hi), 1.0), key=g)  # the ends too: where the minimum sits at a kink
+    dist, u, diff = cone_distance(A + v * AB, P, C, R)
+    return dist, u, v, diff
 
 
 @register
@@ -118,6 +131,7 @@ class LosBarrier(Barrier):
             return
         k = p.los_px_per_m
         J_v = state.J[:3]
+        mid, reach = 0.5 * (P + C), 0.5 * math.sqrt(float((C - P) @ (C - P))) + R  # a ball holding the cone
         for m in range(state.n_obstacles):
             if self.capsules:
                 A, B = state.segments[m]
@@ -125,6 +139,10 @@ class LosBarrier(Barrier):
             else:
                 A = B = state.centers[m]
                 vA = vB = state.obstacle_velocity[m]
+            centre, half = 0.5 * (A + B), 0.5 * math.sqrt(float((B - A) @ (B - A)))
+            gap = math.sqrt(float((centre - mid) @ (centre - mid))) - half - reach  # a lower bound of g
+            if gap - float(self.radii[m]) - p.los_margin_m >= p.los_detect_m:  # no row whatever the search says
+                continue
             g, u, v, diff = los_distance(A, B, P, C, R)
             h = g - float(self.radii[m]) - p.los_margin_m
             dist = math.sqrt(float(diff @ diff))
