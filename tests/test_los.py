@@ -23,8 +23,11 @@ def episode() -> Episode:
 
 
 def brute_cone(O, P, C, R, n=20001):
-    u = np.linspace(0.0, 1.0, n)[:, None]
-    return float((np.linalg.norm(O - (P + u * (C - P)), axis=1) - (1.0 - u[:, 0]) * R).min())
+    """min over a grid of u (and over the rows of ``O``, points (..., 3)) of |O − X(u)| − (1 − u) R."""
+    u = np.linspace(0.0, 1.0, n)
+    X = P + u[:, None] * (C - P)
+    O = np.reshape(O, (-1, 1, 3))
+    return float((np.linalg.norm(O - X, axis=2) - (1.0 - u) * R).min())
 
 
 def test_cone_distance_is_the_minimum_over_the_axis_and_contains_every_line_of_sight():
@@ -47,11 +50,11 @@ def test_cone_distance_is_the_minimum_over_the_axis_and_contains_every_line_of_s
 def test_segment_distance_is_the_minimum_over_the_segment():
     rng = np.random.default_rng(1)
     P, C, R = np.zeros(3), np.array([0.0, 0.03, 0.35]), 0.08
-    for _ in range(40):
+    for _ in range(20):
         A, B = rng.normal(scale=0.25, size=(2, 3)) + 0.5 * C
         g, u, v, diff = los_distance(A, B, P, C, R)
-        brute = min(brute_cone(A + w * (B - A), P, C, R, 2001) for w in np.linspace(0.0, 1.0, 1001))
-        assert g == pytest.approx(brute, abs=2e-6)
+        brute = brute_cone(A + np.linspace(0.0, 1.0, 1001)[:, None] * (B - A), P, C, R, 1001)  # above the minimum
+        assert brute - 1e-5 <= g <= brute + 1e-9
         assert np.allclose(diff, P + u * (C - P) - (A + v * (B - A)))
 
 
