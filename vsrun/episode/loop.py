@@ -152,6 +152,9 @@ class Run:
     stamps: list[float] = field(default_factory=lambda: [0.0] * (len(PHASES) + 1))  # clock at each phase's end
 
 
+NOISE_SAMPLES = 64  # frames behind a region's noise covariance (camera.pixel_noise_std with the region)
+
+
 class Episode:
     """Everything one episode needs, built once from the composed config."""
 
@@ -170,6 +173,9 @@ class Episode:
         # capsule (vsrun.episode.depth), when there is an obstacle to see
         self.depth_sensing = spec.sensing.depth and self.radii.shape[0] > 0
         self.n_sensed = len(self.robot.capsule_radii) if self.depth_sensing else self.radii.shape[0]
+        if self.depth_sensing and spec.controller.barriers.los:
+            raise ConfigError("controller.barriers.los: the line-of-sight barrier needs each obstacle's radius, "
+                              "which sensing=depth does not give")
         self.q_des = self._joint_vector(spec.q_des, "robot.q_des")
         self.q_init = self._joint_vector(spec.q_init, "robot.q_init")
         xy_des, Z_des = self.view_at(self.q_des)
@@ -186,8 +192,11 @@ class Episode:
         self.goals = symmetry_rotations(self.corners, self.symmetry_order) @ self.robot.camera_pose()
         self.noise_tolerance = None  # with pixel noise: the error bound of vsrun.vision.noise
         if spec.sensor.pixel_noise_std > 0.0:
-            sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
-            cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
+            if self.sensor is not None and self.sensor.kind == "region":
+                cov = self._region_noise_covariance(Z_des)
+            else:
+                sigma = spec.sensor.pixel_noise_std / self.camera.intrinsics[:2]
+                cov = feature_covariance(points_jacobian(self.feature_set, xy_des, Z_des), tuple(sigma))
             self.noise_tolerance = noise_tolerance(spec.metrics.convergence_tol, cov)
         self.params = spec.controller
         est = spec.estimator
@@ -205,7 +214,8 @@ class Episode:
             n_features=n, n_kept=k, partitioned=self.partitioned, q_posture=self.q_des, q_min=self.robot.q_min,
             q_max=self.robot.q_max, qd_max=self.robot.qd_max, dt=self.control_dt, camera=self.camera,
             boxes=environment_boxes(self.world.model), n_obstacles=self.n_sensed,
-            n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0]))
+            n_capsules=len(self.robot.capsule_radii), n_points=self.corners.shape[0],
+            obstacle_radii=tuple(self.radii.tolist()), capsule_obstacles=self.capsule_obstacles))
         self.substeps = round(self.control_dt / spec.scene.physics_dt)
         self.pixel_noise = spec.sensor.pixel_noise_std
         self.ramp_s = spec.ramp_s
@@ -235,6 +245,27 @@ class Episode:
             pixel_noise_std=sensor.pixel_noise_std,
             rng=self.rng, occlusion_check=sensor.occlusion_check, occlusion_area_tol=sensor.occlusion_area_tol,
             occlusion_max_s=sensor.occlusion_max_s, frame_stride=sensor.frame_stride)
+
+    def _region_noise_covariance(self, Z_des: np.ndarray) -> np.ndarray:
+        """Σ_s of the region's features at the desired view under the edge noise and the pixel grid, by
+        :data:`NOISE_SAMPLES` frames: each rendered with the camera moved by a uniform sub-pixel image shift
+        (u, v) ~ U(−½, ½)² px (the noise keeps a camera at rest dithering that much, and the moments'
+        discretisation error then varies like a noise of its own), its edge noisy. The edge noise has no
+        closed-form propagation through the pixel sums."""
+        robot, q, world = self.robot, self.q_des, self.world
+        robot.update(q)
+        J = robot.camera_jacobian()
+        twist = np.zeros(6)
+        samples = []
+        for _ in range(NOISE_SAMPLES):
+            twist[:2] = self.rng.uniform(-0.5, 0.5, 2) * float(Z_des.mean()) / self.camera.intrinsics[:2]
+            dq = np.linalg.lstsq(J, twist, rcond=None)[0]  # once per episode: not the hot path
+            world.reset(q + dq)
+            robot.update(q + dq)
+            samples.append(self.sensor.noisy_features(robot.camera_pose()))
+        world.reset(q)
+        robot.update(q)
+        return np.cov(np.array(samples), rowvar=False)
 
     def _joint_vector(self, values: Any, key: str) -> np.ndarray:
         q = np.array(list(values), dtype=float)
