@@ -6,10 +6,13 @@ then θu in degrees) with the desired cdMo = (0, 0, Z_d), and scaled to our desi
 times Z*/Z_d): the object frame is the desired camera frame moved to the target's centre.
 
     MUJOCO_GL=egl .venv/bin/python experiments/large_displacements.py [--sets tc,s,s_prime,points]
-        [--poses name,...] [--random N [--seed S]] [--duration S] [--markdown] [OVERRIDES...]
+        [--poses name,...] [--random N [--seed S]] [--duration S] [--markdown] [--visp RESULTS.tsv]
+        [--visp-poses FILE] [OVERRIDES...]
 
 prints one row per start pose and feature set (status, final feature error, final pose error) and, with
-``--markdown``, the table of docs/poses.md.
+``--markdown``, the table of docs/poses.md. ``--visp-poses FILE`` writes the quad's corners, the desired pose
+and the start poses (the same scaled cMo) for ViSP's loop, experiments/visp_anchor, and exits; ``--visp
+RESULTS.tsv`` adds that program's results as a column.
 """
 
 from __future__ import annotations
@@ -83,6 +86,44 @@ def random_poses(n: int, seed: int, tilt_max: float, offset_max: float, override
     return names
 
 
+def visp_problem(names: list[str], overrides: list[str]) -> str:
+    """The input of experiments/visp_anchor: the target's corners in the object frame (z = 0), cdMo and each
+    start's cMo (translation in m, θu in rad), tab-separated, at our scale, as :func:`start_q` builds them."""
+    probe = vsrun.compose_spec(None, BASE + overrides)
+    z_star, q_des = probe.estimator.z_des, np.asarray(probe.q_des)
+    target = probe.scene.target
+    flat = target.local_corners()
+    local = np.column_stack([flat, np.zeros(len(flat)), np.ones(len(flat))])
+    cdMo = np.eye(4)
+    cdMo[2, 3] = z_star
+    T_wO = q_to_pose(q_des) @ cdMo
+    corners = (np.linalg.inv(T_wO) @ target_pose(target) @ local.T).T[:, :3]
+    if not np.allclose(corners[:, 2], 0.0, atol=1e-9):
+        raise SystemExit("visp-poses: the target is not parallel to the desired image plane")
+    lines = ["# vsrun's target corners (object frame, m), cdMo and start cMo (m, rad): large_displacements.py"]
+    lines += [f"corner\t{X:.12g}\t{Y:.12g}" for X, Y, _ in corners]
+    lines.append("desired\t0\t0\t" + f"{z_star:.12g}" + "\t0\t0\t0")
+    for name in names:
+        cMo = np.linalg.inv(q_to_pose(start_q(name, z_star, q_des))) @ T_wO
+        cells = [*cMo[:3, 3], *Rotation.from_matrix(cMo[:3, :3]).as_rotvec()]
+        lines.append(f"start\t{name}\t" + "\t".join(f"{v:.12g}" for v in cells))
+    return "\n".join(lines) + "\n"
+
+
+def read_visp(path: str) -> dict[str, dict]:
+    """experiments/visp_anchor's result rows, by start name, as metrics (status, final_error, pose error)."""
+    rows = {}
+    with open(path, encoding="utf-8") as f:
+        lines = [line.rstrip("\n").split("\t") for line in f if line.strip() and not line.startswith("#")]
+    header, body = lines[0], lines[1:]
+    for cells in body:
+        r = dict(zip(header, cells, strict=True))
+        rows[r["name"]] = {"status": r["status"], "final_error": float(r["final_error"]),
+                           "pose_error_m": float(r["pose_error_mm"]) / 1e3,
+                           "pose_error_deg": float(r["pose_error_deg"]), "pose_reached": r["pose_reached"] == "true"}
+    return rows
+
+
 def run(name: str, features: str, duration: float, overrides: list[str]) -> dict:
     probe = vsrun.compose_spec(None, BASE + overrides)
     q0 = start_q(name, probe.estimator.z_des, np.asarray(probe.q_des))
@@ -102,11 +143,23 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tilt-max", type=float, default=40.0, help="random starts: largest tilt (deg)")
     ap.add_argument("--offset-max", type=float, default=0.15, help="random starts: largest offset (m, ViSP scale)")
+    ap.add_argument("--visp-poses", metavar="FILE", help="write the starts for experiments/visp_anchor and exit")
+    ap.add_argument("--visp", metavar="RESULTS", help="add experiments/visp_anchor's results as a column")
     args, overrides = ap.parse_known_args(argv)
     sets = args.sets.split(",")
     poses = (random_poses(args.random, args.seed, args.tilt_max, args.offset_max, overrides) if args.random
              else args.poses.split(","))
+    if args.visp_poses:
+        with open(args.visp_poses, "w", encoding="utf-8") as f:
+            f.write(visp_problem(poses, overrides))
+        return
     results: dict[tuple[str, str], dict] = {}
+    if args.visp:
+        visp = read_visp(args.visp)
+        missing = [p for p in poses if p not in visp]
+        if missing:
+            raise SystemExit(f"--visp: {args.visp} has no row for {', '.join(missing)}")
+        results.update({(p, "ViSP"): visp[p] for p in poses})
     for name in poses:
         for features in sets:
             m = run(name, features, args.duration, overrides)
@@ -114,6 +167,8 @@ def main(argv: list[str]) -> None:
             err = "-" if m["final_error"] is None else f"{m['final_error']:.2g}"
             print(f"{name:20s} {features:8s} {m['status']:14s} |s-s*| {err:8s} pose {1e3 * m['pose_error_m']:8.1f} mm "
                   f"{m['pose_error_deg']:7.2f} deg  reached={m['pose_reached']}", flush=True)
+    if args.visp:
+        sets = sets + ["ViSP"]
     if args.random:
         print("\nreached the pose: " + ", ".join(
             f"{f} {sum(results[p, f]['pose_reached'] for p in poses)}/{len(poses)}" for f in sets))
