@@ -7,12 +7,13 @@ times Z*/Z_d): the object frame is the desired camera frame moved to the target'
 
     MUJOCO_GL=egl .venv/bin/python experiments/large_displacements.py [--sets tc,s,s_prime,points]
         [--poses name,...] [--random N [--seed S]] [--duration S] [--markdown] [--visp RESULTS.tsv]
-        [--visp-poses FILE] [OVERRIDES...]
+        [--visp-poses FILE] [--visp-features FILE] [OVERRIDES...]
 
 prints one row per start pose and feature set (status, final feature error, final pose error) and, with
 ``--markdown``, the table of docs/poses.md. ``--visp-poses FILE`` writes the quad's corners, the desired pose
 and the start poses (the same scaled cMo) for ViSP's loop, experiments/visp_anchor, and exits; ``--visp
-RESULTS.tsv`` adds that program's results as a column.
+RESULTS.tsv`` adds that program's results as a column; ``--visp-features FILE`` compares ``tc`` with the features
+that program wrote at each start (``--features FILE``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import vsrun
 from vsrun.robot.camera_robot import pose_to_q, q_to_pose
 from vsrun.sim.scene import target_pose
 from vsrun.vision.camera import PinholeCamera
+from vsrun.vision.features import get_feature_set
 
 # name: (cMo translation (m), θu (deg), desired depth Z_d of the source (m), where it comes from)
 POSES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], float, str]] = {
@@ -41,7 +43,7 @@ POSES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], f
     "tilt 45 offset": ((0.15, 0.1, 1.0), (45.0, 0.0, 0.0), 0.75, "tilt 45° about x, offset"),
     "tilt 35 turn 170": ((0.1, -0.1, 0.9), (30.0, 20.0, 170.0), 0.75, "tilt 35°, turn 170°, offset"),
 }
-SETS = ("s", "s_prime", "points", "tc", "tc_points")
+SETS = ("s", "s_prime", "points", "tc", "tc_points", "tc_region")
 BASE = ["robot=camera", "target=quad", "controller=ibvs", "record=off", "record.figures=false"]
 
 
@@ -86,9 +88,9 @@ def random_poses(n: int, seed: int, tilt_max: float, offset_max: float, override
     return names
 
 
-def visp_problem(names: list[str], overrides: list[str]) -> str:
-    """The input of experiments/visp_anchor: the target's corners in the object frame (z = 0), cdMo and each
-    start's cMo (translation in m, θu in rad), tab-separated, at our scale, as :func:`start_q` builds them."""
+def object_view(names: list[str], overrides: list[str]) -> tuple[np.ndarray, float, dict[str, np.ndarray]]:
+    """The target's corners in the object frame (z = 0), the desired depth Z* (cdMo = (0, 0, Z*)) and each
+    start's cMo, at our scale, as :func:`start_q` builds them."""
     probe = vsrun.compose_spec(None, BASE + overrides)
     z_star, q_des = probe.estimator.z_des, np.asarray(probe.q_des)
     target = probe.scene.target
@@ -99,15 +101,46 @@ def visp_problem(names: list[str], overrides: list[str]) -> str:
     T_wO = q_to_pose(q_des) @ cdMo
     corners = (np.linalg.inv(T_wO) @ target_pose(target) @ local.T).T[:, :3]
     if not np.allclose(corners[:, 2], 0.0, atol=1e-9):
-        raise SystemExit("visp-poses: the target is not parallel to the desired image plane")
+        raise SystemExit("visp: the target is not parallel to the desired image plane")
+    starts = {name: np.linalg.inv(q_to_pose(start_q(name, z_star, q_des))) @ T_wO for name in names}
+    return corners, z_star, starts
+
+
+def visp_problem(names: list[str], overrides: list[str]) -> str:
+    """The input of experiments/visp_anchor: the corners in the object frame, cdMo and each start's cMo
+    (translation in m, θu in rad), tab-separated."""
+    corners, z_star, starts = object_view(names, overrides)
     lines = ["# vsrun's target corners (object frame, m), cdMo and start cMo (m, rad): large_displacements.py"]
     lines += [f"corner\t{X:.12g}\t{Y:.12g}" for X, Y, _ in corners]
     lines.append("desired\t0\t0\t" + f"{z_star:.12g}" + "\t0\t0\t0")
-    for name in names:
-        cMo = np.linalg.inv(q_to_pose(start_q(name, z_star, q_des))) @ T_wO
+    for name, cMo in starts.items():
         cells = [*cMo[:3, 3], *Rotation.from_matrix(cMo[:3, :3]).as_rotvec()]
         lines.append(f"start\t{name}\t" + "\t".join(f"{v:.12g}" for v in cells))
     return "\n".join(lines) + "\n"
+
+
+def compare_visp_features(path: str, names: list[str], overrides: list[str]) -> None:
+    """Prints, per start, the largest difference between vsrun's ``tc`` and ViSP's features (the rows of
+    experiments/visp_anchor ``--features``: s at the start, then s*), α compared modulo 2π."""
+    corners, z_star, starts = object_view(names, overrides)
+
+    def view(cMo: np.ndarray) -> dict:
+        P = corners @ cMo[:3, :3].T + cMo[:3, 3]
+        return {"points": P[:, :2] / P[:, 2:3], "depths": P[:, 2].copy()}
+
+    cdMo = np.eye(4)
+    cdMo[2, 3] = z_star
+    fs = get_feature_set("tc").referenced(**view(cdMo))
+    with open(path, encoding="utf-8") as f:
+        visp = {cells[0]: np.array(cells[1:], dtype=float) for cells in (line.rstrip("\n").split("\t") for line in f)}
+    worst = 0.0
+    for name in names:
+        ours = np.concatenate([fs.evaluate(**view(starts[name])).s, fs.evaluate(**view(cdMo)).s])
+        diff = ours - visp[name]
+        diff[[5, 11]] = np.remainder(diff[[5, 11]] + np.pi, 2.0 * np.pi) - np.pi
+        worst = max(worst, float(np.abs(diff).max()))
+        print(f"{name:20s} max |tc - ViSP| = {np.abs(diff).max():.2e} (at the start and at the goal)")
+    print(f"largest difference over the starts: {worst:.2e}")
 
 
 def read_visp(path: str) -> dict[str, dict]:
@@ -145,6 +178,7 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--offset-max", type=float, default=0.15, help="random starts: largest offset (m, ViSP scale)")
     ap.add_argument("--visp-poses", metavar="FILE", help="write the starts for experiments/visp_anchor and exit")
     ap.add_argument("--visp", metavar="RESULTS", help="add experiments/visp_anchor's results as a column")
+    ap.add_argument("--visp-features", metavar="FILE", help="compare tc with experiments/visp_anchor --features")
     args, overrides = ap.parse_known_args(argv)
     sets = args.sets.split(",")
     poses = (random_poses(args.random, args.seed, args.tilt_max, args.offset_max, overrides) if args.random
@@ -152,6 +186,9 @@ def main(argv: list[str]) -> None:
     if args.visp_poses:
         with open(args.visp_poses, "w", encoding="utf-8") as f:
             f.write(visp_problem(poses, overrides))
+        return
+    if args.visp_features:
+        compare_visp_features(args.visp_features, poses, overrides)
         return
     results: dict[tuple[str, str], dict] = {}
     if args.visp:

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from test_camera import assert_rows_close, fd_interaction, plane_of, project
 
 from vsrun.vision.features import evaluate, get_feature_set
-from vsrun.vision.features_tc import CANONICAL, TahriChaumetteSet
+from vsrun.vision.features_tc import CANONICAL, TahriChaumetteSet, plane_through
 
 Z_DES = 0.2422
 QUAD = np.array([[-0.08, -0.05], [0.075, -0.035], [0.05, 0.06], [-0.055, 0.04]])  # conf/target/quad.yaml
@@ -132,3 +132,37 @@ def test_tc_points_rows_against_a_moving_camera(pose, kind):
     if kind == "points":  # the loop's call: into preallocated arrays
         out = fs.allocate(4)
         assert fs.evaluate_into(*project(Q), out) is out and np.array_equal(out.L, fv.L)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane"]))
+def test_tc_region_rows_against_a_moving_camera(pose, kind):
+    """``tc_region`` is tc of the region the corners bound: the exact polygon moments with a = m00, every row
+    against the moving camera, from the corners with their depths (the plane fitted through them) or on the
+    plane; and the same values as tc of the polygon itself."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    fs = get_feature_set("tc_region").referenced(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points"))
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    L_fd = fd_interaction(lambda P: _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s), Q)
+    assert_rows_close(fv.L, L_fd, fv.s)
+    dense = desired_set(kind="polygon").evaluate(**_args(Q, "polygon"))
+    assert np.allclose(fv.s, dense.s, rtol=1e-10) and np.allclose(fv.L, dense.L, rtol=1e-9, atol=1e-12)
+
+
+def test_tc_region_differs_from_tc_of_the_points():
+    """The region's moments are not the corners': a_n is normalised by the area m00, and at a tilted view the
+    region's (P_x, P_y) differ from the points' (the sets are different functions of the pose)."""
+    region = get_feature_set("tc_region").referenced(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points"))
+    (p, q) = QUAD[2] - QUAD[0], QUAD[3] - QUAD[1]  # the diagonals: area = |p × q| / 2
+    assert region.reference.a == pytest.approx(abs(p[0] * q[1] - p[1] * q[0]) / 2 / Z_DES**2)
+    Q = camera_points(QUAD, [0.5, 0.2, 0.0], [0.01, 0.02, 0.0])
+    assert not np.allclose(region.evaluate(**_args(Q, "points")).s[3:5],
+                           desired_set().evaluate(**_args(Q, "points")).s[3:5], rtol=1e-3)
+
+
+def test_plane_through_the_corners():
+    Q = camera_points(QUAD, [0.3, -0.4, 1.0], [0.02, 0.01, -0.03])
+    xy, Z = project(Q)
+    assert np.allclose(plane_through(xy, Z), plane_of(Q), rtol=1e-10)

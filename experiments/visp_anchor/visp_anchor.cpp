@@ -111,6 +111,7 @@ void plane_abc(const vpHomogeneousMatrix &cMo, double &A, double &B, double &C)
 }
 
 struct Result {
+  vpColVector s0, s_star;  // the features at the start and at the desired pose
   double error;  // ||s - s*|| at the end
   double position_m;
   double rotation_deg;
@@ -161,6 +162,8 @@ Result servo(const Problem &pb, const vpHomogeneousMatrix &cMo0, vpServo::vpServ
   robot.getPosition(wMc);
   wMo = wMc * cMo0;
 
+  task.computeError();  // fills the task's s and s* at the start
+  const vpColVector s0 = task.s, s_star = task.sStar;
   vpHomogeneousMatrix cMo = cMo0;
   unsigned int since = 0;
   double err = 0.0;
@@ -188,13 +191,13 @@ Result servo(const Problem &pb, const vpHomogeneousMatrix &cMo0, vpServo::vpServ
   const vpHomogeneousMatrix cdMc = pb.cdMo * cMo.inverse();
   const vpThetaUVector tu(cdMc.getRotationMatrix());
   double angle = std::sqrt(tu.sumSquare());
-  return {err, cdMc.getTranslationVector().frobeniusNorm(), vpMath::deg(angle), since};
+  return {s0, s_star, err, cdMc.getTranslationVector().frobeniusNorm(), vpMath::deg(angle), since};
 }
 
 void usage(const char *argv0)
 {
   std::cerr << "usage: " << argv0
-            << " POSES.tsv [--out FILE] [--interaction current|mean|desired] [--invariants pxpy|c4c6] [--dt S]"
+            << " POSES.tsv [--out FILE] [--features FILE] [--interaction current|mean|desired] [--invariants pxpy|c4c6] [--dt S]"
                " [--duration S] [--wmax DEG_PER_S] [--tol E] [--pose-tol-mm MM] [--pose-tol-deg DEG]\n";
 }
 
@@ -206,7 +209,7 @@ int main(int argc, char **argv)
     usage(argv[0]);
     return 2;
   }
-  std::string interaction = "current", invariants = "pxpy", out_path;
+  std::string interaction = "current", invariants = "pxpy", out_path, features_path;
   double dt = 0.04, duration = 40.0, wmax = 90.0, tol = 1e-3, pose_tol_mm = 5.0, pose_tol_deg = 1.0;
   for (int i = 2; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -216,6 +219,7 @@ int main(int argc, char **argv)
     }
     const std::string val = argv[++i];
     if (arg == "--out") out_path = val;
+    else if (arg == "--features") features_path = val;
     else if (arg == "--interaction") interaction = val;
     else if (arg == "--wmax") wmax = std::stod(val);
     else if (arg == "--invariants") invariants = val;
@@ -251,6 +255,13 @@ int main(int argc, char **argv)
       }
     }
     std::ostream &out = out_path.empty() ? std::cout : file;
+    std::ofstream features;  // --features: s at each start and s*, for a check against vsrun's values
+    if (!features_path.empty()) {
+      features.open(features_path);
+      if (!features) {
+        throw std::runtime_error("cannot write " + features_path);
+      }
+    }
     const unsigned int iterations = static_cast<unsigned int>(std::lround(duration / dt));
     out << "# ViSP " << VISP_VERSION_MAJOR << "." << VISP_VERSION_MINOR << "." << VISP_VERSION_PATCH
               << ", interaction " << interaction << ", invariants " << invariants << ", lambda 1, dt " << dt
@@ -265,13 +276,19 @@ int main(int argc, char **argv)
       }
       catch (const vpException &e) {
         status = "failed";  // e.g. a singular interaction matrix
-        r = {NAN, NAN, NAN, 0};
+        r = {vpColVector(6, NAN), vpColVector(6, NAN), NAN, NAN, NAN, 0};
       }
       const bool reached = r.position_m * 1e3 <= pose_tol_mm && r.rotation_deg <= pose_tol_deg;
       out << s.name << '\t' << status << '\t' << std::setprecision(3) << r.error << '\t' << std::fixed
                 << std::setprecision(1) << 1e3 * r.position_m << '\t' << r.rotation_deg << '\t'
                 << (reached ? "true" : "false") << '\n'
                 << std::defaultfloat << std::flush;
+      if (features.is_open()) {
+        features << s.name << std::setprecision(17);
+        for (unsigned int k = 0; k < r.s0.size(); ++k) features << '\t' << r.s0[k];
+        for (unsigned int k = 0; k < r.s_star.size(); ++k) features << '\t' << r.s_star[k];
+        features << '\n';
+      }
     }
   }
   catch (const std::exception &e) {

@@ -4,13 +4,19 @@ with vpMomentAlpha).
 
     s = (x_n, y_n, a_n, P_x, P_y, α)
 
+Equation numbers: "eq. (n)" is the implemented paper's (Sadeghian et al.). Tahri & Chaumette 2005's own
+equation numbers could not be checked against its text; each feature below cites instead the ViSP class that
+implements it and that class's documented formula.
+
 - a_n = Z* √(a*/a), x_n = a_n x_g, y_n = a_n y_g: the normalised area and centroid of Tahri & Chaumette
-  2005 (a = μ20 + μ02 for discrete points, m00 for dense regions, as :func:`vsrun.vision.features.normaliser`;
+  2005 (ViSP's vpMomentAreaNormalized, a_n = Z* √(a*/a), and vpMomentGravityCenterNormalized, x_n = a_n x_g;
+  a = μ20 + μ02 for discrete points, m00 for dense regions, as :func:`vsrun.vision.features.normaliser`;
   a*, Z*: the desired view's). For an object parallel to the image a_n = Z, and x_n, y_n, a_n are driven by
   v_x, v_y, v_z alone (rows −1 there).
-- P_x = I1/I3², P_y = a I2/I3³: the invariants of eq. (19) with I3 = μ20 + μ02 (see features.py); they vary
-  with ω_x, ω_y and not with the in-plane motion.
-- α: ½ atan2(2μ11, μ20 − μ02) (the orientation after eq. 19) is only defined modulo π. The third-order
+- P_x = I1/I3², P_y = a I2/I3³: the invariants of eq. (19) with I3 = μ20 + μ02 (see features.py), ViSP's
+  vpMomentCInvariant::Px, Py (values 12, 13); they vary with ω_x, ω_y and not with the in-plane motion.
+- α: ½ atan2(2μ11, μ20 − μ02) (the orientation after eq. 19; ViSP's vpMomentAlpha) is only defined modulo π.
+  The third-order
   moments, written as the complex moments c30 = Σ z³ and c21 = Σ |z|² z of the centred points z = x + i y,
   turn by 3θ and θ when the image turns by θ, and change sign under a half turn. With the reference's
   (α*, c30*, c21*): δ̃ = α − α* wrapped into (−π/2, π/2]; if the current moments turned back by δ̃ disagree with
@@ -50,7 +56,8 @@ from vsrun.vision.features import (
 )
 from vsrun.vision.moments import Moments, check_plane, plane_depths
 
-__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "reference_of", "third_order"]
+__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "TCRegionSet", "plane_through",
+           "reference_of", "third_order"]
 
 NAMES = ("x_n", "y_n", "a_n", "P_x", "P_y", "alpha")
 N_KEPT = 3  # s1 = (x_n, y_n, a_n): centroid and area, the kept task of eq. (23)
@@ -164,6 +171,51 @@ def _checked_plane(plane) -> np.ndarray | None:
     return None if plane is None else check_plane(plane)
 
 
+def plane_through(xy: np.ndarray, depths: np.ndarray) -> np.ndarray:
+    """(A, B, C) of the plane 1/Z = A x + B y + C through image points with depths (least squares over the
+    points, exact for coplanar ones)."""
+    M = np.column_stack([xy, np.ones(len(xy))])
+    return np.linalg.lstsq(M, 1.0 / depths, rcond=None)[0]
+
+
+class TCRegionSet(TahriChaumetteSet):
+    """``tc_region``: ``tc`` of the dense region the corners bound, not of the corners as discrete points.
+
+    A planar polygon projects onto the polygon of its projected vertices, so the region's moments (eq. 5, with
+    Green's theorem, :func:`vsrun.vision.moments.polygon_moments`) follow exactly from the corner points, and its
+    rows from the dense closed form on the object plane (fitted through the corners, :func:`plane_through`): the
+    moments ``camera.features=region`` measures from pixels, without rendering. a = m00 (the area), not μ20 + μ02,
+    and every moment weighs the whole region rather than four points, so (P_x, P_y) of the region take a given
+    value at other tilts than those of the points (docs/poses.md)."""
+
+    name = "tc_region"
+
+    def referenced(self, points=None, depths=None, polygon=None, plane=None) -> TCRegionSet:
+        polygon, plane = _region(points, depths, polygon, plane)
+        mom = object_moments(polygon=polygon, plane=plane)
+        return TCRegionSet(reference_of(mom, None, plane))
+
+    def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        polygon, plane = _region(points, depths, polygon, plane)
+        return super().evaluate(polygon=polygon, plane=plane)
+
+
+def _region(points, depths, polygon, plane) -> tuple[np.ndarray, np.ndarray]:
+    """(polygon, plane) of the region: the corner ``points`` taken as its vertices, in order, with the plane
+    through them (their ``depths``) or the ``plane`` given."""
+    if polygon is not None:
+        if plane is None:
+            raise FeatureError("feature set 'tc_region' needs the region's plane (A, B, C)")
+        return np.asarray(polygon, dtype=float), check_plane(plane)
+    if points is None:
+        raise FeatureError("feature set 'tc_region' needs the region's corner points or its polygon")
+    xy = np.asarray(points, dtype=float)
+    if plane is not None:
+        return xy, check_plane(plane)
+    if depths is None:
+        raise FeatureError("feature set 'tc_region' needs the corners' depths or the plane (A, B, C)")
+    return xy, plane_through(xy, np.asarray(depths, dtype=float))
+
 
 class TCPointsSet(FeatureSet):
     """``tc_points``: the six features of ``tc`` stacked over the image points of eq. (3), a redundant set
@@ -208,3 +260,4 @@ class TCPointsSet(FeatureSet):
 
 register_feature_set(TahriChaumetteSet())
 register_feature_set(TCPointsSet())
+register_feature_set(TCRegionSet())
