@@ -166,3 +166,41 @@ def test_plane_through_the_corners():
     Q = camera_points(QUAD, [0.3, -0.4, 1.0], [0.02, 0.01, -0.03])
     xy, Z = project(Q)
     assert np.allclose(plane_through(xy, Z), plane_of(Q), rtol=1e-10)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane", "polygon"]))
+def test_tc_plus_rows_against_a_moving_camera(pose, kind):
+    """``tc_plus`` = tc and β = arg(c21) − α: every row against the moving camera, for points, points on their
+    plane and the dense polygon; its first six features are tc's."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    goal = _args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), kind)
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    assert fv.names[6] == "beta" and fv.names1 == ("x_n", "y_n", "a_n")
+    tc = get_feature_set("tc").referenced(**goal).evaluate(**_args(Q, kind))
+    assert np.array_equal(fv.s[:6], tc.s) and np.array_equal(fv.L[:6], tc.L)
+    assert abs(fv.s[6] - fs.beta_ref) <= math.pi
+
+    def wrapped(P):
+        v = _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s)
+        v[6] = fv.s[6] + math.remainder(v[6] - fv.s[6], 2.0 * math.pi)
+        return v
+
+    assert_rows_close(fv.L, fd_interaction(wrapped, Q), fv.s)
+    if kind == "points":  # the loop's call: into preallocated arrays
+        out = fs.allocate(4)
+        assert fs.evaluate_into(*project(Q), out) is out and np.array_equal(out.L, fv.L)
+
+
+def test_tc_plus_beta_is_invariant_to_the_image_motions():
+    """β does not move with a turn about the optical axis nor with a translation parallel to the object, and at
+    the goal it is the reference's (feature error 0)."""
+    goal = _args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points")
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    assert fs.evaluate(**goal).s[6] == pytest.approx(fs.beta_ref, abs=1e-12)
+    for rotvec, t in (([0, 0, 2.5], [0, 0, 0]), ([0, 0, -1.0], [0.02, -0.01, 0.05])):
+        assert fs.evaluate(**_args(camera_points(QUAD, rotvec, t), "points")).s[6] == pytest.approx(fs.beta_ref,
+                                                                                                   abs=1e-9)

@@ -56,7 +56,8 @@ from vsrun.vision.features import (
 )
 from vsrun.vision.moments import Moments, check_plane, plane_depths
 
-__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "TCRegionSet", "plane_through",
+__all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "TCRegionSet", "TCPlusSet",
+           "plane_through",
            "reference_of", "third_order"]
 
 NAMES = ("x_n", "y_n", "a_n", "P_x", "P_y", "alpha")
@@ -146,7 +147,11 @@ class TahriChaumetteSet(FeatureSet):
         return FeatureValue(s, L, NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
 
     def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
-        mom = object_moments(points, depths, polygon, plane)
+        s, L = self.of_moments(object_moments(points, depths, polygon, plane))
+        return FeatureValue(s, L, NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
+
+    def of_moments(self, mom: Moments) -> tuple[np.ndarray, np.ndarray]:
+        """(s, L) of the object whose moments (with rows) are ``mom``."""
         ref = self.reference
         s, L = np.empty(6), np.empty((6, 6))
         (xg, yg), L_g = centroid(mom)
@@ -160,7 +165,7 @@ class TahriChaumetteSet(FeatureSet):
         s[3:5], L[3:5] = px_py(mom)
         (alpha2,), L[5:6] = orientation(mom)
         s[5] = ref.alpha + _turn(mom, float(alpha2), ref)
-        return FeatureValue(s, L, NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
+        return s, L
 
 
 def _checked_depths(points, depths) -> np.ndarray | None:
@@ -217,6 +222,58 @@ def _region(points, depths, polygon, plane) -> tuple[np.ndarray, np.ndarray]:
     return xy, plane_through(xy, np.asarray(depths, dtype=float))
 
 
+class TCPlusSet(FeatureSet):
+    """``tc_plus``: ``tc`` with a seventh feature, β = arg(c21) − α, the direction of the third-order moment
+    c21 = Σ |z|² z (module docstring) from the principal axis α; a redundant moment-only set (7 rows) servoed
+    through the pseudo-inverse of eq. (27).
+
+    β is invariant to the image's translation, scale and in-plane turn, and moves with ω_x, ω_y. Where tc stops
+    at another tilt with zero error, the image is, to first order in the object's size over its depth, the
+    desired one stretched: the same second-order ellipse up to a turn, but with the third-order moments turned
+    against the ellipse's axes, so β differs there (docs/poses.md). β is measured from the reference's, wrapped
+    into (−π, π] about it (its one jump half a turn from the goal, as α's); its row, from
+    d arg(c21) = (Re c21 d Im c21 − Im c21 d Re c21)/|c21|², minus α's. The kept task is ``tc``'s
+    (x_n, y_n, a_n)."""
+
+    name = "tc_plus"
+    kept_names = NAMES[:N_KEPT]
+    variance_index: tuple[int, ...] = ()
+    _NAMES = NAMES + ("beta",)
+
+    def __init__(self, tc: TahriChaumetteSet | None = None, beta_ref: float = 0.0) -> None:
+        self.tc = tc or TahriChaumetteSet()
+        self.beta_ref = beta_ref
+
+    def names(self, n_points: int = 4) -> tuple[str, ...]:
+        return self._NAMES
+
+    def referenced(self, points=None, depths=None, polygon=None, plane=None) -> TCPlusSet:
+        tc = self.tc.referenced(points, depths, polygon, plane)
+        mom = object_moments(points, depths, polygon, plane)
+        s, _ = tc.of_moments(mom)
+        c21 = third_order(mom)[1]
+        return TCPlusSet(tc, math.remainder(cmath.phase(c21) - float(s[5]), 2.0 * math.pi))
+
+    def allocate(self, n_points: int) -> FeatureValue:
+        if n_points < 3:
+            raise FeatureError(f"points: need at least 3, got {n_points}")
+        s, L = np.empty(7), np.empty((7, 6))
+        return FeatureValue(s, L, self._NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
+
+    def evaluate(self, points=None, depths=None, polygon=None, plane=None) -> FeatureValue:
+        mom = object_moments(points, depths, polygon, plane)
+        s6, L6 = self.tc.of_moments(mom)
+        s, L = np.empty(7), np.empty((7, 6))
+        s[:6], L[:6] = s6, L6
+        mu, L_mu = mom.mu, mom.L_mu
+        re, im = mu[3, 0] + mu[1, 2], mu[2, 1] + mu[0, 3]
+        L_re, L_im = L_mu[3, 0] + L_mu[1, 2], L_mu[2, 1] + L_mu[0, 3]
+        beta = math.atan2(im, re) - s6[5]
+        s[6] = self.beta_ref + math.remainder(beta - self.beta_ref, 2.0 * math.pi)
+        L[6] = (re * L_im - im * L_re) / (re * re + im * im) - L6[5]
+        return FeatureValue(s, L, self._NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
+
+
 class TCPointsSet(FeatureSet):
     """``tc_points``: the six features of ``tc`` stacked over the image points of eq. (3), a redundant set
     (6 + 2N rows) servoed through the pseudo-inverse of eq. (27).
@@ -261,3 +318,4 @@ class TCPointsSet(FeatureSet):
 register_feature_set(TahriChaumetteSet())
 register_feature_set(TCPointsSet())
 register_feature_set(TCRegionSet())
+register_feature_set(TCPlusSet())

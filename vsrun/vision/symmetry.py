@@ -16,7 +16,7 @@ __all__ = ["symmetry_order", "symmetry_rotations", "SYMMETRIC_SETS", "NON_SYMMET
 
 # The sets eq. (23) builds for each kind of object (section III.D), and vsrun's orientation-complete set.
 SYMMETRIC_SETS = ("s_prime",)
-NON_SYMMETRIC_SETS = ("s", "tc", "tc_points", "tc_region")
+NON_SYMMETRIC_SETS = ("s", "tc", "tc_points", "tc_region", "tc_plus")
 
 _REL_TOL = 1e-9  # a rotated corner within this fraction of the object's size of another corner: the same
 
