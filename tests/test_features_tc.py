@@ -204,3 +204,23 @@ def test_tc_plus_beta_is_invariant_to_the_image_motions():
     for rotvec, t in (([0, 0, 2.5], [0, 0, 0]), ([0, 0, -1.0], [0.02, -0.01, 0.05])):
         assert fs.evaluate(**_args(camera_points(QUAD, rotvec, t), "points")).s[6] == pytest.approx(fs.beta_ref,
                                                                                                    abs=1e-9)
+
+
+def test_tc_plus_beta_tells_a_false_minimum_of_tc():
+    """A pose where tc stops from ``tilt 35 turn 170`` (experiments/large_displacements.py, estimator=current:
+    the camera 130.7 mm and 34.7° off) has tc's desired values to rounding, and a β 51° from β*."""
+    corners = QUAD * [1.0, -1.0]  # in the experiment's object frame (the desired camera frame moved to Z*)
+    obj = np.column_stack([corners, np.zeros(4)])
+
+    def view(R, t):
+        P = obj @ R.T + t
+        return {"points": P[:, :2] / P[:, 2:3], "depths": P[:, 2].copy()}
+
+    goal = view(np.eye(3), np.array([0.0, 0.0, Z_DES]))
+    R = Rotation.from_rotvec([0.209890411540947, -0.489931352808741, 0.28908565178454]).as_matrix()
+    t = np.array([0.006294442302771, 0.002408833066925, 0.228009552596661])
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    s, s_star = fs.evaluate(**view(R, t)).s, fs.evaluate(**goal).s
+    assert np.linalg.norm(s[:6] - s_star[:6]) < 1e-9
+    assert math.degrees(Rotation.from_matrix(R).magnitude()) > 30.0
+    assert abs(math.degrees(s[6] - s_star[6])) > 45.0
