@@ -108,7 +108,8 @@ def _specific(group: str, option: str, r: Run, default: Run) -> None:
     """What each option is for, where one number shows it."""
     m, d = r.metrics, default.metrics
     if group == "features":
-        names = {"points": "s_x_1", "s": "s_mu02", "s_prime": "s_a", "tc": "s_P_x", "tc_points": "s_x_1"}
+        names = {"points": "s_x_1", "s": "s_mu02", "s_prime": "s_a", "tc": "s_P_x", "tc_points": "s_x_1",
+                 "tc_region": "s_P_x", "tc_plus": "s_beta"}
         assert any(c.startswith(names[option]) for c in r.table.columns), list(r.table.columns)
     elif (group, option) == ("controller", "ibvs"):
         assert m["min_distance_m"] < d["min_distance_m"]  # eq. 27 only: no repulsion

@@ -196,7 +196,7 @@ def test_points_set_kept_task_is_centroid_and_variance():
 
 
 def test_feature_set_registry():
-    assert FEATURE_SET_NAMES == ("s", "s_prime", "points", "tc", "tc_points")
+    assert FEATURE_SET_NAMES == ("s", "s_prime", "points", "tc", "tc_points", "tc_region", "tc_plus")
     s = get_feature_set("s")
     assert s.names() == ("x_m", "y_m", "mu02", "mu20", "p_x", "p_y")
     assert s.kept_names == ("x_m", "y_m", "mu02", "mu20") and s.variance_index == (2, 3)

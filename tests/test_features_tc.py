@@ -114,6 +114,9 @@ def test_symmetric_object_keeps_alpha_modulo_pi():
     at_goal = fs.evaluate(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points")).s
     turned = fs.evaluate(**_args(camera_points(RECT, [0, 0, math.pi], [0, 0, 0]), "points")).s
     assert np.allclose(turned, at_goal, atol=1e-12)
+    plus = get_feature_set("tc_plus").referenced(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points"))
+    fv = plus.evaluate(**_args(camera_points(RECT, [0.2, 0.1, 0.3], [0.01, 0, 0]), "points"))
+    assert plus.beta_ref == 0.0 and fv.s[6] == 0.0 and not fv.L[6].any() and np.isfinite(fv.L).all()
 
 
 @settings(max_examples=15, deadline=None)

@@ -233,7 +233,7 @@ class TCPlusSet(FeatureSet):
     against the ellipse's axes, so β differs there (docs/poses.md). β is measured from the reference's, wrapped
     into (−π, π] about it (its one jump half a turn from the goal, as α's); its row, from
     d arg(c21) = (Re c21 d Im c21 − Im c21 d Re c21)/|c21|², minus α's. The kept task is ``tc``'s
-    (x_n, y_n, a_n)."""
+    (x_n, y_n, a_n). For a centrally symmetric object (c21 = 0) β and its row are 0, as tc's P_y."""
 
     name = "tc_plus"
     kept_names = NAMES[:N_KEPT]
@@ -251,6 +251,8 @@ class TCPlusSet(FeatureSet):
         tc = self.tc.referenced(points, depths, polygon, plane)
         mom = object_moments(points, depths, polygon, plane)
         s, _ = tc.of_moments(mom)
+        if tc.reference.symmetric:
+            return TCPlusSet(tc, 0.0)
         c21 = third_order(mom)[1]
         return TCPlusSet(tc, math.remainder(cmath.phase(c21) - float(s[5]), 2.0 * math.pi))
 
@@ -265,6 +267,9 @@ class TCPlusSet(FeatureSet):
         s6, L6 = self.tc.of_moments(mom)
         s, L = np.empty(7), np.empty((7, 6))
         s[:6], L[:6] = s6, L6
+        if self.tc.reference.symmetric:  # c21 ≡ 0 on a centrally symmetric object: β undefined, as tc's P_y
+            s[6], L[6] = 0.0, 0.0
+            return FeatureValue(s, L, self._NAMES, s[:N_KEPT], L[:N_KEPT], self.kept_names)
         mu, L_mu = mom.mu, mom.L_mu
         re, im = mu[3, 0] + mu[1, 2], mu[2, 1] + mu[0, 3]
         L_re, L_im = L_mu[3, 0] + L_mu[1, 2], L_mu[2, 1] + L_mu[0, 3]
