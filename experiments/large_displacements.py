@@ -43,7 +43,7 @@ POSES: dict[str, tuple[tuple[float, float, float], tuple[float, float, float], f
     "tilt 45 offset": ((0.15, 0.1, 1.0), (45.0, 0.0, 0.0), 0.75, "tilt 45° about x, offset"),
     "tilt 35 turn 170": ((0.1, -0.1, 0.9), (30.0, 20.0, 170.0), 0.75, "tilt 35°, turn 170°, offset"),
 }
-SETS = ("s", "s_prime", "points", "tc", "tc_points", "tc_region")
+SETS = ("s", "s_prime", "points", "tc", "tc_points", "tc_region", "tc_plus")
 BASE = ["robot=camera", "target=quad", "controller=ibvs", "record=off", "record.figures=false"]
 
 
