@@ -16,9 +16,8 @@ implements it and that class's documented formula.
 - P_x = I1/I3², P_y = a I2/I3³: the invariants of eq. (19) with I3 = μ20 + μ02 (see features.py), ViSP's
   vpMomentCInvariant::Px, Py (values 12, 13); they vary with ω_x, ω_y and not with the in-plane motion.
 - α: ½ atan2(2μ11, μ20 − μ02) (the orientation after eq. 19; ViSP's vpMomentAlpha) is only defined modulo π.
-  The third-order
-  moments, written as the complex moments c30 = Σ z³ and c21 = Σ |z|² z of the centred points z = x + i y,
-  turn by 3θ and θ when the image turns by θ, and change sign under a half turn. With the reference's
+  The third-order moments, written as the complex moments c30 = Σ z³ and c21 = Σ |z|² z of the centred points
+  z = x + i y, turn by 3θ and θ when the image turns by θ, and change sign under a half turn. With the reference's
   (α*, c30*, c21*): δ̃ = α − α* wrapped into (−π/2, π/2]; if the current moments turned back by δ̃ disagree with
   the reference, Re(c30 e^(−3iδ̃) c̄30*) + Re(c21 e^(−iδ̃) c̄21*) < 0, the turn is δ̃ ± π instead; α = α* + δ, δ
   in (−π, π]. ViSP decides the same half turn from the signs of the rotated μ30, μ21, μ12, μ03 and wraps α
@@ -32,6 +31,9 @@ as the episode does. Unbound (``get_feature_set("tc")``) it uses the fixed :data
 a* Z*² = 1, α* = 0, (c30*, c21*) = (0, 1): a_n = 1/√a, and α the half turn that points c21 along +x.
 For a centrally symmetric object (the rectangle) the third-order moments vanish: α is then kept modulo π
 and P_y and its row are 0 — the set is not meant for such objects (``s_prime`` is).
+
+Built on it, below: ``tc_points`` (tc and the points), ``tc_region`` (tc of the region the corners bound) and
+``tc_plus`` (tc and the direction β of c21 from the principal axis).
 """
 
 from __future__ import annotations
@@ -57,8 +59,7 @@ from vsrun.vision.features import (
 from vsrun.vision.moments import Moments, check_plane, plane_depths
 
 __all__ = ["CANONICAL", "TCReference", "TahriChaumetteSet", "TCPointsSet", "TCRegionSet", "TCPlusSet",
-           "plane_through",
-           "reference_of", "third_order"]
+           "plane_through", "reference_of", "third_order"]
 
 NAMES = ("x_n", "y_n", "a_n", "P_x", "P_y", "alpha")
 N_KEPT = 3  # s1 = (x_n, y_n, a_n): centroid and area, the kept task of eq. (23)
@@ -230,10 +231,10 @@ class TCPlusSet(FeatureSet):
     β is invariant to the image's translation, scale and in-plane turn, and moves with ω_x, ω_y. Where tc stops
     at another tilt with zero error, the image is, to first order in the object's size over its depth, the
     desired one stretched: the same second-order ellipse up to a turn, but with the third-order moments turned
-    against the ellipse's axes, so β differs there (docs/poses.md). β is measured from the reference's, wrapped
-    into (−π, π] about it (its one jump half a turn from the goal, as α's); its row, from
-    d arg(c21) = (Re c21 d Im c21 − Im c21 d Re c21)/|c21|², minus α's. The kept task is ``tc``'s
-    (x_n, y_n, a_n). For a centrally symmetric object (c21 = 0) β and its row are 0, as tc's P_y."""
+    against the ellipse's axes, so β differs there (19°, 51°, −88° at three of them, docs/poses.md). β is
+    measured from the reference's, wrapped into (−π, π] about it (its one jump half a turn from the goal, as
+    α's); its row, from d arg(c21) = (Re c21 d Im c21 − Im c21 d Re c21)/|c21|², minus α's. The kept task is
+    ``tc``'s (x_n, y_n, a_n). For a centrally symmetric object (c21 = 0) β and its row are 0, as tc's P_y."""
 
     name = "tc_plus"
     kept_names = NAMES[:N_KEPT]
