@@ -179,9 +179,9 @@ def _checked_plane(plane) -> np.ndarray | None:
 
 def plane_through(xy: np.ndarray, depths: np.ndarray) -> np.ndarray:
     """(A, B, C) of the plane 1/Z = A x + B y + C through image points with depths (least squares over the
-    points, exact for coplanar ones)."""
+    points by its 3 × 3 normal equations, exact for coplanar ones)."""
     M = np.column_stack([xy, np.ones(len(xy))])
-    return np.linalg.lstsq(M, 1.0 / depths, rcond=None)[0]
+    return np.linalg.solve(M.T @ M, M.T @ (1.0 / depths))
 
 
 class TCRegionSet(TahriChaumetteSet):
