@@ -122,19 +122,23 @@ ALPHA_BRANCH_CUT = np.array([[0.01494242, 0, 0.62985087], [0.03961333, 0.0461911
                              [0.08064733, 0, 0.64871537]])
 
 
+# tc_region takes the points as the vertices of a polygon, in order: not any point cloud (test_features_tc.py)
+POINT_SETS = tuple(n for n in FEATURE_SET_NAMES if n != "tc_region")
+
+
 @settings(max_examples=30, deadline=None)
 @given(point_clouds())
 @example(ALPHA_BRANCH_CUT)
 def test_every_set_discrete_with_depths(P):
     _well_posed(P, dense=False)
-    _check_sets(P, FEATURE_SET_NAMES, dense=False)
+    _check_sets(P, POINT_SETS, dense=False)
 
 
 @settings(max_examples=20, deadline=None)
 @given(point_clouds())
 def test_every_set_discrete_on_plane(P):
     _well_posed(P, dense=False)
-    _check_sets(P, FEATURE_SET_NAMES, dense=False, on_plane=True)
+    _check_sets(P, POINT_SETS, dense=False, on_plane=True)
 
 
 @settings(max_examples=30, deadline=None)
