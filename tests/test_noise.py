@@ -10,7 +10,7 @@ from vsrun.vision.features import FEATURE_SET_NAMES, get_feature_set
 from vsrun.vision.noise import NOISE_FACTOR, feature_covariance, noise_tolerance, points_jacobian
 
 XY = np.array([[-0.31, -0.2], [0.3, -0.15], [0.22, 0.25], [-0.24, 0.17]])
-Z = np.array([0.25, 0.26, 0.24, 0.245])
+Z = 1.0 / (XY @ [0.15, -0.2] + 4.05)  # on a tilted plane: tc_region fits the plane through the corners
 
 
 @pytest.mark.parametrize("name", FEATURE_SET_NAMES)

@@ -190,7 +190,8 @@ class TCRegionSet(TahriChaumetteSet):
     A planar polygon projects onto the polygon of its projected vertices, so the region's moments (eq. 5, with
     Green's theorem, :func:`vsrun.vision.moments.polygon_moments`) follow exactly from the corner points, and its
     rows from the dense closed form on the object plane (fitted through the corners, :func:`plane_through`): the
-    moments ``camera.features=region`` measures from pixels, without rendering. a = m00 (the area), not μ20 + μ02,
+    moments ``camera.features=region`` measures from pixels, without rendering (corners off one plane get the
+    rows of the fitted plane, not of their own motion). a = m00 (the area), not μ20 + μ02,
     and every moment weighs the whole region rather than four points, so (P_x, P_y) of the region take a given
     value at other tilts than those of the points (docs/poses.md)."""
 
