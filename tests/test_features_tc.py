@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from test_camera import assert_rows_close, fd_interaction, plane_of, project
 
 from vsrun.vision.features import evaluate, get_feature_set
-from vsrun.vision.features_tc import CANONICAL, TahriChaumetteSet
+from vsrun.vision.features_tc import CANONICAL, TahriChaumetteSet, plane_through
 
 Z_DES = 0.2422
 QUAD = np.array([[-0.08, -0.05], [0.075, -0.035], [0.05, 0.06], [-0.055, 0.04]])  # conf/target/quad.yaml
@@ -114,6 +114,9 @@ def test_symmetric_object_keeps_alpha_modulo_pi():
     at_goal = fs.evaluate(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points")).s
     turned = fs.evaluate(**_args(camera_points(RECT, [0, 0, math.pi], [0, 0, 0]), "points")).s
     assert np.allclose(turned, at_goal, atol=1e-12)
+    plus = get_feature_set("tc_plus").referenced(**_args(camera_points(RECT, [0, 0, 0], [0, 0, 0]), "points"))
+    fv = plus.evaluate(**_args(camera_points(RECT, [0.2, 0.1, 0.3], [0.01, 0, 0]), "points"))
+    assert plus.beta_ref == 0.0 and fv.s[6] == 0.0 and not fv.L[6].any() and np.isfinite(fv.L).all()
 
 
 @settings(max_examples=15, deadline=None)
@@ -132,3 +135,95 @@ def test_tc_points_rows_against_a_moving_camera(pose, kind):
     if kind == "points":  # the loop's call: into preallocated arrays
         out = fs.allocate(4)
         assert fs.evaluate_into(*project(Q), out) is out and np.array_equal(out.L, fv.L)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane"]))
+def test_tc_region_rows_against_a_moving_camera(pose, kind):
+    """``tc_region`` is tc of the region the corners bound: the exact polygon moments with a = m00, every row
+    against the moving camera, from the corners with their depths (the plane fitted through them) or on the
+    plane; and the same values as tc of the polygon itself."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    fs = get_feature_set("tc_region").referenced(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points"))
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    L_fd = fd_interaction(lambda P: _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s), Q)
+    assert_rows_close(fv.L, L_fd, fv.s)
+    dense = desired_set(kind="polygon").evaluate(**_args(Q, "polygon"))
+    assert np.allclose(fv.s, dense.s, rtol=1e-10) and np.allclose(fv.L, dense.L, rtol=1e-9, atol=1e-12)
+
+
+def test_tc_region_differs_from_tc_of_the_points():
+    """The region's moments are not the corners': a_n is normalised by the area m00, and at a tilted view the
+    region's (P_x, P_y) differ from the points' (the sets are different functions of the pose)."""
+    region = get_feature_set("tc_region").referenced(**_args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points"))
+    (p, q) = QUAD[2] - QUAD[0], QUAD[3] - QUAD[1]  # the diagonals: area = |p × q| / 2
+    assert region.reference.a == pytest.approx(abs(p[0] * q[1] - p[1] * q[0]) / 2 / Z_DES**2)
+    Q = camera_points(QUAD, [0.5, 0.2, 0.0], [0.01, 0.02, 0.0])
+    assert not np.allclose(region.evaluate(**_args(Q, "points")).s[3:5],
+                           desired_set().evaluate(**_args(Q, "points")).s[3:5], rtol=1e-3)
+
+
+def test_plane_through_the_corners():
+    Q = camera_points(QUAD, [0.3, -0.4, 1.0], [0.02, 0.01, -0.03])
+    xy, Z = project(Q)
+    assert np.allclose(plane_through(xy, Z), plane_of(Q), rtol=1e-10)
+
+
+@settings(max_examples=15, deadline=None)
+@given(poses, st.sampled_from(["points", "on_plane", "polygon"]))
+def test_tc_plus_rows_against_a_moving_camera(pose, kind):
+    """``tc_plus`` = tc and β = arg(c21) − α: every row against the moving camera, for points, points on their
+    plane and the dense polygon; its first six features are tc's."""
+    w, turn, t = pose
+    rotvec = (Rotation.from_rotvec([0, 0, turn]) * Rotation.from_rotvec(w)).as_rotvec()
+    goal = _args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), kind)
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    Q = camera_points(QUAD, rotvec, t)
+    fv = fs.evaluate(**_args(Q, kind))
+    assert fv.names[6] == "beta" and fv.names1 == ("x_n", "y_n", "a_n")
+    tc = get_feature_set("tc").referenced(**goal).evaluate(**_args(Q, kind))
+    assert np.array_equal(fv.s[:6], tc.s) and np.array_equal(fv.L[:6], tc.L)
+    assert abs(fv.s[6] - fs.beta_ref) <= math.pi
+
+    def wrapped(P):
+        v = _wrapped(fs.evaluate(**_args(P, kind)).s, fv.s)
+        v[6] = fv.s[6] + math.remainder(v[6] - fv.s[6], 2.0 * math.pi)
+        return v
+
+    assert_rows_close(fv.L, fd_interaction(wrapped, Q), fv.s)
+    if kind == "points":  # the loop's call: into preallocated arrays
+        out = fs.allocate(4)
+        assert fs.evaluate_into(*project(Q), out) is out and np.array_equal(out.L, fv.L)
+
+
+def test_tc_plus_beta_is_invariant_to_the_image_motions():
+    """β does not move with a turn about the optical axis nor with a translation parallel to the object, and at
+    the goal it is the reference's (feature error 0)."""
+    goal = _args(camera_points(QUAD, [0, 0, 0], [0, 0, 0]), "points")
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    assert fs.evaluate(**goal).s[6] == pytest.approx(fs.beta_ref, abs=1e-12)
+    for rotvec, t in (([0, 0, 2.5], [0, 0, 0]), ([0, 0, -1.0], [0.02, -0.01, 0.05])):
+        assert fs.evaluate(**_args(camera_points(QUAD, rotvec, t), "points")).s[6] == pytest.approx(fs.beta_ref,
+                                                                                                   abs=1e-9)
+
+
+def test_tc_plus_beta_tells_a_false_minimum_of_tc():
+    """A pose where tc stops from ``tilt 35 turn 170`` (experiments/large_displacements.py, estimator=current:
+    the camera 130.7 mm and 34.7° off) has tc's desired values to rounding, and a β 51° from β*."""
+    corners = QUAD * [1.0, -1.0]  # in the experiment's object frame (the desired camera frame moved to Z*)
+    obj = np.column_stack([corners, np.zeros(4)])
+
+    def view(R, t):
+        P = obj @ R.T + t
+        return {"points": P[:, :2] / P[:, 2:3], "depths": P[:, 2].copy()}
+
+    goal = view(np.eye(3), np.array([0.0, 0.0, Z_DES]))
+    R = Rotation.from_rotvec([0.209890411540947, -0.489931352808741, 0.28908565178454]).as_matrix()
+    t = np.array([0.006294442302771, 0.002408833066925, 0.228009552596661])
+    fs = get_feature_set("tc_plus").referenced(**goal)
+    s, s_star = fs.evaluate(**view(R, t)).s, fs.evaluate(**goal).s
+    assert np.linalg.norm(s[:6] - s_star[:6]) < 1e-9
+    assert math.degrees(Rotation.from_matrix(R).magnitude()) > 30.0
+    assert abs(math.degrees(s[6] - s_star[6])) > 45.0
