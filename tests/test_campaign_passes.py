@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vsrun.app.campaign import _generator, compose_campaign, make_plan
+from vsrun.app.campaign import compose_campaign, make_plan
 from vsrun.campaign.passes import draw_pass, generate_passes, segment_distances
 
 
@@ -36,10 +36,10 @@ def test_closest_approach_is_planned_to_1mm(plan):
 
 
 def test_seeded_per_pass(plan):
-    dry, params = plan.dry, _generator(plan.cfg)
-    again = draw_pass(int(plan.cfg.seed), 57, dry, params)
+    dry, params = plan.dry, plan.cfg.generator
+    again = draw_pass(plan.cfg.seed, 57, dry, params)
     assert again.row() == plan.passes[57].row()  # pass 57 alone = pass 57 of 120
-    other = generate_passes(3, int(plan.cfg.seed) + 1, dry, params)
+    other = generate_passes(3, plan.cfg.seed + 1, dry, params)
     assert other[0].row() != plan.passes[0].row()
 
 
@@ -79,9 +79,9 @@ def test_coverage(plan):
 def test_an_occlusion_share_crosses_the_line_of_sight_and_leaves_the_other_passes_alone(plan):
     from dataclasses import replace
 
-    dry, params = plan.dry, _generator(plan.cfg)
+    dry, params = plan.dry, plan.cfg.generator
     shared = replace(params, occlusion_share=0.5)
-    passes = [draw_pass(int(plan.cfg.seed), i, dry, shared) for i in range(40)]
+    passes = [draw_pass(plan.cfg.seed, i, dry, shared) for i in range(40)]
     occluding = [p for p in passes if p.occluding]
     assert 10 <= len(occluding) <= 30 and all(p.row()["occluding"] for p in occluding)
     for p in passes:
@@ -133,11 +133,11 @@ def test_sphere_passes_do_not_depend_on_the_arm_share(plan):
     """The arm draws come from their own stream: a pass that is a sphere with arms on is the same pass without."""
     from dataclasses import replace
 
-    dry, params = plan.dry, _generator(plan.cfg)
+    dry, params = plan.dry, plan.cfg.generator
     no_arms = replace(params, arm_share=0.0)
     spheres = [p for p in plan.passes if p.arm is None][:10]
     for p in spheres:
-        assert draw_pass(int(plan.cfg.seed), p.index, dry, no_arms).row() == p.row()
+        assert draw_pass(plan.cfg.seed, p.index, dry, no_arms).row() == p.row()
 
 
 def test_arm_and_occluding_passes_are_disjoint_shares_of_the_passes(plan):
@@ -149,7 +149,7 @@ def test_arm_and_occluding_passes_are_disjoint_shares_of_the_passes(plan):
     from vsrun.campaign.passes import GeneratorParams
     from vsrun.errors import ConfigError
 
-    dry, params, seed = plan.dry, _generator(plan.cfg), int(plan.cfg.seed)
+    dry, params, seed = plan.dry, plan.cfg.generator, plan.cfg.seed
     both = replace(params, occlusion_share=0.5)
     alone = replace(params, arm_share=0.0)
     passes = [draw_pass(seed, i, dry, both) for i in range(40)]

@@ -1,6 +1,7 @@
 """``vsrun campaign``: every controller on seeded random obstacle passes, in parallel, resumable.
 
-The campaign config (``conf/campaign/``, schema :class:`CampaignConfig`) and the episode config (the
+The campaign config (``conf/campaign/``, schema :class:`CampaignConfig`, generated from
+:class:`vsrun.campaign.params.CampaignParams`) and the episode config (the
 preset plus the user's overrides, one composition per controller) are composed once here, with
 Hydra's compose API; workers only get typed :class:`vsrun.episode.spec.EpisodeSpec` objects. An
 obstacle-free dry run of the episode gives the configurations the passes aim at
@@ -15,7 +16,7 @@ import json
 import pickle
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from datetime import datetime
 from importlib.resources import files
 from pathlib import Path
@@ -27,7 +28,9 @@ import yaml
 from omegaconf import OmegaConf
 
 from vsrun import jit
-from vsrun.campaign.passes import DryRun, GeneratorParams, Pass, generate_passes, passes_frame
+from vsrun.app.config import compose_config, episode_spec, params_of, schema_of
+from vsrun.campaign.params import CampaignParams
+from vsrun.campaign.passes import DryRun, Pass, generate_passes, passes_frame
 from vsrun.campaign.worker import PassTask, episode_of, run_pass, run_pass_pickled, warm_worker
 from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
@@ -41,26 +44,7 @@ BACKENDS = ("joblib", "ray")
 ROOT = Path("outputs/campaigns")
 
 
-@dataclass
-class CampaignConfig:
-    n: int = 100
-    seed: int = 0
-    preset: str = "case1"
-    controllers: list[str] = field(default_factory=lambda: ["paper", "ibvs", "abandon", "additive", "extended"])
-    reference: str = "evade"
-    dry_run_controller: str = "ibvs"
-    worst: int = 2
-    sensing: list[str] = field(default_factory=lambda: ["oracle"])  # every controller under each (conf/sensing/)
-    generator: GeneratorParams = field(default_factory=GeneratorParams)
-
-
-def _generator(cfg: Any) -> GeneratorParams:
-    g = OmegaConf.to_container(cfg.generator, resolve=True)
-    for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
-        if len(g[key]) != 2:
-            raise ConfigError(f"campaign.generator.{key}: needs [low, high], got {g[key]}")
-        g[key] = tuple(float(v) for v in g[key])
-    return GeneratorParams(**g)
+CampaignConfig = schema_of(CampaignParams, "CampaignConfig")  # vsrun.campaign.params.CampaignParams
 
 
 def split_overrides(overrides: list[str]) -> tuple[str, list[str], list[str]]:
@@ -105,7 +89,7 @@ def _known_controllers() -> list[str]:
 class Plan:
     """Everything a campaign run needs: the specs per controller (reference first), the dry run, the passes."""
 
-    cfg: Any
+    cfg: CampaignParams
     overrides: list[str]
     specs: dict[str, EpisodeSpec]
     dry: DryRun
@@ -125,25 +109,16 @@ def _table_box(spec: EpisodeSpec) -> tuple[np.ndarray, np.ndarray] | None:
 
 def make_plan(cfg: Any, overrides: list[str]) -> Plan:
     """Compose each controller's spec, run the dry run, draw the passes (raises ConfigError on bad input)."""
-    from vsrun.app.config import compose_config, episode_spec
     from vsrun.episode.loop import Episode
 
+    cfg = params_of(CampaignParams, OmegaConf.to_container(cfg, resolve=True), "campaign")
     known = _known_controllers()
     names = list(dict.fromkeys([cfg.reference, *cfg.controllers]))
     for key, value in [("campaign.reference", cfg.reference), ("campaign.dry_run_controller", cfg.dry_run_controller),
                        *(("--controllers", c) for c in cfg.controllers)]:
         if value not in known:
             raise ConfigError(f"{key}: unknown controller {value!r} (valid: {', '.join(known)})")
-    if cfg.preset not in ("case1", "case2", "none"):
-        raise ConfigError(f"campaign.preset: unknown preset {cfg.preset!r} (valid: case1, case2, none)")
-    if cfg.worst < 0:
-        raise ConfigError(f"campaign.worst: must be >= 0, got {cfg.worst}")
-    from vsrun.sensing import SENSING_KINDS
-
-    for s in cfg.sensing:
-        if s not in SENSING_KINDS:
-            raise ConfigError(f"--sensing: unknown sensing {s!r} (valid: {', '.join(SENSING_KINDS)})")
-    g = _generator(cfg)
+    g = cfg.generator
     preset = None if cfg.preset == "none" else cfg.preset
     base = [*overrides, "record=off", "record.figures=false"]
     # the reference under oracle sensing first (it labels the passes), then every controller under each sensing;
@@ -177,7 +152,7 @@ def make_plan(cfg: Any, overrides: list[str]) -> Plan:
                                  np.broadcast_to(result.scene.target_corners_world.mean(axis=0), (len(ts.t), 3))],
                                 axis=1),
                  target=dry_spec.scene.target.center.copy())
-    passes = generate_passes(int(cfg.n), int(cfg.seed), dry, g)
+    passes = generate_passes(cfg.n, cfg.seed, dry, g)
     episode_config = OmegaConf.to_container(configs[cfg.reference], resolve=True)
     return Plan(cfg=cfg, overrides=list(overrides), specs=specs, dry=dry, passes=passes,
                 episode_config=episode_config)

@@ -38,8 +38,7 @@ _MAX_DRAWS = 200  # redraws of a pass whose geometry is rejected (hidden surface
 
 @dataclass
 class GeneratorParams:
-    """The ranges a pass is drawn from; also the schema of the ``generator`` node of ``conf/campaign/``
-    (mutable for Hydra's overrides; the generator builds its own validated copy)."""
+    """The ranges a pass is drawn from (the ``generator`` node of ``conf/campaign/``)."""
 
     speed_mps: tuple[float, float] = (0.1, 1.0)
     radius_m: tuple[float, float] = (0.04, 0.10)
@@ -63,6 +62,8 @@ class GeneratorParams:
 
     def __post_init__(self) -> None:
         for key in ("speed_mps", "radius_m", "second_offset_s", "arm_speed_mps"):
+            if len(getattr(self, key)) != 2:
+                raise ConfigError(f"campaign.generator.{key}: needs [low, high], got {list(getattr(self, key))}")
             lo, hi = getattr(self, key)
             if not lo <= hi:
                 raise ConfigError(f"campaign.generator.{key}: needs [low, high] with low <= high, got {[lo, hi]}")

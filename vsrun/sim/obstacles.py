@@ -22,8 +22,9 @@ class ObstacleSpec:
     """A sphere of ``radius`` (m) whose centre follows ``waypoints`` rows ``[t, x, y, z]`` (s, m, world)."""
 
     radius: float
-    waypoints: np.ndarray  # (K, 4)
-    key: str = field(default="obstacle", compare=False, repr=False)  # config path, for error messages
+    # (K, 4); typed loosely in the config because OmegaConf rejects ints (``[0, 0.6, ...]``) in nested float lists
+    waypoints: np.ndarray = field(metadata={"config_type": list[Any]})
+    key: str = field(default="obstacle", compare=False, repr=False, metadata={"config": "key"})  # for messages
 
     def __post_init__(self) -> None:
         try:
@@ -112,16 +113,17 @@ class HumanArmSpec:
     ``elbow_hint`` (the elbow falls towards it, as under gravity); the hand continues the forearm.
     """
 
-    shoulder: np.ndarray
-    rest: np.ndarray
-    goal: np.ndarray
+    shoulder: np.ndarray = field(metadata={"config_type": list[float]})
+    rest: np.ndarray = field(metadata={"config_type": list[float]})
+    goal: np.ndarray = field(metadata={"config_type": list[float]})
     t_start: float
     peak_speed_mps: float = 1.0
     hold_s: float = 0.5
     lengths: tuple[float, float, float] = (0.30, 0.28, 0.18)  # upper arm, forearm, hand (m)
     radii: tuple[float, float, float] = (0.05, 0.04, 0.045)  # m
-    elbow_hint: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
-    key: str = field(default="arm", compare=False, repr=False)
+    elbow_hint: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]),
+                                   metadata={"config_type": list[float]})
+    key: str = field(default="arm", compare=False, repr=False, metadata={"config": "key"})
 
     def __post_init__(self) -> None:
         for name in ("shoulder", "rest", "goal", "elbow_hint"):

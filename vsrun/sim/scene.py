@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -45,6 +46,8 @@ CORNER_RGBA = ((1.0, 0.0, 0.0, 1.0), (0.0, 1.0, 0.0, 1.0), (1.0, 1.0, 0.0, 1.0),
 _CORNER_MARKER_RADIUS = 0.008  # m, discs centred on the corners, for rendered-image features
 _TARGET_THICKNESS = 0.004  # m
 _TABLE_HALF_SIZE = (0.2, 0.3)  # m, table top around the target
+MAX_FOVY_DEG = 170.0
+MAX_IMAGE_PX = 16384
 
 
 def _vector3(value: Sequence[float], key: str) -> np.ndarray:
@@ -69,13 +72,22 @@ class TargetSpec:
 
     width: float = 0.16
     height: float = 0.10
-    center: np.ndarray = field(default_factory=lambda: np.array([0.55, 0.0, 0.30]))
+    center: np.ndarray = field(default_factory=lambda: np.array([0.55, 0.0, 0.30]),
+                               metadata={"config_type": list[float]})
     yaw_deg: float = 0.0
-    corners: np.ndarray | None = None
-    markers: bool = True  # the coloured corner discs (camera.features=markers); off for a bare region
+    # m, the desired camera-target distance along the optical axis (Z* of eq. 29, the case-study poses)
+    depth_des: float = 0.2422
+    corners: np.ndarray | None = field(default=(), metadata={"config_type": list[Any]})  # empty: the rectangle
+    # the coloured corner discs (camera.features=markers); off for a bare region
+    markers: bool = field(default=True, metadata={"config": False})
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", _vector3(self.center, "target.center"))
+        if not float(self.depth_des) > 0.0:
+            raise ConfigError(f"target.depth_des: must be positive, got {self.depth_des!r}")
+        for name in ("width", "height"):
+            if not float(getattr(self, name)) > 0.0:
+                raise ConfigError(f"target.{name}: must be positive, got {getattr(self, name)!r}")
         if self.corners is not None and len(self.corners) > 0:
             try:
                 c = np.asarray(self.corners, dtype=float)
@@ -86,9 +98,6 @@ class TargetSpec:
             object.__setattr__(self, "corners", c)
             return
         object.__setattr__(self, "corners", None)
-        for name in ("width", "height"):
-            if not float(getattr(self, name)) > 0.0:
-                raise ConfigError(f"target.{name}: must be positive, got {getattr(self, name)!r}")
         if float(self.width) == float(self.height):
             # s_x, s_y of eq. (30) are undefined for a square (I1 = 0, docs/derivations.md)
             raise ConfigError("target: width == height gives a square, whose features s_x, s_y are undefined")
@@ -105,18 +114,18 @@ class TargetSpec:
 class CameraMount:
     """The eye-in-hand camera: ``offset`` = its position in the flange frame (m); pinhole intrinsics."""
 
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     fovy_deg: float = 60.0
     width: int = 640
     height: int = 480
+    offset: np.ndarray = field(default_factory=lambda: np.zeros(3), metadata={"config_type": list[float]})
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "offset", _vector3(self.offset, "camera.offset"))
-        if not 0.0 < float(self.fovy_deg) < 180.0:
-            raise ConfigError(f"camera.fovy_deg: must be in (0, 180), got {self.fovy_deg!r}")
+        if not 0.0 < float(self.fovy_deg) < MAX_FOVY_DEG:
+            raise ConfigError(f"camera.fovy_deg: must be in (0, {MAX_FOVY_DEG:g}), got {self.fovy_deg!r}")
         for name in ("width", "height"):
-            if int(getattr(self, name)) <= 0:
-                raise ConfigError(f"camera.{name}: must be a positive integer, got {getattr(self, name)!r}")
+            if not 0 < int(getattr(self, name)) <= MAX_IMAGE_PX:
+                raise ConfigError(f"camera.{name}: must be in 1..{MAX_IMAGE_PX} px, got {getattr(self, name)!r}")
 
     @property
     def focal_px(self) -> float:
