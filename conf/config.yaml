@@ -1,5 +1,6 @@
 # vsrun's primary config. Groups mirror the code's seams; `experiment=case1` presets only override.
-# Every key is typed by vsrun/app/config.py (schema `vsrun_schema`): unknown keys and wrong types fail.
+# Every key is typed by vsrun/app/config.py (schema `vsrun_schema`, generated from the parameter classes: their
+# fields are the keys, types and defaults); unknown keys and wrong types fail. The YAML only picks values.
 defaults:
   - vsrun_schema
   - features: s_prime
@@ -17,12 +18,8 @@ defaults:
   - _self_
   - optional experiment: null
 
-experiment_name: run
-seed: 0
-planner: auto   # auto | hold | fuzzy | gradient (auto: fuzzy when fuzzy.enabled, else hold)
-
-task:
-  ramp_s: 0.0   # s; > 0: desired features follow a smoothstep from the initial ones (feed-forward, eq. 25)
+# Top-level keys (vsrun/app/config.py:VsrunConfig): experiment_name (run), seed (0), planner (auto | hold | fuzzy |
+# gradient; auto: fuzzy when fuzzy.enabled, else hold); task.ramp_s (vsrun/episode/spec.py:TaskParams).
 
 hydra:
   run:

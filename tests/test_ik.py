@@ -6,8 +6,10 @@ import numpy as np
 import yaml
 from robots import CONFIGS, arm, arms
 
+from vsrun.app.config import _stored
+from vsrun.episode.spec import CameraParams
 from vsrun.sim.ik import case_study_poses, solve_camera_pose
-from vsrun.sim.scene import CameraMount, TargetSpec, target_corners
+from vsrun.sim.scene import TargetSpec, target_corners
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -36,11 +38,11 @@ def test_stored_case_study_configurations(name):
 
     Regenerate them with ``python -m vsrun.sim.ik``.
     """
-    t, cam, free = _yaml("target", "rectangle.yaml"), _yaml("camera", "default.yaml"), _yaml("robot", "camera.yaml")
-    target = TargetSpec(width=t["width"], height=t["height"], center=t["center"], yaw_deg=t["yaw_deg"])
-    assert t["depth_des"] == 0.2422
-    T_des, T_init = case_study_poses(target, t["depth_des"])
-    robot = arm(name, cam["offset"])
+    target, mount = _stored("target", "rectangle", TargetSpec), _stored("camera", "default", CameraParams).mount
+    free = _yaml("robot", "camera.yaml")
+    assert target.depth_des == 0.2422
+    T_des, T_init = case_study_poses(target, target.depth_des)
+    robot = arm(name, mount.offset)
     for key, T in (("q_des", T_des), ("q_init", T_init)):
         q = np.array(CONFIGS[name][key])
         # well inside the limits: in the middle 85 % of each joint's range
@@ -53,9 +55,8 @@ def test_stored_case_study_configurations(name):
     corners_cam = (target_corners(target) - T_des[:3, 3]) @ T_des[:3, :3]
     np.testing.assert_allclose(corners_cam[:, 2], 0.2422, atol=1e-12)
     np.testing.assert_allclose(corners_cam[:, :2].mean(axis=0), 0.0, atol=1e-12)
-    np.testing.assert_allclose(np.ptp(corners_cam[:, 0]), t["width"])
+    np.testing.assert_allclose(np.ptp(corners_cam[:, 0]), target.width)
     # initial: clearly displaced, every corner in view with a margin
-    mount = CameraMount(fovy_deg=cam["fovy_deg"], width=cam["width"], height=cam["height"])
     X = (target_corners(target) - T_init[:3, 3]) @ T_init[:3, :3]
     u = mount.width / 2 + mount.focal_px * X[:, 0] / X[:, 2]
     v = mount.height / 2 + mount.focal_px * X[:, 1] / X[:, 2]

@@ -41,12 +41,13 @@ def test_moved_target_or_mount_gets_its_own_configurations(overrides):
 
 
 def test_defaults_keep_the_stored_configurations():
-    from vsrun.app.config import _conf_yaml
+    from vsrun.app.config import _stored
+    from vsrun.episode.spec import RobotParams
 
-    stored = _conf_yaml("robot", "lwr4")
+    stored = _stored("robot", "lwr4", RobotParams)
     spec = compose_spec("case1", ["target=quad"])  # size and shape do not move the desired pose
-    np.testing.assert_array_equal(spec.q_des, stored["q_des"])
-    np.testing.assert_array_equal(spec.q_init, stored["q_init"])
+    np.testing.assert_array_equal(spec.q_des, stored.q_des)
+    np.testing.assert_array_equal(spec.q_init, stored.q_init)
 
 
 def test_own_configurations_are_kept():

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
+from vsrun.app.config import _stored
+from vsrun.episode.spec import CameraParams
 from vsrun.errors import EpisodeError
 from vsrun.robot.camera_robot import CameraRobot, q_to_pose
 from vsrun.robot.model import load_robot
@@ -18,11 +20,8 @@ from vsrun.vision.detect import detect_markers, marker_masks
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ARM = yaml.safe_load((CONF / "robot" / "lwr4.yaml").read_text())
 FREE = yaml.safe_load((CONF / "robot" / "camera.yaml").read_text())
-TARGET = yaml.safe_load((CONF / "target" / "rectangle.yaml").read_text())
-CAM = yaml.safe_load((CONF / "camera" / "default.yaml").read_text())
-MOUNT = CameraMount(offset=CAM["offset"], fovy_deg=CAM["fovy_deg"], width=CAM["width"], height=CAM["height"])
-TARGET_SPEC = TargetSpec(width=TARGET["width"], height=TARGET["height"], center=TARGET["center"],
-                         yaw_deg=TARGET["yaw_deg"])
+MOUNT = _stored("camera", "default", CameraParams).mount
+TARGET_SPEC = _stored("target", "rectangle", TargetSpec)
 Q_INIT = np.array(ARM["q_init"])
 SUBSTEPS = 10  # 100 Hz control over a 1 kHz physics step
 HEADLESS_GL = os.environ.get("MUJOCO_GL", "").lower() in ("egl", "osmesa")

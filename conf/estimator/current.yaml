@@ -1,2 +1,2 @@
 mode: current
-depth: "true"   # true | desired | plane (eq. 29 depth source)
+# depth: the source of Z in eq. (29), true | desired | plane (default true: vsrun/episode/spec.py:EstimatorSpec)

@@ -1,4 +1,2 @@
+# Stream the recording to a running viewer at record.url. Keys and defaults: vsrun/outputs/settings.py:RecordSettings.
 mode: connect
-decimate: 10
-figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)
-url: rerun+http://127.0.0.1:9876/proxy

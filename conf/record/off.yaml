@@ -1,2 +1,2 @@
+# No recording. Keys and defaults: vsrun/outputs/settings.py:RecordSettings.
 mode: "off"
-figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)

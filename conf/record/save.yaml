@@ -1,3 +1,3 @@
+# recording.rrd in the run directory. Keys and defaults (figures: a single run draws them, a sweep's jobs do not,
+# docs/sweeps.md): vsrun/outputs/settings.py:RecordSettings.
 mode: save
-decimate: 10
-figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)

@@ -1,3 +1,2 @@
+# Spawn a viewer and stream the recording to it. Keys and defaults: vsrun/outputs/settings.py:RecordSettings.
 mode: spawn
-decimate: 10
-figures: null   # a single run draws the figures, a sweep's jobs do not (docs/sweeps.md)

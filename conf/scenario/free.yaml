@@ -1,4 +1,3 @@
-# Visual servoing from q_init to q_des with no obstacle.
+# Visual servoing from q_init to q_des with no obstacle, for 10 s (the defaults of
+# vsrun/episode/spec.py:ScenarioParams).
 name: free
-duration_s: 10.0
-obstacles: []

@@ -1,2 +1,1 @@
-physics_dt: 0.001
-control_rate_hz: 100.0
+# A 1 kHz physics step under a 100 Hz control loop: the defaults of vsrun/episode/spec.py:SimParams.
