@@ -137,6 +137,16 @@ def test_reported_bad_overrides_are_exit_2_naming_the_key(tmp_path, override):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize("override", ["scenario.obstacles=[{radius:0.05}]", "robot.model=???"])
+def test_a_missing_mandatory_value_is_one_line_naming_its_key(tmp_path, override):
+    """An obstacle's waypoints have no default (ObstacleSpec): left out, they are one line, no Hydra warning."""
+    res = invoke(override, tmp_path / "run")
+    key = "scenario.obstacles[0].waypoints" if override.startswith("scenario") else "robot.model"
+    assert res.exit_code == 2 and res.stderr.strip().splitlines() == [f"vsrun: error: {key}: missing (the config "
+                                                                      "must give it)"], res.stderr
+    assert not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("command", [["inspect", "case1"], ["bench"], ["fuzzy-plot"]])
 def test_other_commands_check_overrides_too(command):
     res = CliRunner().invoke(app, [*command, "features=[0,0,0]"])

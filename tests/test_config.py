@@ -6,9 +6,19 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
 from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
 
-from vsrun.app.config import compose_config, controller_params, episode_spec, plain_config, register_configs, validate
+from vsrun.app.config import (
+    compose_config,
+    controller_params,
+    episode_spec,
+    params_of,
+    plain_config,
+    register_configs,
+    validate,
+)
+from vsrun.control.params import ControllerParams, Gains
 from vsrun.errors import ConfigError, VsrunError
 
 
@@ -106,7 +116,8 @@ def test_impossible_values_name_their_key(override, key):
     ["sim.control_rate_hz=300"], ["sim.physics_dt=0.003"], ["scenario.duration_s=0"], ["scenario.duration_s=1e9"],
     ["camera.source=lidar"], ["estimator.depth=0"], ["camera.width=0"], ["camera.fovy_deg=180"],
     ["camera.pixel_noise_std=-1"], ["camera.offset=[0,0]"], ["target.width=0"], ["target.depth_des=0"],
-    ["target.corners=[[0,0],[1,0]]"], ["task.ramp_s=-1"], ["metrics.convergence_tol=0"],
+    ["target.corners=[[0,0],[1,0]]"], ["task.ramp_s=-1"], ["metrics.convergence_tol=0"], ["camera.rate_hz=-1"],
+    ["camera.fovy_deg=175"], ["robot.ik_seed=[]", "target.center=[0.6,0.05,0.32]"], ["estimator.mode=x"],
     ["controller.anticipation_s=-1"], ["gains.gamma2=inf"], ["fuzzy.gain=nan"], ["fuzzy.gain=-1"],
     ["fuzzy.enabled=1"], ["fuzzy=off", "planner=fuzzy"], ["robot.name=''"], ["robot.model=nope.xml"],
     ["robot.q_des=[]"], ["record.snapshots.lookat=[1,2]"], ["record.snapshots.count=0"],
@@ -126,6 +137,24 @@ def test_a_bad_value_gives_the_same_error_from_the_plain_config(overrides):
     for check in (validate, episode_spec):
         assert outcome(check, plain_config(cfg)) == outcome(check, cfg)
     assert outcome(validate, cfg) or outcome(episode_spec, cfg), "every value here is bad"
+
+
+@pytest.mark.parametrize("preset,overrides", [
+    ("case1", []), (None, ["camera=image30", "target=quad", "sensing=tracked", "record=off"]),
+    ("case1", ["scenario=arm_reach", "robot=panda", "controller=qp"]),
+])
+def test_every_node_is_its_parameter_class(preset, overrides):
+    """Each node of the composed config builds its parameter class, and the class gives the node back: the
+    generated schema has every field of the class, with the class's types (arrays, tuples, nested lists)."""
+    from vsrun.app.config import _NODES, _node_value, schema_of
+
+    plain = plain_config(compose_config(preset, overrides))
+    for key, params in (*_NODES, ("controller", ControllerParams), ("gains", Gains)):
+        built = params_of(params, plain[key], key, **({"gains": Gains()} if params is ControllerParams else {}))
+        node = _node_value(built)
+        assert plain_config(OmegaConf.create({key: OmegaConf.structured(node)}))[key] == plain[key], key
+        schema = schema_of(params)
+        assert {f.name for f in dataclasses.fields(schema)} == set(plain[key]), key
 
 
 @pytest.mark.parametrize("override", ["gains.gamma1=abc", "nokey=1", "features=foo", "sim.physics_dt=[1]"])

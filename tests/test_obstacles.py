@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vsrun.errors import ConfigError
-from vsrun.sim.obstacles import ObstacleSpec, obstacles_from_config
+from vsrun.sim.obstacles import ObstacleSpec
 
 WP = [[1.0, 0.0, 0.0, 0.0], [3.0, 2.0, 0.0, 0.0], [4.0, 2.0, 1.0, 0.0]]
 
@@ -42,24 +42,15 @@ def test_single_waypoint_is_static():
     ({"radius": 0.1, "waypoints": [WP[0], [2.0, 0, 0]]},
      r"scenario.obstacles\[0\].waypoints\[1\]: must be 4"),
     ({"radius": 0.1, "waypoints": []}, r"scenario.obstacles\[0\].waypoints: at least one"),
-    ({"radius": 0.1}, r"scenario.obstacles\[0\].waypoints: missing"),
-    ({"radius": 0.1, "waypoints": WP, "speed": 1}, r"scenario.obstacles\[0\]: unknown key"),
 ])
 def test_config_errors_name_the_bad_key(item, message):
+    """The config builds an obstacle with its config path as ``key`` (vsrun.app.config.params_of)."""
     with pytest.raises(ConfigError, match=message):
-        obstacles_from_config([item])
-
-
-def test_from_config():
-    obs = obstacles_from_config([{"radius": 0.06, "waypoints": WP}, {"radius": 0.1, "waypoints": WP[:1]}])
-    assert [o.radius for o in obs] == [0.06, 0.1]
-    assert obstacles_from_config(None) == [] and obstacles_from_config([]) == []
-    with pytest.raises(ConfigError, match=r"scenario.obstacles\[1\]: must be a mapping"):
-        obstacles_from_config([{"radius": 0.06, "waypoints": WP}, 3])
+        ObstacleSpec(**item, key="scenario.obstacles[0]")
 
 
 # ---------------------------------------------------------------- human arm
-from vsrun.sim.obstacles import HumanArmSpec, human_arms_from_config, minimum_jerk  # noqa: E402
+from vsrun.sim.obstacles import HumanArmSpec, minimum_jerk  # noqa: E402
 
 ARM = dict(shoulder=[0.5, -0.6, 0.9], rest=[0.5, -0.45, 0.45], goal=[0.5, -0.15, 0.65], t_start=1.0)
 
@@ -118,10 +109,3 @@ def test_arm_errors(change, message):
         HumanArmSpec(**{**ARM, **change})
 
 
-def test_arms_from_config_name_the_bad_one():
-    (arm,) = human_arms_from_config([ARM])
-    assert arm.t_start == 1.0
-    with pytest.raises(ConfigError, match=r"scenario.arms\[1\].goal: missing"):
-        human_arms_from_config([ARM, {k: v for k, v in ARM.items() if k != "goal"}])
-    with pytest.raises(ConfigError, match=r"scenario.arms\[0\]: unknown key\(s\) \['speed'\]"):
-        human_arms_from_config([{**ARM, "speed": 1.0}])

@@ -64,6 +64,8 @@ class SummaryCallback(Callback):
     (joblib and Ray workers share no memory with the parent, so the table is read back from disk)."""
 
     def on_run_start(self, config: Any, **kwargs: Any) -> None:
+        from omegaconf.errors import MissingMandatoryValue
+
         from vsrun.app.config import validate
         from vsrun.errors import VsrunError
 
@@ -71,6 +73,8 @@ class SummaryCallback(Callback):
         # line on stderr and leaves no empty directory (in a sweep the job records it as a failed row).
         try:
             validate(config)
+        except MissingMandatoryValue as e:  # a key without default (``???``) that no option or override gave
+            _refuse(f"{e.full_key}: missing (the config must give it)")
         except (VsrunError, ValueError) as e:
             _refuse(" ".join(str(e).split()) or type(e).__name__)
         run_dir = _select(config, "hydra.run.dir")

@@ -98,11 +98,13 @@ def _node_type(hint: Any) -> Any:
     return schema_of(hint) if is_dataclass(hint) else hint
 
 
-def _node_value(value: Any) -> Any:
-    """A parameter value as its config node holds it."""
+def _node_value(value: Any, hint: Any = None) -> Any:
+    """A parameter value as its config node (of config type ``hint``) holds it; None in a list is empty."""
     if is_dataclass(value):
-        return schema_of(type(value))(**{key: _node_value(functools.reduce(getattr, path, value))
-                                         for key, path, _ in _config_fields(type(value))})
+        return schema_of(type(value))(**{key: _node_value(functools.reduce(getattr, path, value), hint)
+                                         for key, path, hint in _config_fields(type(value))})
+    if value is None and get_origin(hint) in (list, tuple):
+        return []
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, tuple | list):
@@ -135,7 +137,7 @@ def schema_of(params: type, name: str | None = None) -> type:
     for key, path, hint in _config_fields(params):
         value = _default(params, path)
         if value is not MISSING:
-            value = _node_value(value)
+            value = _node_value(value, hint)
         if isinstance(value, list | dict) or is_dataclass(value):
             spec.append((key, _node_type(hint), field(default_factory=functools.partial(copy.deepcopy, value))))
         else:

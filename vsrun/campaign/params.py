@@ -37,4 +37,5 @@ class CampaignParams:
             raise ConfigError(f"campaign.worst: must be >= 0, got {self.worst}")
         for s in self.sensing:
             if s not in SENSING_KINDS:
-                raise ConfigError(f"--sensing: unknown sensing {s!r} (valid: {', '.join(SENSING_KINDS)})")
+                raise ConfigError(f"campaign.sensing (--sensing): unknown sensing {s!r} "
+                                  f"(valid: {', '.join(SENSING_KINDS)})")

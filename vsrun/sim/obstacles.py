@@ -5,7 +5,6 @@ kinematically in the MuJoCo world (mocap bodies, they never push the robot).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -13,8 +12,7 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 
-__all__ = ["ObstacleSpec", "obstacles_from_config", "minimum_jerk", "ARM_PARTS", "HumanArmSpec",
-           "human_arms_from_config"]
+__all__ = ["ObstacleSpec", "minimum_jerk", "ARM_PARTS", "HumanArmSpec"]
 
 
 @dataclass(frozen=True)
@@ -69,26 +67,6 @@ class ObstacleSpec:
         if i < 0 or i >= len(w) - 1:
             return np.zeros(3)
         return (w[i + 1, 1:] - w[i, 1:]) / (w[i + 1, 0] - w[i, 0])
-
-
-def obstacles_from_config(items: Sequence[Mapping[str, Any]] | None,
-                          key: str = "scenario.obstacles") -> list[ObstacleSpec]:
-    """Obstacles from a list of ``{radius, waypoints}`` mappings (the scenario YAML)."""
-    if items is None:
-        return []
-    obstacles = []
-    for i, item in enumerate(items):
-        where = f"{key}[{i}]"
-        if not isinstance(item, Mapping):
-            raise ConfigError(f"{where}: must be a mapping with keys radius, waypoints")
-        unknown = set(item) - {"radius", "waypoints"}
-        if unknown:
-            raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}")
-        for name in ("radius", "waypoints"):
-            if name not in item:
-                raise ConfigError(f"{where}.{name}: missing")
-        obstacles.append(ObstacleSpec(radius=item["radius"], waypoints=item["waypoints"], key=where))
-    return obstacles
 
 
 def minimum_jerk(tau: float) -> tuple[float, float]:
@@ -209,28 +187,3 @@ class HumanArmSpec:
             out = np.empty((3, 2, 3))
         out[:, 0], out[:, 1] = j[:3], j[1:]
         return out
-
-
-def human_arms_from_config(items: Sequence[Mapping[str, Any]] | None,
-                           key: str = "scenario.arms") -> list[HumanArmSpec]:
-    """Arms from a list of :class:`HumanArmSpec` field mappings (the scenario YAML)."""
-    if items is None:
-        return []
-    names = {"shoulder", "rest", "goal", "t_start", "peak_speed_mps", "hold_s", "lengths", "radii", "elbow_hint"}
-    arms = []
-    for i, item in enumerate(items):
-        where = f"{key}[{i}]"
-        if not isinstance(item, Mapping):
-            raise ConfigError(f"{where}: must be a mapping with keys {sorted(names)}")
-        unknown = set(item) - names
-        if unknown:
-            raise ConfigError(f"{where}: unknown key(s) {sorted(unknown)}")
-        for name in ("shoulder", "rest", "goal", "t_start"):
-            if name not in item:
-                raise ConfigError(f"{where}.{name}: missing")
-        try:
-            arms.append(HumanArmSpec(**{k: (list(v) if isinstance(v, Sequence) and not isinstance(v, str) else v)
-                                        for k, v in item.items()}, key=where))
-        except (TypeError, ValueError) as e:
-            raise ConfigError(f"{where}: {e}") from None
-    return arms
