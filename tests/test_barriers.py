@@ -63,8 +63,7 @@ def state_at(q, centers, velocity, t=0.0, arm=LWR):
 
 def barrier_set(params=None, without=(), arm=LWR):
     params = ControllerParams(kind="qp", nu1=ProximityParams(rho2=0.05),
-                              barriers=params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0, depth_min_m=0.1,
-                                                               depth_detect_m=1.0))
+                              barriers=params or BarrierParams(fov_detect_px=1e4, env_detect_m=1.0))
     robot = arm.robot
     return BarrierSet.of(params, ControllerContext(
         n_features=6, n_kept=3, partitioned=True, q_posture=arm.q, q_min=robot.q_min, q_max=robot.q_max,
@@ -86,10 +85,10 @@ def rows_of(state, params=None, arm=LWR):
 def test_every_barrier_module_registers_its_barrier():
     """The barriers found in the package, in the order of their rows, each with its row bound."""
     assert [(b.name, b.soft) for b in barrier_classes()] == [("obstacle", False), ("environment", False),
-                                                              ("fov", True), ("depth", False)]
+                                                              ("fov", True)]
     K = len(ROBOT.capsule_radii)
-    assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4 + 4
-    assert [b.name for b in barrier_set(without=("fov", "depth")).barriers] == ["obstacle", "environment"]
+    assert barrier_set().rows.value.shape[0] == 1 * K + K * len(BOXES) + 4 * 4
+    assert [b.name for b in barrier_set(without=("fov",)).barriers] == ["obstacle", "environment"]
 
 
 def near_elbow(arm=LWR):
@@ -113,7 +112,7 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     q = arm.q + rng.normal(scale=0.02, size=arm.robot.nq)
     base = state_at(q, centers, v, arm=arm)
     h0, G, rate, kind = rows_of(base, arm=arm)
-    assert {"obstacle", "environment", "fov", "depth"} <= set(kind.tolist())
+    assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=arm.robot.nq)
     eps = 1e-6
     h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), arm=arm)[0]

@@ -42,23 +42,19 @@ class BarrierParams:
     sp_reaction_s: float = 0.0  # s, the robot's reaction (its velocity servo's lag)
     sp_accel_mps2: float = 0.0  # m/s², the largest obstacle acceleration assumed: ½ a T² in d_s
     sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
-    depth_min_m: float = 0.0  # m, the nearest a target point may come to the camera along its axis; 0: off
-    depth_detect_m: float = 0.05
-    depth_gamma: float = 10.0
 
     def __post_init__(self) -> None:
-        for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma",
-                    "depth_detect_m", "depth_gamma"):
+        for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
         for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods",
-                    "sp_reaction_s", "sp_accel_mps2", "sp_sigma", "depth_min_m"):
+                    "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
     def check_period(self, dt: float) -> None:
         """γΔt ≤ 1 for every barrier gain: otherwise the discrete barrier promises nothing."""
-        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma", "depth_gamma"):
+        for key in ("gamma", "env_gamma", "fov_gamma", "joint_gamma"):
             if getattr(self, key) * dt > 1.0:
                 raise ConfigError(f"controller.barriers.{key}: γ·Δt = {getattr(self, key) * dt:g} > 1 at the "
                                   f"control period {dt:g} s")
