@@ -104,7 +104,6 @@ def test_the_plain_config_leaves_out_hydra_and_reports_a_missing_value_by_its_ke
     ("estimator.mode=x", "estimator.mode"),
     ("task.ramp_s=-1", "task.ramp_s"),
     ("controller.anticipation_s=-1", "controller.anticipation_s"),
-    ("controller.fov_guard_min=2", "controller.fov_guard_min"),
 ])
 def test_impossible_values_name_their_key(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

@@ -84,7 +84,6 @@ class ControllerParams:
     joint_limit_gain: float = 0.0  # rad/s at a limit; 0 = off (the paper's law). Joint-limit avoidance.
     joint_limit_band: float = 0.35  # rad; the avoidance acts within this distance of a limit
     fov_guard_px: float = 0.0  # px; 0 = off (the paper's law). Below this FOV margin ν2 is scaled down.
-    fov_guard_min: float = 0.0  # the FOV guard scales ν2 down to this share at the least (0: to nothing)
     pinv: DampedPinv = field(default_factory=DampedPinv, metadata={"config_prefix": "pinv_"})
     barriers: BarrierParams = field(default_factory=BarrierParams)  # `qp`, `evade`, `extended`
     qp: QpWeights = field(default_factory=QpWeights)
@@ -99,8 +98,6 @@ class ControllerParams:
                               f"{self.joint_limit_gain}, {self.joint_limit_band}")
         if self.fov_guard_px < 0.0:
             raise ConfigError(f"controller.fov_guard_px must be >= 0, got {self.fov_guard_px}")
-        if not 0.0 <= self.fov_guard_min <= 1.0:
-            raise ConfigError(f"controller.fov_guard_min must be in [0, 1], got {self.fov_guard_min}")
         if self.anticipation_s < 0.0:
             raise ConfigError(f"controller.anticipation_s must be >= 0, got {self.anticipation_s}")
         if self.repulsion.v_max < 0.0:

@@ -63,7 +63,7 @@ class Controller(ABC):
             # The kept centroid/area task does not bound the corners when rotation and tilt are released
             # (a rotated rectangle keeps μ20 + μ02): near the image border the released features return,
             # in proportion to the lost margin, before the target can leave the view.
-            it.nu2 *= min(max(state.fov_margin_px / p.fov_guard_px, p.fov_guard_min), 1.0)
+            it.nu2 *= min(max(state.fov_margin_px / p.fov_guard_px, 0.0), 1.0)
         return it
 
     # ------------------------------------------------------------------ the output
