@@ -197,7 +197,7 @@ def test_cli_two_workers_bit_identical_and_summarize(serial, tmp_path):
     ({"overrides": ["controller=extended"]}, "controller=extended"),
     ({"overrides": ["campaign.generator.speed_mps=[1.0,0.1]"]}, "campaign.generator.speed_mps"),
     ({"controllers": ["paper", "nope"]}, "--controllers"),
-    ({"sensing": ["oracle", "depth"]}, "--sensing"),
+    ({"sensing": ["oracle", "lidar"]}, "--sensing"),
 ])
 def test_bad_input_names_the_key(tmp_path, kwargs, key):
     overrides = kwargs.pop("overrides", [])
