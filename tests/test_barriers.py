@@ -208,6 +208,49 @@ def test_barrier_qp_keeps_every_hard_row(kind):
     assert rate >= -BarrierParams().gamma * (d - 0.06) - 1e-7
 
 
+@pytest.mark.parametrize("kind", ["qp", "extended"])
+def test_infeasible_step_keeps_the_table_and_relaxes_the_dampers_least(kind):
+    """An obstacle at 3 m/s straight at the elbow, 4 cm away: no command within the speed limits keeps its
+    damper, the QP is infeasible. The fallback solves the same rows: the table and floor rows (every capsule
+    within 1 m here) hold exactly, every damper holds relaxed by one common δ > 0, and no command within the
+    bounds needs less δ (2000 random commands of the box)."""
+    from dataclasses import replace
+
+    from vsrun.control.programs import KEPT_BARRIERS, RelaxedFallback
+
+    centers, _ = near_elbow()
+    v = np.array([[0.0, -3.0, 0.0]])
+    base = _controller(kind)
+    params = replace(base.params, barriers=replace(base.params.barriers, env_detect_m=1.0))
+    ctl = make_controller(params, base.ctx)
+    s = _servo_state(centers, v)
+    ctl.prepare(s)
+    out = ctl.compute(s)
+    program, fallback = ctl.program, ctl.program.fallback
+    assert out.infeasible and isinstance(fallback, RelaxedFallback) and KEPT_BARRIERS == ("environment",)
+    rows, n = program.barriers.rows, program.barriers.rows.n
+    env, obstacle = program.barriers.span("environment"), program.barriers.span("obstacle")
+    assert env.stop - env.start >= 3 and obstacle.stop > obstacle.start  # both barriers are in the solved rows
+    # the rows as solved: the program's (rows the bounds cannot keep alone already asked for their best)
+    G, h = program.qp.G[:n, : ROBOT.nq], program.qp.h[:n]
+    assert (rows.hard[env]).all() and (rows.hard[obstacle]).all()
+    delta = fallback.delta
+    assert delta > 0.0
+    assert (G[env] @ out.qd <= h[env] + 1e-7).all()  # the table and the floor: kept exactly
+    assert (G[obstacle] @ out.qd <= h[obstacle] + delta + 1e-7).all()  # the dampers: relaxed by δ, no more
+    assert (np.abs(out.qd) <= ROBOT.qd_max + 1e-9).all()
+    # δ is the least: any other command of the box that keeps the environment rows needs at least δ
+    rng = np.random.default_rng(0)
+    lb, ub = program.lb, program.ub
+    for _ in range(2000):
+        qd = rng.uniform(lb, ub)
+        if (G[env] @ qd <= h[env]).all():
+            assert (G[obstacle] @ qd - h[obstacle]).max() >= delta - 1e-7
+    # the next state's true damper values: the step moved the elbow away from the obstacle
+    after = state_at(Q + 0.01 * out.qd, centers + 0.01 * v, v)
+    assert after.pairs.surface[0, 3] > s.pairs.surface[0, 3] - 3.0 * 0.01
+
+
 def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
     centers, v = near_elbow()
     ctl = _controller("evade")

@@ -1,8 +1,8 @@
 """The small QPs of the barrier controllers, with what each does when it has no solution.
 
-- :class:`EscapeProgram` (``evade``, and the fallback of the others): over x = (q̇, t), maximise t, the
-  distance rate that every obstacle–capsule pair within ``barriers.detect_m`` gets at least (pairs farther
-  than the closest one by Δd may close by up to γ Δd more), i.e.
+- :class:`EscapeProgram` (``evade``): over x = (q̇, t), maximise t, the distance rate that every
+  obstacle–capsule pair within ``barriers.detect_m`` gets at least (pairs farther than the closest one by Δd
+  may close by up to γ Δd more), i.e.
 
       min  −t + ½ ε (‖q̇‖² + t²)   s.t.   t − n̂ᵀ J_P q̇ ≤ −n̂ᵀ v_obs + γ (d − d_min)   (ḋ ≥ t − γ (d − d_min)),
            the hard barriers but the obstacle dampers, joint-limit barriers and speed limits as bounds.
@@ -13,6 +13,17 @@
 - :class:`BarrierProgram` (``qp``, ``extended``): x = (q̇, σ), every registered barrier (the soft ones
   relaxed by the slack σ ≥ 0 at weight ``qp.fov``), joint bounds; its callers fill the objective's q̇
   block. When infeasible it asks the :class:`Fallback` policy it was given.
+- :class:`RelaxedFallback` (the policy of ``qp`` and ``extended``): the same rows, solved lexicographically
+  over x = (q̇, σ, δ). The environment rows (table, floor) and the joint bounds stay hard; the other hard rows
+  (the obstacle dampers) are relaxed by one common δ ≥ 0, as little as any command within the bounds allows;
+  then, with δ held there, the program's own objective with the FOV soft through σ:
+
+      1.  δ* = min δ + ½ ε (‖q̇‖² + σ² + δ²)   s.t.   G_e q̇ ≤ h_e,   G_o q̇ − δ ≤ h_o,   G_f q̇ − σ ≤ h_f,   bounds
+      2.  min  the program's objective         s.t.   the same, with δ ≤ δ*
+
+  Every damper then keeps ḣ ≥ −γ h − δ*: the smallest uniform weakening that the joints can deliver, the
+  fastest escape of the worst pair when the obstacle outruns the arm. The table is never given up: if even
+  step 1 is infeasible (the environment rows conflict with the bounds), the arm stops.
 """
 
 from __future__ import annotations
@@ -29,11 +40,13 @@ from vsrun.control.params import ControllerParams
 from vsrun.control.solvers.qp import DenseQP
 from vsrun.control.state import StepState
 
-__all__ = ["EscapeProgram", "Fallback", "EscapeFallback", "BarrierProgram", "relax_unkeepable"]
+__all__ = ["EscapeProgram", "Fallback", "EscapeFallback", "RelaxedFallback", "BarrierProgram", "KEPT_BARRIERS",
+           "relax_unkeepable"]
 
 EPSILON = 1e-4  # regularisation of the escape QP, small against the objective's unit weight on t
 T_BOUND = 100.0  # m/s, a bound on t that never binds: daqp needs finite bounds on every variable
 SLACK_BOUND = 1e6  # px/s: the soft barriers' slack upper bound (daqp wants finite bounds); never binds
+KEPT_BARRIERS = ("environment",)  # hard rows that no fallback relaxes: the static scene (table, floor)
 
 
 class EscapeProgram:
@@ -80,8 +93,8 @@ class Fallback(ABC):
     """What a barrier QP commands at a step where it has no solution."""
 
     @abstractmethod
-    def command(self, state: StepState) -> ControlOutput:
-        """The step's command, marked ``infeasible``."""
+    def command(self, state: StepState, program: BarrierProgram) -> ControlOutput:
+        """The step's command, marked ``infeasible`` (``program``: the barrier QP as it failed, rows filled)."""
 
 
 class EscapeFallback(Fallback):
@@ -90,11 +103,63 @@ class EscapeFallback(Fallback):
     def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
         self.escape = EscapeProgram(params, ctx)
 
-    def command(self, state: StepState) -> ControlOutput:
+    def command(self, state: StepState, program: BarrierProgram) -> ControlOutput:
         it = state.interaction
         qd, active, _ = self.escape.solve(state)
         return ControlOutput(qd=qd, nu1=it.nu1_max, nu2=it.nu2, visual_task_active=False, active_barriers=active,
                              infeasible=True)
+
+
+class RelaxedFallback(Fallback):
+    """The lexicographic relaxation of the module docstring: the environment rows and joint bounds hard, the
+    other hard rows relaxed by the least common δ, the FOV soft, then the program's objective. The rows are the
+    program's own, as filled for the failed step (no barrier is evaluated twice)."""
+
+    def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
+        self.params, self.nq = params, ctx.nq
+        self.qp: DenseQP | None = None  # sized on the first call, from the program's rows
+        self.delta = 0.0  # δ* of the last call (m/s for the obstacle dampers)
+
+    def _allocate(self, program: BarrierProgram) -> DenseQP:
+        nq = self.nq
+        qp = DenseQP(nq + 2, program.qp.G.shape[0])
+        qp.lb[nq:], qp.ub[nq:] = 0.0, SLACK_BOUND
+        return qp
+
+    def command(self, state: StepState, program: BarrierProgram) -> ControlOutput:
+        nq, it, source = self.nq, state.interaction, program.qp
+        qp = self.qp if self.qp is not None else self._allocate(program)
+        self.qp = qp
+        rows = program.barriers.rows
+        n = rows.n
+        qp.G[:n, : nq + 1] = source.G[:n]
+        qp.h[:n] = source.h[:n]
+        relaxed = rows.hard[:n].copy()  # hard rows but the kept barriers' get the δ column
+        for name in KEPT_BARRIERS:
+            relaxed[program.barriers.span(name)] = False
+        qp.G[:n, nq + 1] = np.where(relaxed, -1.0, 0.0)
+        qp.lb[:nq], qp.ub[:nq] = program.lb, program.ub
+        qp.ub[nq + 1] = SLACK_BOUND
+        # 1. the least δ the bounds and the kept rows allow
+        qp.H[...] = 0.0
+        qp.H[np.diag_indices(nq + 2)] = EPSILON
+        qp.f[...] = 0.0
+        qp.f[nq + 1] = 1.0
+        if not qp.solve(n):  # the environment conflicts with the bounds: stop rather than give up the table
+            self.delta = np.inf
+            return ControlOutput(qd=np.zeros(nq), nu1=it.nu1_max, nu2=it.nu2, visual_task_active=False,
+                                 infeasible=True)
+        delta = max(float(qp.x[nq + 1]), 0.0)
+        first = qp.x.copy()
+        # 2. the program's objective with δ held at δ* (a relative tolerance for the solver's own)
+        qp.ub[nq + 1] = delta * (1.0 + 1e-6) + 1e-9
+        qp.H[: nq + 1, : nq + 1] = source.H
+        qp.f[: nq + 1] = source.f
+        qp.f[nq + 1] = 0.0
+        x = qp.x if qp.solve(n) else first
+        self.delta = float(x[nq + 1])
+        return ControlOutput(qd=x[:nq].copy(), nu1=it.nu1_max, nu2=it.nu2, visual_task_active=True,
+                             active_barriers=qp.active_rows(n), max_slack=max(float(x[nq]), 0.0), infeasible=True)
 
 
 class BarrierProgram:
@@ -122,7 +187,7 @@ class BarrierProgram:
         if qp.solve(rows.n):
             return ControlOutput(qd=qp.x[:nq], nu1=it.nu1_max, nu2=it.nu2, visual_task_active=visual_task_active,
                                  active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
-        return self.fallback.command(state)
+        return self.fallback.command(state, self)
 
 
 def relax_unkeepable_numpy(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, hard: np.ndarray) -> int:

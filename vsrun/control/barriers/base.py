@@ -36,12 +36,13 @@ class BarrierParams:
     joint_margin_rad: float = 0.02
     joint_gamma: float = 10.0
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
-    # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot
-    sp_age: float = 0.0  # share of the reading's age in T (1: all of it)
-    sp_periods: float = 0.0  # control periods in T (1: the oracle's velocity is one period old)
-    sp_reaction_s: float = 0.0  # s, the robot's reaction (its velocity servo's lag)
+    # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot. The age and the standard
+    # deviations are 0 under oracle sensing, so these defaults give T = Δt + 20 ms there and grow with the sensor.
+    sp_age: float = 1.0  # share of the reading's age in T (1: all of it)
+    sp_periods: float = 1.0  # control periods in T (1: the oracle's velocity is one period old)
+    sp_reaction_s: float = 0.02  # s, the robot's reaction (its velocity servo's lag)
     sp_accel_mps2: float = 0.0  # m/s², the largest obstacle acceleration assumed: ½ a T² in d_s
-    sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
+    sp_sigma: float = 2.0  # standard deviations of the sensed position (and of the speed over T) in d_s
 
     def __post_init__(self) -> None:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):

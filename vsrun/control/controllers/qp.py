@@ -8,8 +8,9 @@ Objective (weights from ``controller.qp``), with A = L̂J, b = ṡ_com and A1 = 
 eq. 20; the planner still sets the desired kept features), the posture lowest.
 
 Constraints (:mod:`vsrun.control.barriers`):
-- obstacle velocity dampers with the obstacle velocity, n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s), d_s = ρ2 + margin,
-  on every capsule within the detection distance — hard;
+- obstacle velocity dampers with the obstacle velocity, n̂ᵀ(J_P q̇ − v_obs) ≥ −γ (d − d_s), d_s the protective
+  separation distance (:mod:`vsrun.control.barriers.obstacle`), on every capsule within the detection
+  distance — hard;
 - environment (table, floor) the same way, without a velocity term — hard;
 - field of view ±(L_point J) q̇ ≤ γ_f (bound ∓ s) per image coordinate near a border — soft, through the
   one slack σ ≥ 0 (px/s) shared by every FOV row, at weight w_f;
@@ -22,11 +23,12 @@ Feasibility policy (the order in which constraints give way):
    command within the bounds can keep even alone (:func:`vsrun.control.programs.relax_unkeepable`): it
    asks for the fastest escape of its pair instead. When the rest cannot all hold
    (the obstacle pushes the arm faster than its speed limits allow, or squeezes it against the table),
-   the QP is infeasible: that step falls back to the fastest escape (``evade``'s QP, which keeps the
-   environment barriers and bounds: :class:`~vsrun.control.programs.EscapeFallback`), and is counted
-   in ``qp_infeasible_steps`` with the time of the first.
-Why: a lost view can be regained, a collision cannot; and a best-effort escape is better defined than a
-least-squares violation of barriers whose units (m, px) do not compare.
+   the QP is infeasible and that step goes to :class:`~vsrun.control.programs.RelaxedFallback`: the
+   environment rows and the joint bounds stay hard, the obstacle dampers give way by the least common rate
+   δ the joints allow (every damper keeps ḣ ≥ −γ h − δ), the FOV stays soft, and the same objective picks
+   the command among those. Such steps are counted in ``qp_infeasible_steps`` with the time of the first.
+Why: a lost view can be regained, a collision cannot; the table does not move, so it is never traded for an
+obstacle; and one common rate deficit compares the dampers in their own unit (m/s), never against pixels.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from vsrun import jit
 from vsrun.control.controllers import register
 from vsrun.control.controllers.base import Controller, ControlOutput
 from vsrun.control.laws import Tasks
-from vsrun.control.programs import BarrierProgram, EscapeFallback
+from vsrun.control.programs import BarrierProgram, RelaxedFallback
 from vsrun.control.state import StepState
 
 
@@ -51,7 +53,7 @@ class QpController(Controller):
         super().__init__(params, ctx)
         w = params.qp
         self.tasks = Tasks.of(params, ctx, kept_weight=w.kept, posture_weight=w.posture)
-        self.program = BarrierProgram(params, ctx, fallback=EscapeFallback(params, ctx))
+        self.program = BarrierProgram(params, ctx, fallback=RelaxedFallback(params, ctx))
         self._no_posture = np.zeros(self.program.nq)
 
     def objective(self, state: StepState, nu2: float) -> None:
