@@ -99,7 +99,6 @@ SQUEEZE = (0.865, 4.51, 0.07768921023384881, [
     [3.7316629451288668, 0.9017419648539374, -0.12121812635629739, 0.9322230184667508],
     [5.29250784420065, -0.38115686529964654, 0.2610146238179869, 0.7583355268551233],
 ])
-MARGIN = 0.01  # d_s = rho2 + 1 cm (README, controller=qp)
 
 
 def _on_pass(controller: str, p) -> vsrun.EpisodeResult:
@@ -116,16 +115,19 @@ def _on_pass(controller: str, p) -> vsrun.EpisodeResult:
 
 @pytest.mark.parametrize("seed", list(FAST_PASSES))
 def test_qp_keeps_its_barrier_on_fast_passes(seed):
-    """At 0.8-1 m/s the damper acts on the obstacle's velocity of the previous control step: the distance
-    may undershoot d_s by one control period of the obstacle's travel, no more; the QP stays feasible."""
+    """At 0.8-1 m/s the oracle's velocity is one control period old: the separation distance's v̂ T term
+    (T = Δt + the robot's reaction) covers that, so the distance never undershoots ρ2 + margin; without it
+    (every sp_* term 0) it undershot by up to one period of the obstacle's travel. The QP stays feasible."""
     speed, *_ = FAST_PASSES[seed]
     r = _on_pass("qp", FAST_PASSES[seed])
     m, c = r.metrics, r.spec.controller
     assert speed >= 0.8
     assert m["qp_infeasible_steps"] == 0 and not r.timeseries.trimmed().qp_infeasible.any()
-    d_s = c.nu1.rho2 + MARGIN
-    period = 1.0 / r.spec.control_rate_hz
-    assert d_s - speed * period <= m["min_distance_m"] < d_s + 0.02, m["min_distance_m"]
+    p = c.barriers
+    T = p.sp_periods / r.spec.control_rate_hz + p.sp_reaction_s
+    assert T > 0.0
+    d_0 = c.nu1.rho2 + p.margin_m
+    assert d_0 - 1e-3 <= m["min_distance_m"] < d_0 + speed * T + 0.02, m["min_distance_m"]
     assert m["status"] != "collision" and not m["safety_violated"]
 
 
@@ -135,11 +137,11 @@ def test_qp_barrier_is_what_keeps_the_fast_pass_away():
     assert m["min_distance_m"] < 0.03
 
 
-def test_qp_infeasible_step_falls_back_to_evade():
-    """Where no command keeps every barrier the step falls back to evade: counted and timed in the metrics,
-    flagged in the time series; evade keeps the joint speed limits and the environment barriers and moves
-    away, so the obstacle never touches the arm and the distance stays within a control period's travel
-    of d_s."""
+def test_qp_infeasible_step_relaxes_the_dampers_and_keeps_the_table():
+    """Where no command keeps every barrier the step goes to the relaxed fallback: counted and timed in the
+    metrics, flagged in the time series; it keeps the joint speed limits and the environment barriers and
+    relaxes only the obstacle dampers, as little as the joints allow, so the obstacle never touches the arm
+    and ρ2 holds."""
     from vsrun.episode.loop import build_robot
 
     speed, t_pass, *_ = SQUEEZE
@@ -151,5 +153,4 @@ def test_qp_infeasible_step_falls_back_to_evade():
     qd_max = build_robot(r.spec).qd_max
     assert (np.abs(ts.qd[fallback]) <= qd_max * (1 + 1e-9)).all()  # the bounds hold on the fallback steps
     assert m["environment_contact"] in ("", None) and m["status"] != "collision"
-    d_s = r.spec.controller.nu1.rho2 + MARGIN
-    assert m["min_distance_m"] >= d_s - speed / r.spec.control_rate_hz
+    assert m["min_distance_m"] >= r.spec.controller.nu1.rho2 and not m["safety_violated"]
