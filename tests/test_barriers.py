@@ -111,17 +111,20 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     # to the table and the floor (a whole segment is closest), where no derivative exists
     q = arm.q + rng.normal(scale=0.02, size=arm.robot.nq)
     base = state_at(q, centers, v, arm=arm)
-    h0, G, rate, kind = rows_of(base, arm=arm)
+    # the separation distance's speed term is held for the step (the barrier's d_s, not differentiated): the
+    # rows of the geometry alone
+    p = BarrierParams(fov_detect_px=1e4, env_detect_m=1.0, sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0)
+    h0, G, rate, kind = rows_of(base, p, arm=arm)
     assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=arm.robot.nq)
     eps = 1e-6
-    h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), arm=arm)[0]
-    h_minus = rows_of(state_at(q - eps * dq, centers, v, arm=arm), arm=arm)[0]
+    h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), p, arm=arm)[0]
+    h_minus = rows_of(state_at(q - eps * dq, centers, v, arm=arm), p, arm=arm)[0]
     assert h_plus.shape == h0.shape  # the same rows (nothing crossed a detection distance)
     np.testing.assert_allclose((h_plus - h_minus) / (2 * eps), G @ dq, rtol=1e-4, atol=1e-6)
     # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
     dt = 1e-6
-    moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), arm=arm)[0]
+    moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), p, arm=arm)[0]
     obstacle = kind == "obstacle"
     np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
     assert not rate[~obstacle].any()
@@ -390,6 +393,9 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])
 
 
+PLAIN = BarrierParams(sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0, sp_sigma=0.0)  # d_s = ρ2 + margin
+
+
 @pytest.mark.parametrize("jit_on", [True, False])
 def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(jit_on):
     """d_s = ρ2 + margin + max(0, n̂ᵀ v_obs) T + ½ a T² + k (σ_p + σ_v T), T = age + n Δt + T_r (S_p, ISO/TS 15066):
@@ -407,7 +413,7 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
         state = state_at(Q, centers, v)
         state.obstacle_age_s, state.obstacle_position_std, state.obstacle_speed_std = 0.05, 0.004, 0.1
         with jit.disabled() if not jit_on else contextlib.nullcontext():
-            plain, *_ = rows_of(state, BarrierParams())
+            plain, *_ = rows_of(state, PLAIN)
             value, _, rate, kind = rows_of(state, p)
         obstacle = kind == "obstacle"
         T = 0.05 + 1.0 * 0.01 + 0.03
@@ -417,7 +423,15 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
         pair = int(np.flatnonzero(obstacle)[np.argmax(np.abs(rate[obstacle]))])
         assert np.isclose(approach[pair - np.flatnonzero(obstacle)[0]], 0.8 * T if sign > 0 else 0.0)
     zero = state_at(Q, centers, np.array([[0.2, 0.5, -0.1]]))
-    np.testing.assert_array_equal(rows_of(zero, BarrierParams())[0],
-                                  rows_of(zero, BarrierParams(sp_reaction_s=0.0, sp_sigma=0.0))[0])
+    value, _, _, kind = rows_of(zero, PLAIN)
+    obstacle = kind == "obstacle"
+    near = zero.pairs.surface[0][zero.pairs.surface[0] < PLAIN.detect_m]
+    np.testing.assert_array_equal(value[obstacle], near - (0.05 + PLAIN.margin_m))  # d − (ρ2 + margin), exactly
+    # the defaults under oracle sensing (no age, no deviation): T = one control period + the robot's 20 ms
+    d = BarrierParams()
+    assert (d.sp_age, d.sp_periods, d.sp_reaction_s, d.sp_accel_mps2, d.sp_sigma) == (1.0, 1.0, 0.02, 0.0, 2.0)
+    default, _, rate, _ = rows_of(zero, d)
+    np.testing.assert_allclose(value[obstacle] - default[obstacle], np.maximum(0.0, -rate[obstacle]) * 0.03,
+                               rtol=1e-12, atol=1e-15)
     with pytest.raises(ConfigError, match="controller.barriers.sp_sigma must be >= 0"):
         BarrierParams(sp_sigma=-1.0)
