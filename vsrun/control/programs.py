@@ -40,8 +40,7 @@ from vsrun.control.params import ControllerParams
 from vsrun.control.solvers.qp import DenseQP
 from vsrun.control.state import StepState
 
-__all__ = ["EscapeProgram", "Fallback", "EscapeFallback", "RelaxedFallback", "BarrierProgram", "KEPT_BARRIERS",
-           "relax_unkeepable"]
+__all__ = ["EscapeProgram", "Fallback", "RelaxedFallback", "BarrierProgram", "KEPT_BARRIERS", "relax_unkeepable"]
 
 EPSILON = 1e-4  # regularisation of the escape QP, small against the objective's unit weight on t
 T_BOUND = 100.0  # m/s, a bound on t that never binds: daqp needs finite bounds on every variable
@@ -95,19 +94,6 @@ class Fallback(ABC):
     @abstractmethod
     def command(self, state: StepState, program: BarrierProgram) -> ControlOutput:
         """The step's command, marked ``infeasible`` (``program``: the barrier QP as it failed, rows filled)."""
-
-
-class EscapeFallback(Fallback):
-    """The fastest escape (:class:`EscapeProgram`): the visual task is dropped for the step."""
-
-    def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
-        self.escape = EscapeProgram(params, ctx)
-
-    def command(self, state: StepState, program: BarrierProgram) -> ControlOutput:
-        it = state.interaction
-        qd, active, _ = self.escape.solve(state)
-        return ControlOutput(qd=qd, nu1=it.nu1_max, nu2=it.nu2, visual_task_active=False, active_barriers=active,
-                             infeasible=True)
 
 
 class RelaxedFallback(Fallback):

@@ -4,7 +4,9 @@ the obstacle towards the robot point, eq. 21).
 
 d_s is a protective separation distance built like ISO/TS 15066's S_p (:func:`separation_terms`): ρ2 +
 ``margin_m`` + the obstacle's approach speed over what the controller cannot see + the motion an acceleration
-adds over it + the sensing uncertainty; with the ``sp_*`` terms at 0 (the default) it is ρ2 + ``margin_m``."""
+adds over it + the sensing uncertainty. Held for the step: ∂h/∂q is the distance's alone. With every ``sp_*``
+term at 0 it is ρ2 + ``margin_m``; the defaults give ρ2 + ``margin_m`` + (Δt + 20 ms) n̂ᵀv under oracle
+sensing, where the reading's age and deviations are 0."""
 
 from __future__ import annotations
 
