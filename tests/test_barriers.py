@@ -254,6 +254,35 @@ def test_infeasible_step_keeps_the_table_and_relaxes_the_dampers_least(kind):
     assert after.pairs.surface[0, 3] > s.pairs.surface[0, 3] - 3.0 * 0.01
 
 
+def test_command_rate_narrows_the_bounds_to_what_the_servo_follows():
+    """|q̇ − q̇_prev| ≤ a Δt within the joint bounds, never emptying them (a bound already crossed keeps the
+    box a point on it); off at a = 0, the default; read from controller.barriers.accel_radps2."""
+    from dataclasses import replace
+
+    from vsrun.control.programs import CommandRate
+
+    base = _controller("qp")
+    assert base.params.barriers.accel_radps2 == 0.0
+    lb, ub = -np.ones(ROBOT.nq), np.ones(ROBOT.nq)
+    off = CommandRate(base.params, base.ctx)
+    off.commanded(np.full(ROBOT.nq, 0.9))
+    off.narrow(lb, ub)
+    assert (lb == -1.0).all() and (ub == 1.0).all()
+    params = replace(base.params, barriers=replace(base.params.barriers, accel_radps2=50.0))
+    rate = CommandRate(params, base.ctx)
+    prev = np.linspace(-1.0, 1.0, ROBOT.nq)
+    prev[0] = 3.0  # above ub: the box shrinks to ub itself
+    rate.commanded(prev)
+    rate.narrow(lb, ub)
+    assert (lb <= ub).all() and lb[0] == ub[0] == 1.0
+    np.testing.assert_allclose(lb[1:], np.maximum(-1.0, prev[1:] - 0.5))
+    np.testing.assert_allclose(ub[1:], np.minimum(1.0, prev[1:] + 0.5))
+    rate.reset()
+    assert not rate.previous.any()
+    spec = vsrun.compose_spec("case1", ["controller=qp", "controller.barriers.accel_radps2=80"])
+    assert spec.controller.barriers.accel_radps2 == 80.0
+
+
 def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
     centers, v = near_elbow()
     ctl = _controller("evade")

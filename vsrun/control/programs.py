@@ -40,12 +40,36 @@ from vsrun.control.params import ControllerParams
 from vsrun.control.solvers.qp import DenseQP
 from vsrun.control.state import StepState
 
-__all__ = ["EscapeProgram", "Fallback", "RelaxedFallback", "BarrierProgram", "KEPT_BARRIERS", "relax_unkeepable"]
+__all__ = ["EscapeProgram", "Fallback", "RelaxedFallback", "BarrierProgram", "KEPT_BARRIERS", "CommandRate",
+           "relax_unkeepable"]
 
 EPSILON = 1e-4  # regularisation of the escape QP, small against the objective's unit weight on t
 T_BOUND = 100.0  # m/s, a bound on t that never binds: daqp needs finite bounds on every variable
 SLACK_BOUND = 1e6  # px/s: the soft barriers' slack upper bound (daqp wants finite bounds); never binds
 KEPT_BARRIERS = ("environment",)  # hard rows that no fallback relaxes: the static scene (table, floor)
+
+
+class CommandRate:
+    """The joint bounds narrowed to what the servo can follow from the last command: |q̇ − q̇_prev| ≤
+    ``barriers.accel_radps2`` Δt, within the joint bounds (and never emptying them). A barrier row holds for the
+    commanded q̇; a command that jumps between the vertices of the box from one step to the next is not what the
+    arm then does, and the barrier does not hold for the motion."""
+
+    def __init__(self, params: ControllerParams, ctx: ControllerContext) -> None:
+        self.step = params.barriers.accel_radps2 * ctx.dt
+        self.previous = np.zeros(ctx.nq)
+
+    def reset(self) -> None:
+        self.previous[:] = 0.0  # an episode starts at rest
+
+    def narrow(self, lb: np.ndarray, ub: np.ndarray) -> None:
+        if self.step > 0.0:
+            np.minimum(np.maximum(lb, self.previous - self.step), ub, out=lb)
+            np.maximum(np.minimum(ub, self.previous + self.step), lb, out=ub)
+
+    def commanded(self, qd: np.ndarray | float) -> None:
+        """Remember the step's command (0.0 for a stop)."""
+        self.previous[:] = qd
 
 
 class EscapeProgram:
@@ -59,6 +83,7 @@ class EscapeProgram:
         self.qp.H[np.diag_indices(nq + 1)] = EPSILON
         self.qp.f[nq] = -1.0
         self.qp.lb[nq], self.qp.ub[nq] = -T_BOUND, T_BOUND
+        self.rate = CommandRate(params, ctx)
 
     def solve(self, state: StepState) -> tuple[np.ndarray, int, bool]:
         """(q̇, active rows, feasible); q̇ = 0 without an obstacle within reach, or when infeasible."""
@@ -66,6 +91,7 @@ class EscapeProgram:
         pairs = state.pairs
         near = np.nonzero(pairs.surface < p.detect_m) if state.n_obstacles else ((), ())
         if len(near[0]) == 0:
+            self.rate.commanded(0.0)
             return np.zeros(nq), 0, True
         d_min = float(pairs.surface[near].min())
         r = 0
@@ -83,8 +109,11 @@ class EscapeProgram:
         rows.constraint(qp.G[r:], qp.h[r:], slack=0.0)
         r += rows.n
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, p, qp.lb[:nq], qp.ub[:nq])
+        self.rate.narrow(qp.lb[:nq], qp.ub[:nq])
         if not qp.solve(r):
+            self.rate.commanded(0.0)
             return np.zeros(nq), 0, False
+        self.rate.commanded(qp.x[:nq])
         return qp.x[:nq].copy(), qp.active_rows(r), True
 
 
@@ -160,6 +189,7 @@ class BarrierProgram:
         self.qp.lb[nq], self.qp.ub[nq] = 0.0, SLACK_BOUND
         self.lb, self.ub = self.qp.lb[:nq], self.qp.ub[:nq]  # the bounds on q̇ (views)
         self.qp.H[nq, nq] = params.qp.fov
+        self.rate = CommandRate(params, ctx)
 
     def solve(self, state: StepState, visual_task_active: bool = True) -> ControlOutput:
         """Constrain, solve; the command with what the QP did (or the fallback's)."""
@@ -168,12 +198,16 @@ class BarrierProgram:
         rows.constraint(qp.G, qp.h, slack=-1.0)  # σ relaxes the soft rows only
         joint_bounds(state.q, self.ctx.q_min, self.ctx.q_max, self.ctx.qd_max, self.params.barriers,
                      self.lb, self.ub)
+        self.rate.narrow(self.lb, self.ub)
         if rows.n:
             relax_unkeepable(qp.G[: rows.n, :nq], qp.h[: rows.n], self.lb, self.ub, rows.hard[: rows.n])
         if qp.solve(rows.n):
-            return ControlOutput(qd=qp.x[:nq], nu1=it.nu1_max, nu2=it.nu2, visual_task_active=visual_task_active,
-                                 active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
-        return self.fallback.command(state, self)
+            out = ControlOutput(qd=qp.x[:nq], nu1=it.nu1_max, nu2=it.nu2, visual_task_active=visual_task_active,
+                                active_barriers=qp.active_rows(rows.n), max_slack=max(float(qp.x[nq]), 0.0))
+        else:
+            out = self.fallback.command(state, self)
+        self.rate.commanded(out.qd)
+        return out
 
 
 def relax_unkeepable_numpy(G: np.ndarray, h: np.ndarray, lb: np.ndarray, ub: np.ndarray, hard: np.ndarray) -> int:

@@ -35,6 +35,9 @@ class BarrierParams:
     fov_gamma: float = 5.0
     joint_margin_rad: float = 0.02
     joint_gamma: float = 10.0
+    # rad/s², the largest change of the command per second the QPs may ask (0: none, the default); a command the
+    # servo can follow, so that a barrier computed for the command holds for the motion (docs/safety.md)
+    accel_radps2: float = 0.0
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
     # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot. The age and the standard
     # deviations are 0 under oracle sensing, so these defaults give T = Δt + 20 ms there and grow with the sensor.
@@ -48,8 +51,8 @@ class BarrierParams:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "gamma", "env_gamma", "fov_gamma", "joint_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "sp_age", "sp_periods",
-                    "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+        for key in ("margin_m", "env_margin_m", "fov_margin_px", "joint_margin_rad", "accel_radps2", "sp_age",
+                    "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 

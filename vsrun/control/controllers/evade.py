@@ -21,6 +21,9 @@ class EvadeController(Controller):
         super().__init__(params, ctx)
         self.program = EscapeProgram(params, ctx)
 
+    def reset(self) -> None:
+        self.program.rate.reset()
+
     def compute(self, state: StepState) -> ControlOutput:
         it = state.interaction
         qd, active, ok = self.program.solve(state)

@@ -33,6 +33,9 @@ class ExtendedController(Controller):
         nq = self.program.nq
         self.program.qp.H[:nq, :nq] = np.eye(nq)
 
+    def reset(self) -> None:
+        self.program.rate.reset()
+
     def compute(self, state: StepState) -> ControlOutput:
         law = self.output(state)
         self.law.solve(state, law.qd)

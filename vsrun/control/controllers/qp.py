@@ -56,6 +56,9 @@ class QpController(Controller):
         self.program = BarrierProgram(params, ctx, fallback=RelaxedFallback(params, ctx))
         self._no_posture = np.zeros(self.program.nq)
 
+    def reset(self) -> None:
+        self.program.rate.reset()
+
     def objective(self, state: StepState, nu2: float) -> None:
         """H and f of the weighted task sum (the module docstring)."""
         tasks, qp = self.tasks, self.program.qp
