@@ -162,7 +162,9 @@ def test_arm_reach_is_judged_on_the_true_geometry_under_every_sensing():
     np.testing.assert_allclose(ts.distance[: ts.n], true, atol=2e-5)
     assert tracked.metrics["min_distance_m"] == pytest.approx(true.min(), abs=2e-5)
     gap = np.abs(ts.sensed_distance[: ts.n] - ts.distance[: ts.n])
-    assert 0.003 < np.median(gap[ts.distance[: ts.n] < 0.3]) < 0.05  # noisy, late, but a reading of the arm
+    near = ts.distance[: ts.n] < ts.distance[: ts.n].min() + 0.15  # around the closest approach (the separation
+    assert near.sum() > 10  # distance keeps qp farther under tracked sensing than the 0.3 m of the oracle run)
+    assert 0.003 < np.median(gap[near]) < 0.05  # noisy, late, but a reading of the arm
 
 
 def test_tracked_sensing_through_the_cli_logs_both_distances(tmp_path):
