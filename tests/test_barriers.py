@@ -111,17 +111,20 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     # to the table and the floor (a whole segment is closest), where no derivative exists
     q = arm.q + rng.normal(scale=0.02, size=arm.robot.nq)
     base = state_at(q, centers, v, arm=arm)
-    h0, G, rate, kind = rows_of(base, arm=arm)
+    # the separation distance's speed term is held for the step (the barrier's d_s, not differentiated): the
+    # rows of the geometry alone
+    p = BarrierParams(fov_detect_px=1e4, env_detect_m=1.0, sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0)
+    h0, G, rate, kind = rows_of(base, p, arm=arm)
     assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=arm.robot.nq)
     eps = 1e-6
-    h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), arm=arm)[0]
-    h_minus = rows_of(state_at(q - eps * dq, centers, v, arm=arm), arm=arm)[0]
+    h_plus = rows_of(state_at(q + eps * dq, centers, v, arm=arm), p, arm=arm)[0]
+    h_minus = rows_of(state_at(q - eps * dq, centers, v, arm=arm), p, arm=arm)[0]
     assert h_plus.shape == h0.shape  # the same rows (nothing crossed a detection distance)
     np.testing.assert_allclose((h_plus - h_minus) / (2 * eps), G @ dq, rtol=1e-4, atol=1e-6)
     # moving obstacle: ∂h/∂t from the obstacle displacement over dt (the rows of the obstacle only)
     dt = 1e-6
-    moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), arm=arm)[0]
+    moved = rows_of(state_at(q, centers + v * dt, v, arm=arm), p, arm=arm)[0]
     obstacle = kind == "obstacle"
     np.testing.assert_allclose((moved - h0)[obstacle] / dt, rate[obstacle], rtol=1e-4, atol=1e-6)
     assert not rate[~obstacle].any()
@@ -206,6 +209,78 @@ def test_barrier_qp_keeps_every_hard_row(kind):
     d = s.pairs.surface[0, 3]
     rate = s.pairs.normal[0, 3] @ (s.pair_jacobian(0, 3) @ out.qd - v[0])
     assert rate >= -BarrierParams().gamma * (d - 0.06) - 1e-7
+
+
+@pytest.mark.parametrize("kind", ["qp", "extended"])
+def test_infeasible_step_keeps_the_table_and_relaxes_the_dampers_least(kind):
+    """An obstacle at 3 m/s straight at the elbow, 4 cm away: no command within the speed limits keeps its
+    damper, the QP is infeasible. The fallback solves the same rows: the table and floor rows (every capsule
+    within 1 m here) hold exactly, every damper holds relaxed by one common δ > 0, and no command within the
+    bounds needs less δ (2000 random commands of the box)."""
+    from dataclasses import replace
+
+    from vsrun.control.programs import KEPT_BARRIERS, RelaxedFallback
+
+    centers, _ = near_elbow()
+    v = np.array([[0.0, -3.0, 0.0]])
+    base = _controller(kind)
+    params = replace(base.params, barriers=replace(base.params.barriers, env_detect_m=1.0))
+    ctl = make_controller(params, base.ctx)
+    s = _servo_state(centers, v)
+    ctl.prepare(s)
+    out = ctl.compute(s)
+    program, fallback = ctl.program, ctl.program.fallback
+    assert out.infeasible and isinstance(fallback, RelaxedFallback) and KEPT_BARRIERS == ("environment",)
+    rows, n = program.barriers.rows, program.barriers.rows.n
+    env, obstacle = program.barriers.span("environment"), program.barriers.span("obstacle")
+    assert env.stop - env.start >= 3 and obstacle.stop > obstacle.start  # both barriers are in the solved rows
+    # the rows as solved: the program's (rows the bounds cannot keep alone already asked for their best)
+    G, h = program.qp.G[:n, : ROBOT.nq], program.qp.h[:n]
+    assert (rows.hard[env]).all() and (rows.hard[obstacle]).all()
+    delta = fallback.delta
+    assert delta > 0.0
+    assert (G[env] @ out.qd <= h[env] + 1e-7).all()  # the table and the floor: kept exactly
+    assert (G[obstacle] @ out.qd <= h[obstacle] + delta + 1e-7).all()  # the dampers: relaxed by δ, no more
+    assert (np.abs(out.qd) <= ROBOT.qd_max + 1e-9).all()
+    # δ is the least: any other command of the box that keeps the environment rows needs at least δ
+    rng = np.random.default_rng(0)
+    lb, ub = program.lb, program.ub
+    for _ in range(2000):
+        qd = rng.uniform(lb, ub)
+        if (G[env] @ qd <= h[env]).all():
+            assert (G[obstacle] @ qd - h[obstacle]).max() >= delta - 1e-7
+    # the next state's true damper values: the step moved the elbow away from the obstacle
+    after = state_at(Q + 0.01 * out.qd, centers + 0.01 * v, v)
+    assert after.pairs.surface[0, 3] > s.pairs.surface[0, 3] - 3.0 * 0.01
+
+
+def test_command_rate_narrows_the_bounds_to_what_the_servo_follows():
+    """|q̇ − q̇_prev| ≤ a Δt within the joint bounds, never emptying them (a bound already crossed keeps the
+    box a point on it); off at a = 0, the default; read from controller.barriers.accel_radps2."""
+    from dataclasses import replace
+
+    from vsrun.control.programs import CommandRate
+
+    base = _controller("qp")
+    assert base.params.barriers.accel_radps2 == 0.0
+    lb, ub = -np.ones(ROBOT.nq), np.ones(ROBOT.nq)
+    off = CommandRate(base.params, base.ctx)
+    off.commanded(np.full(ROBOT.nq, 0.9))
+    off.narrow(lb, ub)
+    assert (lb == -1.0).all() and (ub == 1.0).all()
+    params = replace(base.params, barriers=replace(base.params.barriers, accel_radps2=50.0))
+    rate = CommandRate(params, base.ctx)
+    prev = np.linspace(-1.0, 1.0, ROBOT.nq)
+    prev[0] = 3.0  # above ub: the box shrinks to ub itself
+    rate.commanded(prev)
+    rate.narrow(lb, ub)
+    assert (lb <= ub).all() and lb[0] == ub[0] == 1.0
+    np.testing.assert_allclose(lb[1:], np.maximum(-1.0, prev[1:] - 0.5))
+    np.testing.assert_allclose(ub[1:], np.minimum(1.0, prev[1:] + 0.5))
+    rate.reset()
+    assert not rate.previous.any()
+    spec = vsrun.compose_spec("case1", ["controller=qp", "controller.barriers.accel_radps2=80"])
+    assert spec.controller.barriers.accel_radps2 == 80.0
 
 
 def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
@@ -347,6 +422,9 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])
 
 
+PLAIN = BarrierParams(sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0, sp_sigma=0.0)  # d_s = ρ2 + margin
+
+
 @pytest.mark.parametrize("jit_on", [True, False])
 def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(jit_on):
     """d_s = ρ2 + margin + max(0, n̂ᵀ v_obs) T + ½ a T² + k (σ_p + σ_v T), T = age + n Δt + T_r (S_p, ISO/TS 15066):
@@ -364,7 +442,7 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
         state = state_at(Q, centers, v)
         state.obstacle_age_s, state.obstacle_position_std, state.obstacle_speed_std = 0.05, 0.004, 0.1
         with jit.disabled() if not jit_on else contextlib.nullcontext():
-            plain, *_ = rows_of(state, BarrierParams())
+            plain, *_ = rows_of(state, PLAIN)
             value, _, rate, kind = rows_of(state, p)
         obstacle = kind == "obstacle"
         T = 0.05 + 1.0 * 0.01 + 0.03
@@ -374,7 +452,15 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
         pair = int(np.flatnonzero(obstacle)[np.argmax(np.abs(rate[obstacle]))])
         assert np.isclose(approach[pair - np.flatnonzero(obstacle)[0]], 0.8 * T if sign > 0 else 0.0)
     zero = state_at(Q, centers, np.array([[0.2, 0.5, -0.1]]))
-    np.testing.assert_array_equal(rows_of(zero, BarrierParams())[0],
-                                  rows_of(zero, BarrierParams(sp_reaction_s=0.0, sp_sigma=0.0))[0])
+    value, _, _, kind = rows_of(zero, PLAIN)
+    obstacle = kind == "obstacle"
+    near = zero.pairs.surface[0][zero.pairs.surface[0] < PLAIN.detect_m]
+    np.testing.assert_array_equal(value[obstacle], near - (0.05 + PLAIN.margin_m))  # d − (ρ2 + margin), exactly
+    # the defaults under oracle sensing (no age, no deviation): T = one control period + the robot's 20 ms
+    d = BarrierParams()
+    assert (d.sp_age, d.sp_periods, d.sp_reaction_s, d.sp_accel_mps2, d.sp_sigma) == (1.0, 1.0, 0.02, 0.0, 2.0)
+    default, _, rate, _ = rows_of(zero, d)
+    np.testing.assert_allclose(value[obstacle] - default[obstacle], np.maximum(0.0, -rate[obstacle]) * 0.03,
+                               rtol=1e-12, atol=1e-15)
     with pytest.raises(ConfigError, match="controller.barriers.sp_sigma must be >= 0"):
         BarrierParams(sp_sigma=-1.0)

@@ -41,13 +41,17 @@ class BarrierParams:
     los_gamma: float = 5.0
     los_fov_px: float = 40.0  # px; an image point this close to the border: no line-of-sight rows (the view first)
     los_px_per_m: float = 100.0  # the rows' scale against the slack they share with the FOV (docs: los.py)
+    # rad/s², the largest change of the command per second the QPs may ask (0: none, the default); a command the
+    # servo can follow, so that a barrier computed for the command holds for the motion (docs/safety.md)
+    accel_radps2: float = 0.0
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
-    # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot
-    sp_age: float = 0.0  # share of the reading's age in T (1: all of it)
-    sp_periods: float = 0.0  # control periods in T (1: the oracle's velocity is one period old)
-    sp_reaction_s: float = 0.0  # s, the robot's reaction (its velocity servo's lag)
+    # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot. The age and the standard
+    # deviations are 0 under oracle sensing, so these defaults give T = Δt + 20 ms there and grow with the sensor.
+    sp_age: float = 1.0  # share of the reading's age in T (1: all of it)
+    sp_periods: float = 1.0  # control periods in T (1: the oracle's velocity is one period old)
+    sp_reaction_s: float = 0.02  # s, the robot's reaction (its velocity servo's lag)
     sp_accel_mps2: float = 0.0  # m/s², the largest obstacle acceleration assumed: ½ a T² in d_s
-    sp_sigma: float = 0.0  # standard deviations of the sensed position (and of the speed over T) in d_s
+    sp_sigma: float = 2.0  # standard deviations of the sensed position (and of the speed over T) in d_s
 
     def __post_init__(self) -> None:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "los_detect_m", "los_px_per_m", "gamma", "env_gamma",
@@ -55,7 +59,7 @@ class BarrierParams:
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
         for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",
-                    "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+                    "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
