@@ -27,18 +27,19 @@ $(STAMP): pyproject.toml setup.py uv.lock Makefile
 
 install: $(STAMP)
 
-# The suite is spread over the machine's cores (pytest-xdist); `PYTEST_WORKERS=0` runs it in one process.
+# The suite is spread over the machine's cores (pytest-xdist; a file marked xdist_group stays on one worker);
+# `PYTEST_WORKERS=0` runs it in one process.
 PYTEST_WORKERS ?= auto
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS)
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 # Other CPUs, emulated: numpy's SIMD kernels limited as on a CPU without AVX-512, then without AVX2/FMA3
 # either (docs/portability.md). The golden values hold within their stated tolerances, reruns stay
 # bit-identical. OpenBLAS's own environment variables are left as the machine sets them. Called by .ci/run.
 PORTABLE_TESTS := tests/test_golden.py tests/test_determinism.py tests/test_distance.py
 test-portable: $(STAMP)
-	NPY_DISABLE_CPU_FEATURES="X86_V4" $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) $(PORTABLE_TESTS)
-	NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4" $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) $(PORTABLE_TESTS)
+	NPY_DISABLE_CPU_FEATURES="X86_V4" $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup $(PORTABLE_TESTS)
+	NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4" $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup $(PORTABLE_TESTS)
 
 case1: $(STAMP)
 	$(BIN)/vsrun case1

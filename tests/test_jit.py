@@ -14,6 +14,9 @@ import pytest
 
 from vsrun import jit
 
+# One worker runs this file under pytest-xdist: the registry test reads what the case studies before it compared.
+pytestmark = pytest.mark.xdist_group("jit_registry")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -192,7 +195,8 @@ def test_without_the_kernels_the_caller_runs_its_reference():
 
 @compiled_only
 @pytest.mark.parametrize("overrides", [["controller=paper"], ["controller=qp"], ["controller=evade"],
-                                       ["estimator.depth=plane"], ["robot=camera"], ["features=points"]],
+                                       ["estimator.depth=plane"], ["robot=camera"], ["features=points"],
+                                       ["controller=qp", "sensing=depth", "scenario.duration_s=6"]],
                          ids=" ".join)
 def test_the_case_studies_call_every_kernel_with_its_own_signature_and_its_reference_agrees(overrides, checks):
     """At its first calls in the control loop every kernel equals its numpy reference run on the same
