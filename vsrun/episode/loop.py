@@ -419,14 +419,17 @@ class Episode:
         """The step's row of the time series, then the stop check: False once a stop is due."""
         ts, state = run.ts, run.state
         self.log(ts, k, state, run.out, run.s_des_nominal, run.error, run.true_pairs)
-        if state.n_obstacles:  # the obstacles themselves, true and sensed (a sphere: both ends at its centre)
-            world = self.world
-            ts.obstacle_axes[k] = (world.obstacle_segments_view if self.capsule_obstacles
-                                   else world.obstacle_centres_view[:, None])
-            # the depth sensor's obstacles are capsules whatever the truth is (one per robot capsule)
-            ts.sensed_axes[k] = (state.segments if self.capsule_obstacles or self.depth_sensing
-                                 else state.centers[:, None])
-            ts.sensed_std[k] = state.obstacle_position_std
+        # The obstacles' axes, true and sensed (a sphere: both ends at its centre), where the row does not
+        # already hold them: spheres are obstacle_pos, and the oracle's estimate is the truth (_axes fills both
+        # once, after the loop).
+        if state.n_obstacles:
+            if self.capsule_obstacles:
+                ts.obstacle_axes[k] = self.world.obstacle_segments_view
+            if not self.spec.sensing.oracle:
+                # the depth sensor's obstacles are capsules whatever the truth is (one per robot capsule)
+                ts.sensed_axes[k] = (state.segments if self.capsule_obstacles or self.depth_sensing
+                                     else state.centers[:, None])
+                ts.sensed_std[k] = state.obstacle_position_std
         run.depth[k] = run.mean_depth
         if run.early_status is None:
             if state.n_obstacles and ts.distance[k] < 0.0:
@@ -459,9 +462,19 @@ class Episode:
             run.early_status, run.early_reason = "collision", f"contact {touching} at t = {world.time:.3f} s"
         return True
 
+    def _axes(self, ts: Timeseries) -> None:
+        """The obstacle axes that :meth:`_log` leaves to the end: the spheres' from their centres, and under
+        oracle sensing the sensed ones from the true ones."""
+        n = ts.n
+        if not self.capsule_obstacles:
+            ts.obstacle_axes[:n] = ts.obstacle_pos[:n, :, None]
+        if self.spec.sensing.oracle:
+            ts.sensed_axes[:n] = ts.obstacle_axes[:n]
+
     def finish(self, run: Run, phases: np.ndarray | None) -> EpisodeResult:
         """The metrics of the run and its result."""
         robot, ts = self.robot, run.ts
+        self._axes(ts)
         metrics = episode_metrics(
             ts, q_min=robot.q_min, q_max=robot.q_max, qd_max=robot.qd_max, q_posture=self.q_des,
             camera_depth=run.depth[: ts.n],
