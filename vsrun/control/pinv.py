@@ -17,13 +17,6 @@ from vsrun import jit
 
 __all__ = ["DampedPinv", "fixed_damped_solve"]
 
-def _spd_solve(gram: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """gram⁻¹ b for a symmetric positive definite float64 ``gram`` and b of shape (m,) or (m, r)."""
-    if b.dtype != np.float64:
-        b = b.astype(np.float64)
-    return np.linalg.solve(gram, b)
-
-
 # Compiled (vsrun.jit): the task solve for small dense L J, tested equal to the numpy methods below
 # (tests/test_pinv.py). Undamped is decided by a Cholesky factorisation of gram − eps² I (it exists iff
 # σ_min² > eps², the rule of DampedPinv.damping), so the eigenvalues are needed only inside the damping band.
@@ -116,10 +109,10 @@ def _task_numpy(pinv, L, J, b, q, out, eps_sq, lam_sq, scale):
         rhs = np.empty((A.shape[0], 2))
         rhs[:, 0] = b
         rhs[:, 1] = A @ q
-        sol = A.T @ _spd_solve(gram, rhs)
+        sol = A.T @ np.linalg.solve(gram, rhs)
         np.multiply(sol[:, 0] + (q - sol[:, 1]), scale, out=out)
     else:
-        np.multiply(A.T @ _spd_solve(gram, np.asarray(b)), scale, out=out)
+        np.multiply(A.T @ np.linalg.solve(gram, np.asarray(b)), scale, out=out)
     return lam_sq
 
 
@@ -161,7 +154,7 @@ def fixed_damped_solve(A: np.ndarray, b: np.ndarray, lam_sq: float) -> np.ndarra
     """Aᵀ (A Aᵀ + λ² I)⁻¹ b for a wide A, b of shape (m,) and a fixed damping λ² > 0 (the planners' lever)."""
     gram = A @ A.T
     gram.flat[:: gram.shape[0] + 1] += lam_sq  # the diagonal, in place
-    return A.T @ _spd_solve(gram, b)
+    return A.T @ np.linalg.solve(gram, b)
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,7 +178,7 @@ class DampedPinv:
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
-        return A.T @ _spd_solve(gram, np.asarray(b))
+        return A.T @ np.linalg.solve(gram, np.asarray(b))
 
     def solve_left(self, A: np.ndarray, b: np.ndarray) -> np.ndarray:
         """A⁺ b for a tall A (more rows than columns): (Aᵀ A + λ² I)⁻¹ Aᵀ b, least squares."""
@@ -193,7 +186,7 @@ class DampedPinv:
         lam_sq = self.damping(gram)
         if lam_sq > 0.0:
             gram.flat[:: gram.shape[0] + 1] += lam_sq
-        return _spd_solve(gram, A.T @ np.asarray(b))
+        return np.linalg.solve(gram, A.T @ np.asarray(b))
 
     def solve_task(self, L: np.ndarray, J: np.ndarray, b: np.ndarray, out: np.ndarray | None = None,
                    scale: float = 1.0) -> np.ndarray:

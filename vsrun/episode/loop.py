@@ -397,7 +397,7 @@ class Episode:
                                   if self.capsule_obstacles else world.obstacle_centres_view, self.radii,
                                   self.capsule_obstacles)
             sensor = run.obstacle_sensor
-            if isinstance(sensor, DepthSensor) and sensor.frames and sensor.frames[-1].t == state.t:
+            if self.depth_sensing and sensor.frames and sensor.frames[-1].t == state.t:
                 run.true_pairs.pairs.surface.min(axis=0, out=sensor.frames[-1].true)  # the frame's truth
         run.interaction = self.controller.prepare(state)
 
@@ -484,12 +484,13 @@ class Episode:
         )
         if self.sensor is not None:
             metrics.update(self.sensor.metrics(metrics["converged"]))
-        if isinstance(run.obstacle_sensor, DepthSensor):
-            metrics.update(depth_metrics(run.obstacle_sensor.frames, self.spec.sensing.roi_m))
+        depth_sensor = run.obstacle_sensor if self.depth_sensing else None
+        if depth_sensor is not None:
+            metrics.update(depth_metrics(depth_sensor.frames, self.spec.sensing.roi_m))
         if phases is not None:  # the steps that ran every phase
             phases = phases[: max(ts.n - 1, 0)]
         frames = run.frames
-        depth = run.obstacle_sensor.recording() if isinstance(run.obstacle_sensor, DepthSensor) else None
+        depth = depth_sensor.recording() if depth_sensor is not None else None
         return EpisodeResult(metrics=metrics, timeseries=ts, scene=self.scene_info(), phase_seconds=phases,
                              frames=(np.array(run.frame_times), frames) if frames else None, spec=self.spec,
                              depth=depth)
