@@ -302,3 +302,37 @@ def test_failing_figures_and_worst_recordings_keep_the_results(monkeypatch, tmp_
     assert sorted(lines) == sorted(f"vsrun: output {k} failed: OSError: No space left on device" for k in failed)
     assert json.loads((d / "timing.json").read_text())["sessions"][-1]["failed_outputs"] == failed
     assert not list(d.glob("worst/*.rrd"))
+
+
+def test_worst_pass_recording_shows_what_a_single_run_records(tmp_path):
+    """`vsrun campaign --sensing depth camera=image30`: the worst-pass recording of the depth run holds the same
+    entities as a single run's recording of that setting (the depth image, the sensor and its obstacle points
+    in the scene, the sensed distance beside the true one, the camera's rendered frames), and it is the
+    episode the campaign ran (its minimum distance, bit for bit)."""
+    from recordings import chunks_of, latest, view_names
+
+    proc = run_vsrun("campaign", "--n", "1", "--seed", str(SEED), "--controllers", "abandon", "--sensing", "depth",
+                     "campaign.reference=abandon", "camera=image30", *TINY, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (d,) = tmp_path.glob("outputs/campaigns/*/*")
+    assert sorted(p.name for p in (d / "worst").glob("*.rrd")) == ["abandon-pass000000.rrd",
+                                                                   "abandon@depth-pass000000.rrd"]
+    worst = chunks_of(d / "worst" / "abandon@depth-pass000000.rrd")
+    single = tmp_path / "single"
+    proc = run_vsrun("case1", "controller=abandon", "sensing=depth", "camera=image30", "scenario.duration_s=1",
+                     "record.figures=false", f"hydra.run.dir={single}", cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr  # too short to converge
+    sensed = {"/sensing/depth", "/world/sensed/depth_points", "/world/sensed/depth_sensor", "/plots/distance/sensed",
+              "/world/camera/image/rgb"}
+    assert sensed <= set(worst) and set(worst) == set(chunks_of(single / "recording.rrd"))
+    assert "Sensing" in view_names(d / "worst" / "abandon@depth-pass000000.rrd")
+    oracle = chunks_of(d / "worst" / "abandon-pass000000.rrd")
+    assert "/world/camera/image/rgb" in oracle and not (sensed - {"/world/camera/image/rgb"}) & set(oracle)
+    t = [c.to_record_batch().column("time").cast("int64").to_numpy()[-1] / 1e9 for c in worst["/sensing/depth"]
+         if not c.is_static][-1]
+    assert latest(worst, "/sensing/depth", "DepthImage:buffer", t) is not None
+    props = {k: latest(worst, "/__properties/episode", k) for k in ("campaign_pass", "sensing", "camera",
+                                                                      "min_distance_m")}
+    row = pd.read_parquet(d / "results.parquet").set_index("controller").loc["abandon@depth"]
+    assert props["campaign_pass"] == [0] and props["sensing"] == ["depth"] and props["camera"] == ["image (region)"]
+    assert props["min_distance_m"] == [row["min_distance_m"]]

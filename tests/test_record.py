@@ -11,6 +11,7 @@ import pandas as pd
 import pytest
 import rerun as rr
 from cli_helpers import run_vsrun, stderr_lines
+from recordings import chunks_of, latest, view_names
 
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.record import CONNECT_TIMEOUT_S, write_recording
@@ -77,7 +78,7 @@ def _free_port() -> int:
 _CHUNK = re.compile(r"with (\d+) rows .* - (/(?:world|plots)\S*) - data columns: \[(.*)\]")
 
 
-def _data_chunks(path) -> Counter:
+def _datachunks_of(path) -> Counter:
     """(rows, entity, columns) of every data chunk of a recording, read back by Rerun's own CLI (works
     on a stream saved by a server, which has no RRD footer)."""
     proc = subprocess.run([rerun_executable(), "rrd", "print", str(path)], capture_output=True, text=True,
@@ -106,8 +107,8 @@ def test_connect_streams_the_whole_recording_to_a_server(synthetic_episode, tmp_
     finally:
         server.send_signal(signal.SIGINT)
         server.wait(timeout=120)  # it flushes what it received first; slow on a loaded machine
-    saved = _data_chunks(write_recording(ts, scene, tmp_path / "saved.rrd"))
-    got = _data_chunks(received)
+    saved = _datachunks_of(write_recording(ts, scene, tmp_path / "saved.rrd"))
+    got = _datachunks_of(received)
     assert ("300", "/plots/distance/distance", "Scalars:scalars") in got  # every step's distance arrived
     assert got == saved and len(saved) > 20
 
@@ -171,86 +172,41 @@ def test_sensed_distance_is_plotted_beside_the_true_one_when_they_differ(synthet
     assert {"distance", "sensed", "rho"} <= entities(write_recording(ts, scene, tmp_path / "tracked.rrd"))
 
 
-# ---------------------------------------------------------------- what a recording holds, read back from the .rrd
-def _chunks(path) -> dict[str, list]:
-    """Every chunk of the recording store, by entity path (Rerun's public chunk reader)."""
-    from rerun.chunk import RrdReader
-
-    out: dict[str, list] = {}
-    for chunk in RrdReader(str(path)).stream():
-        out.setdefault(chunk.entity_path, []).append(chunk)
-    return out
-
-
-def _latest(chunks: dict[str, list], entity: str, column: str, t: float | None = None):
-    """The value of ``column`` at ``entity`` as the viewer shows it at time ``t`` (latest at; static data win;
-    ``t`` None: the static value)."""
-    best, best_t = None, -1
-    for chunk in chunks.get(entity, []):
-        batch = chunk.to_record_batch()
-        if column not in batch.schema.names:
-            continue
-        if chunk.is_static:
-            return batch.column(column)[0].as_py()
-        if t is None:
-            continue
-        times = batch.column("time").cast("int64").to_numpy()
-        ok = times <= round(t * 1e9)
-        if ok.any():
-            i = int(np.flatnonzero(ok)[times[ok].argmax()])
-            if times[i] > best_t:
-                best, best_t = batch.column(column)[i].as_py(), times[i]
-    return best
-
-
-def _view_names(path) -> set[str]:
-    """The names of the views of the recording's blueprint."""
-    from rerun.chunk import RrdReader
-
-    reader = RrdReader(str(path))
-    names: set[str] = set()
-    for chunk in reader.stream(store=reader.blueprints()[0]):
-        batch = chunk.to_record_batch()
-        if "ViewBlueprint:display_name" in batch.schema.names:
-            names.update(name for names_ in batch.column("ViewBlueprint:display_name").to_pylist() for name in names_)
-    return names
-
-
 def test_cli_recording_holds_scene_metadata_desired_points_and_growing_paths(tmp_path):
     """`vsrun case1` with the default controller (paper, no QP): the scene, the desired view, the episode's facts,
     paths that hold at t only what happened up to t, and no Barrier QP plot."""
     out = tmp_path / "run"
     proc = run_vsrun("case1", "scenario.duration_s=1.5", "record.figures=false", f"hydra.run.dir={out}", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr  # the short episode's own outcome (timeout)
-    chunks = _chunks(out / "recording.rrd")
+    chunks = chunks_of(out / "recording.rrd")
     for entity in ("/world/robot", "/world/obstacles", "/world/target", "/world/environment", "/world/camera",
                    "/world/camera/image/corners", "/world/camera/image/trajectories", "/world/camera/image/desired",
                    "/world/desired_camera", "/world/camera_path", "/episode/summary", "/plots/distance/distance"):
         assert entity in chunks, entity
     assert "/plots/qp" not in chunks and "/world/sensed/obstacles" not in chunks  # no QP, oracle sensing
-    assert "Barrier QP" not in _view_names(out / "recording.rrd") and "Scene" in _view_names(out / "recording.rrd")
+    assert "Barrier QP" not in view_names(out / "recording.rrd") and "Scene" in view_names(out / "recording.rrd")
 
-    props = {k: _latest(chunks, "/__properties/episode", k) for k in ("case", "controller", "features", "sensing",
+    props = {k: latest(chunks, "/__properties/episode", k) for k in ("case", "controller", "features", "sensing",
                                                                        "status", "min_distance_m")}
     assert props["case"] == ["case1"] and props["controller"] == ["paper"] and props["features"] == ["s_prime"]
     assert props["sensing"] == ["oracle"] and props["status"] == ["timeout"]
     metrics = json.loads((out / "metrics.json").read_text())
     assert props["min_distance_m"] == [pytest.approx(metrics["min_distance_m"])]
-    summary = _latest(chunks, "/episode/summary", "TextDocument:text")[0]
+    summary = latest(chunks, "/episode/summary", "TextDocument:text")[0]
     assert "case1 · paper · timeout" in summary
 
     # the desired points: the view whose features are s* (their centroid is s*'s x_m, y_m)
     frame = pd.read_parquet(out / "timeseries.parquet")
-    desired = np.array(_latest(chunks, "/world/camera/image/desired", "Points2D:positions"))
-    intrinsics = np.array(_latest(chunks, "/world/camera/image", "Pinhole:image_from_camera")).reshape(3, 3).T
+    desired = np.array(latest(chunks, "/world/camera/image/desired", "Points2D:positions"))
+    intrinsics = np.array(latest(chunks, "/world/camera/image", "Pinhole:image_from_camera")).reshape(3, 3).T
     xy = (desired - intrinsics[:2, 2]) / np.diag(intrinsics)[:2]
     assert desired.shape == (4, 2)
     assert xy.mean(axis=0) == pytest.approx(frame[["s_des_x_m", "s_des_y_m"]].to_numpy()[-1], abs=1e-3)
 
     t = frame["time_s"].to_numpy()
     px = np.stack([frame[[f"corner_{c}_u_px", f"corner_{c}_v_px"]].to_numpy() for c in (1, 2, 3, 4)], axis=1)
-    early = _latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", 0.3)
-    late = _latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", t[-1])
+    early = latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", 0.3)
+    late = latest(chunks, "/world/camera/image/trajectories", "LineStrips2D:strips", t[-1])
     for c in range(4):
         path = np.array(early[c])
         # every vertex is where corner c was at some step up to 0.3 s, and it ends where it is at 0.3 s
@@ -258,7 +214,7 @@ def test_cli_recording_holds_scene_metadata_desired_points_and_growing_paths(tmp
         assert np.all(t[d.argmin(axis=1)] <= 0.3 + 1e-9) and d.min(axis=1).max() < 1e-3
         assert np.linalg.norm(path[-1] - px[np.flatnonzero(t <= 0.3 + 1e-9)[-1], c]) < 1e-3
         assert np.linalg.norm(np.array(late[c])[-1] - px[-1, c]) < 1e-3 and len(late[c]) > len(early[c])
-    camera_path = np.array(_latest(chunks, "/world/camera_path", "LineStrips3D:strips", 0.3)[0])
+    camera_path = np.array(latest(chunks, "/world/camera_path", "LineStrips3D:strips", 0.3)[0])
     assert np.linalg.norm(camera_path[-1] - frame[["camera_x_m", "camera_y_m", "camera_z_m"]].to_numpy()[30]) < 1e-6
 
 
@@ -271,20 +227,20 @@ def test_cli_recording_of_a_qp_controller_with_a_sensed_arm_and_the_camera_in_th
                      "scenario.duration_s=1.0", "record.figures=false", f"hydra.run.dir={out}", cwd=tmp_path)
     assert proc.returncode == 1, proc.stderr  # timeout: too short to converge
     path = out / "recording.rrd"
-    chunks = _chunks(path)
-    assert "/plots/qp" in chunks and "Barrier QP" in _view_names(path)
-    assert _latest(chunks, "/__properties/episode", "controller") == ["qp"]
-    assert _latest(chunks, "/__properties/episode", "sensing") == ["tracked"]
-    assert _latest(chunks, "/__properties/episode", "camera") == ["image (region)"]
-    lengths = np.array(_latest(chunks, "/world/obstacles", "Capsules3D:lengths", 0.5))
+    chunks = chunks_of(path)
+    assert "/plots/qp" in chunks and "Barrier QP" in view_names(path)
+    assert latest(chunks, "/__properties/episode", "controller") == ["qp"]
+    assert latest(chunks, "/__properties/episode", "sensing") == ["tracked"]
+    assert latest(chunks, "/__properties/episode", "camera") == ["image (region)"]
+    lengths = np.array(latest(chunks, "/world/obstacles", "Capsules3D:lengths", 0.5))
     assert len(lengths) == 3 and np.all(lengths > 0.05)  # upper arm, forearm, hand: capsules
-    truth = np.array(_latest(chunks, "/world/obstacles", "Capsules3D:translations", 0.5))
-    sensed = np.array(_latest(chunks, "/world/sensed/obstacles", "Capsules3D:translations", 0.5))
+    truth = np.array(latest(chunks, "/world/obstacles", "Capsules3D:translations", 0.5))
+    sensed = np.array(latest(chunks, "/world/sensed/obstacles", "Capsules3D:translations", 0.5))
     assert sensed.shape == truth.shape and 0.0 < np.abs(sensed - truth).max() < 0.1  # an estimate, near the truth
-    sigma = np.array(_latest(chunks, "/world/sensed/uncertainty", "Ellipsoids3D:half_sizes", 0.5))
+    sigma = np.array(latest(chunks, "/world/sensed/uncertainty", "Ellipsoids3D:half_sizes", 0.5))
     assert sigma.shape == (6, 3) and np.all(sigma > 0.0)  # 3σ around each estimated capsule end
     assert "/plots/distance/sensed" in chunks and "/plots/distance/distance" in chunks
-    assert _latest(chunks, "/world/camera/image/rgb", "EncodedImage:blob", 0.5) is not None
+    assert latest(chunks, "/world/camera/image/rgb", "EncodedImage:blob", 0.5) is not None
 
 
 def test_a_sensing_logger_gets_the_stream_and_a_sensing_view(synthetic_episode, tmp_path):
@@ -297,5 +253,30 @@ def test_a_sensing_logger_gets_the_stream_and_a_sensing_view(synthetic_episode, 
         rec.log("sensing/depth", rr.DepthImage(np.full((4, 6), 1.5, dtype=np.float32), meter=1.0))
 
     path = write_recording(ts, scene, tmp_path / "depth.rrd", sensing=depth)
-    assert "/sensing/depth" in _chunks(path) and "Sensing" in _view_names(path)
-    assert "Sensing" not in _view_names(write_recording(ts, scene, tmp_path / "plain.rrd"))
+    assert "/sensing/depth" in chunks_of(path) and "Sensing" in view_names(path)
+    assert "Sensing" not in view_names(write_recording(ts, scene, tmp_path / "plain.rrd"))
+
+
+def test_an_episode_is_recorded_with_its_depth_frames_thinned_to_the_decimation(synthetic_episode, tmp_path):
+    """record_episode (a single run's recording and a campaign's worst passes alike) logs what the depth sensor
+    read beside the scene, its 30 Hz frames thinned to the interval of the 3-D entities (decimate control
+    steps), and the facts it is given first among the properties."""
+    from vsrun.episode.depth import DepthFrame, DepthRecording
+    from vsrun.episode.loop import EpisodeResult
+    from vsrun.outputs.record import record_episode
+    from vsrun.outputs.settings import RecordSettings
+
+    ts, scene = synthetic_episode  # 300 steps of 1 ms
+    frames = [DepthFrame(t=float(t), depth_mm=np.full((3, 4), 1500, dtype=np.uint16),
+                         points=np.full((2, 3), 0.5, dtype=np.float32), sensed=np.zeros(1), true=np.zeros(1))
+              for t in np.arange(10) / 30.0]
+    depth = DepthRecording(origin=np.zeros(3), rotation=np.eye(3), focal_px=100.0, width=4, height=3, frames=frames)
+    result = EpisodeResult(metrics={"status": "timeout"}, timeseries=ts, scene=scene, phase_seconds=None, depth=depth)
+    counts = {}
+    for decimate in (1, 100):  # 1 ms: every frame; 100 ms: every third frame (one each 1/30 s)
+        path = record_episode(result, tmp_path / f"{decimate}.rrd", RecordSettings(decimate=decimate), case="x")
+        chunks = chunks_of(path)
+        counts[decimate] = sum(c.to_record_batch().num_rows for c in chunks["/sensing/depth"] if not c.is_static)
+        assert "/world/sensed/depth_points" in chunks and "/world/sensed/depth_sensor" in chunks
+        assert "Sensing" in view_names(path) and latest(chunks, "/__properties/episode", "case") == ["x"]
+    assert counts == {1: 10, 100: 4}

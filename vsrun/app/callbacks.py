@@ -3,8 +3,8 @@ metrics table when a sweep ends.
 
 Hydra swallows exceptions raised in callbacks (they become warnings), so:
 
-- the directory guard refuses by printing one line and raising ``SystemExit`` (not an ``Exception``),
-  before Hydra writes anything into the directory;
+- the value check and the directory guard refuse by printing one line and raising ``SystemExit`` (not an
+  ``Exception``), before Hydra writes anything into the directory;
 - the sweep outcome is left in :data:`LAST_SWEEP` for the CLI, which sets the exit code from it.
 """
 
@@ -66,17 +66,19 @@ class SummaryCallback(Callback):
     def on_run_start(self, config: Any, **kwargs: Any) -> None:
         from omegaconf.errors import MissingMandatoryValue
 
-        from vsrun.app.config import validate
+        from vsrun.app.job import check_run
         from vsrun.errors import VsrunError
 
         # A single run checks its values before Hydra creates the run directory: a bad value costs one
         # line on stderr and leaves no empty directory (in a sweep the job records it as a failed row).
         try:
-            validate(config)
+            check_run(config)
         except MissingMandatoryValue as e:  # a key without default (``???``) that no option or override gave
             _refuse(f"{e.full_key}: missing (the config must give it)")
         except (VsrunError, ValueError) as e:
             _refuse(" ".join(str(e).split()) or type(e).__name__)
+        except Exception:  # a bug, not bad input: the job meets it again and the CLI reports it
+            pass
         run_dir = _select(config, "hydra.run.dir")
         if run_dir is not None and _holds_runs(run_dir):
             _refuse(f"hydra.run.dir {run_dir} is not empty; nothing was written (pick a new directory)")
@@ -89,19 +91,6 @@ class SummaryCallback(Callback):
         if sweep_dir is not None:
             _pin_sweep_dir(config, sweep_dir)
         LAST_SWEEP.update({"dir": str(sweep_dir), "rows": 0, "failed": 0, "summary": False})
-
-    def on_job_end(self, config: Any, job_return: Any, **kwargs: Any) -> None:
-        # Safety net: vsrun's task records its own errors; a job that still raised gets a row too.
-        from hydra.core.utils import JobStatus
-
-        if job_return.status != JobStatus.FAILED:
-            return
-        out = _select(config, "hydra.runtime.output_dir")
-        if out is not None and out.is_dir() and not (out / "metrics.json").exists():
-            from vsrun.outputs.io import atomic_write_json
-
-            e = job_return._return_value
-            atomic_write_json(out / "metrics.json", {"status": "error", "reason": f"{type(e).__name__}: {e}"})
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         # imported here: the summary runs in the parent only, and workers unpickle this callback

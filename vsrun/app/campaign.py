@@ -37,6 +37,7 @@ from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.campaign import finished_passes, format_summary, part_path, write_campaign_figures, write_tables
 from vsrun.outputs.io import atomic_path, atomic_write_json, atomic_write_text, failure_line
+from vsrun.outputs.settings import RecordSettings, recorded_spec
 
 __all__ = ["CampaignConfig", "BACKENDS", "compose_campaign", "Plan", "make_plan",
            "run_campaign", "resume_campaign", "CampaignOutcome"]
@@ -244,25 +245,26 @@ def _record_worst(plan: Plan, results: pd.DataFrame, out: Path, failed: dict[str
     Avoidable passes come first: there the controller failed where the reference did not. Each file that
     fails is named in ``failed`` and costs only itself."""
     from vsrun.episode.loop import run_episode
-    from vsrun.outputs.record import episode_properties, write_recording
+    from vsrun.outputs.record import record_episode
 
+    # the campaign's episodes record nothing (record=off); these are recorded as a single run's would be
+    settings = replace(params_of(RecordSettings, plan.episode_config["record"], "record"), mode="save")
     by_index = {p.index: p for p in plan.passes}
     ran = results[results["status"] != "error"].dropna(subset=["min_distance_m"])
     ran = ran.assign(_unavoidable=ran["label"] != "avoidable")
     for name, spec in plan.specs.items():
         mine = ran[ran["controller"] == name].sort_values(["_unavoidable", "min_distance_m", "pass"], kind="stable")
+        recorded = recorded_spec(spec, settings)
         for index in mine["pass"].head(int(plan.cfg.worst)).tolist():
             path = out / "worst" / f"{name}-pass{index:06d}.rrd"
             if path.exists():
                 continue
             p = by_index[index]
 
-            def record(p: Pass = p, spec: EpisodeSpec = spec, path: Path = path, index: int = index) -> None:
+            def record(p: Pass = p, spec: EpisodeSpec = recorded, path: Path = path, index: int = index) -> None:
                 result = run_episode(episode_of(spec, PassTask(p.index, p.duration_s, tuple(p.obstacle_specs()),
                                                                tuple(p.arm_specs()))))
-                properties = episode_properties(result.spec, result.metrics, case=plan.cfg.preset,
-                                                campaign_pass=index)
-                write_recording(result.timeseries, result.scene, path, properties=properties)
+                record_episode(result, path, settings, case=plan.cfg.preset, campaign_pass=index)
 
             _attempt(failed, f"worst/{path.name}", record)
 

@@ -60,21 +60,24 @@ def _fail(message: str, code: int = 2) -> None:
 def _errors(debug: bool) -> Iterator[None]:
     """The one error boundary of every command: a user's mistake is one line and exit 2, a bug one line
     and exit 3 (``--debug`` re-raises both with their traceback)."""
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
-
     try:
         yield
-    except (HydraException, OmegaConfBaseException, VsrunError) as e:
-        if debug:
-            raise
-        _fail(_one_line(e))
     except (typer.Exit, KeyboardInterrupt):
         raise
     except Exception as e:
-        if debug:
-            raise
-        _fail(f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", 3)
+        _report(e, debug)
+
+
+def _report(e: Exception, debug: bool) -> None:
+    """``e`` as one line and its exit code: 2 for a user's mistake, 3 for a bug (``--debug``: raised)."""
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    if debug:
+        raise e
+    if isinstance(e, HydraException | OmegaConfBaseException | VsrunError):
+        _fail(_one_line(e))
+    _fail(f"internal error: {type(e).__name__}: {_one_line(e)} (rerun with --debug for the traceback)", 3)
 
 
 def _one_line(e: BaseException) -> str:
@@ -186,6 +189,7 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
     sys.argv = argv
     os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra re-raises instead of printing its own traceback
     job.LAST_RESULT.clear()
+    job.LAST_ERROR.clear()
     LAST_SWEEP.clear()
     try:
         with _errors(debug):
@@ -196,6 +200,8 @@ def _launch(preset: str | None, overrides: list[str], multirun: bool, cfg: str |
             os.environ.pop("HYDRA_FULL_ERROR", None)
         else:
             os.environ["HYDRA_FULL_ERROR"] = saved_env
+    if job.LAST_ERROR:  # a single run's job does not raise (Hydra would add a line of its own): its error
+        _report(job.LAST_ERROR[0], debug)
     if multirun and LAST_SWEEP:  # exit-code policy of a sweep: see docs/sweeps.md
         if not LAST_SWEEP["summary"]:
             typer.echo(f"vsrun: error: sweep {LAST_SWEEP['dir']} ended without a summary", err=True)

@@ -16,7 +16,7 @@ import copy
 import functools
 import math
 from collections.abc import Iterator
-from dataclasses import MISSING, dataclass, field, fields, is_dataclass, make_dataclass, replace
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, make_dataclass
 from importlib.resources import files
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
@@ -42,7 +42,7 @@ from vsrun.episode.spec import (
     resolve_model_path,
 )
 from vsrun.errors import ConfigError
-from vsrun.outputs.settings import RecordSettings
+from vsrun.outputs.settings import RecordSettings, recorded_spec
 from vsrun.outputs.snapshots import SnapshotSettings
 from vsrun.planning.base import Planner
 from vsrun.planning.hold import HoldPlanner
@@ -354,7 +354,7 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
     target = _target(cfg, camera.sensor)
     params = controller_params(cfg)
     q_des, q_init = joint_configurations(cfg)
-    return EpisodeSpec(
+    return recorded_spec(EpisodeSpec(
         scene=_scene(cfg, camera, target),
         q_des=q_des,
         q_init=q_init,
@@ -362,14 +362,14 @@ def episode_spec(cfg: Any) -> EpisodeSpec:
         controller=params,
         estimator=params_of(EstimatorSpec, cfg["estimator"], "estimator", z_des=target.depth_des),
         planner=planner(cfg, params),
-        sensor=replace(camera.sensor, frame_stride=record.decimate if record.mode != "off" else 0),
+        sensor=camera.sensor,
         duration_s=params_of(ScenarioParams, cfg["scenario"], "scenario").duration_s,
         control_rate_hz=params_of(SimParams, cfg["sim"], "sim").control_rate_hz,
         ramp_s=params_of(TaskParams, cfg["task"], "task").ramp_s,
         seed=int(cfg["seed"]),
         sensing=params_of(SensingParams, cfg["sensing"], "sensing"),
         metrics=params_of(MetricSettings, cfg["metrics"], "metrics"),
-    )
+    ), record)
 
 
 def snapshot_settings(cfg: Any) -> SnapshotSettings:

@@ -10,9 +10,11 @@ never costs the episode's result: the other outputs are still written, ``metrics
 episode's status and metrics and names the failed outputs under ``failed_outputs``, stderr has one line
 per failed output, and a single run that converged exits with :data:`vsrun.app.cli.OUTPUT_FAILED`.
 
-Inside a sweep a failing job never raises (Hydra would stop the basic launcher and skip the summary):
-when the episode itself failed (or its config), its ``metrics.json`` records status ``error`` with the
-reason and the other jobs go on. A single run re-raises, so the CLI prints one line and exits non-zero.
+A failing job never raises: Hydra would stop the basic launcher and skip a sweep's summary, and print a
+line of its own for a single run. When the episode itself failed (or its config), its ``metrics.json``
+records status ``error`` with the reason and a sweep's other jobs go on; a single run leaves the exception
+in :data:`LAST_ERROR`, which the CLI reports in one line with a non-zero exit. A single run's bad input
+never gets that far: :func:`check_run` refuses it before Hydra makes the run's directory.
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ from omegaconf import OmegaConf
 from vsrun.app.progress import progress
 from vsrun.outputs.io import atomic_write_json, atomic_write_text, failure_line
 
-__all__ = ["FAILED_OUTPUTS", "run_job", "write_outputs", "LAST_RESULT"]
+__all__ = ["FAILED_OUTPUTS", "check_run", "run_job", "write_outputs", "LAST_ERROR", "LAST_RESULT"]
 
 # metrics.json key naming the outputs that failed ("name: reason; ..."), present only when one did.
 FAILED_OUTPUTS = "failed_outputs"
 
 # The last job's metrics in this process, read by the CLI to set its exit code (single runs).
 LAST_RESULT: dict[str, Any] = {}
+# What the last single run in this process raised (empty: nothing), read by the CLI to report it.
+LAST_ERROR: list[Exception] = []
 
 
 def write_outputs(result: Any, plain: dict[str, Any], out: Path,
@@ -77,15 +81,12 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
     record = plain["record"]
     if record["mode"] != "off":
         def recording() -> None:
-            from vsrun.outputs.record import episode_properties, send_depth, write_recording
+            from vsrun.app.config import params_of
+            from vsrun.outputs.record import record_episode
+            from vsrun.outputs.settings import RecordSettings
 
-            properties = episode_properties(result.spec, result.metrics, case=plain["experiment_name"])
-            ts, depth = result.timeseries, result.depth
-            interval = record["decimate"] * float(ts.t[1] - ts.t[0]) if ts.n > 1 else 0.0
-            sensing = None if depth is None else (lambda rec: send_depth(rec, depth, interval))
-            write_recording(ts, result.scene, out / "recording.rrd", decimate=record["decimate"],
-                            mode=record["mode"], url=record["url"], frames=result.frames, properties=properties,
-                            sensing=sensing)
+            record_episode(result, out / "recording.rrd", params_of(RecordSettings, record, "record"),
+                           case=plain["experiment_name"])
 
         name = "recording.rrd" if record["mode"] == "save" else f"recording (record={record['mode']})"
         attempt(name, recording, "recording_s")
@@ -105,6 +106,20 @@ def write_outputs(result: Any, plain: dict[str, Any], out: Path,
     return timings, failed
 
 
+def check_run(cfg: Any) -> None:
+    """Every check of a run's config that needs no episode to run, raising the first one's error (a
+    :class:`vsrun.errors.ConfigError` naming the key): the config's own (:func:`vsrun.app.config.validate`),
+    its conversion to the episode's spec (the planner, the model file, the poses solved by IK) and the
+    episode's construction (the checks across what it builds: the camera's rate against the control rate,
+    the barriers' gains against the control period, the sensing against the barriers...)."""
+    from vsrun.app.config import episode_spec, plain_config, validate
+    from vsrun.episode.loop import Episode
+
+    plain = plain_config(cfg)
+    validate(plain)
+    Episode(episode_spec(plain)).close()
+
+
 def run_job(cfg: Any) -> dict[str, Any]:
     from vsrun.app.config import episode_spec, plain_config, validate
     from vsrun.episode.loop import run_episode
@@ -114,6 +129,7 @@ def run_job(cfg: Any) -> dict[str, Any]:
     out = Path(hc.runtime.output_dir)
     sweeping = hc.mode == RunMode.MULTIRUN
     LAST_RESULT.clear()
+    LAST_ERROR.clear()
     try:
         plain = plain_config(cfg)  # once: validation, the episode's spec and config.yaml read it
         validate(plain)
@@ -141,14 +157,14 @@ def run_job(cfg: Any) -> dict[str, Any]:
             for name, reason in failed.items():
                 print(f"vsrun: output {name} failed: {reason}", file=sys.stderr, flush=True)
         atomic_write_json(out / "metrics.json", metrics)
-    except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; single runs see it
-        if not sweeping:
-            raise
+    except Exception as e:  # a bad value or a bug must not cost the rest of a sweep; a single run's: the CLI's
         metrics = {"status": "error", "reason": f"{type(e).__name__}: {e}"}
         atomic_write_json(out / "metrics.json", metrics)
+        if not sweeping:
+            LAST_ERROR.append(e)
     LAST_RESULT.update(metrics)
     LAST_RESULT["output_dir"] = str(out)
-    if not sweeping:
+    if not sweeping and not LAST_ERROR:
         _print_headline(out, metrics)
     return metrics
 

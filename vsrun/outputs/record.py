@@ -25,18 +25,22 @@ Entity tree (world frame z up, metres; timeline ``time`` in seconds):
 - ``sensing/**``: what an obstacle sensor saw in its own frame (a depth image and its obstacle points),
   logged by the ``sensing`` callback of :func:`write_recording` and shown in the blueprint's Sensing view.
 
+:func:`record_episode` is the one recording of an episode's result (a single run's, a campaign's worst pass):
+its scene and plots, the camera's rendered frames and what its depth sensor read, decimated alike.
+
 The trajectories grow with time: at time t a path holds the points up to t only.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import socket
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 from urllib.parse import urlsplit
 
 import numpy as np
@@ -48,11 +52,14 @@ from vsrun.episode.spec import EpisodeSpec
 from vsrun.episode.timeseries import SceneInfo, Timeseries
 from vsrun.errors import ConfigError, EpisodeError
 from vsrun.outputs.io import atomic_path
+from vsrun.outputs.settings import RecordSettings
 from vsrun.outputs.tables import image_points_px, kept_features, rotation_to_quaternion_wxyz, step_rows
 
+if TYPE_CHECKING:
+    from vsrun.episode.loop import EpisodeResult
+
 __all__ = ["CONNECT_TIMEOUT_S", "DEFAULT_DECIMATE", "DEFAULT_URL", "PATH_VERTICES", "RecordMode", "blueprint",
-           "episode_properties", "send_depth",
-           "write_recording"]
+           "episode_properties", "record_episode", "send_depth", "write_recording"]
 
 RecordMode = Literal["off", "save", "spawn", "connect"]
 Frames = tuple[np.ndarray, list[bytes]]  # times (F,), JPEG-encoded rendered frames
@@ -473,6 +480,24 @@ def write_recording(ts: Timeseries, scene: SceneInfo, path: str | os.PathLike[st
     finally:
         rec.disconnect()
     return None
+
+
+def record_episode(result: EpisodeResult, path: str | os.PathLike[str] | None,
+                   settings: RecordSettings | None = None, *, overwrite: bool = False,
+                   **facts: Any) -> Path | None:
+    """The recording of an episode's ``result`` as ``settings`` ask (:func:`write_recording`'s modes, its
+    decimation; the defaults without ``settings``): the time series and scene, the rendered camera frames
+    (kept by the episode when its spec came from :func:`vsrun.outputs.settings.recorded_spec`) and, under
+    ``sensing=depth``, what the depth sensor read, its frames thinned to the 3-D entities' interval.
+    ``facts`` (the case, a campaign's pass...) lead the recording's properties (:func:`episode_properties`).
+    A single run's recording and a campaign's worst passes are this one."""
+    settings = settings or RecordSettings()
+    ts, depth = result.timeseries, result.depth
+    interval = settings.decimate * float(ts.t[1] - ts.t[0]) if ts.n > 1 else 0.0
+    sensing = None if depth is None else functools.partial(send_depth, depth=depth, min_interval_s=interval)
+    return write_recording(ts, result.scene, path, decimate=settings.decimate, mode=settings.mode,
+                           url=settings.url, overwrite=overwrite, frames=result.frames,
+                           properties=episode_properties(result.spec, result.metrics, **facts), sensing=sensing)
 
 
 def _check_listening(url: str) -> None:

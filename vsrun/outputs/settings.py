@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+from vsrun.episode.spec import EpisodeSpec
 from vsrun.errors import ConfigError
 from vsrun.outputs.snapshots import SnapshotSettings
 
-__all__ = ["RECORD_MODES", "RecordSettings"]
+__all__ = ["RECORD_MODES", "RecordSettings", "recorded_spec"]
 
 RECORD_MODES = ("off", "save", "spawn", "connect")
 
@@ -32,3 +33,11 @@ class RecordSettings:
             raise ConfigError(f"record.mode: unknown mode {self.mode!r} (valid: {', '.join(RECORD_MODES)})")
         if not self.decimate >= 1:
             raise ConfigError(f"record.decimate: must be >= 1, got {self.decimate}")
+
+
+def recorded_spec(spec: EpisodeSpec, settings: RecordSettings) -> EpisodeSpec:
+    """``spec`` to be recorded as ``settings`` ask: the camera in the loop (``camera.source=image``) keeps a
+    rendered frame every ``decimate`` control steps for the recording, none when it is off. What the episode
+    does is the same either way."""
+    stride = settings.decimate if settings.mode != "off" else 0
+    return spec.with_(sensor=replace(spec.sensor, frame_stride=stride))
