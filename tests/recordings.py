@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+
 def chunks_of(path) -> dict[str, list]:
     """Every chunk of the recording store, by entity path (Rerun's public chunk reader)."""
     from rerun.chunk import RrdReader
