@@ -11,6 +11,7 @@ one error line that names a key of the run's overrides. Exit 3 means a vsrun bug
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 import re
@@ -151,3 +152,29 @@ def test_a_missing_mandatory_value_is_one_line_naming_its_key(tmp_path, override
 def test_other_commands_check_overrides_too(command):
     res = CliRunner().invoke(app, [*command, "features=[0,0,0]"])
     assert res.exit_code == 2 and "features: takes an option name" in res.stderr, res.output
+
+
+@pytest.mark.parametrize("overrides", [
+    ["robot.model=nope.xml"],  # robot: the model file, found when the spec is built
+    ["target.center=[0.5,0.1,0.3]", "robot.ik_seed=[]"],  # robot: the moved target's pose is solved by IK
+    ["controller=qp", "controller.barriers.gamma=500"],  # controller: γΔt > 1, checked when the episode is built
+    ["camera=image30", "camera.rate_hz=500"],  # camera: faster than the control loop
+    ["camera=image30", "features=points"],  # features: the segmented region gives moments only
+    ["scenario=case1", "sensing=depth", "controller.barriers.los=true"],  # sensing: no radius for the LOS barrier
+])
+def test_a_value_only_the_episode_refuses_is_one_line_before_any_directory(tmp_path, overrides):
+    """Values whose checks run beyond the config's own (building the spec, the episode): stderr is exactly one
+    line naming the key, exit 2, and no run directory: Hydra's job runner never sees them."""
+    res = invoke(overrides, tmp_path / "run")
+    assert res.exit_code == 2, res.output
+    [line] = res.stderr.splitlines()
+    key = overrides[-1].partition("=")[0]
+    assert line.startswith("vsrun: error: ") and _names_key(key, line), line
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_good_run_beside_them_is_unaffected(tmp_path):
+    res = invoke(["controller=qp", "camera=image30"], tmp_path / "run")
+    assert res.exit_code == 1, res.output  # the episode's own outcome: too short to converge
+    assert res.stderr.splitlines() == ["vsrun: episode ended with status timeout: "
+                                       + json.loads((tmp_path / "run" / "metrics.json").read_text())["reason"]]

@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from vsrun.app.cli import OUTPUT_FAILED, app
 from vsrun.app.job import FAILED_OUTPUTS
+from vsrun.errors import EpisodeError
 
 SHORT = ["scenario.duration_s=0.2", "record.figures=false"]
 # ibvs converges at 2.13 s on case 1, before the obstacle arrives: a converged run in 2.4 s
@@ -99,6 +100,31 @@ def test_converged_run_with_a_failing_figure_exits_output_failed(monkeypatch, tm
     assert ok.exit_code == 0, ok.output
     assert {k: v for k, v in metrics.items() if k != FAILED_OUTPUTS} == json.loads(
         (reference / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize(("error", "code", "line"), [
+    (EpisodeError("step: the command must be 7 finite values"), 2,
+     "vsrun: error: step: the command must be 7 finite values"),
+    (RuntimeError("a bug"), 3, "vsrun: error: internal error: RuntimeError: a bug (rerun with --debug for the "
+                               "traceback)"),
+])
+def test_an_episode_that_raises_is_one_line_and_its_directory_says_why(monkeypatch, tmp_path, error, code, line):
+    """What only the running episode finds (it raises mid-run) is reported by the CLI in one line, Hydra's own
+    "Error executing job" line never printed; metrics.json records status error; --debug raises it."""
+    import vsrun.episode.loop
+
+    def fails(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(vsrun.episode.loop, "run_episode", fails)
+    run = tmp_path / "run"
+    res = CliRunner().invoke(app, ["case1", *SHORT, f"hydra.run.dir={run}"])
+    assert res.exit_code == code, res.output
+    assert res.stderr.splitlines() == [line]
+    assert json.loads((run / "metrics.json").read_text()) == {"status": "error",
+                                                               "reason": f"{type(error).__name__}: {error}"}
+    res = CliRunner().invoke(app, ["case1", *SHORT, f"hydra.run.dir={tmp_path / 'debug'}", "--debug"])
+    assert res.exception is error
 
 
 def test_killed_run_is_incomplete(tmp_path):

@@ -88,6 +88,23 @@ def test_a_value_that_cannot_be_composed_stops_the_sweep_before_any_job(tmp_path
     assert not list(tmp_path.glob("outputs/multirun/*/*/0"))
 
 
+def test_a_job_whose_episode_refuses_its_value_is_a_plain_failed_row(tmp_path):
+    """A grid point only the episode's construction refuses (γΔt > 1), on the joblib launcher (the basic one:
+    ``failing_sweep``): the good job runs, the bad one is a row with status error naming the key, stdout says
+    so in one line, stderr has the sweep's one line and nothing of Hydra's or of the workers'."""
+    proc = run_vsrun("case1", "-m", "controller=qp", "controller.barriers.gamma=50,500", "hydra/launcher=joblib",
+                     "hydra.launcher.n_jobs=2", *SHORT, cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr
+    [sweep] = _sweep_dirs(tmp_path)
+    assert stderr_lines(proc) == [f"vsrun: 1 of 2 jobs failed (status error in {sweep.relative_to(tmp_path)}"
+                                  "/summary.csv)"], proc.stderr
+    table = _summary(sweep).set_index("override.controller.barriers.gamma")
+    assert table.loc["50", "status"] == "timeout" and table.loc["500", "status"] == "error"
+    assert table.loc["500", "reason"].startswith("ConfigError: controller.barriers.gamma: ")
+    [failed] = [line for line in proc.stdout.splitlines() if line.startswith("failed: ")]
+    assert failed.startswith("failed: 1: error: ") and "controller.barriers.gamma" in failed
+
+
 @pytest.fixture(scope="module")
 def failing_sweep(joblib_sweep):
     """In the same working directory as the joblib sweep: one impossible value (rho2 > rho1) and one
