@@ -79,6 +79,7 @@ def test_two_runs_never_share_a_directory(tmp_path):
         ("features=foo", "features"),
         ("nokey=1", "nokey"),
         ("scenario.obstacles=[{radius:0.06,waypoints:[[0,0.6]]}]", "scenario.obstacles[0].waypoints[0]"),
+        ("robot.model=nope.xml", "robot.model"),  # refused when the spec is built, not by the config's checks
     ],
 )
 def test_bad_override_is_one_line(tmp_path, override, key):
