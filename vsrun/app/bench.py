@@ -129,13 +129,13 @@ def _render_cost(ep: Episode, samples: int = RENDER_SAMPLES) -> dict[str, Any]:
 
 def _recording_cost(result: Any, cfg: Any, episode_s: float) -> dict[str, Any]:
     """Time of writing the Rerun recording and the Parquet table of ``result`` into a temporary directory."""
-    from vsrun.outputs.record import write_recording
+    from vsrun.outputs.record import record_episode
+    from vsrun.outputs.settings import RecordSettings
     from vsrun.outputs.tables import write_timeseries
 
     with tempfile.TemporaryDirectory(prefix="vsrun-bench-") as tmp:
         t0 = time.perf_counter()
-        write_recording(result.timeseries, result.scene, Path(tmp) / "recording.rrd",
-                        decimate=int(cfg.record.decimate), mode="save")
+        record_episode(result, Path(tmp) / "recording.rrd", RecordSettings(decimate=int(cfg.record.decimate)))
         t1 = time.perf_counter()
         write_timeseries(result.timeseries, result.scene, Path(tmp) / "timeseries.parquet")
         t2 = time.perf_counter()
