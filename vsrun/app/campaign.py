@@ -242,8 +242,9 @@ def _execute(plan: Plan, out: Path, workers: int, backend: str, address: str | N
 
 def _record_worst(plan: Plan, results: pd.DataFrame, out: Path, failed: dict[str, str]) -> None:
     """worst/<controller>-pass<i>.rrd: the passes with the smallest minimum distance, rerun with recording as
-    a single run records (``record_episode``: the camera's frames, the depth data). Avoidable passes come first: there the controller failed where the reference did not. Each file that
-    fails is named in ``failed`` and costs only itself."""
+    a single run records (``record_episode``: the camera's frames, the depth data). Avoidable passes come
+    first: there the controller failed where the reference did not. Each file that fails is named in
+    ``failed`` and costs only itself."""
     from vsrun.episode.loop import run_episode
     from vsrun.outputs.record import record_episode
 
