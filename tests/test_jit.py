@@ -290,3 +290,46 @@ def test_call_sites_give_the_reference_for_arrays_their_kernels_do_not_take():
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
         if jit.ENABLED:  # these went through the fallback (the others take any layout, or convert first)
             assert {"_pair_distances", "_joint_bounds", "_proximities", "_moment_features"} <= set(jit.mismatches())
+
+
+# --- jit.bind: a call site whose arguments keep their types calls what its first call ran, directly
+
+@compiled_only
+def test_a_binding_calls_the_dispatcher_after_its_first_call_and_follows_the_modes():
+    a, out = np.array([2.0, 4.0, 6.0]), np.zeros(3)
+    bound = jit.bind(_halve)
+    assert bound.call(a, out) == 6.0 and out.tolist() == [1.0, 2.0, 3.0]
+    assert bound.call is _halve.kernel.dispatcher  # no Python frame of vsrun's from now on
+    with jit.disabled():
+        assert np.isnan(bound.call(np.array([1.0, np.nan]), np.zeros(2)))  # the reference: no kernel error on a NaN
+        assert bound.call is _halve_numpy
+    with jit.checking() as found:
+        bound.call(a, out)
+    assert found["_halve"]["calls"] == 1 and found["_halve"]["problems"] == []
+    bound.call(a, out)
+    assert bound.call is _halve.kernel.dispatcher
+
+
+@compiled_only
+def test_a_binding_whose_first_arguments_the_kernel_refuses_takes_the_reference():
+    jit.mismatches(reset=True)
+    bound = jit.bind(_halve)
+    strided = np.array([2.0, 0.0, 4.0, 0.0, 6.0, 0.0])[::2]
+    out = np.zeros(3)
+    assert bound.call(strided, out) == 6.0 and bound.call is _halve_numpy
+    assert jit.mismatches() == {"_halve": 1}  # counted once, at the first call
+    assert bound.call(strided, out) == 6.0 and jit.mismatches() == {"_halve": 1}
+
+
+def test_a_binding_survives_pickling_and_decides_again():
+    import pickle
+
+    from vsrun.vision.camera import PinholeCamera
+
+    camera = PinholeCamera(fx=600.0, fy=600.0, cx=320.0, cy=240.0, width=640, height=480)
+    T = np.eye(4)
+    P = np.array([[0.1, 0.0, 1.0], [0.0, 0.1, 1.0], [-0.1, 0.0, 1.0]])
+    xy, Z = np.empty((3, 2)), np.empty(3)
+    want = camera.view_into(T, P, xy, Z)
+    copy = pickle.loads(pickle.dumps(camera))
+    assert copy.view_into(T, P, np.empty((3, 2)), np.empty(3)) == want

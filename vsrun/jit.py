@@ -44,13 +44,15 @@ import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar
+from weakref import WeakSet
 
 import numpy as np
 
-__all__ = ["CHECK_ATOL", "CHECK_RTOL", "ENABLED", "Mismatch", "cache_dir", "checking", "disabled", "helper", "kernel",
-           "kernel_modules", "kernel_of", "kernels", "mismatches", "plain", "warm"]
+__all__ = ["CHECK_ATOL", "CHECK_RTOL", "ENABLED", "Bound", "Mismatch", "bind", "cache_dir", "checking", "disabled",
+           "helper", "kernel", "kernel_modules", "kernel_of", "kernels", "mismatches", "plain", "warm"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -230,6 +232,52 @@ def _paired(k: _Kernel) -> Callable[..., Any]:
     return call
 
 
+class Bound:
+    """One call site of a kernel whose arguments keep their types from call to call (buffers allocated once,
+    the same scalars): its first call goes through the function of :func:`kernel`, and ``call`` is from then on
+    what that ran, the compiled dispatcher itself or the reference, without a Python frame of vsrun's between.
+    Arguments of other types after the first call are numba's TypeError, not the reference. :func:`checking`
+    and :func:`disabled` make every binding decide again at its next call, so its calls inside either are
+    compared or take the reference like those of the function of :func:`kernel`."""
+
+    __slots__ = ("call", "fn", "context", "__weakref__")
+
+    def __init__(self, fn: Callable[..., Any], context: Any = None) -> None:
+        self.fn, self.context = fn, context
+        self.call: Callable[..., Any] = self._first
+
+    def _first(self, *args: Any) -> Any:
+        result = self.fn(*args) if self.context is None else self.fn(self.context, *args)
+        k = getattr(self.fn, "kernel", None)  # None: VSRUN_JIT=0, ``fn`` is the reference
+        if k is not None and k.active is not None and not _refused(k.dispatcher, args):
+            self.call = k.dispatcher  # what ran: the kernel took the arguments
+        else:
+            fallback = self.fn if k is None else k.fallback
+            self.call = fallback if self.context is None else partial(fallback, self.context)
+        return result
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return bind, (self.fn, self.context)  # a copy decides again (its process may not have loaded the kernel)
+
+
+_BOUND: WeakSet[Bound] = WeakSet()
+
+
+def bind(fn: Callable[..., Any], context: Any = None) -> Bound:
+    """A :class:`Bound` call site of ``fn`` (the function of :func:`kernel`, or the reference it is when the
+    kernels are off), for arguments that keep their types: the caller calls ``.call(*args)``, without the
+    ``context`` (given here once, for a kernel of ``context=True``)."""
+    bound = Bound(fn, context)
+    _BOUND.add(bound)
+    return bound
+
+
+def _rebind() -> None:
+    """Every binding decides again at its next call (the mode of the kernels changed)."""
+    for bound in _BOUND:
+        bound.call = bound._first
+
+
 def kernel(*signatures: str, reference: Callable[..., Any], context: bool = False,
            scratch: tuple[str, ...] = ()) -> Callable[[F], Any]:
     """Compile the decorated loops for ``signatures`` (cached, on first use) and return the function callers
@@ -338,12 +386,14 @@ def checking(limit: int = 1 << 62) -> Iterator[dict[str, dict[str, Any]]]:
     for k, active, _ in modes:
         if active is not None:  # not inside disabled()
             k.active, k.fallback = None, (lambda *args, k=k: _checked(k, args))
+    _rebind()
     try:
         yield _CHECKS
     finally:
         _CHECKS, _CHECK_LIMIT = saved
         for k, active, fallback in modes:
             k.active, k.fallback = active, fallback
+        _rebind()
 
 
 def kernel_of(fn: Callable[..., Any]) -> Any:
@@ -395,11 +445,13 @@ def disabled() -> Iterator[None]:
     saved = [(k, k.active, k.fallback) for k in _KERNELS]
     for k, _, _ in saved:
         k.active, k.fallback = None, k.reference
+    _rebind()
     try:
         yield
     finally:
         for k, active, fallback in saved:
             k.active, k.fallback = active, fallback
+        _rebind()
 
 
 def kernels() -> list[Any]:

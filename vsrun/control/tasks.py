@@ -70,6 +70,7 @@ class FeatureTask:
     def __init__(self, gain: np.ndarray, kept: bool, weight: float = 1.0) -> None:
         self.gain, self.kept, self.weight = gain, kept, weight
         self._b = np.empty(gain.shape[0])
+        self._command = jit.bind(_feature_command_into)  # the step state's features, this task's gain and b
 
     def interaction(self, state: StepState) -> np.ndarray:
         """L̂ (or L̂1) of eq. (29): the task's Jacobian is this times the camera Jacobian J."""
@@ -83,9 +84,9 @@ class FeatureTask:
         """b = ṡ* + Γ (s* − s) (eq. 25)."""
         b = self._b
         if self.kept:
-            _feature_command_into(state.s1, state.s1_des, state.s1_des_dot, self.gain, b)
+            self._command.call(state.s1, state.s1_des, state.s1_des_dot, self.gain, b)
         else:
-            _feature_command_into(state.s, state.s_des, state.s_des_dot, self.gain, b)
+            self._command.call(state.s, state.s_des, state.s_des_dot, self.gain, b)
         return b
 
 

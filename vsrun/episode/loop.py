@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.control.controllers.base import ControllerContext, ControlOutput, make_controller
 from vsrun.control.state import Interaction, StepState
 from vsrun.episode.depth import ABSENT_M, DepthRecording, DepthSensor, depth_metrics
@@ -102,6 +103,7 @@ class DesiredFeatures:
         self.s1_des_dot[:] = 0.0
         self.planning = False
         self.settled = False
+        self._return_to_nominal = jit.bind(return_to_nominal)  # of these buffers, γ1 and dt
 
     def update(self, state: StepState, planner: Planner,
                context: Callable[[np.ndarray], PlanningContext] | None) -> None:
@@ -120,7 +122,8 @@ class DesiredFeatures:
             self.s1_des[:] = plan.s1_des
         else:
             self.planning = False
-            return_to_nominal(self.s1_des, self.s1_des_dot, self.s1_nom, self.s1_nom_dot, self.gamma1, self.dt)
+            self._return_to_nominal.call(self.s1_des, self.s1_des_dot, self.s1_nom, self.s1_nom_dot, self.gamma1,
+                                         self.dt)
         state.s_des, state.s_des_dot = self.s_des, self.s_des_dot
         state.s1_des, state.s1_des_dot = self.s1_des, self.s1_des_dot
 

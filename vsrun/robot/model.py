@@ -284,6 +284,7 @@ class RobotModel:
         self._own_J, self._own_ends = np.zeros((6, model.nv)), np.zeros((len(self.capsule_names), 2, 3))
         self._J, self._ends = self._own_J, self._own_ends
         self._bind_views()
+        self._kinematics = jit.bind(_kinematics, self)  # its arguments: this model's buffers, J and ends checked
         self.update(np.zeros(self.nq))
         self.capsule_fixed_axis = self._fixed_axes()
 
@@ -389,9 +390,8 @@ class RobotModel:
         ends = self._own_ends if ends is None else ends
         if J is not self._J or ends is not self._ends:  # other buffers than last time: checked once
             self._J, self._ends = copy_target(J, self._own_J), copy_target(ends, self._own_ends)
-        # its arguments are this model's buffers and the checked J, ends
-        _kinematics(self, self._placements, self._J_world_T, self._joint_rows, self._support,
-                    self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends, self._J)
+        self._kinematics.call(self._placements, self._J_world_T, self._joint_rows, self._support,
+                              self._capsule_local_joint, self._camera_in_joint, self._camera_pose, self._ends, self._J)
 
     def camera_pose(self, out: np.ndarray | None = None) -> np.ndarray:
         """(4, 4) world pose of the vision frame (x right, y down, z optical axis), into ``out`` if given."""

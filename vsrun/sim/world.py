@@ -202,6 +202,7 @@ class World:
         else:
             self._centres = np.zeros((ids.size, 3))
             self._centres_in_place = False
+        self._place_obstacles_into = jit.bind(_place_obstacles_into)  # the waypoint tables, t and the centres
         self.obstacle_centres_view = self._centres.view()  # read-only, follows every step and reset
         self.obstacle_centres_view.flags.writeable = False
         self._arm_mocap = np.array([self.model.body_mocapid[self.model.body(f"arm{i}_{part}").id]
@@ -354,7 +355,7 @@ class World:
             self._place_arms(t)
         if not self._obstacle_mocap.size:
             return
-        _place_obstacles_into(*self._waypoints, t, self._centres)
+        self._place_obstacles_into.call(*self._waypoints, t, self._centres)
         if not self._centres_in_place:
             self.data.mocap_pos[self._obstacle_mocap] = self._centres
         if self._arm_mocap.size:

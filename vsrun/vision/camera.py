@@ -77,10 +77,13 @@ class PinholeCamera:
     height: int
     # (fx, fy, cx, cy, width, height) as one float64 array: what the kernels take (one argument, not six)
     intrinsics: np.ndarray = field(init=False, repr=False, compare=False)
+    # the kernel of view_into, whose caller's buffers keep their types (vsrun.jit.bind)
+    _view_into: jit.Bound = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "intrinsics", np.array([self.fx, self.fy, self.cx, self.cy, self.width, self.height],
                                                         dtype=float))
+        object.__setattr__(self, "_view_into", jit.bind(_view, self))
 
     @classmethod
     def from_fovy(cls, fovy_deg: float, width: int, height: int) -> PinholeCamera:
@@ -118,8 +121,9 @@ class PinholeCamera:
         """:meth:`view` of N ≥ 1 points into the caller's buffers ``xy`` (N, 2) and ``Z`` (N,) (the kernel
         takes them C-contiguous float64, as ``T_wc`` and ``points_world``); returns the FOV margin of the points
         (:meth:`fov_margin_px`) and their mean depth: the control loop's observation in one call.
-        (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then not meaningful)."""
-        return _view(self, T_wc, points_world, self.intrinsics, xy, Z)
+        (−∞, NaN) when a point is at or behind the camera (``xy``, ``Z`` then not meaningful). Every call of a
+        camera takes arrays of the types of its first."""
+        return self._view_into.call(T_wc, points_world, self.intrinsics, xy, Z)
 
     def to_pixels(self, xy: np.ndarray) -> np.ndarray:
         """Normalised coordinates (N, 2) → continuous pixel coordinates (u, v) (N, 2)."""

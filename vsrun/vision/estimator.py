@@ -138,6 +138,7 @@ class InteractionEstimator:
         # the mean's output, reused every step; L̂1 is a view of L̂ when L1 = L[:k] (the moment sets)
         self._L = np.empty_like(desired.L)
         self._L1 = self._L[: desired.L1.shape[0]] if self._kept_rows_lead else np.empty_like(desired.L1)
+        self._mean = jit.bind(_mean)  # of L̂: the desired L, the current one (the loop's buffers), this _L
         self._now: FeatureValue | None = None  # L(t) at the configured depths ("desired", "plane"), reused
         self._z_des = np.empty(0)
         self._depths = np.empty(0)  # depths on the plane (depth source "plane"), reused
@@ -187,7 +188,7 @@ class InteractionEstimator:
         now = self._current(current, points, depths, plane)
         if self.mode == "current":
             return now.L, now.L1
-        _mean(self.desired.L, now.L, self._L)
+        self._mean.call(self.desired.L, now.L, self._L)
         if not self._kept_rows_lead:  # else L1 = L[:k] (moment sets): one mean, the same bits
             _mean(self.desired.L1, now.L1, self._L1)
         return self._L, self._L1
