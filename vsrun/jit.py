@@ -18,8 +18,11 @@ checking the arguments against the signatures (only then, off the fast path) and
 the function is the reference itself. A reference that needs an object the kernel cannot take (the Pinocchio
 model whose calls the kernel replaces) gets it as a first argument (``context=True``). The compiled function
 is ``joint_bounds.kernel``, the plain loops ``joint_bounds.py_func``. Every call of a kernel costs numba's
-own type dispatch and one Python call; a ``try`` is free in Python 3.11. Shapes are not part of a
-signature: a caller whose arrays may have the wrong shape still checks them (kernels do not check bounds).
+own type dispatch and one Python call; a ``try`` is free in Python 3.11. A call site whose arguments keep
+their types (buffers allocated once) saves the Python call: ``jit.bind(joint_bounds)`` at construction, then
+``.call(...)`` every step runs what the first call ran, numba's dispatcher itself or the reference
+(:class:`Bound`). Shapes are not part of a signature: a caller whose arrays may have the wrong shape still
+checks them (kernels do not check bounds).
 A kernel may decline a call by returning False or an empty array (a case its loops leave to numpy or to
 another solver); its caller then takes that path.
 
