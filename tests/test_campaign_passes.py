@@ -129,6 +129,18 @@ def test_arm_reaches_are_a_share_aimed_at_the_body_and_the_target(plan):
     assert plan.passes[[q.arm is None for q in plan.passes].index(True)].row()["arm_aim"] is None
 
 
+def test_arm_points_move_no_faster_than_a_hand_does(plan):
+    """No point of an arm outruns a hand: the elbow stays within 1.25 and the hand's tip within 2.5 × the peak
+    wrist speed (the hand turns with the forearm). A hint along the hanging arm turned the elbow's plane over,
+    at 5–20 × the wrist's speed."""
+    arms = [p.arm.spec() for p in plan.passes if p.arm is not None]
+    for spec in arms:
+        t = np.arange(0.0, spec.t_end + 0.1, 1e-3)
+        joints = np.array([spec.joints(x) for x in t])
+        speed = np.linalg.norm(np.diff(joints, axis=0), axis=2).max(axis=0) / 1e-3 / spec.peak_speed_mps
+        assert speed[1] <= 1.25 and speed[2] <= 1.0 + 1e-6 and speed[3] <= 2.5, speed
+
+
 def test_sphere_passes_do_not_depend_on_the_arm_share(plan):
     """The arm draws come from their own stream: a pass that is a sphere with arms on is the same pass without."""
     from dataclasses import replace

@@ -7,8 +7,10 @@ the sphere passes do), with its outward normal n; the hand's tip is to arrive at
 an approach direction u (u·n < 0, within 60° of −n). A reach for the target puts the tip ``gap`` above the
 target's centre, approached from a random side away from the robot's base, 10–50° downwards. The wrist goal
 is the tip moved back by the hand's length along u, the shoulder 70–95 % of the arm's reach behind the
-wrist (along u, tilted up to 25°), the rest pose the wrist hanging 0.4 m below the shoulder. The elbow then
-follows from the arm's own solution, so the planned gap is approximate: the pass records the distance the
+wrist (along u, tilted up to 25°), the rest pose the wrist hanging 0.4 m below the shoulder. The elbow
+points sideways and down from the reach (to its right, 55° below the horizontal): a hint straight down
+lies along the hanging arm, and the elbow would turn over as the wrist swings forward under the shoulder.
+The elbow then follows from the arm's own solution, so the planned gap is approximate: the pass records the distance the
 dry run's configurations reach (``dry_min_distance_m``), from the arm's real motion.
 """
 
@@ -44,8 +46,10 @@ class ArmPass:
 
     def spec(self, key: str = "arm") -> HumanArmSpec:
         reach = 1.875 * float(np.linalg.norm(self.goal - self.rest)) / self.peak_speed
+        u = unit(np.r_[(self.goal - self.rest)[:2], 0.0] + 1e-9)  # the reach's horizontal direction
         return HumanArmSpec(shoulder=self.shoulder, rest=self.rest, goal=self.goal, t_start=self.t_goal - reach,
-                            peak_speed_mps=self.peak_speed, hold_s=self.hold, key=key)
+                            peak_speed_mps=self.peak_speed, hold_s=self.hold, key=key,
+                            elbow_hint=np.array([0.7 * u[1], -0.7 * u[0], -1.0]))
 
     def row(self) -> dict:
         row = {"arm_aim": self.aim, "arm_capsule": self.capsule_name or None, "arm_link": self.link,

@@ -12,7 +12,7 @@ import numpy as np
 
 from vsrun.errors import ConfigError
 
-__all__ = ["ObstacleSpec", "minimum_jerk", "ARM_PARTS", "HumanArmSpec"]
+__all__ = ["ObstacleSpec", "minimum_jerk", "ARM_PARTS", "ELBOW_HINT_MIN_DEG", "HumanArmSpec"]
 
 
 @dataclass(frozen=True)
@@ -79,6 +79,7 @@ def minimum_jerk(tau: float) -> tuple[float, float]:
 
 
 ARM_PARTS = ("upper_arm", "forearm", "hand")
+ELBOW_HINT_MIN_DEG = 15.0
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,9 @@ class HumanArmSpec:
     The wrist rests at ``rest`` until ``t_start``, reaches ``goal`` on a straight minimum-jerk path whose peak
     speed is ``peak_speed_mps`` (the duration follows: T = 1.875 D / v_peak), holds there ``hold_s`` and comes
     back the same way. The elbow solves the two-link arm in the plane that holds the shoulder, the wrist and
-    ``elbow_hint`` (the elbow falls towards it, as under gravity); the hand continues the forearm.
+    ``elbow_hint`` (the elbow falls towards it, as under gravity); the hand continues the forearm. The hint
+    must stay at least ``ELBOW_HINT_MIN_DEG`` off the shoulder–wrist line along the whole path: where the line
+    swings through the hint, that plane turns over and the elbow with it, a jump no arm makes.
     """
 
     shoulder: np.ndarray = field(metadata={"config_type": list[float]})
@@ -130,6 +133,18 @@ class HumanArmSpec:
             raise ConfigError(f"{self.key}: the wrist path leaves the arm's reach "
                               f"[{abs(l1 - l2):.3f}, {l1 + l2:.3f}] m from the shoulder "
                               f"(from {d.min():.3f} to {d.max():.3f} m)")
+        off = self.hint_clearance_deg()
+        if not off >= ELBOW_HINT_MIN_DEG:
+            raise ConfigError(f"{self.key}.elbow_hint: comes within {off:.1f}° of the shoulder–wrist line on the "
+                              f"path (at least {ELBOW_HINT_MIN_DEG:.0f}°: the elbow would turn over); point it "
+                              f"sideways from the reach")
+
+    def hint_clearance_deg(self) -> float:
+        """The least angle between ``elbow_hint`` and the shoulder–wrist line over the wrist's straight path."""
+        w = self.rest + np.linspace(0.0, 1.0, 65)[:, None] * (self.goal - self.rest)
+        e = (w - self.shoulder) / np.linalg.norm(w - self.shoulder, axis=1, keepdims=True)
+        hint = self.elbow_hint / np.linalg.norm(self.elbow_hint)
+        return float(np.degrees(np.arccos(np.clip(np.abs(e @ hint), 0.0, 1.0))).min())
 
     def reach_distances(self) -> np.ndarray:
         """Shoulder–wrist distances at both ends of the path and its point nearest the shoulder."""
@@ -172,10 +187,7 @@ class HumanArmSpec:
         a = (l1 * l1 - l2 * l2 + d * d) / (2.0 * d)  # elbow's projection on the shoulder–wrist line
         h = np.sqrt(max(l1 * l1 - a * a, 0.0))
         side = self.elbow_hint - (self.elbow_hint @ e) * e
-        n = float(np.linalg.norm(side))
-        if n < 1e-9:  # hint along the line: any perpendicular
-            side = np.cross(e, [1.0, 0.0, 0.0] if abs(e[0]) < 0.9 else [0.0, 1.0, 0.0])
-            n = float(np.linalg.norm(side))
+        n = float(np.linalg.norm(side))  # ≥ sin(ELBOW_HINT_MIN_DEG) |hint|: checked on the whole path
         E = S + a * e + (h / n) * side
         fore = (W - E) / l2
         return np.array([S, E, W, W + l3 * fore])
