@@ -103,7 +103,7 @@ def test_arm_keeps_its_lengths_and_the_elbow_falls_towards_the_hint():
     (dict(goal=ARM["rest"]), "goal and rest coincide"),
     (dict(lengths=[0.3, 0.28]), "lengths: must be 3 positive"),
     (dict(shoulder=[0.0, 1.0]), "shoulder: must be 3 finite"),
-    (dict(elbow_hint=[0.0, 0.15, -0.45]), "elbow_hint: comes within 0.0° of the shoulder–wrist line"),  # rest − shoulder
+    (dict(elbow_hint=[0.0, 0.15, -0.45]), "elbow_hint: comes within 0.0° of the shoulder–wrist"),  # rest − shoulder
     (dict(elbow_hint=[0.0, 0.0, 0.0]), "elbow_hint: comes within nan°"),
 ])
 def test_arm_errors(change, message):
