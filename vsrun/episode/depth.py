@@ -115,6 +115,8 @@ class DepthSensor:
         self.taken = 0.0
         self.estimate_ = ObstacleEstimate(points=np.zeros((2 * K, 3)), velocity=np.zeros((2 * K, 3)))
         self._mask = np.zeros((self.geometry.height + 2, self.geometry.width + 2), dtype=bool)
+        self._tile_of = np.repeat(np.arange(self.geometry.tile_directions.shape[0]),
+                                  np.diff(self.geometry.tile_start))  # the tile of each entry of tile_pixels
         self.frames: list[DepthFrame] = []
         self.reset()
 
@@ -143,10 +145,9 @@ class DepthSensor:
         robot capsules ``ends`` (K, 2, 3); (pixels, depth)."""
         g = self.geometry
         near = tiles_near(g.origin, g.tile_directions, g.tile_angle, ends, self.radii, self.params.roi_m)
-        tiles = np.flatnonzero(near)
-        if tiles.size == 0:
+        if not near.any():
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        pixels = np.concatenate([g.tile_pixels[g.tile_start[i]: g.tile_start[i + 1]] for i in tiles])
+        pixels = g.tile_pixels[near[self._tile_of]]  # tile by tile, as the tiles are numbered
         return pixels, measure_depth(self.camera.depth(pixels), self.params, self.rng)
 
     def obstacle_points(self, pixels: np.ndarray, depth: np.ndarray, ends: np.ndarray

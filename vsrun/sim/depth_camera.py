@@ -4,6 +4,12 @@ at the sensor's rate.
 ``mj_multiRay`` is the cheaper of MuJoCo's two public ways to a depth image here: it casts only the pixels asked
 for (the region of interest of :func:`vsrun.safety.depth_space.tiles_near`), where the depth buffer of
 ``mujoco.Renderer`` costs a whole frame; :func:`render_depth` gives that buffer, for comparison (docs/safety.md).
+
+Of those pixels a frame casts only the rays that pass through the bounding sphere of a moving geom (MuJoCo's
+``geom_rbound`` about ``geom_xpos``, :func:`rays_near_spheres`): a ray that misses every one cannot hit a moving
+geom, and its depth is the static scene's, cast once. The depth is then the same, to the bit, as casting every
+pixel asked for, at a fraction of the rays (the robot and the obstacles cover a small part of the region around
+the robot).
 """
 
 from __future__ import annotations
@@ -11,10 +17,43 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from vsrun import jit
 from vsrun.sensing.depth import DepthGeometry
 from vsrun.sim.scene import MOVING_GROUP
 
-__all__ = ["DepthCamera", "render_depth"]
+__all__ = ["BOUND_PAD_M", "DepthCamera", "rays_near_spheres", "render_depth"]
+
+BOUND_PAD_M = 1e-4  # added to the bounding radii: rounding never culls a ray that MuJoCo finds a hit on
+
+
+def rays_near_spheres_numpy(origin: np.ndarray, directions: np.ndarray, pixels: np.ndarray, centres: np.ndarray,
+                            radii: np.ndarray, out: np.ndarray) -> int:
+    """:func:`rays_near_spheres` in numpy (its reference)."""
+    c = centres - origin  # (G, 3)
+    along = directions[pixels] @ c.T  # (n, G)
+    near = ((c * c).sum(axis=1) - np.maximum(along, 0.0) ** 2 <= radii * radii).any(axis=1)
+    chosen = np.flatnonzero(near)
+    out[: chosen.shape[0]] = chosen
+    return int(chosen.shape[0])
+
+
+@jit.kernel("int64(float64[::1], float64[:, ::1], int64[::1], float64[:, ::1], float64[::1], int64[::1])",
+            reference=rays_near_spheres_numpy)
+def rays_near_spheres(origin, directions, pixels, centres, radii, out):
+    """The positions i in ``pixels`` whose rays (unit ``directions[pixels[i]]`` from ``origin``) pass within
+    ``radii`` of a sphere of ``centres`` (G, 3), ascending, into ``out``; their count. The ray {o + s u, s ≥ 0}
+    comes closest to c at s = max(0, uᵀ(c − o)): its squared distance is |c − o|² − max(0, uᵀ(c − o))²."""
+    n = 0
+    for i in range(pixels.shape[0]):
+        p = pixels[i]
+        for g in range(centres.shape[0]):
+            c0, c1, c2 = centres[g, 0] - origin[0], centres[g, 1] - origin[1], centres[g, 2] - origin[2]
+            along = max(directions[p, 0] * c0 + directions[p, 1] * c1 + directions[p, 2] * c2, 0.0)
+            if (c0 * c0 + c1 * c1 + c2 * c2) - along * along <= radii[g] * radii[g]:
+                out[n] = i
+                n += 1
+                break
+    return n
 
 
 class DepthCamera:
@@ -29,7 +68,14 @@ class DepthCamera:
         self._moving = 1 - self._static
         n = geometry.n_pixels
         self._geom, self._dist = np.empty(n, dtype=np.int32), np.empty(n)
+        self._hit = np.full(n, -1, dtype=np.int32)  # the moving geom of each pixel of the last depth()
+        self._cast_at = np.empty(n, dtype=np.int64)
         self.static = self._cast(self._vec, n, self._static, True) * geometry.axial
+        # the moving geoms' bounding spheres; a plane (rbound 0: unbounded) leaves every ray to be cast
+        self._moving_geoms = np.flatnonzero(model.geom_group == MOVING_GROUP)
+        self._bounded = bool((model.geom_rbound[self._moving_geoms] > 0.0).all())
+        self._centres = np.empty((self._moving_geoms.shape[0], 3))
+        self._bound = model.geom_rbound[self._moving_geoms] + BOUND_PAD_M
 
     def _cast(self, vec: np.ndarray, n: int, groups: np.ndarray, static: bool) -> np.ndarray:
         geom, dist = self._geom[:n], self._dist[:n]
@@ -42,18 +88,35 @@ class DepthCamera:
         return self.static.copy()
 
     def depth(self, pixels: np.ndarray) -> np.ndarray:
-        """(n,) true depth of the scene now at ``pixels`` (indices, row-major), inf where no surface is hit: the
-        nearer of the static scene's (cast once) and of the moving geoms' (the rays test only those)."""
+        """(n,) true depth of the scene now at ``pixels`` (indices, row-major, int64), inf where no surface is hit:
+        the nearer of the static scene's (cast once) and of the moving geoms' (the rays test only those, and only
+        the rays through a moving geom's bounding sphere are cast: the module docstring)."""
         n = pixels.shape[0]
+        depth = self.static[pixels]
+        hit = self._hit[:n]
+        hit.fill(-1)
         if n == 0:
-            return np.zeros(0)
-        vec = np.ascontiguousarray(self.geometry.directions[pixels].ravel())
-        return np.minimum(self._cast(vec, n, self._moving, False) * self.geometry.axial[pixels], self.static[pixels])
+            return depth
+        cast = self._cast_at[:n]
+        if self._bounded:
+            np.take(self.data.geom_xpos, self._moving_geoms, axis=0, out=self._centres)
+            cast = cast[: rays_near_spheres(self._origin, self.geometry.directions, pixels, self._centres,
+                                            self._bound, cast)]
+        else:
+            cast[:] = np.arange(n)
+        m = cast.shape[0]
+        if m:
+            rays = pixels[cast]
+            vec = np.ascontiguousarray(self.geometry.directions[rays].ravel())
+            depth[cast] = np.minimum(self._cast(vec, m, self._moving, False) * self.geometry.axial[rays],
+                                     depth[cast])
+            hit[cast] = self._geom[:m]
+        return depth
 
     def geoms(self, pixels: np.ndarray) -> np.ndarray:
         """(n,) the moving geom each of ``pixels`` hit in the last :meth:`depth` (−1: none; the ground truth of a
         segmentation, for tests: the pipeline never reads it)."""
-        return self._geom[: pixels.shape[0]].copy()
+        return self._hit[: pixels.shape[0]].copy()
 
 
 def render_depth(model: mujoco.MjModel, data: mujoco.MjData, geometry: DepthGeometry,
