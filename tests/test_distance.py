@@ -164,6 +164,39 @@ def _segment_pairs(ends, radii, segments, obstacle_radii):
                                   np.zeros((M, K)))
 
 
+def test_segment_pair_distances_kernel_equals_numpy_to_the_bit():
+    """The compiled segment distances against the numpy path, every output to the bit (the oracle's arm reaches
+    run through either): spheres, parallel axes, axes that meet (left to the numpy path) and ties."""
+    from vsrun.safety import distance as dist
+    from vsrun.safety.distance import segment_pair_distances_numpy
+
+    if jit.kernel_of(dist._segment_pair_distances) is None:
+        pytest.skip("VSRUN_JIT=0: no compiled kernel in this process")
+    rng = np.random.default_rng(6)
+    for trial in range(200):
+        K, M = int(rng.integers(1, 10)), int(rng.integers(1, 9))
+        ends = rng.normal(scale=0.3, size=(K, 2, 3))
+        segments = rng.normal(scale=0.4, size=(M, 2, 3))
+        capsule_radii, radii = rng.uniform(0.02, 0.08, K), rng.uniform(0.0, 0.1, M)
+        if trial % 3 == 0:  # spheres: axes of zero length
+            segments[:, 1] = segments[:, 0]
+        if trial % 5 == 0:  # an axis parallel to capsule 0's
+            segments[0] = ends[0] + [0.2, 0.0, 0.1]
+        if trial % 11 == 0:  # an axis through capsule 0's: the numpy path picks the normal
+            segments[0] = [ends[0, 0] + 0.5 * (ends[0, 1] - ends[0, 0]) - [0.1, 0.1, 0.0],
+                           ends[0, 0] + 0.5 * (ends[0, 1] - ends[0, 0]) + [0.1, 0.1, 0.0]]
+        if trial % 7 == 0 and K > 1:  # two capsules at the same distance: both keep the first
+            ends[1], capsule_radii[1] = ends[0], capsule_radii[0]
+        outputs = []
+        for run in (segment_pair_distances, segment_pair_distances_numpy):
+            out, point, param = PairDistances.allocate(M, K), np.zeros((M, K, 3)), np.zeros((M, K))
+            run(ends, capsule_radii, segments, radii, out, point, param)
+            outputs.append((out.surface, out.normal, out.point, out.closest, out.closest_surface, out.closest_normal,
+                            point, param))
+        for got, want in zip(*outputs, strict=True):
+            np.testing.assert_array_equal(got, want)
+
+
 @settings(max_examples=60, deadline=None)
 @given(unit, point, direction)
 def test_capsule_distances_match_mujoco_geom_distance(u, center, axis):

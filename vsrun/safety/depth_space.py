@@ -23,16 +23,16 @@ import math
 import numpy as np
 
 from vsrun import jit
-from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances
+from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances_numpy
 
 __all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows", "surface_distances"]
 
 
 def surface_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, axes: np.ndarray, radii: np.ndarray,
                             out: np.ndarray) -> None:
-    """:func:`surface_distances` by :func:`vsrun.safety.distance.segment_pair_distances` (its reference)."""
+    """:func:`surface_distances` by :func:`vsrun.safety.distance.segment_pair_distances_numpy` (its reference)."""
     n, K = axes.shape[0], ends.shape[0]
-    pairs = segment_pair_distances(ends, capsule_radii, axes, radii, PairDistances.allocate(n, K),
+    pairs = segment_pair_distances_numpy(ends, capsule_radii, axes, radii, PairDistances.allocate(n, K),
                                    np.empty((n, K, 3)), np.empty((n, K)))
     out[:] = pairs.surface
 

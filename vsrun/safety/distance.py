@@ -16,7 +16,7 @@ import numpy as np
 from vsrun import jit
 
 __all__ = ["TIE_M", "Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy",
-           "closest_points", "segment_pair_distances"]
+           "closest_points", "segment_pair_distances", "segment_pair_distances_numpy"]
 
 # Capsules whose distances differ by at most this are tied; the lower index wins. Adjacent capsules share
 # their joint end, so while the obstacle is nearest that joint both distances are equal up to rounding,
@@ -204,11 +204,23 @@ def segment_pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, segments
                            out: PairDistances, axis_point: np.ndarray, axis_param: np.ndarray) -> PairDistances:
     """:func:`pair_distances` for capsule obstacles: ``segments`` (M, 2, 3) with ``radii`` (M,), a sphere being a
     segment of zero length. The closest points of every pair of axes (robot capsule k, obstacle m) by the
-    clamped segment–segment solution (Ericson, Real-Time Collision Detection, 5.1.9), vectorised over all pairs;
-    D (eq. 21) points from the obstacle's axis point towards the robot's.
+    clamped segment–segment solution (Ericson, Real-Time Collision Detection, 5.1.9); D (eq. 21) points from the
+    obstacle's axis point towards the robot's.
 
     Also fills ``axis_point`` (M, K, 3), the closest point on obstacle m's axis, and ``axis_param`` (M, K), its
     parameter along the segment (0 at the first end), from which the obstacle's velocity there follows."""
+    if segments.shape[0] and _segment_pair_distances(ends, capsule_radii, segments, radii, out.surface, out.normal,
+                                                     out.point, out.closest, out.closest_surface, out.closest_normal,
+                                                     axis_point, axis_param):
+        return out
+    return segment_pair_distances_numpy(ends, capsule_radii, segments, radii, out, axis_point, axis_param)
+
+
+def segment_pair_distances_numpy(ends: np.ndarray, capsule_radii: np.ndarray, segments: np.ndarray,
+                                 radii: np.ndarray, out: PairDistances, axis_point: np.ndarray,
+                                 axis_param: np.ndarray) -> PairDistances:
+    """:func:`segment_pair_distances` vectorised over all pairs in numpy (the reference of its compiled kernel, and
+    the path of the pairs whose axes meet)."""
     p1, d1 = ends[None, :, 0], (ends[:, 1] - ends[:, 0])[None]  # robot axes (1, K, 3)
     p2, d2 = segments[:, None, 0], (segments[:, 1] - segments[:, 0])[:, None]  # obstacle axes (M, 1, 3)
     r = p1 - p2  # (M, K, 3)
@@ -230,3 +242,74 @@ def segment_pair_distances(ends: np.ndarray, capsule_radii: np.ndarray, segments
     axis_param[:] = t
     np.subtract(on_robot, axis_point, out=out.normal)
     return _surfaces(on_robot, d1[0], capsule_radii, radii, out)
+
+
+def _segment_pair_distances_numpy(ends, capsule_radii, segments, radii, surface, normal, point, closest,
+                                  closest_surface, closest_normal, axis_point, axis_param):
+    """The reference of :func:`_segment_pair_distances`: :func:`segment_pair_distances_numpy` into the given
+    arrays; True."""
+    segment_pair_distances_numpy(ends, capsule_radii, segments, radii,
+                                 PairDistances(surface, normal, point, closest, closest_surface, closest_normal),
+                                 axis_point, axis_param)
+    return True
+
+
+@jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, :, ::1], float64[::1], float64[:, ::1], "
+            "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1], float64[:, :, ::1], "
+            "float64[:, ::1])", reference=_segment_pair_distances_numpy)
+def _segment_pair_distances(ends, capsule_radii, segments, radii, surface, normal, point, closest, closest_surface,
+                            closest_normal, axis_point, axis_param):
+    """:func:`segment_pair_distances` in loops over the pairs, operation for operation the numpy path's (the same
+    values to the bit: the sums of three terms from the left, as numpy reduces them); False, with the outputs
+    partly written, when two axes meet (left to the numpy path, which picks the normal)."""
+    M, K = segments.shape[0], ends.shape[0]
+    for m in range(M):
+        q0, q1, q2 = segments[m, 0, 0], segments[m, 0, 1], segments[m, 0, 2]
+        e0, e1, e2 = segments[m, 1, 0] - q0, segments[m, 1, 1] - q1, segments[m, 1, 2] - q2  # d2
+        e = e0 * e0 + e1 * e1 + e2 * e2
+        for k in range(K):
+            p0, p1, p2 = ends[k, 0, 0], ends[k, 0, 1], ends[k, 0, 2]
+            u0, u1, u2 = ends[k, 1, 0] - p0, ends[k, 1, 1] - p1, ends[k, 1, 2] - p2  # d1
+            r0, r1, r2 = p0 - q0, p1 - q1, p2 - q2
+            a = u0 * u0 + u1 * u1 + u2 * u2
+            f = e0 * r0 + e1 * r1 + e2 * r2
+            c = u0 * r0 + u1 * r1 + u2 * r2
+            b = u0 * e0 + u1 * e1 + u2 * e2
+            denom = a * e - b * b
+            if e <= 1e-18:
+                s = -c / a
+            elif denom > 1e-18 * a * e:
+                s = (b * f - c * e) / denom
+            else:
+                s = 0.0
+            s = min(max(s, 0.0), 1.0)
+            t = 0.0 if e <= 1e-18 else (b * s + f) / e
+            if t < 0.0:
+                s = min(max(-c / a, 0.0), 1.0)
+            elif t > 1.0:
+                s = min(max((b - c) / a, 0.0), 1.0)
+            t = min(max(t, 0.0), 1.0)
+            o0, o1, o2 = p0 + s * u0, p1 + s * u1, p2 + s * u2  # on the robot's axis
+            x0, x1, x2 = q0 + t * e0, q1 + t * e1, q2 + t * e2  # on the obstacle's
+            axis_point[m, k, 0], axis_point[m, k, 1], axis_point[m, k, 2] = x0, x1, x2
+            axis_param[m, k] = t
+            d0, d1, d2 = o0 - x0, o1 - x1, o2 - x2
+            axis_dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            if axis_dist <= 1e-12:
+                return False
+            rk = capsule_radii[k]
+            surface[m, k] = axis_dist - rk - radii[m]
+            n0, n1, n2 = d0 / axis_dist, d1 / axis_dist, d2 / axis_dist
+            normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
+            point[m, k, 0], point[m, k, 1], point[m, k, 2] = o0 - n0 * rk, o1 - n1 * rk, o2 - n2 * rk
+        nearest = surface[m, 0]
+        for k in range(1, K):
+            nearest = min(nearest, surface[m, k])
+        best = 0
+        while surface[m, best] > nearest + TIE_M:  # the lowest index within TIE_M, as the numpy path
+            best += 1
+        closest[m] = best
+        closest_surface[m] = surface[m, best]
+        for i in range(3):
+            closest_normal[m, i] = normal[m, best, i]
+    return True
