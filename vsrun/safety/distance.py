@@ -254,9 +254,10 @@ def _segment_pair_distances_numpy(ends, capsule_radii, segments, radii, surface,
     return True
 
 
-@jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, :, ::1], float64[::1], float64[:, ::1], "
-            "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1], float64[:, :, ::1], "
-            "float64[:, ::1])", reference=_segment_pair_distances_numpy)
+# the segments may be read-only (World's view of the true arms' axes); writable arrays match that type too
+@jit.kernel("boolean(float64[:, :, ::1], float64[::1], Array(float64, 3, 'C', readonly=True), float64[::1], "
+            "float64[:, ::1], float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1], "
+            "float64[:, :, ::1], float64[:, ::1])", reference=_segment_pair_distances_numpy)
 def _segment_pair_distances(ends, capsule_radii, segments, radii, surface, normal, point, closest, closest_surface,
                             closest_normal, axis_point, axis_param):
     """:func:`segment_pair_distances` in loops over the pairs, operation for operation the numpy path's (the same
