@@ -27,16 +27,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.episode.metrics import DEPTH_METRIC_KEYS
 from vsrun.safety.depth_space import closest_shadows, far_range, robot_pixels, shadows, tiles_near
-from vsrun.sensing.depth import DepthGeometry, depth_geometry, measure_depth
+from vsrun.sensing.depth import DepthGeometry, depth_geometry, depth_image_mm, measure_depth
 from vsrun.sensing.kalman import KalmanTrack
 from vsrun.sensing.params import SensingParams
 from vsrun.sensing.sensor import ObstacleEstimate
 from vsrun.sim.depth_camera import DepthCamera
 from vsrun.sim.world import World
 
-__all__ = ["ABSENT_M", "DepthFrame", "DepthRecording", "DepthSensor", "depth_metrics"]
+__all__ = ["ABSENT_M", "DepthFrame", "DepthRecording", "DepthSensor", "clustered", "depth_metrics"]
 
 ABSENT_M = 1e3  # m: where a slot without an obstacle is parked (its distance is never within any reach)
 STATIC_TOL_M = 0.005  # a reading nearer than the static depth by less than k σ + this is the static scene
@@ -90,6 +91,34 @@ def depth_metrics(frames: list[DepthFrame], reach: float) -> dict[str, float | i
         out.update(depth_error_median_m=float(np.median(error)), depth_error_p99_m=float(np.quantile(error, 0.99)),
                    depth_error_max_m=float(error.max()))
     return out
+
+
+def clustered_numpy(pixels: np.ndarray, mask: np.ndarray, least: int, out: np.ndarray) -> None:
+    """:func:`clustered` in numpy (its reference)."""
+    mask[1:-1, 1:-1].flat[pixels] = True  # the interior is the (H, W) image, row-major like ``pixels``
+    count = (mask[:-2, :-2].astype(np.int8) + mask[:-2, 1:-1] + mask[:-2, 2:] + mask[1:-1, :-2] + mask[1:-1, 2:]
+             + mask[2:, :-2] + mask[2:, 1:-1] + mask[2:, 2:])
+    mask[1:-1, 1:-1].flat[pixels] = False
+    out[:] = count.ravel()[pixels] >= least
+
+
+@jit.kernel("void(int64[::1], boolean[:, ::1], int64, boolean[::1])", reference=clustered_numpy, scratch=("mask",))
+def clustered(pixels, mask, least, out):
+    """``out``: which of ``pixels`` (row-major indices of an H × W image) have at least ``least`` of the others
+    among their 8 neighbours; ``mask`` (H + 2, W + 2) all False is the work space, left all False."""
+    W = mask.shape[1] - 2
+    for i in range(pixels.shape[0]):
+        mask[pixels[i] // W + 1, pixels[i] % W + 1] = True
+    for i in range(pixels.shape[0]):
+        r, c = pixels[i] // W + 1, pixels[i] % W + 1
+        count = 0
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if (dr != 0 or dc != 0) and mask[r + dr, c + dc]:
+                    count += 1
+        out[i] = count >= least
+    for i in range(pixels.shape[0]):
+        mask[pixels[i] // W + 1, pixels[i] % W + 1] = False
 
 
 class DepthSensor:
@@ -169,12 +198,9 @@ class DepthSensor:
     def _clustered(self, pixels: np.ndarray) -> np.ndarray:
         """(n,) bool: the obstacle ``pixels`` with at least :data:`MIN_NEIGHBOURS` obstacle pixels among their 8
         neighbours. Noise beyond k σ strikes single pixels independently; a body covers neighbouring ones."""
-        mask = self._mask
-        mask[1:-1, 1:-1].flat[pixels] = True  # the interior is the (H, W) image, row-major like ``pixels``
-        count = (mask[:-2, :-2].astype(np.int8) + mask[:-2, 1:-1] + mask[:-2, 2:] + mask[1:-1, :-2] + mask[1:-1, 2:]
-                 + mask[2:, :-2] + mask[2:, 1:-1] + mask[2:, 2:])
-        mask[1:-1, 1:-1].flat[pixels] = False
-        return count.ravel()[pixels] >= MIN_NEIGHBOURS
+        out = np.empty(pixels.shape[0], dtype=bool)
+        clustered(pixels, self._mask, MIN_NEIGHBOURS, out)
+        return out
 
     def measure(self, t: float, ends: np.ndarray) -> None:
         """The frame of the sample instant just passed (at the control step ``t``, the robot's capsules ``ends``
@@ -193,7 +219,7 @@ class DepthSensor:
         slot_axes[seen], slot_radii[seen] = axes[index[seen]], radii[index[seen]]
         self.pending.append((t, slot_axes, slot_radii, points.mean(axis=0) if points.shape[0] else None))
         image = np.zeros(g.n_pixels, dtype=np.uint16)
-        image[pixels] = np.nan_to_num(np.round(depth * 1000.0), nan=0.0).clip(0, 65535).astype(np.uint16)
+        depth_image_mm(pixels, depth, image)
         self.frames.append(DepthFrame(t=t, depth_mm=image.reshape(g.height, g.width), points=points.astype(np.float32),
                                       sensed=distance, true=np.full(self.n_obstacles, np.inf)))
 

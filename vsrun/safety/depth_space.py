@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from vsrun import jit
-from vsrun.safety.distance import PairDistances, pair_distances, segment_pair_distances_numpy
+from vsrun.safety.distance import TIE_M, PairDistances, pair_distances_numpy, segment_pair_distances_numpy
 
 __all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows", "surface_distances"]
 
@@ -104,11 +104,42 @@ def tiles_near(origin: np.ndarray, tile_directions: np.ndarray, tile_angle: np.n
 def robot_pixels(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, pad: np.ndarray) -> np.ndarray:
     """(n,) bool: the readings ``points`` (n, 3) that the robot's own capsules explain, within ``pad`` (n,) of
     their surface (the reading's noise and footprint)."""
+    out = np.zeros(points.shape[0], dtype=bool)
+    if points.shape[0]:
+        _robot_pixels(points, ends, capsule_radii, pad, out)
+    return out
+
+
+def _robot_pixels_numpy(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, pad: np.ndarray,
+                        out: np.ndarray) -> None:
+    """:func:`_robot_pixels` by :func:`vsrun.safety.distance.pair_distances_numpy` (its reference)."""
     n = points.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=bool)
-    pairs = pair_distances(ends, capsule_radii, points, np.zeros(n), out=PairDistances.allocate(n, len(capsule_radii)))
-    return pairs.closest_surface <= pad
+    pairs = pair_distances_numpy(ends, capsule_radii, points, np.zeros(n), PairDistances.allocate(n, len(capsule_radii)))
+    out[:] = pairs.closest_surface <= pad
+
+
+@jit.kernel("void(float64[:, ::1], float64[:, :, ::1], float64[::1], float64[::1], boolean[::1])",
+            reference=_robot_pixels_numpy)
+def _robot_pixels(points, ends, capsule_radii, pad, out):
+    """``out``: each point's surface distance to its closest capsule (the pair distances' own operations and
+    their tie-break, :data:`vsrun.safety.distance.TIE_M`) within ``pad``; no normals, no closest points."""
+    K = ends.shape[0]
+    surface = np.empty(K)
+    for m in range(points.shape[0]):
+        c0, c1, c2 = points[m, 0], points[m, 1], points[m, 2]
+        nearest = np.inf
+        for k in range(K):
+            a0, a1, a2 = ends[k, 0, 0], ends[k, 0, 1], ends[k, 0, 2]
+            b0, b1, b2 = ends[k, 1, 0] - a0, ends[k, 1, 1] - a1, ends[k, 1, 2] - a2
+            t = ((c0 - a0) * b0 + (c1 - a1) * b1 + (c2 - a2) * b2) / (b0 * b0 + b1 * b1 + b2 * b2)
+            t = min(max(t, 0.0), 1.0)
+            d0, d1, d2 = t * b0 + a0 - c0, t * b1 + a1 - c1, t * b2 + a2 - c2
+            surface[k] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - capsule_radii[k] - 0.0
+            nearest = min(nearest, surface[k])
+        best = 0
+        while surface[best] > nearest + TIE_M:
+            best += 1
+        out[m] = surface[best] <= pad[m]
 
 
 def shadows(origin: np.ndarray, directions: np.ndarray, near: np.ndarray, far: float,

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.sensing.params import SensingParams
 
-__all__ = ["TILE_PX", "DepthGeometry", "depth_geometry", "measure_depth"]
+__all__ = ["TILE_PX", "DepthGeometry", "depth_geometry", "depth_image_mm", "measure_depth"]
 
 TILE_PX = 8  # the tiles of the region of interest: small enough to follow the robot, few enough to test cheaply
 
@@ -88,12 +89,52 @@ def depth_geometry(params: SensingParams, tile_px: int = TILE_PX) -> DepthGeomet
 
 
 def measure_depth(depth: np.ndarray, params: SensingParams, rng: np.random.Generator) -> np.ndarray:
-    """The readings of true depths ``depth`` (inf: no surface): Gaussian noise of σ = c z², NaN outside
+    """The readings of true depths ``depth`` (n,) (inf: no surface): Gaussian noise of σ = c z², NaN outside
     [``min_range_m``, ``max_range_m``] and for a share ``invalid_share`` of the pixels, at random."""
-    z = depth + rng.standard_normal(depth.shape) * (params.depth_noise_per_m * np.where(np.isfinite(depth),
-                                                                                          depth, 0.0) ** 2)
-    invalid = ~((z >= params.min_range_m) & (z <= params.max_range_m))
-    if params.invalid_share > 0.0:
-        invalid |= rng.random(depth.shape) < params.invalid_share
-    z[invalid] = np.nan
+    noise = rng.standard_normal(depth.shape)
+    lost = rng.random(depth.shape) if params.invalid_share > 0.0 else noise[:0]
+    z = np.empty(depth.shape)
+    _readings(depth, noise, lost, params.depth_noise_per_m, params.min_range_m, params.max_range_m,
+              params.invalid_share, z)
     return z
+
+
+def _readings_numpy(depth: np.ndarray, noise: np.ndarray, lost: np.ndarray, c: float, lo: float, hi: float,
+                    share: float, out: np.ndarray) -> None:
+    """:func:`_readings` in numpy (its reference)."""
+    out[:] = depth + noise * (c * np.where(np.isfinite(depth), depth, 0.0) ** 2)
+    invalid = ~((out >= lo) & (out <= hi))
+    if share > 0.0:
+        invalid |= lost < share
+    out[invalid] = np.nan
+
+
+@jit.kernel("void(float64[::1], float64[::1], float64[::1], float64, float64, float64, float64, float64[::1])",
+            reference=_readings_numpy)
+def _readings(depth, noise, lost, c, lo, hi, share, out):
+    """``out`` = ``depth`` + ``noise`` c z² (z: the depth, 0 where infinite), NaN outside [``lo``, ``hi``] and where
+    ``lost`` (uniform draws; empty when ``share`` is 0) is under ``share``."""
+    for i in range(depth.shape[0]):
+        d = depth[i]
+        z = d if np.isfinite(d) else 0.0
+        v = d + noise[i] * (c * (z * z))
+        if not (v >= lo and v <= hi) or (share > 0.0 and lost[i] < share):
+            v = np.nan
+        out[i] = v
+
+
+def depth_image_mm_numpy(pixels: np.ndarray, depth: np.ndarray, image: np.ndarray) -> None:
+    """:func:`depth_image_mm` in numpy (its reference)."""
+    image[pixels] = np.nan_to_num(np.round(depth * 1000.0), nan=0.0).clip(0, 65535).astype(np.uint16)
+
+
+@jit.kernel("void(int64[::1], float64[::1], uint16[::1])", reference=depth_image_mm_numpy)
+def depth_image_mm(pixels, depth, image):
+    """The readings ``depth`` (m, NaN: none) of ``pixels`` into the row-major ``image`` in mm, as a Kinect gives
+    them (uint16, rounded to the nearest, 0: no return)."""
+    for i in range(pixels.shape[0]):
+        v = depth[i] * 1000.0
+        if np.isnan(v):
+            image[pixels[i]] = 0
+        else:
+            image[pixels[i]] = np.uint16(min(max(np.round(v), 0.0), 65535.0))
