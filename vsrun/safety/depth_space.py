@@ -113,8 +113,8 @@ def robot_pixels(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray
 def _robot_pixels_numpy(points: np.ndarray, ends: np.ndarray, capsule_radii: np.ndarray, pad: np.ndarray,
                         out: np.ndarray) -> None:
     """:func:`_robot_pixels` by :func:`vsrun.safety.distance.pair_distances_numpy` (its reference)."""
-    n = points.shape[0]
-    pairs = pair_distances_numpy(ends, capsule_radii, points, np.zeros(n), PairDistances.allocate(n, len(capsule_radii)))
+    n, K = points.shape[0], len(capsule_radii)
+    pairs = pair_distances_numpy(ends, capsule_radii, points, np.zeros(n), PairDistances.allocate(n, K))
     out[:] = pairs.closest_surface <= pad
 
 
