@@ -1,5 +1,5 @@
 """The depth camera in the loop of ``sensing=depth``: it reads the cell at its rate, removes what the known
-scene explains, and gives the controller the occupied space as one capsule per robot capsule.
+scene explains, and gives the controller the occupied space as the capsules closest to the robot's.
 
 A frame, at the first control step at or after each sample instant (``rate_hz``):
 
@@ -11,13 +11,14 @@ A frame, at the first control step at or after each sample instant (``rate_hz``)
    where it lies within k σ + its footprint of a robot capsule at the frame's joint configuration; a reading
    with fewer than :data:`MIN_NEIGHBOURS` such neighbours is taken for noise;
 3. the rest are obstacle pixels; their shadows (reading − k σ to behind the robot, :func:`shadows`) give, per
-   robot capsule, the closest one (:func:`closest_shadows`);
+   robot capsule, the closest one (:func:`closest_shadows`), each shadow in one slot (that of the first capsule
+   it is closest to: a shadow closest to several capsules would repeat its pairs, the same barrier rows);
 4. the centroid of the obstacle points is a measurement of a Kalman track (:class:`vsrun.sensing.kalman.KalmanTrack`),
    whose velocity is the obstacle's: the sensed data alone.
 
-The frame arrives ``latency_s`` later. At every control step the controller sees the K capsules of the newest
+The frame arrives ``latency_s`` later. At every control step the controller sees the K slots of the newest
 arrived frame, moved by the track's velocity over their age, with that velocity: ``n_obstacles`` = K for the
-controller. A capsule with no shadow is parked :data:`ABSENT_M` away.
+controller. A slot with no shadow is parked :data:`ABSENT_M` away.
 """
 
 from __future__ import annotations
@@ -214,7 +215,11 @@ class DepthSensor:
         axes, radii = shadows(g.origin, g.directions[obstacle], np.maximum(ranges - k * sigma, 0.0),
                               far_range(g.origin, ends, self.radii, FAR_SLACK_M), g.pixel_angle)
         index, distance = closest_shadows(ends, self.radii, axes, radii)
-        seen = index >= 0
+        # each shadow once, in the slot of the first capsule it is closest to: in every other slot it would repeat
+        # the same pairs with every robot capsule (the same distances, barrier rows, repulsion)
+        seen = np.zeros(self.n_obstacles, dtype=bool)
+        seen[np.unique(index, return_index=True)[1]] = True
+        seen &= index >= 0
         slot_axes, slot_radii = np.full((self.n_obstacles, 2, 3), ABSENT_M), np.zeros(self.n_obstacles)
         slot_axes[seen], slot_radii[seen] = axes[index[seen]], radii[index[seen]]
         self.pending.append((t, slot_axes, slot_radii, points.mean(axis=0) if points.shape[0] else None))
