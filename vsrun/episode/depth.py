@@ -1,5 +1,5 @@
 """The depth camera in the loop of ``sensing=depth``: it reads the cell at its rate, removes what the known
-scene explains, and gives the controller the occupied space as one capsule per robot capsule.
+scene explains, and gives the controller the occupied space as the capsules closest to the robot's.
 
 A frame, at the first control step at or after each sample instant (``rate_hz``):
 
@@ -11,13 +11,14 @@ A frame, at the first control step at or after each sample instant (``rate_hz``)
    where it lies within k σ + its footprint of a robot capsule at the frame's joint configuration; a reading
    with fewer than :data:`MIN_NEIGHBOURS` such neighbours is taken for noise;
 3. the rest are obstacle pixels; their shadows (reading − k σ to behind the robot, :func:`shadows`) give, per
-   robot capsule, the closest one (:func:`closest_shadows`);
+   robot capsule, the closest one (:func:`closest_shadows`), each shadow in one slot (that of the first capsule
+   it is closest to: a shadow closest to several capsules would repeat its pairs, the same barrier rows);
 4. the centroid of the obstacle points is a measurement of a Kalman track (:class:`vsrun.sensing.kalman.KalmanTrack`),
    whose velocity is the obstacle's: the sensed data alone.
 
-The frame arrives ``latency_s`` later. At every control step the controller sees the K capsules of the newest
+The frame arrives ``latency_s`` later. At every control step the controller sees the K slots of the newest
 arrived frame, moved by the track's velocity over their age, with that velocity: ``n_obstacles`` = K for the
-controller. A capsule with no shadow is parked :data:`ABSENT_M` away.
+controller. A slot with no shadow is parked :data:`ABSENT_M` away.
 """
 
 from __future__ import annotations
@@ -27,16 +28,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vsrun import jit
 from vsrun.episode.metrics import DEPTH_METRIC_KEYS
 from vsrun.safety.depth_space import closest_shadows, far_range, robot_pixels, shadows, tiles_near
-from vsrun.sensing.depth import DepthGeometry, depth_geometry, measure_depth
+from vsrun.sensing.depth import DepthGeometry, depth_geometry, depth_image_mm, measure_depth
 from vsrun.sensing.kalman import KalmanTrack
 from vsrun.sensing.params import SensingParams
 from vsrun.sensing.sensor import ObstacleEstimate
 from vsrun.sim.depth_camera import DepthCamera
 from vsrun.sim.world import World
 
-__all__ = ["ABSENT_M", "DepthFrame", "DepthRecording", "DepthSensor", "depth_metrics"]
+__all__ = ["ABSENT_M", "DepthFrame", "DepthRecording", "DepthSensor", "clustered", "depth_metrics"]
 
 ABSENT_M = 1e3  # m: where a slot without an obstacle is parked (its distance is never within any reach)
 STATIC_TOL_M = 0.005  # a reading nearer than the static depth by less than k σ + this is the static scene
@@ -92,6 +94,34 @@ def depth_metrics(frames: list[DepthFrame], reach: float) -> dict[str, float | i
     return out
 
 
+def clustered_numpy(pixels: np.ndarray, mask: np.ndarray, least: int, out: np.ndarray) -> None:
+    """:func:`clustered` in numpy (its reference)."""
+    mask[1:-1, 1:-1].flat[pixels] = True  # the interior is the (H, W) image, row-major like ``pixels``
+    count = (mask[:-2, :-2].astype(np.int8) + mask[:-2, 1:-1] + mask[:-2, 2:] + mask[1:-1, :-2] + mask[1:-1, 2:]
+             + mask[2:, :-2] + mask[2:, 1:-1] + mask[2:, 2:])
+    mask[1:-1, 1:-1].flat[pixels] = False
+    out[:] = count.ravel()[pixels] >= least
+
+
+@jit.kernel("void(int64[::1], boolean[:, ::1], int64, boolean[::1])", reference=clustered_numpy, scratch=("mask",))
+def clustered(pixels, mask, least, out):
+    """``out``: which of ``pixels`` (row-major indices of an H × W image) have at least ``least`` of the others
+    among their 8 neighbours; ``mask`` (H + 2, W + 2) all False is the work space, left all False."""
+    W = mask.shape[1] - 2
+    for i in range(pixels.shape[0]):
+        mask[pixels[i] // W + 1, pixels[i] % W + 1] = True
+    for i in range(pixels.shape[0]):
+        r, c = pixels[i] // W + 1, pixels[i] % W + 1
+        count = 0
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if (dr != 0 or dc != 0) and mask[r + dr, c + dc]:
+                    count += 1
+        out[i] = count >= least
+    for i in range(pixels.shape[0]):
+        mask[pixels[i] // W + 1, pixels[i] % W + 1] = False
+
+
 class DepthSensor:
     """The ``sensing=depth`` sensor of an episode: ``due(t)``, ``measure(t, ends)``, ``estimate(t)`` like the
     sensors of :mod:`vsrun.sensing.sensor` (see the module docstring)."""
@@ -115,6 +145,8 @@ class DepthSensor:
         self.taken = 0.0
         self.estimate_ = ObstacleEstimate(points=np.zeros((2 * K, 3)), velocity=np.zeros((2 * K, 3)))
         self._mask = np.zeros((self.geometry.height + 2, self.geometry.width + 2), dtype=bool)
+        self._tile_of = np.repeat(np.arange(self.geometry.tile_directions.shape[0]),
+                                  np.diff(self.geometry.tile_start))  # the tile of each entry of tile_pixels
         self.frames: list[DepthFrame] = []
         self.reset()
 
@@ -143,10 +175,9 @@ class DepthSensor:
         robot capsules ``ends`` (K, 2, 3); (pixels, depth)."""
         g = self.geometry
         near = tiles_near(g.origin, g.tile_directions, g.tile_angle, ends, self.radii, self.params.roi_m)
-        tiles = np.flatnonzero(near)
-        if tiles.size == 0:
+        if not near.any():
             return np.zeros(0, dtype=np.int64), np.zeros(0)
-        pixels = np.concatenate([g.tile_pixels[g.tile_start[i]: g.tile_start[i + 1]] for i in tiles])
+        pixels = g.tile_pixels[near[self._tile_of]]  # tile by tile, as the tiles are numbered
         return pixels, measure_depth(self.camera.depth(pixels), self.params, self.rng)
 
     def obstacle_points(self, pixels: np.ndarray, depth: np.ndarray, ends: np.ndarray
@@ -168,12 +199,9 @@ class DepthSensor:
     def _clustered(self, pixels: np.ndarray) -> np.ndarray:
         """(n,) bool: the obstacle ``pixels`` with at least :data:`MIN_NEIGHBOURS` obstacle pixels among their 8
         neighbours. Noise beyond k σ strikes single pixels independently; a body covers neighbouring ones."""
-        mask = self._mask
-        mask[1:-1, 1:-1].flat[pixels] = True  # the interior is the (H, W) image, row-major like ``pixels``
-        count = (mask[:-2, :-2].astype(np.int8) + mask[:-2, 1:-1] + mask[:-2, 2:] + mask[1:-1, :-2] + mask[1:-1, 2:]
-                 + mask[2:, :-2] + mask[2:, 1:-1] + mask[2:, 2:])
-        mask[1:-1, 1:-1].flat[pixels] = False
-        return count.ravel()[pixels] >= MIN_NEIGHBOURS
+        out = np.empty(pixels.shape[0], dtype=bool)
+        clustered(pixels, self._mask, MIN_NEIGHBOURS, out)
+        return out
 
     def measure(self, t: float, ends: np.ndarray) -> None:
         """The frame of the sample instant just passed (at the control step ``t``, the robot's capsules ``ends``
@@ -187,12 +215,16 @@ class DepthSensor:
         axes, radii = shadows(g.origin, g.directions[obstacle], np.maximum(ranges - k * sigma, 0.0),
                               far_range(g.origin, ends, self.radii, FAR_SLACK_M), g.pixel_angle)
         index, distance = closest_shadows(ends, self.radii, axes, radii)
-        seen = index >= 0
+        # each shadow once, in the slot of the first capsule it is closest to: in every other slot it would repeat
+        # the same pairs with every robot capsule (the same distances, barrier rows, repulsion)
+        seen = np.zeros(self.n_obstacles, dtype=bool)
+        seen[np.unique(index, return_index=True)[1]] = True
+        seen &= index >= 0
         slot_axes, slot_radii = np.full((self.n_obstacles, 2, 3), ABSENT_M), np.zeros(self.n_obstacles)
         slot_axes[seen], slot_radii[seen] = axes[index[seen]], radii[index[seen]]
         self.pending.append((t, slot_axes, slot_radii, points.mean(axis=0) if points.shape[0] else None))
         image = np.zeros(g.n_pixels, dtype=np.uint16)
-        image[pixels] = np.nan_to_num(np.round(depth * 1000.0), nan=0.0).clip(0, 65535).astype(np.uint16)
+        depth_image_mm(pixels, depth, image)
         self.frames.append(DepthFrame(t=t, depth_mm=image.reshape(g.height, g.width), points=points.astype(np.float32),
                                       sensed=distance, true=np.full(self.n_obstacles, np.inf)))
 
