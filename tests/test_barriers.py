@@ -130,6 +130,49 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     assert not rate[~obstacle].any()
 
 
+def test_environment_rows_follow_the_motion_of_a_servo_that_lags():
+    """The table rows' ∂h/∂t is the servo's tracking error closing over the period, (1 − e^(−Δt/τ)) e / Δt
+    through ∂h/∂q: checked against the motion MuJoCo's torque-limited servo makes. The elbow (joint 4) is
+    started at its speed limit from rest; two periods later the servo is no longer torque-limited but still
+    owes about 12 mrad. The rows predict the next period's change of every table and floor distance from the
+    command and that debt; the command alone misses a good part of the motion."""
+    from dataclasses import replace
+
+    from vsrun.control.barriers.environment import servo_share
+
+    world = World(SPEC.scene)
+    world.reset(Q)
+    u = np.zeros(ROBOT.nq)
+    u[3] = ROBOT.qd_max[3]
+    for _ in range(2):
+        world.step(u, 10)
+    q, q_ref = world.q, world.q_reference
+    assert abs(q_ref[3] - q[3]) > 1e-2
+    p = BarrierParams(fov_detect_px=1e4, env_detect_m=1.0)
+    lagging = StepState(ROBOT, 1, 0.01)
+    lagging.update_kinematics(0.0, q, q_ref)
+    lagging.update_obstacles(np.full((1, 3), 5.0), RADII, np.zeros((1, 3)))  # far: no obstacle row
+    h0, G, rate, kind = rows_of(lagging, p)
+    env = kind == "environment"
+    assert env.sum() >= 3
+    np.testing.assert_allclose(rate[env], G[env] @ (q_ref - q) * servo_share(0.01, p.env_servo_s), rtol=1e-12)
+    world.step(u, 10)
+    after = StepState(ROBOT, 1, 0.01)
+    after.update_kinematics(0.01, world.q)
+    after.update_obstacles(np.full((1, 3), 5.0), RADII, np.zeros((1, 3)))
+    h1 = rows_of(after, p)[0]
+    assert h1.shape == h0.shape
+    moved = (h1 - h0)[env] / 0.01
+    with_lag, command_only = G[env] @ u + rate[env], G[env] @ u
+    # what is left is the velocity loop's own transient and the links' coupling, which the model leaves out
+    assert np.abs(moved - with_lag).max() < 0.25 * np.abs(moved - command_only).max()
+    assert np.abs(moved - command_only).max() > 0.15 * np.abs(moved).max()
+    off = rows_of(lagging, replace(p, env_servo_s=0.0))[2]  # the term off: the command alone
+    assert not off[env].any()
+    with pytest.raises(ConfigError, match="env_servo_s"):
+        BarrierParams(env_servo_s=-0.01)
+
+
 def test_capsule_box_distance_matches_brute_force():
     rng = np.random.default_rng(4)
     box = Box("b", np.array([0.5, 0.0, 0.2]), np.linalg.qr(rng.normal(size=(3, 3)))[0], np.array([0.2, 0.3, 0.1]))

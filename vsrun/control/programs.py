@@ -8,8 +8,10 @@
            the hard barriers but the obstacle dampers, joint-limit barriers and speed limits as bounds.
 
   ε is small, so the solution saturates the limits: the fastest escape of the worst pair. Without an
-  obstacle within reach the arm holds still; if even this QP is infeasible (the environment barriers
-  conflict with the limits), the arm stops.
+  obstacle within reach the arm holds still (under :class:`CommandRate` it comes to rest as fast as the
+  rate allows: the same QP without obstacle rows, whose ε term then picks the least q̇ that keeps the
+  environment rows); if even this QP is infeasible (the environment barriers conflict with the limits), the
+  arm stops.
 - :class:`BarrierProgram` (``qp``, ``extended``): x = (q̇, σ), every registered barrier (the soft ones
   relaxed by the slack σ ≥ 0 at weight ``qp.fov``), joint bounds; its callers fill the objective's q̇
   block. When infeasible it asks the :class:`Fallback` policy it was given.
@@ -71,6 +73,11 @@ class CommandRate:
         """Remember the step's command (0.0 for a stop)."""
         self.previous[:] = qd
 
+    @property
+    def moving(self) -> bool:
+        """The rate is limited and the last command was not a stop: stopping now is not one step away."""
+        return self.step > 0.0 and float(np.abs(self.previous).max()) > 1e-9
+
 
 class EscapeProgram:
     """The escape QP of the module docstring, its buffers allocated once."""
@@ -90,10 +97,10 @@ class EscapeProgram:
         qp, nq, p = self.qp, state.q.shape[0], self.params.barriers
         pairs = state.pairs
         near = np.nonzero(pairs.surface < p.detect_m) if state.n_obstacles else ((), ())
-        if len(near[0]) == 0:
+        if len(near[0]) == 0 and not self.rate.moving:
             self.rate.commanded(0.0)
             return np.zeros(nq), 0, True
-        d_min = float(pairs.surface[near].min())
+        d_min = float(pairs.surface[near].min()) if len(near[0]) else 0.0
         r = 0
         for m, k in zip(*near, strict=True):
             m, k = int(m), int(k)

@@ -69,6 +69,9 @@ class StepState:
     dt: float
     t: float = 0.0
     q: np.ndarray = field(default=None)  # (nq,)
+    # (nq,) the position the joint servo tracks: the integral of the applied commands (a real velocity interface
+    # reports it as the commanded position); q_ref − q is the servo's tracking error
+    q_ref: np.ndarray = field(default=None)
     J: np.ndarray = field(default=None)  # (6, nq) camera twist Jacobian, camera frame
     ends: np.ndarray = field(default=None)  # (K, 2, 3) capsule end points, world
     xy: np.ndarray = field(default=None)  # (N, 2) normalised image points
@@ -106,6 +109,7 @@ class StepState:
         robot, M = self.robot, self.n_obstacles
         K, nq = len(robot.capsule_radii), robot.nq
         self.q, self.J, self.ends = np.zeros(nq), np.zeros((6, nq)), np.zeros((K, 2, 3))
+        self.q_ref = np.zeros(nq)
         self.centers, self.obstacle_velocity = np.zeros((M, 3)), np.zeros((M, 3))
         self.pairs = PairDistances.allocate(M, K)
         self.distances, self.D = self.pairs.closest_surface, self.pairs.closest_normal
@@ -115,10 +119,12 @@ class StepState:
         self.segments, self.segment_velocity = np.zeros((M, 2, 3)), np.zeros((M, 2, 3))
         self._axis_point, self._axis_param = np.zeros((M, K, 3)), np.zeros((M, K))
 
-    def update_kinematics(self, t: float, q: np.ndarray) -> None:
-        """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache."""
+    def update_kinematics(self, t: float, q: np.ndarray, q_ref: np.ndarray | None = None) -> None:
+        """Forward kinematics at ``q``: J and the capsules; invalidates the J_P cache. ``q_ref``: the servo's
+        reference (None: ``q``, no tracking error known)."""
         self.t = t
         self.q[:] = q
+        self.q_ref[:] = q if q_ref is None else q_ref
         self.robot.update(q, self.J, self.ends)
         self._J_P_valid.clear()
 

@@ -366,7 +366,7 @@ class Episode:
         return True
 
     def _kinematics(self, run: Run, k: int) -> None:
-        run.state.update_kinematics(self.world.time, self.world.q_view)
+        run.state.update_kinematics(self.world.time, self.world.q_view, self.world.q_reference_view)
         run.T_wc = self.robot.camera_pose(out=run.ts.camera_pose[k])  # logged where it is written
 
     def _features(self, run: Run, k: int) -> None:

@@ -215,6 +215,8 @@ class World:
         # q without a copy, read-only, for the control loop: it follows every step and reset
         self.q_view = (self.data.qpos[: self.nq] if self._camera_mocap < 0 else self._q_ref).view()
         self.q_view.flags.writeable = False
+        self.q_reference_view = self._q_ref.view()  # the same for the servo's reference (q_reference)
+        self.q_reference_view.flags.writeable = False
         self._renderer: mujoco.Renderer | None = None
         # what stepping left stale: "all" derived data, "dynamics" only (after _refresh_contacts), None
         self._stale: str | None = None

@@ -30,6 +30,9 @@ class BarrierParams:
     env_detect_m: float = 0.15
     env_margin_m: float = 0.005
     env_gamma: float = 10.0
+    # s, the joint servo's time constant 1/k_p: the environment rows count the share of its tracking error that it
+    # closes over the period on top of the command (the motion the arm makes; 0: the command alone)
+    env_servo_s: float = 0.02
     fov_detect_px: float = 120.0
     fov_margin_px: float = 10.0
     fov_gamma: float = 5.0
@@ -58,8 +61,9 @@ class BarrierParams:
                     "fov_gamma", "joint_gamma", "los_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",
-                    "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+        for key in ("margin_m", "env_margin_m", "env_servo_s", "fov_margin_px", "los_margin_m", "los_fov_px",
+                    "joint_margin_rad", "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2",
+                    "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
