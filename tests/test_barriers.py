@@ -212,8 +212,8 @@ def test_gamma_dt_above_one_is_refused():
         BarrierParams(gamma=200.0).check_period(0.01)
 
 
-def _controller(kind):
-    params = vsrun.compose_spec("case1", [f"controller={kind}"]).controller
+def _controller(kind, *overrides):
+    params = vsrun.compose_spec("case1", [f"controller={kind}", *overrides]).controller
     ctx = EPISODE.controller.ctx
     return make_controller(params, ControllerContext(
         n_features=ctx.n_features, n_kept=ctx.n_kept, partitioned=ctx.partitioned, q_posture=ctx.q_posture,
@@ -236,7 +236,7 @@ def test_barrier_qp_keeps_every_hard_row(kind):
     centers, v = near_elbow()
     centers = centers + np.array([[0.0, 0.025, 0.0]])  # d = 6.5 cm, 0.5 cm from d_s: the damper binds
     v = np.array([[0.0, -0.2, 0.0]])  # straight at the elbow, slower than the elbow can move away
-    ctl = _controller(kind)
+    ctl = _controller(kind, "controller.barriers.accel_radps2=0")  # every command of the box: the rows alone
     s = _servo_state(centers, v)
     ctl.prepare(s)
     out = ctl.compute(s)
@@ -299,15 +299,15 @@ def test_infeasible_step_keeps_the_table_and_relaxes_the_dampers_least(kind):
 
 def test_command_rate_narrows_the_bounds_to_what_the_servo_follows():
     """|q̇ − q̇_prev| ≤ a Δt within the joint bounds, never emptying them (a bound already crossed keeps the
-    box a point on it); off at a = 0, the default; read from controller.barriers.accel_radps2."""
+    box a point on it); off at a = 0; 40 rad/s² by default; read from controller.barriers.accel_radps2."""
     from dataclasses import replace
 
     from vsrun.control.programs import CommandRate
 
     base = _controller("qp")
-    assert base.params.barriers.accel_radps2 == 0.0
+    assert base.params.barriers.accel_radps2 == 40.0
     lb, ub = -np.ones(ROBOT.nq), np.ones(ROBOT.nq)
-    off = CommandRate(base.params, base.ctx)
+    off = CommandRate(replace(base.params, barriers=replace(base.params.barriers, accel_radps2=0.0)), base.ctx)
     off.commanded(np.full(ROBOT.nq, 0.9))
     off.narrow(lb, ub)
     assert (lb == -1.0).all() and (ub == 1.0).all()
@@ -327,19 +327,32 @@ def test_command_rate_narrows_the_bounds_to_what_the_servo_follows():
 
 
 def test_evade_moves_the_closest_pair_apart_as_fast_as_allowed():
+    """Without a rate limit the escape saturates a speed limit at once; with the default one (40 rad/s²) it
+    starts from rest at a Δt per joint, and once nothing is within reach it comes to rest as fast as that rate
+    allows, never in one step; at rest, it holds still."""
     centers, v = near_elbow()
-    ctl = _controller("evade")
-    s = _servo_state(centers, np.zeros((1, 3)))
-    ctl.prepare(s)
-    out = ctl.compute(s)
-    assert not out.visual_task_active and not out.infeasible
-    before = s.pairs.surface.min()
-    after = state_at(Q + 1e-3 * out.qd, centers, np.zeros((1, 3))).pairs.surface.min()
-    assert after > before
-    assert np.isclose(np.abs(out.qd / ROBOT.qd_max).max(), 1.0, atol=1e-3)  # saturates a speed limit
-    far = _servo_state(centers + 5.0, np.zeros((1, 3)))
-    ctl.prepare(far)
-    assert not ctl.compute(far).qd.any()  # nothing within reach: hold still
+    for overrides, bound in ((["controller.barriers.accel_radps2=0"], None), ([], 40.0 * 0.01)):
+        ctl = _controller("evade", *overrides)
+        s = _servo_state(centers, np.zeros((1, 3)))
+        ctl.prepare(s)
+        out = ctl.compute(s)
+        assert not out.visual_task_active and not out.infeasible
+        before = s.pairs.surface.min()
+        after = state_at(Q + 1e-3 * out.qd, centers, np.zeros((1, 3))).pairs.surface.min()
+        assert after > before
+        if bound is None:
+            assert np.isclose(np.abs(out.qd / ROBOT.qd_max).max(), 1.0, atol=1e-3)  # saturates a speed limit
+        else:
+            assert np.isclose(np.abs(out.qd).max(), bound, rtol=1e-6)  # the rate's first step from rest
+        far = _servo_state(centers + 5.0, np.zeros((1, 3)))
+        previous = np.abs(out.qd).max()
+        for _ in range(3):
+            ctl.prepare(far)
+            qd = ctl.compute(far).qd.copy()
+            if bound is not None and previous > 0.0:
+                assert previous - bound - 1e-9 <= np.abs(qd).max() <= previous  # braking at the rate
+            previous = np.abs(qd).max()
+        assert not qd.any()  # nothing within reach: at rest (without a rate at once, with it within 3 steps)
 
 
 # --- compiled kernels (vsrun.jit) against the numpy path, on the same states

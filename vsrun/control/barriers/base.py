@@ -44,9 +44,10 @@ class BarrierParams:
     los_gamma: float = 5.0
     los_fov_px: float = 40.0  # px; an image point this close to the border: no line-of-sight rows (the view first)
     los_px_per_m: float = 100.0  # the rows' scale against the slack they share with the FOV (docs: los.py)
-    # rad/s², the largest change of the command per second the QPs may ask (0: none, the default); a command the
-    # servo can follow, so that a barrier computed for the command holds for the motion (docs/safety.md)
-    accel_radps2: float = 0.0
+    # rad/s², the largest change of the command per second the QPs may ask (0: none); a command the servo can follow,
+    # so that a barrier computed for the command holds for the motion. 40: below the torque-limited acceleration of
+    # the LWR's shoulder joints with the arm stretched out (τ_max / M_ii ≈ 50 rad/s², docs/safety.md)
+    accel_radps2: float = 40.0
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
     # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot. The age and the standard
     # deviations are 0 under oracle sensing, so these defaults give T = Δt + 20 ms there and grow with the sensor.
