@@ -146,3 +146,16 @@ def test_capsule_obstacles_velocity_of_the_closest_axis_point():
     fd.update_obstacle_segments(axes(0.2), RADII)
     np.testing.assert_allclose(fd.segment_velocity, (axes(0.2) - axes(0.19)) / 0.01, atol=1e-12)
     np.testing.assert_allclose(fd.obstacle_velocity[0], state.obstacle_velocity[0], atol=0.05)
+
+
+def test_servo_reference_is_kept_beside_q():
+    """``q_ref`` (the servo's reference, the environment rows' tracking error q_ref − q) is copied in place,
+    and is ``q`` itself when the caller knows none."""
+    state = StepState(ROBOT, 0, 0.01)
+    buffer = state.q_ref
+    q = 0.5 * (ROBOT.q_min + ROBOT.q_max)
+    state.update_kinematics(0.0, q, q + 0.01)
+    assert state.q_ref is buffer
+    np.testing.assert_array_equal(state.q_ref - state.q, np.full(ROBOT.nq, 0.01))
+    state.update_kinematics(0.01, q)
+    np.testing.assert_array_equal(state.q_ref, q)

@@ -73,6 +73,9 @@ def test_velocity_interface_is_applied():
         world.step(np.array([0, 2.0, 0, 0, 0, 0, 0]), SUBSTEPS)
     assert world.q[1] <= world.q_max[1] + 1e-3
     assert world.q_reference[1] <= world.q_max[1] + 1e-12
+    # the read-only view the control loop reads follows the reference without a copy
+    np.testing.assert_array_equal(world.q_reference_view, world.q_reference)
+    assert not world.q_reference_view.flags.writeable
     with pytest.raises(EpisodeError, match="finite"):
         world.step(np.full(7, np.nan), SUBSTEPS)
     with pytest.raises(EpisodeError, match="outside the joint limits"):
