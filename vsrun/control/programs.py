@@ -76,7 +76,7 @@ class CommandRate:
     @property
     def moving(self) -> bool:
         """The rate is limited and the last command was not a stop: stopping now is not one step away."""
-        return self.step > 0.0 and float(np.abs(self.previous).max()) > 1e-9
+        return self.step > 0.0 and (self.previous.max() > 1e-9 or self.previous.min() < -1e-9)
 
 
 class EscapeProgram:
