@@ -30,6 +30,9 @@ class BarrierParams:
     env_detect_m: float = 0.15
     env_margin_m: float = 0.005
     env_gamma: float = 10.0
+    # s, the joint servo's time constant 1/k_p: the environment rows count the share of its tracking error that it
+    # closes over the period on top of the command (the motion the arm makes; 0: the command alone)
+    env_servo_s: float = 0.02
     fov_detect_px: float = 120.0
     fov_margin_px: float = 10.0
     fov_gamma: float = 5.0
@@ -41,9 +44,10 @@ class BarrierParams:
     los_gamma: float = 5.0
     los_fov_px: float = 40.0  # px; an image point this close to the border: no line-of-sight rows (the view first)
     los_px_per_m: float = 100.0  # the rows' scale against the slack they share with the FOV (docs: los.py)
-    # rad/s², the largest change of the command per second the QPs may ask (0: none, the default); a command the
-    # servo can follow, so that a barrier computed for the command holds for the motion (docs/safety.md)
-    accel_radps2: float = 0.0
+    # rad/s², the largest change of the command per second the QPs may ask (0: none); a command the servo can follow,
+    # so that a barrier computed for the command holds for the motion. 40: below the torque-limited acceleration of
+    # the LWR's shoulder joints with the arm stretched out (τ_max / M_ii ≈ 50 rad/s², docs/safety.md)
+    accel_radps2: float = 40.0
     # the protective separation distance (ISO/TS 15066 S_p, docs/safety.md): T = sp_age × the age of the obstacle
     # reading (its latency) + sp_periods control periods + sp_reaction_s of the robot. The age and the standard
     # deviations are 0 under oracle sensing, so these defaults give T = Δt + 20 ms there and grow with the sensor.
@@ -58,8 +62,9 @@ class BarrierParams:
                     "fov_gamma", "joint_gamma", "los_gamma"):
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
-        for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",
-                    "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+        for key in ("margin_m", "env_margin_m", "env_servo_s", "fov_margin_px", "los_margin_m", "los_fov_px",
+                    "joint_margin_rad", "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2",
+                    "sp_sigma"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
