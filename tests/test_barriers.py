@@ -4,7 +4,7 @@ rows."""
 
 import contextlib
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -12,6 +12,7 @@ from robots import ARMS
 
 import vsrun
 from vsrun.control.barriers import BarrierParams, BarrierSet, barrier_classes, joint_bounds
+from vsrun.control.barriers.obstacle import retreat_deficit
 from vsrun.control.controllers.base import ControllerContext, make_controller
 from vsrun.control.params import ControllerParams
 from vsrun.control.state import StepState
@@ -113,7 +114,8 @@ def test_barrier_jacobians_match_finite_differences_of_the_motion(seed, name):
     base = state_at(q, centers, v, arm=arm)
     # the separation distance's speed term is held for the step (the barrier's d_s, not differentiated): the
     # rows of the geometry alone
-    p = BarrierParams(fov_detect_px=1e4, env_detect_m=1.0, sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0)
+    p = BarrierParams(fov_detect_px=1e4, env_detect_m=1.0, sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0,
+                      sp_retreat=0.0)
     h0, G, rate, kind = rows_of(base, p, arm=arm)
     assert {"obstacle", "environment", "fov"} <= set(kind.tolist())
     dq = rng.normal(size=arm.robot.nq)
@@ -422,7 +424,7 @@ def test_environment_rows_are_the_same_without_the_fixed_axis_shortcut(monkeypat
         np.testing.assert_array_equal(got[2], rows.jacobian[: rows.n])
 
 
-PLAIN = BarrierParams(sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0, sp_sigma=0.0)  # d_s = ρ2 + margin
+PLAIN = BarrierParams(sp_age=0.0, sp_periods=0.0, sp_reaction_s=0.0, sp_sigma=0.0, sp_retreat=0.0)  # ρ2 + margin
 
 
 @pytest.mark.parametrize("jit_on", [True, False])
@@ -434,7 +436,8 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
 
     centers, _ = near_elbow()
     ROBOT.update(Q)
-    p = BarrierParams(sp_age=1.0, sp_periods=1.0, sp_reaction_s=0.03, sp_accel_mps2=4.0, sp_sigma=3.0)
+    p = BarrierParams(sp_age=1.0, sp_periods=1.0, sp_reaction_s=0.03, sp_accel_mps2=4.0, sp_sigma=3.0,
+                      sp_retreat=0.0)
     for sign in (1.0, -1.0):
         base = state_at(Q, centers, np.zeros((1, 3)))
         k = int(base.closest_capsule[0])
@@ -458,9 +461,64 @@ def test_separation_distance_grows_with_the_approach_speed_and_what_is_not_seen(
     np.testing.assert_array_equal(value[obstacle], near - (0.05 + PLAIN.margin_m))  # d − (ρ2 + margin), exactly
     # the defaults under oracle sensing (no age, no deviation): T = one control period + the robot's 20 ms
     d = BarrierParams()
-    assert (d.sp_age, d.sp_periods, d.sp_reaction_s, d.sp_accel_mps2, d.sp_sigma) == (1.0, 1.0, 0.02, 0.0, 2.0)
-    default, _, rate, _ = rows_of(zero, d)
+    assert (d.sp_age, d.sp_periods, d.sp_reaction_s, d.sp_accel_mps2, d.sp_sigma, d.sp_retreat) == (
+        1.0, 1.0, 0.02, 0.0, 2.0, 1.0)
+    default, _, rate, _ = rows_of(zero, replace(d, sp_retreat=0.0))
     np.testing.assert_allclose(value[obstacle] - default[obstacle], np.maximum(0.0, -rate[obstacle]) * 0.03,
                                rtol=1e-12, atol=1e-15)
     with pytest.raises(ConfigError, match="controller.barriers.sp_sigma must be >= 0"):
         BarrierParams(sp_sigma=-1.0)
+
+
+def test_retreat_deficit_is_the_gap_an_obstacle_closes_faster_than_the_point_recedes():
+    """Δ of :func:`retreat_deficit` = ∫ (|ρ̇| − v_r)₊ dt of the range ρ(t) from a straight obstacle path to the
+    point (numerical quadrature over the path, in 3-D), with its limits: D − b for a point that cannot move,
+    D (1 − v_r / v) head on, 0 once the point recedes as fast as the obstacle approaches."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        D, speed = rng.uniform(0.1, 0.4), rng.uniform(0.2, 2.0)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)  # from the obstacle towards the point
+        v = speed * (np.cos(rng.uniform(0.0, 1.4)) * n + np.sin(rng.uniform(0.0, 1.4)) * np.cross(n, [0, 0, 1.0])
+                     / np.linalg.norm(np.cross(n, [0, 0, 1.0])))
+        v *= speed / np.linalg.norm(v)
+        approach = float(n @ v)
+        t = np.linspace(0.0, 2.0 * D / speed, 200001)
+        rho = np.linalg.norm(D * n[None] - t[:, None] * v[None], axis=1)
+        for retreat in (0.0, 0.3 * approach, 0.8 * approach, approach, 1.5 * approach):
+            closing = np.maximum(-np.diff(rho) - retreat * np.diff(t), 0.0).sum()
+            assert np.isclose(retreat_deficit(D, speed, approach, retreat), closing, rtol=1e-4, atol=1e-7)
+        b = D * np.linalg.norm(np.cross(n, v)) / speed
+        assert np.isclose(retreat_deficit(D, speed, approach, 0.0), D - b)
+    assert np.isclose(retreat_deficit(0.3, 1.0, 1.0, 0.25), 0.3 * 0.75)
+    assert retreat_deficit(0.3, 1.0, 0.5, 0.5) == 0.0 and retreat_deficit(0.3, 1.0, -0.5, 0.0) == 0.0
+
+
+def test_retreat_term_uses_the_most_the_joint_box_lets_the_pair_recede():
+    """With ``sp_retreat`` each approaching pair's h is lowered by Δ(D, |v|, n̂ᵀv, v_r), v_r = Σ |n̂ᵀ J_P,i| q̇max_i:
+    the distance rate of the real motion at the box's vertex sign(n̂ᵀ J_P) q̇max (finite differences of the
+    kinematics); receding pairs are left as they are."""
+    centers, _ = near_elbow()
+    base = state_at(Q, centers, np.zeros((1, 3)))
+    k = int(base.closest_capsule[0])
+    v = 0.9 * base.pairs.normal[0, k] + np.array([0.0, 0.0, 0.3])  # approaching the elbow, and sideways
+    for velocity, approaching in ((v[None], True), (-v[None], False)):
+        state = state_at(Q, centers, velocity)
+        off, G, rate, kind = rows_of(state, replace(PLAIN, sp_retreat=0.0))
+        on = rows_of(state, replace(PLAIN, sp_retreat=0.5))[0]
+        obstacle = np.flatnonzero(kind == "obstacle")
+        near = np.flatnonzero(state.pairs.surface[0] < PLAIN.detect_m)
+        assert len(near) == len(obstacle) > 1
+        for row, capsule in zip(obstacle, near, strict=True):
+            vertex = np.sign(G[row]) * ROBOT.qd_max
+            eps = 1e-6
+            moved = state_at(Q + eps * vertex, centers, velocity).pairs.surface[0, capsule]
+            retreat = (moved - state.pairs.surface[0, capsule]) / eps
+            assert np.isclose(retreat, np.abs(G[row]) @ ROBOT.qd_max, rtol=1e-3)
+            want = retreat_deficit(state.pairs.surface[0, capsule] + RADII[0], np.linalg.norm(velocity), -rate[row],
+                                   np.abs(G[row]) @ ROBOT.qd_max)
+            assert np.isclose(off[row] - on[row], 0.5 * want, rtol=1e-9, atol=1e-15)
+            if not approaching:
+                assert off[row] == on[row]
+        if approaching:
+            assert (off - on)[obstacle].max() > 1e-3  # the links near the elbow recede slower than 0.9 m/s

@@ -84,6 +84,7 @@ class StepState:
     s1_des_dot: np.ndarray | None = None
     centers: np.ndarray = field(default=None)  # (M, 3) obstacle centres
     obstacle_velocity: np.ndarray = field(default=None)  # (M, 3)
+    obstacle_radii: np.ndarray = field(default=None)  # (M,) m, of the spheres or the capsules' axes
     pairs: PairDistances = field(default=None)  # (M, K)
     # views of `pairs`' closest-capsule arrays:
     distances: np.ndarray = field(default=None)  # (M,) closest capsule per obstacle
@@ -107,6 +108,7 @@ class StepState:
         K, nq = len(robot.capsule_radii), robot.nq
         self.q, self.J, self.ends = np.zeros(nq), np.zeros((6, nq)), np.zeros((K, 2, 3))
         self.centers, self.obstacle_velocity = np.zeros((M, 3)), np.zeros((M, 3))
+        self.obstacle_radii = np.zeros(M)
         self.pairs = PairDistances.allocate(M, K)
         self.distances, self.D = self.pairs.closest_surface, self.pairs.closest_normal
         self.closest_capsule = self.pairs.closest
@@ -128,6 +130,7 @@ class StepState:
         ``velocity`` None: the obstacles' velocity from the time variation of their measured positions (V̇_rep,
         section III.C), the finite difference over ``dt`` since the last call; zero at the first."""
         self._follow(centers, velocity, self.centers, self.obstacle_velocity)
+        self.obstacle_radii[:] = radii
         pair_distances(self.ends, self.robot.capsule_radii, self.centers, radii, out=self.pairs)
 
     def _follow(self, now: np.ndarray, velocity: np.ndarray | None, positions: np.ndarray, rates: np.ndarray) -> None:
@@ -152,6 +155,7 @@ class StepState:
         ``obstacle_velocity`` the velocity of that point of the segment, (1 − u) v_a + u v_b."""
         self._follow(np.reshape(segments, (-1, 3)), None if velocity is None else np.reshape(velocity, (-1, 3)),
                      self.segments.reshape(-1, 3), self.segment_velocity.reshape(-1, 3))
+        self.obstacle_radii[:] = radii
         segment_pair_distances(self.ends, self.robot.capsule_radii, self.segments, radii, self.pairs,
                                self._axis_point, self._axis_param)
         rows = np.arange(self.n_obstacles)

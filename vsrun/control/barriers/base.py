@@ -52,6 +52,9 @@ class BarrierParams:
     sp_reaction_s: float = 0.02  # s, the robot's reaction (its velocity servo's lag)
     sp_accel_mps2: float = 0.0  # m/s², the largest obstacle acceleration assumed: ½ a T² in d_s
     sp_sigma: float = 2.0  # standard deviations of the sensed position (and of the speed over T) in d_s
+    # share of the retreat deficit in d_s: the distance an approaching obstacle still closes on a pair whose point
+    # retreats at the most its joints' speed limits allow (S_r/S_s, obstacle.retreat_deficit; 0: off)
+    sp_retreat: float = 1.0
 
     def __post_init__(self) -> None:
         for key in ("detect_m", "env_detect_m", "fov_detect_px", "los_detect_m", "los_px_per_m", "gamma", "env_gamma",
@@ -59,7 +62,8 @@ class BarrierParams:
             if not getattr(self, key) > 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be positive, got {getattr(self, key)}")
         for key in ("margin_m", "env_margin_m", "fov_margin_px", "los_margin_m", "los_fov_px", "joint_margin_rad",
-                    "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma"):
+                    "accel_radps2", "sp_age", "sp_periods", "sp_reaction_s", "sp_accel_mps2", "sp_sigma",
+                    "sp_retreat"):
             if getattr(self, key) < 0.0:
                 raise ConfigError(f"controller.barriers.{key} must be >= 0, got {getattr(self, key)}")
 
