@@ -185,3 +185,38 @@ def test_tracked_sensing_through_the_cli_logs_both_distances(tmp_path):
     bad = run_vsrun("case1", "sensing=tracked", "sensing.dropout=1.5", "record=off", cwd=tmp_path)
     assert bad.returncode != 0 and "sensing.dropout: must be in [0, 1)" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def test_planner_offset_is_released_as_the_interaction_fades():
+    """DesiredFeatures: while planning, the kept values are pulled to the nominal at (1 − ν2) γ1 on top of the
+    planner's own rate: held at ν2 = 1, decaying as exp(−(1 − ν2) γ1 t) below it, so an obstacle resting at the
+    edge of ν2's reach (ν2 ~ 10⁻³) does not hold the planner's offset for ever."""
+    from types import SimpleNamespace
+
+    from vsrun.episode.loop import DesiredFeatures
+    from vsrun.planning.base import PlanResult
+    from vsrun.planning.reference import FeatureReference
+
+    class Holding:  # a planner that keeps whatever it is given
+        name = "hold"
+
+        def reset(self, s1_des):
+            pass
+
+        def update(self, ctx):
+            return PlanResult(s1_des=np.array(ctx), s1_des_dot=np.zeros(len(ctx)))
+
+    nominal = np.array([0.0, 0.0, 0.6])
+    gamma1, dt, steps = 3.0, 0.01, 100
+    for nu2 in (1.0, 0.5, 1e-3):
+        desired = DesiredFeatures(FeatureReference(nominal, nominal, 0.0), FeatureReference(nominal, nominal, 0.0),
+                                  gamma1, dt, partitioned=True)
+        desired.s1_des[2] = 0.7  # where a planner left the variance
+        state = SimpleNamespace(t=0.0, interaction=SimpleNamespace(nu2=nu2))
+        for k in range(steps):
+            state.t = k * dt
+            desired.update(state, Holding(), lambda s1: s1.copy())
+        want = 0.1 * (1.0 - (1.0 - nu2) * gamma1 * dt) ** steps
+        assert np.isclose(desired.s1_des[2] - 0.6, want, rtol=1e-12)
+        assert np.isclose(state.s1_des_dot[2], -(1.0 - nu2) * gamma1 * (desired.s1_des[2] - 0.6)
+                          / (1.0 - (1.0 - nu2) * gamma1 * dt), rtol=1e-9)

@@ -79,6 +79,12 @@ class DesiredFeatures:
     kept partition from the planner; after it, the kept values converge back to the nominal reference
     exponentially (gain γ1) from wherever the planner left them. Writes them into the step state.
 
+    The planner's offset fades with the interaction: at every planning step the kept values are also pulled
+    towards the nominal at the rate (1 − ν2) γ1, ṡ1_des = ṡ1_plan + (1 − ν2) (ṡ1_nom − γ1 (s1_des − s1_nom)).
+    Held while ν2 ≈ 1 (the obstacle close), released as it falls, with no switch at the planner's threshold:
+    an obstacle that stays at the edge of ν2's reach (a person's arm at rest, ν2 ~ 10⁻³) no longer holds the
+    camera where the planner moved it.
+
     Buffers are allocated once and updated in place. When the kept features are the first rows of the
     full vector (``partitioned``), the kept desired values are those rows (views) and the full reference
     writes only the released rows. Once the references have reached their goal they are not evaluated
@@ -100,6 +106,7 @@ class DesiredFeatures:
             self.s1_des, self.s1_des_dot = np.empty(k), np.empty(k)
         self.s1_des[:] = self.s1_nom
         self.s1_des_dot[:] = 0.0
+        self._pull, self._nom_dot = np.empty(k), np.empty(k)  # the release towards the nominal (buffers)
         self.planning = False
         self.settled = False
 
@@ -118,6 +125,12 @@ class DesiredFeatures:
             plan = planner.update(context(self.s1_des))
             self.s1_des_dot[:] = plan.s1_des_dot
             self.s1_des[:] = plan.s1_des
+            release = 1.0 - state.interaction.nu2
+            if release > 0.0:
+                np.multiply(self.s1_nom_dot, release, out=self._nom_dot)
+                return_to_nominal(self.s1_des, self._pull, self.s1_nom, self._nom_dot, release * self.gamma1,
+                                  self.dt)
+                self.s1_des_dot += self._pull
         else:
             self.planning = False
             return_to_nominal(self.s1_des, self.s1_des_dot, self.s1_nom, self.s1_nom_dot, self.gamma1, self.dt)
