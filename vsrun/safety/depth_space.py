@@ -23,7 +23,13 @@ import math
 import numpy as np
 
 from vsrun import jit
-from vsrun.safety.distance import TIE_M, PairDistances, pair_distances_numpy, segment_pair_distances_numpy
+from vsrun.safety.distance import (
+    TIE_M,
+    PairDistances,
+    pair_distances_numpy,
+    segment_pair_distances_numpy,
+    segment_params,
+)
 
 __all__ = ["far_range", "tiles_near", "robot_pixels", "shadows", "closest_shadows", "surface_distances"]
 
@@ -57,20 +63,7 @@ def surface_distances(ends, capsule_radii, axes, radii, out):
                 b += d1 * d2
                 c += d1 * r
                 f += d2 * r
-            denom = a * e - b * b
-            if e <= 1e-18:
-                s = -c / a
-            elif denom > 1e-18 * a * e:
-                s = (b * f - c * e) / denom
-            else:
-                s = 0.0
-            s = min(max(s, 0.0), 1.0)
-            t = 0.0 if e <= 1e-18 else (b * s + f) / e
-            if t < 0.0:
-                s = min(max(-c / a, 0.0), 1.0)
-            elif t > 1.0:
-                s = min(max((b - c) / a, 0.0), 1.0)
-            t = min(max(t, 0.0), 1.0)
+            s, t = segment_params(a, b, c, e, f)
             dist2 = 0.0
             for j in range(3):
                 delta = (ends[k, 0, j] + s * (ends[k, 1, j] - ends[k, 0, j])) - (axes[m, 0, j] + t * (axes[m, 1, j]

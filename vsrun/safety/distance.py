@@ -16,7 +16,8 @@ import numpy as np
 from vsrun import jit
 
 __all__ = ["TIE_M", "Proximity", "PairDistances", "KinematicModel", "pair_distances", "pair_distances_numpy",
-           "closest_points", "segment_pair_distances", "segment_pair_distances_numpy"]
+           "closest_points", "segment_pair_distances", "segment_pair_distances_numpy", "segment_params",
+           "closest_capsule"]
 
 # Capsules whose distances differ by at most this are tied; the lower index wins. Adjacent capsules share
 # their joint end, so while the obstacle is nearest that joint both distances are equal up to rounding,
@@ -142,6 +143,45 @@ def _pair_distances_numpy(ends, capsule_radii, centers, radii, surface, normal, 
     return True
 
 
+@jit.helper
+def segment_params(a, b, c, e, f):
+    """(s, t): the parameters of the closest points of two segments p1 + s d1 and p2 + t d2, each clamped to
+    [0, 1], from a = d1·d1 (> 0), b = d1·d2, c = d1·r, e = d2·d2 and f = d2·r, r = p1 − p2 (Ericson, Real-Time
+    Collision Detection, 5.1.9; a second segment of length 0 is a point). Called by the compiled kernels, the
+    scalar form of :func:`segment_pair_distances_numpy`'s."""
+    denom = a * e - b * b
+    if e <= 1e-18:
+        s = -c / a
+    elif denom > 1e-18 * a * e:
+        s = (b * f - c * e) / denom
+    else:
+        s = 0.0
+    s = min(max(s, 0.0), 1.0)
+    t = 0.0 if e <= 1e-18 else (b * s + f) / e
+    if t < 0.0:
+        s = min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        s = min(max((b - c) / a, 0.0), 1.0)
+    return s, min(max(t, 0.0), 1.0)
+
+
+@jit.helper
+def closest_capsule(m, K, surface, normal, closest, closest_surface, closest_normal):
+    """Obstacle ``m``'s closest of the first ``K`` capsules into ``closest``, ``closest_surface`` and
+    ``closest_normal``: the lowest index within :data:`TIE_M` of the least surface distance, as the numpy path
+    picks it (for the kernels)."""
+    nearest = surface[m, 0]
+    for k in range(1, K):
+        nearest = min(nearest, surface[m, k])
+    best = 0
+    while surface[m, best] > nearest + TIE_M:
+        best += 1
+    closest[m] = best
+    closest_surface[m] = surface[m, best]
+    for i in range(3):
+        closest_normal[m, i] = normal[m, best, i]
+
+
 @jit.kernel("boolean(float64[:, :, ::1], float64[::1], float64[:, ::1], float64[::1], float64[:, ::1], "
             "float64[:, :, ::1], float64[:, :, ::1], int64[::1], float64[::1], float64[:, ::1])",
             reference=_pair_distances_numpy)
@@ -168,16 +208,7 @@ def _pair_distances(ends, capsule_radii, centers, radii, surface, normal, point,
             normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
             point[m, k, 0], point[m, k, 1], point[m, k, 2] = p0 - n0 * r, p1 - n1 * r, p2 - n2 * r
     for m in range(centers.shape[0]):
-        nearest = surface[m, 0]
-        for k in range(1, ends.shape[0]):
-            nearest = min(nearest, surface[m, k])
-        best = 0
-        while surface[m, best] > nearest + TIE_M:  # the lowest index within TIE_M, as the numpy path
-            best += 1
-        closest[m] = best
-        closest_surface[m] = surface[m, best]
-        for i in range(3):
-            closest_normal[m, i] = normal[m, best, i]
+        closest_capsule(m, ends.shape[0], surface, normal, closest, closest_surface, closest_normal)
     return True
 
 
@@ -276,20 +307,7 @@ def _segment_pair_distances(ends, capsule_radii, segments, radii, surface, norma
             f = e0 * r0 + e1 * r1 + e2 * r2
             c = u0 * r0 + u1 * r1 + u2 * r2
             b = u0 * e0 + u1 * e1 + u2 * e2
-            denom = a * e - b * b
-            if e <= 1e-18:
-                s = -c / a
-            elif denom > 1e-18 * a * e:
-                s = (b * f - c * e) / denom
-            else:
-                s = 0.0
-            s = min(max(s, 0.0), 1.0)
-            t = 0.0 if e <= 1e-18 else (b * s + f) / e
-            if t < 0.0:
-                s = min(max(-c / a, 0.0), 1.0)
-            elif t > 1.0:
-                s = min(max((b - c) / a, 0.0), 1.0)
-            t = min(max(t, 0.0), 1.0)
+            s, t = segment_params(a, b, c, e, f)
             o0, o1, o2 = p0 + s * u0, p1 + s * u1, p2 + s * u2  # on the robot's axis
             x0, x1, x2 = q0 + t * e0, q1 + t * e1, q2 + t * e2  # on the obstacle's
             axis_point[m, k, 0], axis_point[m, k, 1], axis_point[m, k, 2] = x0, x1, x2
@@ -303,14 +321,5 @@ def _segment_pair_distances(ends, capsule_radii, segments, radii, surface, norma
             n0, n1, n2 = d0 / axis_dist, d1 / axis_dist, d2 / axis_dist
             normal[m, k, 0], normal[m, k, 1], normal[m, k, 2] = n0, n1, n2
             point[m, k, 0], point[m, k, 1], point[m, k, 2] = o0 - n0 * rk, o1 - n1 * rk, o2 - n2 * rk
-        nearest = surface[m, 0]
-        for k in range(1, K):
-            nearest = min(nearest, surface[m, k])
-        best = 0
-        while surface[m, best] > nearest + TIE_M:  # the lowest index within TIE_M, as the numpy path
-            best += 1
-        closest[m] = best
-        closest_surface[m] = surface[m, best]
-        for i in range(3):
-            closest_normal[m, i] = normal[m, best, i]
+        closest_capsule(m, K, surface, normal, closest, closest_surface, closest_normal)
     return True
